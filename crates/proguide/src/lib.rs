@@ -14,3 +14,15 @@ pub mod io;
 
 pub use basis::Basis;
 pub use error::{Error, Result};
+pub mod gaussian;
+pub mod linalg;
+pub mod promp;
+pub mod rng;
+
+pub use gaussian::{Covariance, Gaussian};
+pub use promp::{Demo, FitConfig, ProMp};
+pub mod objective;
+pub mod tasks;
+pub mod relevance;
+pub mod optimizer;
+pub mod rwpo;

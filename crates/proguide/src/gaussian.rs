@@ -1,0 +1,192 @@
+//! Multivariate Gaussians over weight vectors, with seeded sampling.
+
+use crate::error::{Error, Result};
+use crate::linalg;
+
+/// Covariance of a [`Gaussian`]: full (row-major `d x d`) or diagonal.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Covariance {
+    /// Full symmetric positive semi-definite matrix, row-major.
+    Full(Vec<f64>),
+    /// Diagonal: the per-dimension variances (PRO's representation, paper §6).
+    Diag(Vec<f64>),
+}
+
+/// A Gaussian `N(mean, cov)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gaussian {
+    /// Mean vector.
+    pub mean: Vec<f64>,
+    /// Covariance.
+    pub cov: Covariance,
+}
+
+impl Gaussian {
+    /// Build and validate (dimensions agree, values finite, variances non-negative).
+    pub fn new(mean: Vec<f64>, cov: Covariance) -> Result<Self> {
+        let g = Gaussian { mean, cov };
+        g.validate()?;
+        Ok(g)
+    }
+
+    /// Check dimensions and finiteness.
+    pub fn validate(&self) -> Result<()> {
+        let d = self.mean.len();
+        crate::error::check_finite("mean", &self.mean)?;
+        match &self.cov {
+            Covariance::Full(c) => {
+                if c.len() != d * d {
+                    return Err(Error::invalid(
+                        "cov",
+                        format!("expected a {d} x {d} matrix, got {} entries", c.len()),
+                    ));
+                }
+                crate::error::check_finite("cov", c)?;
+                for i in 0..d {
+                    if c[i * d + i] < 0.0 {
+                        return Err(Error::invalid(
+                            "cov",
+                            format!("diagonal entry {i} is negative ({})", c[i * d + i]),
+                        ));
+                    }
+                }
+            }
+            Covariance::Diag(v) => {
+                if v.len() != d {
+                    return Err(Error::invalid(
+                        "var",
+                        format!("expected {d} variances, got {}", v.len()),
+                    ));
+                }
+                crate::error::check_finite("var", v)?;
+                if let Some(i) = v.iter().position(|&x| x < 0.0) {
+                    return Err(Error::invalid(
+                        "var",
+                        format!("variance {i} is negative ({})", v[i]),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// Per-dimension variances (the diagonal).
+    pub fn variances(&self) -> Vec<f64> {
+        let d = self.dim();
+        match &self.cov {
+            Covariance::Full(c) => (0..d).map(|i| c[i * d + i]).collect(),
+            Covariance::Diag(v) => v.clone(),
+        }
+    }
+
+    /// The covariance as a full row-major matrix.
+    pub fn full_cov(&self) -> Vec<f64> {
+        let d = self.dim();
+        match &self.cov {
+            Covariance::Full(c) => c.clone(),
+            Covariance::Diag(v) => {
+                let mut c = vec![0.0; d * d];
+                for i in 0..d {
+                    c[i * d + i] = v[i];
+                }
+                c
+            }
+        }
+    }
+
+    /// Precompute a sampler (a square-root factor of the covariance).
+    pub fn sampler(&self) -> Result<Sampler> {
+        let d = self.dim();
+        let factor = match &self.cov {
+            Covariance::Diag(v) => Factor::Diag(v.iter().map(|x| x.max(0.0).sqrt()).collect()),
+            Covariance::Full(c) => Factor::Full(linalg::psd_sqrt(c, d, "cov")?),
+        };
+        Ok(Sampler {
+            mean: self.mean.clone(),
+            factor,
+        })
+    }
+
+    /// Draw `k` samples (row-major `k x d`).
+    pub fn sample<R: rand::Rng + ?Sized>(&self, k: usize, rng: &mut R) -> Result<Vec<f64>> {
+        let s = self.sampler()?;
+        let d = self.dim();
+        let mut out = vec![0.0; k * d];
+        let mut z = vec![0.0; d];
+        for row in out.chunks_mut(d.max(1)) {
+            s.sample_into(rng, &mut z, row);
+        }
+        Ok(out)
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Factor {
+    Diag(Vec<f64>),
+    Full(Vec<f64>),
+}
+
+/// A Gaussian ready to sample: `x = mean + A z`, `z ~ N(0, I)`.
+#[derive(Debug, Clone)]
+pub struct Sampler {
+    mean: Vec<f64>,
+    factor: Factor,
+}
+
+impl Sampler {
+    /// Draw one sample into `out`, using `z` (length `d`) as scratch.
+    pub fn sample_into<R: rand::Rng + ?Sized>(&self, rng: &mut R, z: &mut [f64], out: &mut [f64]) {
+        let d = self.mean.len();
+        crate::rng::fill_normal(rng, z);
+        match &self.factor {
+            Factor::Diag(s) => {
+                for i in 0..d {
+                    out[i] = self.mean[i] + s[i] * z[i];
+                }
+            }
+            Factor::Full(a) => {
+                linalg::mat_vec(a, d, d, z, out);
+                for i in 0..d {
+                    out[i] += self.mean[i];
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sample_moments_match() {
+        let g = Gaussian::new(
+            vec![1.0, -2.0],
+            Covariance::Full(vec![2.0, 0.6, 0.6, 0.5]),
+        )
+        .unwrap();
+        let mut rng = crate::rng::stream(3, "test", 0);
+        let k = 200_000;
+        let s = g.sample(k, &mut rng).unwrap();
+        let m0: f64 = s.chunks(2).map(|r| r[0]).sum::<f64>() / k as f64;
+        let m1: f64 = s.chunks(2).map(|r| r[1]).sum::<f64>() / k as f64;
+        let c01: f64 = s.chunks(2).map(|r| (r[0] - m0) * (r[1] - m1)).sum::<f64>() / k as f64;
+        let c00: f64 = s.chunks(2).map(|r| (r[0] - m0).powi(2)).sum::<f64>() / k as f64;
+        assert!((m0 - 1.0).abs() < 0.01 && (m1 + 2.0).abs() < 0.01);
+        assert!((c01 - 0.6).abs() < 0.01 && (c00 - 2.0).abs() < 0.03);
+    }
+
+    #[test]
+    fn rejects_bad_shapes_and_values() {
+        assert!(Gaussian::new(vec![0.0; 2], Covariance::Diag(vec![1.0])).is_err());
+        assert!(Gaussian::new(vec![0.0; 2], Covariance::Diag(vec![1.0, -1.0])).is_err());
+        assert!(Gaussian::new(vec![f64::NAN, 0.0], Covariance::Diag(vec![1.0, 1.0])).is_err());
+        let g = Gaussian::new(vec![0.0; 2], Covariance::Full(vec![1.0, 2.0, 2.0, 1.0])).unwrap();
+        assert!(g.sampler().is_err(), "indefinite covariance must be rejected");
+    }
+}

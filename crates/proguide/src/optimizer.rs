@@ -1,0 +1,660 @@
+//! PRO (paper Algorithm 2, Eqs. 2, 4, 5) and the RWR and RWPO baselines (SPEC §3).
+//!
+//! The loop is small and observable: every iteration produces one
+//! [`IterationRecord`] for an [`Observer`] (the trace, progress bars, plots and
+//! the web UI are all observers). The update is a pure function of the current
+//! state, the samples and their costs ([`weighted_update`]).
+
+use crate::error::{Error, Result};
+use crate::gaussian::{Covariance, Gaussian};
+use crate::objective::CostModel;
+use crate::relevance::{relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace, SkipReason};
+use crate::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Which optimizer to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Algo {
+    /// PRO: Pearson-correlation relevance recomputed every iteration (paper §3).
+    Pro,
+    /// Reward-weighted regression (Peters and Schaal 2007): relevance 1 everywhere.
+    Rwr,
+    /// RWPO (Ewerton et al. 2018): relevance learned once by an inner RWR over
+    /// sigmoid-basis parameters (SPEC §3.2).
+    Rwpo,
+}
+
+impl Algo {
+    /// Name as used on the command line and in result files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Algo::Pro => "pro",
+            Algo::Rwr => "rwr",
+            Algo::Rwpo => "rwpo",
+        }
+    }
+}
+
+/// Optimizer settings (SPEC §3.1 defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct OptimConfig {
+    /// Reward temperature `beta` in `R = exp(-beta o)`.
+    pub beta: f64,
+    /// Samples per objective per iteration `S` (default 100).
+    pub samples: usize,
+    /// Relevance settings (Algorithm 1).
+    pub relevance: RelevanceConfig,
+    /// Maximum number of iterations (default 200).
+    pub max_iterations: usize,
+    /// Convergence threshold `epsilon` on the spread of sampled objective values (default `1e-3`).
+    pub epsilon: f64,
+    /// Number of recent iterations in the convergence window (default 5).
+    pub window: usize,
+    /// Variance floor after Eq. 5 (default `1e-10`).
+    pub var_floor: f64,
+    /// RWR only: learn a full covariance instead of a diagonal one.
+    pub full_covariance: bool,
+    /// Evaluate every objective on the mean after each iteration (for the trace).
+    pub trace_mean: bool,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        OptimConfig {
+            beta: 10.0,
+            samples: 100,
+            relevance: RelevanceConfig::default(),
+            max_iterations: 200,
+            epsilon: 1e-3,
+            window: 5,
+            var_floor: 1e-10,
+            full_covariance: false,
+            trace_mean: true,
+        }
+    }
+}
+
+impl OptimConfig {
+    /// Validate every field; errors name the field.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |v: f64, f: &str| -> Result<()> {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(f, format!("must be a positive number, got {v}")));
+            }
+            Ok(())
+        };
+        pos(self.beta, "beta")?;
+        pos(self.relevance.sigma2, "sigma_rel2")?;
+        pos(self.epsilon, "epsilon")?;
+        pos(self.var_floor, "var_floor")?;
+        if !(self.relevance.z_rel.is_finite() && self.relevance.z_rel >= 0.0) {
+            return Err(Error::invalid(
+                "z_rel",
+                format!("must be a non-negative number, got {}", self.relevance.z_rel),
+            ));
+        }
+        if self.samples < 2 {
+            return Err(Error::invalid("samples", format!("need at least 2, got {}", self.samples)));
+        }
+        if self.relevance.samples < 3 {
+            return Err(Error::invalid(
+                "relevance_samples",
+                format!("need at least 3, got {}", self.relevance.samples),
+            ));
+        }
+        if self.max_iterations == 0 {
+            return Err(Error::invalid("max_iterations", "must be at least 1"));
+        }
+        if self.window == 0 {
+            return Err(Error::invalid("window", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Why the optimizer stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stopped {
+    /// The sampled objective values settled (SPEC §3.1 rule).
+    Converged,
+    /// `max_iterations` reached.
+    MaxIterations,
+}
+
+/// What happened to one objective in one iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectiveStep {
+    /// Objective name.
+    pub name: String,
+    /// Set when the relevance was all zero and the objective was skipped.
+    pub skipped: Option<SkipReason>,
+    /// Mean of the sampled objective values (NaN-free; the relevance samples' mean when skipped).
+    pub mean_sampled: f64,
+    /// Minimum sampled value.
+    pub min_sampled: f64,
+    /// Maximum sampled value.
+    pub max_sampled: f64,
+    /// Relevance used (None when skipped).
+    pub relevance: Option<Vec<f64>>,
+}
+
+/// One iteration's record, given to the [`Observer`].
+#[derive(Debug, Clone)]
+pub struct IterationRecord<'a> {
+    /// Iteration index (0-based).
+    pub iteration: usize,
+    /// Per-objective outcome, in order.
+    pub objectives: &'a [ObjectiveStep],
+    /// Each objective evaluated on the mean after this iteration (empty if `trace_mean` is off).
+    pub mean_objectives: &'a [f64],
+    /// Mean after this iteration.
+    pub mean: &'a [f64],
+    /// Variances after this iteration.
+    pub var: &'a [f64],
+}
+
+/// Receives one record per iteration.
+pub trait Observer {
+    /// Called after every iteration.
+    fn on_iteration(&mut self, record: &IterationRecord<'_>);
+}
+
+/// An observer that does nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {
+    fn on_iteration(&mut self, _: &IterationRecord<'_>) {}
+}
+
+impl<F: FnMut(&IterationRecord<'_>)> Observer for F {
+    fn on_iteration(&mut self, record: &IterationRecord<'_>) {
+        self(record)
+    }
+}
+
+/// One row of the trace kept in [`OptimResult`] (SPEC §7 `result.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TraceRow {
+    /// Iteration index.
+    pub iteration: usize,
+    /// Per objective: the mean sampled value.
+    pub objectives: Vec<(String, f64)>,
+    /// Per objective: the value on the mean trajectory after the iteration.
+    pub mean_trajectory_objectives: Vec<(String, f64)>,
+    /// Names of objectives skipped this iteration.
+    pub skipped: Vec<String>,
+}
+
+/// Result of an optimization.
+#[derive(Debug, Clone)]
+pub struct OptimResult {
+    /// The optimized distribution (diagonal for PRO, RWPO and diagonal RWR).
+    pub distribution: Gaussian,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Why it stopped.
+    pub stopped: Stopped,
+    /// The trace.
+    pub trace: Vec<TraceRow>,
+    /// RWPO: the learned relevance per objective, and the seconds spent learning it.
+    pub rwpo_relevance: Option<(Vec<Vec<f64>>, f64)>,
+    /// The relevance of the last iteration per objective (None when skipped).
+    pub last_relevance: Vec<Option<Vec<f64>>>,
+}
+
+/// Reward weights `exp(-beta (o_i - min_j o_j))` (SPEC §2) into `r`; returns
+/// their sum, or an error naming the objective if no weight is positive and finite.
+pub fn reward_weights(o: &[f64], beta: f64, r: &mut [f64], name: &str) -> Result<f64> {
+    let min = o.iter().cloned().fold(f64::INFINITY, f64::min);
+    if !min.is_finite() {
+        return Err(Error::Numerical(format!(
+            "objective {name:?}: sampled values are not finite (minimum {min})"
+        )));
+    }
+    let mut sum = 0.0;
+    for (ri, oi) in r.iter_mut().zip(o) {
+        let v = (-beta * (oi - min)).exp();
+        *ri = if v.is_finite() { v } else { 0.0 };
+        sum += *ri;
+    }
+    if !(sum > 0.0 && sum.is_finite()) {
+        return Err(Error::Numerical(format!(
+            "objective {name:?}: every reward weight is 0 or not finite"
+        )));
+    }
+    Ok(sum)
+}
+
+/// Eqs. 4 and 5 for a diagonal Gaussian: given samples `w` (row-major `S x dim`),
+/// reward weights `r` (sum `rsum`), the relevance `f` and the state (`mean`,
+/// `var`), update the state in place. The covariance estimate uses the **old**
+/// mean; weights with `f(n) = 0` are copied unchanged. Variances are floored
+/// at `var_floor`.
+pub fn weighted_update(
+    w: &[f64],
+    r: &[f64],
+    rsum: f64,
+    f: &[f64],
+    mean: &mut [f64],
+    var: &mut [f64],
+    var_floor: f64,
+) {
+    let dim = mean.len();
+    for n in 0..dim {
+        if f[n] == 0.0 {
+            continue;
+        }
+        let old = mean[n];
+        let mut m = 0.0;
+        let mut c = 0.0;
+        for (row, ri) in w.chunks_exact(dim).zip(r) {
+            let x = row[n];
+            m += ri * x;
+            c += ri * (x - old) * (x - old);
+        }
+        mean[n] = m / rsum;
+        let cnn = c / rsum;
+        var[n] = ((1.0 - f[n]) * var[n] + f[n] * cnn).max(var_floor);
+    }
+}
+
+/// Convergence window: for each objective, the (min, max) of its sampled values
+/// in the last `window` non-skipped iterations.
+struct Window {
+    per_obj: Vec<std::collections::VecDeque<(f64, f64)>>,
+    window: usize,
+}
+
+impl Window {
+    fn new(k: usize, window: usize) -> Self {
+        Window {
+            per_obj: vec![Default::default(); k],
+            window,
+        }
+    }
+    fn push(&mut self, k: usize, lo: f64, hi: f64) {
+        let q = &mut self.per_obj[k];
+        q.push_back((lo, hi));
+        if q.len() > self.window {
+            q.pop_front();
+        }
+    }
+    /// Converged when every objective that was ever evaluated has `window`
+    /// entries whose overall spread is at most `eps`.
+    fn converged(&self, eps: f64) -> bool {
+        let mut any = false;
+        for q in &self.per_obj {
+            if q.is_empty() {
+                continue;
+            }
+            any = true;
+            if q.len() < self.window {
+                return false;
+            }
+            let lo = q.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+            let hi = q.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+            if hi - lo > eps {
+                return false;
+            }
+        }
+        any
+    }
+}
+
+/// Run an optimizer from `init` on `model`.
+///
+/// `init` may be full (then PRO, RWPO and diagonal RWR use its diagonal) or
+/// diagonal. Random draws come from `rng` only, in a fixed order, so the same
+/// seed gives bit-identical results whatever the number of threads.
+pub fn optimize(
+    model: &dyn CostModel,
+    init: &Gaussian,
+    algo: Algo,
+    cfg: &OptimConfig,
+    rng: &mut Rng,
+    observer: &mut dyn Observer,
+) -> Result<OptimResult> {
+    cfg.validate()?;
+    init.validate()?;
+    let dim = model.dim();
+    if init.dim() != dim {
+        return Err(Error::invalid(
+            "mean",
+            format!("the distribution has {} weights, the objectives expect {dim}", init.dim()),
+        ));
+    }
+    let names = model.objective_names();
+    let k_obj = names.len();
+    if algo == Algo::Rwr && cfg.full_covariance {
+        return optimize_rwr_full(model, init, cfg, rng, observer, &names);
+    }
+    let mut mean = init.mean.clone();
+    let mut var: Vec<f64> = init.variances();
+    if var.iter().all(|&v| v == 0.0) {
+        return Err(Error::invalid(
+            "cov",
+            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
+        ));
+    }
+    let rwpo = if algo == Algo::Rwpo {
+        let t0 = std::time::Instant::now();
+        let rel = crate::rwpo::learn_relevance(model, &mean, &var, cfg, rng)?;
+        Some((rel, t0.elapsed().as_secs_f64()))
+    } else {
+        None
+    };
+    let s = cfg.samples;
+    let mut samples = vec![0.0; s * dim];
+    let mut values = vec![0.0; s];
+    let mut rewards = vec![0.0; s];
+    let mut eval_ws = Vec::new();
+    let mut rel_ws = RelevanceWorkspace::default();
+    let mut z = vec![0.0; dim];
+    let ones = vec![1.0; dim];
+    let mut window = Window::new(k_obj, cfg.window);
+    let mut trace = Vec::new();
+    let mut steps: Vec<ObjectiveStep> = Vec::with_capacity(k_obj);
+    let mut mean_vals = Vec::with_capacity(k_obj);
+    let mut last_relevance = vec![None; k_obj];
+    let mut stopped = Stopped::MaxIterations;
+    let mut iterations = 0;
+    let mut one = [0.0];
+    for it in 0..cfg.max_iterations {
+        steps.clear();
+        for k in 0..k_obj {
+            let f: Vec<f64> = match algo {
+                Algo::Rwr => ones.clone(),
+                Algo::Rwpo => rwpo.as_ref().expect("rwpo relevance").0[k].clone(),
+                Algo::Pro => match relevance_into(model, k, &mean, &cfg.relevance, rng, &mut rel_ws) {
+                    Relevance::Weights(f) => f,
+                    Relevance::Skipped(reason) => {
+                        // Report the relevance samples' objective values.
+                        model.evaluate(k, &mean, &mut one, &mut eval_ws);
+                        steps.push(ObjectiveStep {
+                            name: names[k].clone(),
+                            skipped: Some(reason),
+                            mean_sampled: one[0],
+                            min_sampled: one[0],
+                            max_sampled: one[0],
+                            relevance: None,
+                        });
+                        last_relevance[k] = None;
+                        continue;
+                    }
+                },
+            };
+            if f.iter().all(|&x| x == 0.0) {
+                model.evaluate(k, &mean, &mut one, &mut eval_ws);
+                steps.push(ObjectiveStep {
+                    name: names[k].clone(),
+                    skipped: Some(SkipReason::NoCorrelation),
+                    mean_sampled: one[0],
+                    min_sampled: one[0],
+                    max_sampled: one[0],
+                    relevance: None,
+                });
+                continue;
+            }
+            // Eq. 2: sample from N(mu, diag(sigma^2 f)); weights with f = 0 stay at the mean.
+            let sd: Vec<f64> = var.iter().zip(&f).map(|(v, fi)| (v * fi).sqrt()).collect();
+            for row in samples.chunks_exact_mut(dim) {
+                crate::rng::fill_normal(rng, &mut z);
+                for n in 0..dim {
+                    row[n] = mean[n] + sd[n] * z[n];
+                }
+            }
+            model.evaluate(k, &samples, &mut values, &mut eval_ws);
+            let rsum = reward_weights(&values, cfg.beta, &mut rewards, &names[k])?;
+            weighted_update(&samples, &rewards, rsum, &f, &mut mean, &mut var, cfg.var_floor);
+            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            window.push(k, lo, hi);
+            steps.push(ObjectiveStep {
+                name: names[k].clone(),
+                skipped: None,
+                mean_sampled: values.iter().sum::<f64>() / s as f64,
+                min_sampled: lo,
+                max_sampled: hi,
+                relevance: Some(f.clone()),
+            });
+            last_relevance[k] = Some(f);
+        }
+        iterations = it + 1;
+        record(
+            model, cfg, it, &steps, &mean, &var, &mut mean_vals, &mut eval_ws, &mut trace, observer,
+        );
+        if window.converged(cfg.epsilon) {
+            stopped = Stopped::Converged;
+            break;
+        }
+    }
+    Ok(OptimResult {
+        distribution: Gaussian::new(mean, Covariance::Diag(var))?,
+        iterations,
+        stopped,
+        trace,
+        rwpo_relevance: rwpo,
+        last_relevance,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn record(
+    model: &dyn CostModel,
+    cfg: &OptimConfig,
+    it: usize,
+    steps: &[ObjectiveStep],
+    mean: &[f64],
+    var: &[f64],
+    mean_vals: &mut Vec<f64>,
+    eval_ws: &mut Vec<f64>,
+    trace: &mut Vec<TraceRow>,
+    observer: &mut dyn Observer,
+) {
+    mean_vals.clear();
+    if cfg.trace_mean {
+        let mut one = [0.0];
+        for k in 0..steps.len() {
+            model.evaluate(k, mean, &mut one, eval_ws);
+            mean_vals.push(one[0]);
+        }
+    }
+    trace.push(TraceRow {
+        iteration: it,
+        objectives: steps.iter().map(|s| (s.name.clone(), s.mean_sampled)).collect(),
+        mean_trajectory_objectives: steps
+            .iter()
+            .zip(mean_vals.iter())
+            .map(|(s, v)| (s.name.clone(), *v))
+            .collect(),
+        skipped: steps
+            .iter()
+            .filter(|s| s.skipped.is_some())
+            .map(|s| s.name.clone())
+            .collect(),
+    });
+    observer.on_iteration(&IterationRecord {
+        iteration: it,
+        objectives: steps,
+        mean_objectives: mean_vals,
+        mean,
+        var,
+    });
+}
+
+/// RWR with a full covariance: Eq. 4 with full `C` (old mean), sampling from
+/// the full Gaussian (eigendecomposition, so a rank-deficient `C` is fine).
+/// The diagonal is floored at `var_floor`.
+fn optimize_rwr_full(
+    model: &dyn CostModel,
+    init: &Gaussian,
+    cfg: &OptimConfig,
+    rng: &mut Rng,
+    observer: &mut dyn Observer,
+    names: &[String],
+) -> Result<OptimResult> {
+    let dim = init.dim();
+    let k_obj = names.len();
+    let mut g = Gaussian::new(init.mean.clone(), Covariance::Full(init.full_cov()))?;
+    if g.variances().iter().all(|&v| v == 0.0) {
+        return Err(Error::invalid(
+            "cov",
+            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
+        ));
+    }
+    let s = cfg.samples;
+    let mut samples = vec![0.0; s * dim];
+    let mut values = vec![0.0; s];
+    let mut rewards = vec![0.0; s];
+    let mut eval_ws = Vec::new();
+    let mut z = vec![0.0; dim];
+    let mut window = Window::new(k_obj, cfg.window);
+    let mut trace = Vec::new();
+    let mut steps = Vec::new();
+    let mut mean_vals = Vec::new();
+    let mut stopped = Stopped::MaxIterations;
+    let mut iterations = 0;
+    for it in 0..cfg.max_iterations {
+        steps.clear();
+        for k in 0..k_obj {
+            let sampler = g.sampler()?;
+            for row in samples.chunks_exact_mut(dim) {
+                sampler.sample_into(rng, &mut z, row);
+            }
+            model.evaluate(k, &samples, &mut values, &mut eval_ws);
+            let rsum = reward_weights(&values, cfg.beta, &mut rewards, &names[k])?;
+            let old = g.mean.clone();
+            let mut mean = vec![0.0; dim];
+            for (row, r) in samples.chunks_exact(dim).zip(&rewards) {
+                for n in 0..dim {
+                    mean[n] += r * row[n] / rsum;
+                }
+            }
+            let mut c = vec![0.0; dim * dim];
+            for (row, r) in samples.chunks_exact(dim).zip(&rewards) {
+                for i in 0..dim {
+                    let di = row[i] - old[i];
+                    for j in i..dim {
+                        c[i * dim + j] += r * di * (row[j] - old[j]) / rsum;
+                    }
+                }
+            }
+            for i in 0..dim {
+                for j in 0..i {
+                    c[i * dim + j] = c[j * dim + i];
+                }
+                c[i * dim + i] = c[i * dim + i].max(cfg.var_floor);
+            }
+            g = Gaussian::new(mean, Covariance::Full(c))?;
+            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            window.push(k, lo, hi);
+            steps.push(ObjectiveStep {
+                name: names[k].clone(),
+                skipped: None,
+                mean_sampled: values.iter().sum::<f64>() / s as f64,
+                min_sampled: lo,
+                max_sampled: hi,
+                relevance: None,
+            });
+        }
+        iterations = it + 1;
+        let var = g.variances();
+        record(
+            model, cfg, it, &steps, &g.mean, &var, &mut mean_vals, &mut eval_ws, &mut trace, observer,
+        );
+        if window.converged(cfg.epsilon) {
+            stopped = Stopped::Converged;
+            break;
+        }
+    }
+    Ok(OptimResult {
+        distribution: g,
+        iterations,
+        stopped,
+        trace,
+        rwpo_relevance: None,
+        last_relevance: vec![None; k_obj],
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `o(w) = |w_0 - 2|` on R^2 (the Fig. 3 setting).
+    struct Line;
+    impl CostModel for Line {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn objective_names(&self) -> Vec<String> {
+            vec!["line".into()]
+        }
+        fn evaluate(&self, _k: usize, s: &[f64], out: &mut [f64], _: &mut Vec<f64>) {
+            for (o, w) in out.iter_mut().zip(s.chunks_exact(2)) {
+                *o = (w[0] - 2.0).abs();
+            }
+        }
+    }
+
+    #[test]
+    fn weighted_update_matches_eqs_4_and_5() {
+        let w = [1.0, 10.0, 3.0, 20.0];
+        let r = [1.0, 3.0];
+        let mut mean = vec![0.0, 5.0];
+        let mut var = vec![1.0, 2.0];
+        weighted_update(&w, &r, 4.0, &[0.5, 0.0], &mut mean, &mut var, 1e-10);
+        // mean_0 = (1 + 9) / 4 = 2.5; C_00 = (1 * 1 + 3 * 9) / 4 = 7 (old mean 0)
+        assert!((mean[0] - 2.5).abs() < 1e-15);
+        assert!((var[0] - (0.5 * 1.0 + 0.5 * 7.0)).abs() < 1e-15);
+        // relevance 0: unchanged
+        assert_eq!((mean[1], var[1]), (5.0, 2.0));
+    }
+
+    #[test]
+    fn reward_weights_shift_and_errors() {
+        let mut r = [0.0; 3];
+        let s = reward_weights(&[1000.0, 1001.0, 1002.0], 1.0, &mut r, "o").unwrap();
+        assert!((r[0] - 1.0).abs() < 1e-15 && (r[1] - (-1.0f64).exp()).abs() < 1e-15);
+        assert!((s - (1.0 + (-1.0f64).exp() + (-2.0f64).exp())).abs() < 1e-15);
+        assert!(reward_weights(&[f64::NAN, f64::NAN, 1.0], 1.0, &mut r, "o").is_ok());
+        let e = reward_weights(&[f64::INFINITY; 3], 1.0, &mut r, "via").unwrap_err();
+        assert!(e.to_string().contains("via"));
+    }
+
+    #[test]
+    fn pro_reaches_line_and_is_deterministic() {
+        let init = Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![1.0, 1.0])).unwrap();
+        let cfg = OptimConfig {
+            beta: 10.0,
+            samples: 20,
+            relevance: RelevanceConfig { samples: 100, sigma2: 1e-5, z_rel: 3.0 },
+            max_iterations: 50,
+            ..OptimConfig::default()
+        };
+        let run = || {
+            let mut rng = crate::rng::stream(7, "pro", 0);
+            optimize(&Line, &init, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap()
+        };
+        let a = run();
+        let b = run();
+        assert_eq!(a.distribution, b.distribution);
+        assert!((a.distribution.mean[0] - 2.0).abs() < 0.05, "{:?}", a.distribution.mean);
+        // The irrelevant weight is never touched with the threshold.
+        assert_eq!(a.distribution.mean[1], 0.0);
+        assert_eq!(a.distribution.variances()[1], 1.0);
+    }
+
+    #[test]
+    fn zero_variance_is_rejected() {
+        let init = Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![0.0, 0.0])).unwrap();
+        let mut rng = crate::rng::stream(0, "pro", 0);
+        let e = optimize(&Line, &init, Algo::Pro, &OptimConfig::default(), &mut rng, &mut NoObserver)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--init-var"), "{e}");
+    }
+}

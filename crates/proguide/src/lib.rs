@@ -26,3 +26,4 @@ pub mod tasks;
 pub mod relevance;
 pub mod optimizer;
 pub mod rwpo;
+pub mod experiments;

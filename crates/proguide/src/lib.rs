@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod basis;
+pub mod demonstrator;
 pub mod error;
 pub mod io;
 

@@ -12,6 +12,7 @@ pub mod basis;
 pub mod demonstrator;
 pub mod error;
 pub mod io;
+pub mod tasks;
 
 pub use basis::Basis;
 pub use error::{Error, Result};

@@ -1,0 +1,9 @@
+//! Task geometry and task-specific synthetic demonstration sets (SPEC §8).
+//!
+//! - [`fig4`]: the unit-square "trajectory through a window" task (SPEC §8.1).
+//! - [`particle`]: the point particle and the moving wall with a hole (SPEC §8.3).
+
+pub mod fig4;
+pub mod particle;
+
+pub use particle::{min_signed_distance, ParticleEnv};

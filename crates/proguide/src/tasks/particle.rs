@@ -1,0 +1,605 @@
+//! The point-particle task (SPEC §8.3, paper §5.2): a particle in the world
+//! `[0, 10] x [0, 10]` moves from the fixed [`START`] through the hole of a
+//! vertical wall to a goal.
+//!
+//! An environment `e = (x_c, y_c, x_g, y_g)` ([`ParticleEnv`]) places the wall
+//! `x in [x_c - 1, x_c + 1]` over the full height, except the hole
+//! `y in (y_c - 1, y_c + 1)`, and the goal `g = (x_g, y_g)`.
+
+use crate::demonstrator::Demonstrator;
+use crate::error::{check_finite, Error, Result};
+use rand::{Rng, RngExt};
+use serde::{Deserialize, Serialize};
+
+/// The fixed start position `s` of every particle trajectory.
+pub const START: [f64; 2] = [0.5, 5.0];
+
+/// Half-width of the wall in x (the wall is `x in [x_c - 1, x_c + 1]`).
+pub const WALL_HALF_WIDTH: f64 = 1.0;
+
+/// Half-height of the hole in y (the hole is `y in (y_c - 1, y_c + 1)`).
+pub const HOLE_HALF_HEIGHT: f64 = 1.0;
+
+/// Size of the square world `[0, WORLD] x [0, WORLD]`.
+pub const WORLD: f64 = 10.0;
+
+/// One environment of the particle task: hole center `(xc, yc)` and goal `(xg, yg)`.
+///
+/// The environment vector used by the GP mapping (SPEC §4) is
+/// `[xc, yc, xg, yg]`, in that order ([`ParticleEnv::to_vec`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ParticleEnv {
+    /// x coordinate of the hole center (the wall's center line).
+    pub xc: f64,
+    /// y coordinate of the hole center.
+    pub yc: f64,
+    /// x coordinate of the goal.
+    pub xg: f64,
+    /// y coordinate of the goal.
+    pub yg: f64,
+}
+
+impl ParticleEnv {
+    /// Build from an environment vector `[xc, yc, xg, yg]`.
+    ///
+    /// Errors (field `env`) if the length is not 4 or a value is not finite.
+    /// The values are not required to lie in the sampling ranges of §8.3.
+    pub fn from_slice(e: &[f64]) -> Result<Self> {
+        if e.len() != 4 {
+            return Err(Error::invalid(
+                "env",
+                format!(
+                    "the particle task needs 4 values [xc, yc, xg, yg], got {}",
+                    e.len()
+                ),
+            ));
+        }
+        check_finite("env", e)?;
+        Ok(ParticleEnv {
+            xc: e[0],
+            yc: e[1],
+            xg: e[2],
+            yg: e[3],
+        })
+    }
+
+    /// The environment vector `[xc, yc, xg, yg]`.
+    pub fn to_vec(&self) -> Vec<f64> {
+        vec![self.xc, self.yc, self.xg, self.yg]
+    }
+
+    /// The goal `g = (xg, yg)`.
+    pub fn goal(&self) -> [f64; 2] {
+        [self.xg, self.yg]
+    }
+
+    /// The center of the hole `c = (xc, yc)`.
+    pub fn hole_center(&self) -> [f64; 2] {
+        [self.xc, self.yc]
+    }
+
+    /// Signed distance of `p` to the wall, as in the authors' implementation
+    /// (SPEC §8.3). Positive is free space, negative is inside the wall.
+    ///
+    /// With `x0 = xc - 1`, `x1 = xc + 1`, `ylo = yc - 1`, `yhi = yc + 1`:
+    /// - left of the wall (`x <= x0`): `x0 - x` if `y` is outside the hole's
+    ///   y-range, else the distance to the nearer hole corner `(x0, yc +- 1)`;
+    /// - right of the wall (`x >= x1`): symmetric, `x - x1` or the distance to
+    ///   the nearer corner `(x1, yc +- 1)`;
+    /// - inside the wall's x-range (`x0 < x < x1`): `yhi - y` above the hole,
+    ///   `y - ylo` below it (both negative: the wall boxes extend to infinity
+    ///   in y, so the way out always points at the hole), and
+    ///   `min(yhi - y, y - ylo)` inside the hole (positive).
+    ///
+    /// Equivalently, with `dx = max(x0 - x, x - x1)` and
+    /// `dy = min(y - ylo, yhi - y)`: `sd = sqrt(dx^2 + max(dy, 0)^2)` if
+    /// `dx >= 0`, else `sd = dy`.
+    ///
+    /// The function is continuous everywhere except across the wall's vertical
+    /// faces outside the hole: at `x = x0` (outside the hole) it is 0, just
+    /// inside it jumps to `-(y - yhi)` or `-(ylo - y)`. That is the authors'
+    /// definition and is kept.
+    #[inline]
+    pub fn signed_distance(&self, p: [f64; 2]) -> f64 {
+        let (x, y) = (p[0], p[1]);
+        let dx = (self.xc - WALL_HALF_WIDTH - x).max(x - (self.xc + WALL_HALF_WIDTH));
+        let dy = (y - (self.yc - HOLE_HALF_HEIGHT)).min(self.yc + HOLE_HALF_HEIGHT - y);
+        if dx >= 0.0 {
+            let dyp = dy.max(0.0);
+            (dx * dx + dyp * dyp).sqrt()
+        } else {
+            dy
+        }
+    }
+
+    /// Draw an environment uniformly from the ranges of SPEC §8.3:
+    /// `2 <= xc <= 8`, `1 <= yc <= 9`, `xc + 1.5 <= xg <= 10`, `0 <= yg <= 10`
+    /// (`xg` uniform given `xc`). Consumes four uniform draws, in the order
+    /// `xc, yc, xg, yg`.
+    pub fn sample<R: Rng + ?Sized>(rng: &mut R) -> Self {
+        let xc = rng.random_range(2.0..=8.0);
+        let yc = rng.random_range(1.0..=9.0);
+        let xg = rng.random_range((xc + 1.5)..=WORLD);
+        let yg = rng.random_range(0.0..=WORLD);
+        ParticleEnv { xc, yc, xg, yg }
+    }
+
+    /// The two wall boxes as `(x0, y0, x1, y1)` clipped to the world
+    /// `[0, 10]^2`, for plotting: `[lower box, upper box]`. A box may be
+    /// degenerate (zero height) when the hole touches the world's border.
+    pub fn wall_boxes(&self) -> [[f64; 4]; 2] {
+        let x0 = (self.xc - WALL_HALF_WIDTH).clamp(0.0, WORLD);
+        let x1 = (self.xc + WALL_HALF_WIDTH).clamp(0.0, WORLD);
+        let ylo = (self.yc - HOLE_HALF_HEIGHT).clamp(0.0, WORLD);
+        let yhi = (self.yc + HOLE_HALF_HEIGHT).clamp(0.0, WORLD);
+        [[x0, 0.0, x1, ylo], [x0, yhi, x1, WORLD]]
+    }
+}
+
+/// `a < b ? a : b` without `f64::min`'s NaN handling, so loops vectorize.
+#[inline(always)]
+fn fast_min(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `a > b ? a : b`, see [`fast_min`].
+#[inline(always)]
+fn fast_max(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// Minimum over `t` of [`ParticleEnv::signed_distance`] along a trajectory
+/// given as separate x and y slices (`min_t sd(tau(t))`, the clearance of
+/// SPEC §8.3).
+///
+/// Allocation-free and branch-free in the loop: the squared outside
+/// distances and the inside distances are minimized separately (one `sqrt`
+/// at the end), four lanes at a time. Returns `f64::INFINITY` for an empty
+/// trajectory and NaN if any coordinate is NaN or infinite.
+///
+/// # Panics
+/// If `xs` and `ys` have different lengths.
+#[track_caller]
+pub fn min_signed_distance(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
+    assert_eq!(
+        xs.len(),
+        ys.len(),
+        "min_signed_distance: xs and ys must have the same length"
+    );
+    const L: usize = 4;
+    let x0 = env.xc - WALL_HALF_WIDTH;
+    let x1 = env.xc + WALL_HALF_WIDTH;
+    let ylo = env.yc - HOLE_HALF_HEIGHT;
+    let yhi = env.yc + HOLE_HALF_HEIGHT;
+    let inf = f64::INFINITY;
+    // min of dx^2 + max(dy,0)^2 over points outside the wall's x-range,
+    // min of dy over points inside it, and a NaN guard.
+    let mut out2 = [inf; L];
+    let mut inside = [inf; L];
+    let mut guard = [0.0f64; L];
+    let step = |x: f64, y: f64, out2: &mut f64, inside: &mut f64, guard: &mut f64| {
+        let dx = fast_max(x0 - x, x - x1);
+        let dy = fast_min(y - ylo, yhi - y);
+        let dyp = if dy > 0.0 { dy } else { 0.0 };
+        let d2 = dx * dx + dyp * dyp;
+        let is_out = dx >= 0.0;
+        *out2 = fast_min(if is_out { d2 } else { inf }, *out2);
+        *inside = fast_min(if is_out { inf } else { dy }, *inside);
+        // 0 * v is 0 for finite v and NaN for NaN or infinite v.
+        *guard += 0.0 * x + 0.0 * y;
+    };
+    let xc = xs.chunks_exact(L);
+    let yc = ys.chunks_exact(L);
+    let (xr, yr) = (xc.remainder(), yc.remainder());
+    for (cx, cy) in xc.zip(yc) {
+        for k in 0..L {
+            step(cx[k], cy[k], &mut out2[k], &mut inside[k], &mut guard[k]);
+        }
+    }
+    for (k, (&x, &y)) in xr.iter().zip(yr).enumerate() {
+        step(x, y, &mut out2[k], &mut inside[k], &mut guard[k]);
+    }
+    let mut o = inf;
+    let mut i = inf;
+    let mut g = 0.0;
+    for k in 0..L {
+        o = fast_min(out2[k], o);
+        i = fast_min(inside[k], i);
+        g += guard[k];
+    }
+    fast_min(o.sqrt(), i) + g
+}
+
+/// [`min_signed_distance`] for a trajectory given as points (e.g. a
+/// demonstration from [`particle_demonstrations`]). Not meant for hot loops.
+pub fn min_signed_distance_points(env: &ParticleEnv, points: &[[f64; 2]]) -> f64 {
+    points
+        .iter()
+        .map(|&p| env.signed_distance(p))
+        .fold(f64::INFINITY, |m, v| {
+            if v.is_nan() || m.is_nan() {
+                f64::NAN
+            } else {
+                m.min(v)
+            }
+        })
+}
+
+/// Probability that a simulated demonstration includes the waypoint at the
+/// hole's exit `(xc + 1, yc)` (see [`particle_demonstrations`]).
+pub const EXIT_WAYPOINT_PROBABILITY: f64 = 0.3;
+
+/// The synthetic demonstration set of the particle task (SPEC §8.3, §9):
+/// `n_envs` environments drawn with [`ParticleEnv::sample`] and, for each,
+/// `per_env` demonstrations by [`Demonstrator::particle`].
+///
+/// A demonstration goes from [`START`] through the hole center `(xc, yc)`
+/// to the goal. With probability [`EXIT_WAYPOINT_PROBABILITY`] it also has a
+/// waypoint at the hole's exit `(xc + 1, yc)` after the center. Without
+/// that waypoint, the path from the center goes straight to the goal and cuts
+/// the corner of the 2-wide wall when the goal is far above or below the
+/// hole. Humans make that mistake too, so a good part of the demonstrations
+/// clip the wall (min signed distance < 0). SPEC asks for at least 30 %; the
+/// measured fraction is 0.3 to 0.6 per seed (module tests).
+///
+/// The random draws, in order: the environment, then for each demonstration
+/// the exit-waypoint coin and the demonstrator's draws. Deterministic given
+/// the RNG.
+pub fn particle_demonstrations(
+    rng: &mut impl Rng,
+    n_envs: usize,
+    per_env: usize,
+) -> Vec<(ParticleEnv, Vec<Vec<[f64; 2]>>)> {
+    let demo = Demonstrator::particle();
+    (0..n_envs)
+        .map(|_| {
+            let env = ParticleEnv::sample(rng);
+            let demos = (0..per_env)
+                .map(|_| {
+                    let exit = rng.random_bool(EXIT_WAYPOINT_PROBABILITY);
+                    let c = env.hole_center();
+                    let mut wp = vec![START, c];
+                    if exit {
+                        wp.push([env.xc + WALL_HALF_WIDTH, env.yc]);
+                    }
+                    wp.push(env.goal());
+                    demo.demonstrate(&wp, rng)
+                })
+                .collect();
+            (env, demos)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn clip_fraction(set: &[(ParticleEnv, Vec<Vec<[f64; 2]>>)]) -> f64 {
+        let (mut clipped, mut total) = (0usize, 0usize);
+        for (env, demos) in set {
+            for d in demos {
+                total += 1;
+                if min_signed_distance_points(env, d) < 0.0 {
+                    clipped += 1;
+                }
+            }
+        }
+        clipped as f64 / total as f64
+    }
+
+    const E: ParticleEnv = ParticleEnv {
+        xc: 5.0,
+        yc: 5.0,
+        xg: 8.0,
+        yg: 2.0,
+    };
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() < 1e-12
+    }
+
+    /// SPEC §8.3's definition transcribed case by case (independent of the
+    /// branch-free form in `signed_distance`).
+    fn reference_sd(e: &ParticleEnv, p: [f64; 2]) -> f64 {
+        let (x, y) = (p[0], p[1]);
+        let (x0, x1, ylo, yhi) = (e.xc - 1.0, e.xc + 1.0, e.yc - 1.0, e.yc + 1.0);
+        let in_hole_y = y > ylo && y < yhi;
+        if x <= x0 {
+            if !in_hole_y {
+                x0 - x
+            } else {
+                (x0 - x).hypot(y - ylo).min((x0 - x).hypot(yhi - y))
+            }
+        } else if x >= x1 {
+            if !in_hole_y {
+                x - x1
+            } else {
+                (x - x1).hypot(y - ylo).min((x - x1).hypot(yhi - y))
+            }
+        } else if y >= yhi {
+            yhi - y
+        } else if y <= ylo {
+            y - ylo
+        } else {
+            (yhi - y).min(y - ylo)
+        }
+    }
+
+    #[test]
+    fn signed_distance_hand_computed_values() {
+        // Wall x in [4, 6], hole y in (4, 6).
+        let cases: [([f64; 2], f64); 17] = [
+            // left of the wall, outside the hole's y-range
+            ([1.0, 8.0], 3.0),
+            ([3.0, 0.0], 1.0),
+            ([2.0, 6.0], 2.0),
+            // left, level with the hole: nearer corner (4, 4) or (4, 6)
+            ([1.0, 5.0], 10f64.sqrt()),
+            ([3.5, 5.8], 0.29f64.sqrt()),
+            // right of the wall
+            ([9.0, 7.0], 3.0),
+            ([7.0, 4.5], 1.25f64.sqrt()),
+            ([6.0, 3.0], 0.0),
+            // inside the wall's x-range, above / below the hole (negative)
+            ([5.0, 8.0], -2.0),
+            ([4.5, 6.5], -0.5),
+            ([5.5, 1.0], -3.0),
+            // in the hole (positive)
+            ([5.0, 5.0], 1.0),
+            ([4.2, 5.7], 0.3),
+            ([5.9, 4.25], 0.25),
+            // hole corners
+            ([4.0, 6.0], 0.0),
+            ([6.0, 4.0], 0.0),
+            ([4.0, 5.0], 1.0),
+        ];
+        for (p, want) in cases {
+            let got = E.signed_distance(p);
+            assert!((got - want).abs() < 1e-12, "sd({p:?}) = {got}, want {want}");
+            assert!(close(got, reference_sd(&E, p)));
+        }
+    }
+
+    #[test]
+    fn signed_distance_matches_reference_on_random_points() {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        for _ in 0..200 {
+            let env = ParticleEnv::sample(&mut rng);
+            for _ in 0..100 {
+                let p = [rng.random_range(-1.0..11.0), rng.random_range(-1.0..11.0)];
+                let (a, b) = (env.signed_distance(p), reference_sd(&env, p));
+                assert!(close(a, b), "{env:?} {p:?}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn signed_distance_continuity_and_the_documented_jump() {
+        let eps = 1e-9;
+        let sd = |x: f64, y: f64| E.signed_distance([x, y]);
+        // Across the hole's edges y = 4 and y = 6, at every x (left, inside, right).
+        for x in [1.0, 3.9, 4.0, 4.5, 5.0, 5.99, 6.0, 7.5] {
+            for y in [4.0, 6.0] {
+                assert!(
+                    (sd(x, y - eps) - sd(x, y + eps)).abs() < 1e-6,
+                    "x = {x}, y = {y}"
+                );
+            }
+        }
+        // Across the wall faces inside the hole: both formulas give the hole's margin.
+        for y in [4.3, 5.0, 5.6] {
+            let m = (y - 4.0f64).min(6.0 - y);
+            for x in [4.0, 6.0] {
+                assert!((sd(x - eps, y) - m).abs() < 1e-6);
+                assert!((sd(x + eps, y) - m).abs() < 1e-6);
+            }
+        }
+        // Approaching a wall face outside the hole from free space: sd -> 0, and
+        // the face itself (x = xc - 1 belongs to "left") is 0.
+        assert!(close(sd(4.0, 8.0), 0.0) && close(sd(6.0, 1.0), 0.0));
+        assert!(sd(4.0 - eps, 8.0).abs() < 1e-6);
+        // Just inside, the authors' definition jumps to the vertical depth.
+        assert!((sd(4.0 + eps, 8.0) + 2.0).abs() < 1e-12);
+        assert!((sd(6.0 - eps, 1.0) + 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn min_signed_distance_matches_pointwise_minimum() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for len in 1..14 {
+            for _ in 0..50 {
+                let env = ParticleEnv::sample(&mut rng);
+                let xs: Vec<f64> = (0..len).map(|_| rng.random_range(0.0..10.0)).collect();
+                let ys: Vec<f64> = (0..len).map(|_| rng.random_range(0.0..10.0)).collect();
+                let want = xs
+                    .iter()
+                    .zip(&ys)
+                    .map(|(&x, &y)| reference_sd(&env, [x, y]))
+                    .fold(f64::INFINITY, f64::min);
+                let got = min_signed_distance(&env, &xs, &ys);
+                assert!((got - want).abs() < 1e-12, "len {len}: {got} vs {want}");
+            }
+        }
+        // Hand-computed: a straight line y = 8 from x = 0 to 10 crosses the upper
+        // box; the deepest sample is at depth 8 - 6 = 2.
+        let xs: Vec<f64> = (0..=100).map(|i| i as f64 / 10.0).collect();
+        let ys = vec![8.0; xs.len()];
+        assert!(close(min_signed_distance(&E, &xs, &ys), -2.0));
+        // Through the hole center on y = 5: the closest approach is 1 (in the hole).
+        let ys = vec![5.0; xs.len()];
+        assert!(close(min_signed_distance(&E, &xs, &ys), 1.0));
+        assert_eq!(min_signed_distance(&E, &[], &[]), f64::INFINITY);
+        assert!(min_signed_distance(&E, &[1.0, f64::NAN, 2.0], &[5.0; 3]).is_nan());
+        assert!(min_signed_distance(&E, &[1.0; 5], &[5.0, 5.0, 5.0, 5.0, f64::INFINITY]).is_nan());
+        assert!(close(
+            min_signed_distance_points(&E, &[[1.0, 8.0], [5.0, 8.0]]),
+            -2.0
+        ));
+    }
+
+    #[test]
+    #[should_panic(expected = "same length")]
+    fn min_signed_distance_rejects_ragged_input() {
+        min_signed_distance(&E, &[1.0, 2.0], &[1.0]);
+    }
+
+    #[test]
+    fn sample_respects_ranges() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let envs: Vec<ParticleEnv> = (0..10_000).map(|_| ParticleEnv::sample(&mut rng)).collect();
+        for e in &envs {
+            assert!((2.0..=8.0).contains(&e.xc), "{e:?}");
+            assert!((1.0..=9.0).contains(&e.yc), "{e:?}");
+            assert!(e.xg >= e.xc + 1.5 && e.xg <= 10.0, "{e:?}");
+            assert!((0.0..=10.0).contains(&e.yg), "{e:?}");
+        }
+        let stat = |f: fn(&ParticleEnv) -> f64| {
+            let v: Vec<f64> = envs.iter().map(f).collect();
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            (lo, mean, hi)
+        };
+        // Uniform: the extremes reach the bounds and the means are the midpoints.
+        let (lo, mean, hi) = stat(|e| e.xc);
+        assert!(
+            lo < 2.01 && hi > 7.99 && (mean - 5.0).abs() < 0.05,
+            "xc {lo} {mean} {hi}"
+        );
+        let (lo, mean, hi) = stat(|e| e.yc);
+        assert!(
+            lo < 1.01 && hi > 8.99 && (mean - 5.0).abs() < 0.07,
+            "yc {lo} {mean} {hi}"
+        );
+        let (lo, mean, hi) = stat(|e| e.yg);
+        assert!(
+            lo < 0.01 && hi > 9.99 && (mean - 5.0).abs() < 0.09,
+            "yg {lo} {mean} {hi}"
+        );
+        // xg is uniform on [xc + 1.5, 10] given xc: its relative position in
+        // that interval is U(0, 1) (mean 0.5, standard error 0.003 here).
+        let (lo, mean, hi) = stat(|e| (e.xg - e.xc - 1.5) / (8.5 - e.xc));
+        assert!(
+            lo < 0.001 && hi > 0.999 && (mean - 0.5).abs() < 0.015,
+            "xg {lo} {mean} {hi}"
+        );
+        let (_, _, hi) = stat(|e| e.xg);
+        assert!(hi > 9.99);
+        let (lo, _, _) = stat(|e| e.xg - e.xc);
+        assert!(lo < 1.51);
+    }
+
+    #[test]
+    fn from_slice_validates_and_round_trips() {
+        let e = ParticleEnv::from_slice(&[3.0, 4.0, 7.0, 1.0]).unwrap();
+        assert_eq!(
+            e,
+            ParticleEnv {
+                xc: 3.0,
+                yc: 4.0,
+                xg: 7.0,
+                yg: 1.0
+            }
+        );
+        assert_eq!(e.to_vec(), vec![3.0, 4.0, 7.0, 1.0]);
+        assert_eq!(e.goal(), [7.0, 1.0]);
+        assert_eq!(e.hole_center(), [3.0, 4.0]);
+        for bad in [
+            &[1.0, 2.0, 3.0][..],
+            &[1.0, 2.0, 3.0, 4.0, 5.0][..],
+            &[][..],
+        ] {
+            let msg = ParticleEnv::from_slice(bad).unwrap_err().to_string();
+            assert!(msg.starts_with("env:") && msg.contains("4 values"), "{msg}");
+            assert!(msg.contains(&format!("got {}", bad.len())), "{msg}");
+        }
+        let msg = ParticleEnv::from_slice(&[1.0, f64::NAN, 3.0, 4.0])
+            .unwrap_err()
+            .to_string();
+        assert!(msg.starts_with("env:") && msg.contains("index 1"), "{msg}");
+        assert!(ParticleEnv::from_slice(&[1.0, 2.0, f64::INFINITY, 4.0]).is_err());
+    }
+
+    #[test]
+    fn wall_boxes_are_clipped_to_the_world() {
+        assert_eq!(
+            E.wall_boxes(),
+            [[4.0, 0.0, 6.0, 4.0], [4.0, 6.0, 6.0, 10.0]]
+        );
+        let low = ParticleEnv {
+            xc: 2.0,
+            yc: 1.0,
+            xg: 5.0,
+            yg: 5.0,
+        };
+        assert_eq!(
+            low.wall_boxes(),
+            [[1.0, 0.0, 3.0, 0.0], [1.0, 2.0, 3.0, 10.0]]
+        );
+        let odd = ParticleEnv {
+            xc: 9.5,
+            yc: 9.5,
+            xg: 10.0,
+            yg: 5.0,
+        };
+        assert_eq!(
+            odd.wall_boxes(),
+            [[8.5, 0.0, 10.0, 8.5], [8.5, 10.0, 10.0, 10.0]]
+        );
+        // Points inside a box have negative signed distance, its center included.
+        for b in E.wall_boxes() {
+            let c = [(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0];
+            assert!(E.signed_distance(c) < 0.0);
+        }
+    }
+
+    #[test]
+    fn particle_demos_clip_often_and_start_and_end_near_targets() {
+        for seed in 0..5 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let set = particle_demonstrations(&mut rng, 30, 3);
+            assert_eq!(set.len(), 30);
+            for (env, demos) in &set {
+                assert_eq!(demos.len(), 3);
+                for d in demos {
+                    assert!((80..=300).contains(&d.len()));
+                    let s = d[0];
+                    let e = d[d.len() - 1];
+                    let g = env.goal();
+                    assert!(
+                        (s[0] - START[0]).hypot(s[1] - START[1]) < 0.5,
+                        "start {s:?}"
+                    );
+                    assert!(
+                        (e[0] - g[0]).hypot(e[1] - g[1]) < 0.5,
+                        "end {e:?} goal {g:?}"
+                    );
+                }
+            }
+            let f = clip_fraction(&set);
+            assert!(f >= 0.3, "seed {seed}: clip fraction {f}");
+            // Imperfect, not hopeless: most demonstrations get through.
+            assert!(f <= 0.65, "seed {seed}: clip fraction {f}");
+        }
+    }
+
+    #[test]
+    fn particle_demos_are_deterministic() {
+        let a = particle_demonstrations(&mut ChaCha8Rng::seed_from_u64(1), 4, 3);
+        let b = particle_demonstrations(&mut ChaCha8Rng::seed_from_u64(1), 4, 3);
+        assert_eq!(a, b);
+        let c = particle_demonstrations(&mut ChaCha8Rng::seed_from_u64(2), 4, 3);
+        assert_ne!(a[0].0, c[0].0);
+    }
+}

@@ -160,10 +160,12 @@ fn fast_max(a: f64, b: f64) -> f64 {
 /// given as separate x and y slices (`min_t sd(tau(t))`, the clearance of
 /// SPEC §8.3).
 ///
-/// Allocation-free and branch-free in the loop: the squared outside
-/// distances and the inside distances are minimized separately (one `sqrt`
-/// at the end), four lanes at a time. Returns `f64::INFINITY` for an empty
-/// trajectory and NaN if any coordinate is NaN or infinite.
+/// Allocation-free and branch-free in the loop. Each point gets the
+/// monotone key `sd * |sd|` (`dx^2 + max(dy, 0)^2` outside the wall's
+/// x-range, `dy |dy|` inside it), so the loop needs no `sqrt`. The keys are
+/// minimized eight lanes at a time and converted back with one `sqrt` at the
+/// end. Returns `f64::INFINITY` for an empty trajectory and NaN if any
+/// coordinate is NaN or infinite.
 ///
 /// # Panics
 /// If `xs` and `ys` have different lengths.
@@ -174,48 +176,49 @@ pub fn min_signed_distance(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
         ys.len(),
         "min_signed_distance: xs and ys must have the same length"
     );
-    const L: usize = 4;
+    const L: usize = 8;
     let x0 = env.xc - WALL_HALF_WIDTH;
     let x1 = env.xc + WALL_HALF_WIDTH;
     let ylo = env.yc - HOLE_HALF_HEIGHT;
     let yhi = env.yc + HOLE_HALF_HEIGHT;
-    let inf = f64::INFINITY;
-    // min of dx^2 + max(dy,0)^2 over points outside the wall's x-range,
-    // min of dy over points inside it, and a NaN guard.
-    let mut out2 = [inf; L];
-    let mut inside = [inf; L];
-    let mut guard = [0.0f64; L];
-    let step = |x: f64, y: f64, out2: &mut f64, inside: &mut f64, guard: &mut f64| {
+    #[inline(always)]
+    fn key(x: f64, y: f64, x0: f64, x1: f64, ylo: f64, yhi: f64) -> f64 {
         let dx = fast_max(x0 - x, x - x1);
         let dy = fast_min(y - ylo, yhi - y);
-        let dyp = if dy > 0.0 { dy } else { 0.0 };
-        let d2 = dx * dx + dyp * dyp;
-        let is_out = dx >= 0.0;
-        *out2 = fast_min(if is_out { d2 } else { inf }, *out2);
-        *inside = fast_min(if is_out { inf } else { dy }, *inside);
-        // 0 * v is 0 for finite v and NaN for NaN or infinite v.
-        *guard += 0.0 * x + 0.0 * y;
-    };
+        let dyp = fast_max(dy, 0.0);
+        let out = dx * dx + dyp * dyp;
+        let inside = dy * dy.abs();
+        if dx >= 0.0 {
+            out
+        } else {
+            inside
+        }
+    }
+    let mut acc = [f64::INFINITY; L];
+    // 0 * v is 0 for finite v and NaN for NaN or infinite v: the guard sum
+    // makes the result NaN for bad input (the minimum alone would skip NaN).
+    let mut guard = [0.0f64; L];
     let xc = xs.chunks_exact(L);
     let yc = ys.chunks_exact(L);
     let (xr, yr) = (xc.remainder(), yc.remainder());
     for (cx, cy) in xc.zip(yc) {
         for k in 0..L {
-            step(cx[k], cy[k], &mut out2[k], &mut inside[k], &mut guard[k]);
+            acc[k] = fast_min(key(cx[k], cy[k], x0, x1, ylo, yhi), acc[k]);
+            guard[k] += 0.0 * cx[k] + 0.0 * cy[k];
         }
     }
     for (k, (&x, &y)) in xr.iter().zip(yr).enumerate() {
-        step(x, y, &mut out2[k], &mut inside[k], &mut guard[k]);
+        acc[k] = fast_min(key(x, y, x0, x1, ylo, yhi), acc[k]);
+        guard[k] += 0.0 * x + 0.0 * y;
     }
-    let mut o = inf;
-    let mut i = inf;
-    let mut g = 0.0;
-    for k in 0..L {
-        o = fast_min(out2[k], o);
-        i = fast_min(inside[k], i);
-        g += guard[k];
+    let m = acc.iter().fold(f64::INFINITY, |m, &k| fast_min(k, m)) + guard.iter().sum::<f64>();
+    if m.is_nan() {
+        f64::NAN
+    } else if m >= 0.0 {
+        m.sqrt()
+    } else {
+        -(-m).sqrt()
     }
-    fast_min(o.sqrt(), i) + g
 }
 
 /// [`min_signed_distance`] for a trajectory given as points (e.g. a

@@ -19,7 +19,7 @@ pub const FIG4_MISS_MIN: f64 = 0.08;
 pub const FIG4_MISS_MAX: f64 = 0.2;
 
 /// Attempts per demonstration before [`fig4_demonstrations`] gives up
-/// (about 3 in 4 attempts succeed, so this is never reached in practice).
+/// (most attempts succeed, so this is never reached in practice).
 const MAX_ATTEMPTS: usize = 10_000;
 
 /// The y values at which the polyline `demo` crosses the line `x = 0.5`,
@@ -58,7 +58,7 @@ pub fn crosses_in_band(demo: &[[f64; 2]]) -> bool {
 ///
 /// # Panics
 /// If a demonstration fails the check 10 000 times in a row (it does not:
-/// about 3 in 4 attempts pass).
+/// most attempts pass).
 pub fn fig4_demonstrations(seed_rng: &mut impl Rng, n: usize) -> Vec<Vec<[f64; 2]>> {
     let demo = Demonstrator::unit_square();
     (0..n)

@@ -251,7 +251,8 @@ pub const EXIT_WAYPOINT_PROBABILITY: f64 = 0.3;
 /// the corner of the 2-wide wall when the goal is far above or below the
 /// hole. Humans make that mistake too, so a good part of the demonstrations
 /// clip the wall (min signed distance < 0). SPEC asks for at least 30 %; the
-/// measured fraction is 0.3 to 0.6 per seed (module tests).
+/// measured fraction for 30 x 3 demonstrations is 0.34 to 0.49 for seeds
+/// 0..10 (`examples/particle_demos.rs`; the tests check seeds 0..5).
 ///
 /// The random draws, in order: the environment, then for each demonstration
 /// the exit-waypoint coin and the demonstrator's draws. Deterministic given

@@ -165,11 +165,7 @@ mod tests {
 
     #[test]
     fn sample_moments_match() {
-        let g = Gaussian::new(
-            vec![1.0, -2.0],
-            Covariance::Full(vec![2.0, 0.6, 0.6, 0.5]),
-        )
-        .unwrap();
+        let g = Gaussian::new(vec![1.0, -2.0], Covariance::Full(vec![2.0, 0.6, 0.6, 0.5])).unwrap();
         let mut rng = crate::rng::stream(3, "test", 0);
         let k = 200_000;
         let s = g.sample(k, &mut rng).unwrap();
@@ -187,6 +183,9 @@ mod tests {
         assert!(Gaussian::new(vec![0.0; 2], Covariance::Diag(vec![1.0, -1.0])).is_err());
         assert!(Gaussian::new(vec![f64::NAN, 0.0], Covariance::Diag(vec![1.0, 1.0])).is_err());
         let g = Gaussian::new(vec![0.0; 2], Covariance::Full(vec![1.0, 2.0, 2.0, 1.0])).unwrap();
-        assert!(g.sampler().is_err(), "indefinite covariance must be rejected");
+        assert!(
+            g.sampler().is_err(),
+            "indefinite covariance must be rejected"
+        );
     }
 }

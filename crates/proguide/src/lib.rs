@@ -9,21 +9,23 @@
 #![warn(missing_docs)]
 
 pub mod basis;
+pub mod demonstrator;
 pub mod error;
+pub mod experiments;
+pub mod gaussian;
 pub mod io;
+pub mod linalg;
+pub mod objective;
+pub mod optimizer;
+pub mod promp;
+pub mod relevance;
+pub mod rng;
+pub mod rwpo;
+pub mod tasks;
 
 pub use basis::Basis;
 pub use error::{Error, Result};
-pub mod gaussian;
-pub mod linalg;
-pub mod promp;
-pub mod rng;
-
 pub use gaussian::{Covariance, Gaussian};
+pub use objective::{CostModel, Kind, Objective, TrajectoryCost};
+pub use optimizer::{optimize, Algo, OptimConfig, OptimResult};
 pub use promp::{Demo, FitConfig, ProMp};
-pub mod objective;
-pub mod tasks;
-pub mod relevance;
-pub mod optimizer;
-pub mod rwpo;
-pub mod experiments;

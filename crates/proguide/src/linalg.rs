@@ -27,9 +27,9 @@ pub(crate) fn to_row_major(m: MatRef<'_, f64>) -> Vec<f64> {
 /// by Cholesky. Errors with `what` in the message if `A` is not positive definite.
 pub fn spd_solve(a: &[f64], n: usize, b: &[f64], k: usize, what: &str) -> Result<Vec<f64>> {
     let am = view(a, n, n).to_owned();
-    let llt = am.llt(Side::Lower).map_err(|_| {
-        Error::Numerical(format!("{what}: matrix is not positive definite"))
-    })?;
+    let llt = am
+        .llt(Side::Lower)
+        .map_err(|_| Error::Numerical(format!("{what}: matrix is not positive definite")))?;
     let bm = view(b, n, k).to_owned();
     let x = faer::linalg::solvers::Solve::solve(&llt, &bm);
     Ok(to_row_major(x.as_ref()))

@@ -143,11 +143,18 @@ impl Kind {
             }
             Kind::Walls { .. } => {
                 if dofs < 2 {
-                    return Err(Error::invalid(field, "walls needs a 2-D trajectory (DoFs 0 and 1)"));
+                    return Err(Error::invalid(
+                        field,
+                        "walls needs a 2-D trajectory (DoFs 0 and 1)",
+                    ));
                 }
                 Ok(())
             }
-            Kind::Clearance { point, clip, dofs: ds } => {
+            Kind::Clearance {
+                point,
+                clip,
+                dofs: ds,
+            } => {
                 check_dofs(ds)?;
                 if !(clip.is_finite() && *clip > 0.0) {
                     return Err(Error::invalid(
@@ -351,8 +358,8 @@ impl Objective {
                         let i0 = (u.floor() as usize).min(steps - 2);
                         let a = u - i0 as f64;
                         for d in 0..dofs {
-                            planes[d * stride + extra] = (1.0 - a) * traj[i0 * dofs + d]
-                                + a * traj[(i0 + 1) * dofs + d];
+                            planes[d * stride + extra] =
+                                (1.0 - a) * traj[i0 * dofs + d] + a * traj[(i0 + 1) * dofs + d];
                         }
                         extra += 1;
                         extra - 1
@@ -454,7 +461,12 @@ pub struct TrajectoryCost {
 
 impl TrajectoryCost {
     /// Compile objectives for a basis, number of steps and DoFs (validates them).
-    pub fn new(basis: &Basis, steps: usize, dofs: usize, objectives: Vec<Objective>) -> Result<Self> {
+    pub fn new(
+        basis: &Basis,
+        steps: usize,
+        dofs: usize,
+        objectives: Vec<Objective>,
+    ) -> Result<Self> {
         if objectives.is_empty() {
             return Err(Error::invalid("objective", "no objectives given"));
         }
@@ -473,7 +485,9 @@ impl TrajectoryCost {
                     ));
                 }
             }
-            let kinds: Vec<&Kind> = std::iter::once(&o.kind).chain(o.add.iter().map(|t| &t.kind)).collect();
+            let kinds: Vec<&Kind> = std::iter::once(&o.kind)
+                .chain(o.add.iter().map(|t| &t.kind))
+                .collect();
             let needs_full = kinds.iter().any(|k| k.single_phase().is_none());
             let mut design = if needs_full { grid.clone() } else { Vec::new() };
             let full = if needs_full { steps } else { 0 };
@@ -699,7 +713,10 @@ pub fn objectives_from_specs(specs: &[ObjectiveSpec]) -> Result<Vec<Objective>> 
         for (j, a) in s.add.iter().enumerate() {
             let f = format!("{field}.add[{j}]");
             if !a.add.is_empty() {
-                return Err(Error::invalid(f, "additive terms cannot have terms of their own"));
+                return Err(Error::invalid(
+                    f,
+                    "additive terms cannot have terms of their own",
+                ));
             }
             let weight = a.weight.ok_or_else(|| {
                 Error::invalid(format!("{f}.weight"), "an additive term needs a `weight`")
@@ -731,10 +748,25 @@ mod tests {
     fn single_trajectory_values() {
         let tr = straight(11);
         let o = |k: Kind| Objective::new(k).eval_trajectory(&tr, 2);
-        assert!((o(Kind::Start { point: vec![0.0, 1.0] }) - 1.0).abs() < 1e-12);
-        assert!((o(Kind::End { point: vec![1.0, 2.0] })).abs() < 1e-12);
+        assert!(
+            (o(Kind::Start {
+                point: vec![0.0, 1.0]
+            }) - 1.0)
+                .abs()
+                < 1e-12
+        );
+        assert!(
+            (o(Kind::End {
+                point: vec![1.0, 2.0]
+            }))
+            .abs()
+                < 1e-12
+        );
         // Closest grid point to (0.5, 0) on the line (z, 2z): min over grid.
-        let via = o(Kind::Via { point: vec![0.5, 0.0], dofs: None });
+        let via = o(Kind::Via {
+            point: vec![0.5, 0.0],
+            dofs: None,
+        });
         let best = (0..11)
             .map(|t| {
                 let z = t as f64 / 10.0;
@@ -742,18 +774,35 @@ mod tests {
             })
             .fold(f64::INFINITY, f64::min);
         assert!((via - best).abs() < 1e-12);
-        let via_y = o(Kind::Via { point: vec![1.0], dofs: Some(vec![1]) });
+        let via_y = o(Kind::Via {
+            point: vec![1.0],
+            dofs: Some(vec![1]),
+        });
         assert!(via_y.abs() < 1e-12); // y = 1 at z = 0.5, a grid point
         let len = o(Kind::Length { dofs: None });
         assert!((len - 5f64.sqrt()).abs() < 1e-12);
         assert!(o(Kind::Jerk { dofs: None }).abs() < 1e-12);
-        let d = o(Kind::DirectPath { from: vec![0.0, 0.0], to: vec![1.0, 2.0] });
+        let d = o(Kind::DirectPath {
+            from: vec![0.0, 0.0],
+            to: vec![1.0, 2.0],
+        });
         assert!(d.abs() < 1e-12);
-        let c = o(Kind::Clearance { point: vec![0.0, 0.0], clip: 0.2, dofs: vec![0, 1] });
+        let c = o(Kind::Clearance {
+            point: vec![0.0, 0.0],
+            clip: 0.2,
+            dofs: vec![0, 1],
+        });
         assert!((c - 0.0).abs() < 1e-12); // passes through the point: -0
-        let c2 = o(Kind::Clearance { point: vec![5.0, 5.0], clip: 0.2, dofs: vec![0, 1] });
+        let c2 = o(Kind::Clearance {
+            point: vec![5.0, 5.0],
+            clip: 0.2,
+            dofs: vec![0, 1],
+        });
         assert!((c2 + 0.2).abs() < 1e-12); // far away: clipped
-        let va = o(Kind::ViaAt { point: vec![0.25, 0.5], phase: 0.25 });
+        let va = o(Kind::ViaAt {
+            point: vec![0.25, 0.5],
+            phase: 0.25,
+        });
         assert!(va.abs() < 1e-12); // interpolated between grid steps
     }
 
@@ -770,15 +819,32 @@ mod tests {
         let basis = Basis::new(6, None).unwrap();
         let steps = 30;
         let objs = objectives_from_specs(&[
-            ObjectiveSpec { kind: "start".into(), point: Some(vec![0.1, 0.2]), ..Default::default() },
+            ObjectiveSpec {
+                kind: "start".into(),
+                point: Some(vec![0.1, 0.2]),
+                ..Default::default()
+            },
             ObjectiveSpec {
                 kind: "via".into(),
                 point: Some(vec![0.5, 0.5]),
-                add: vec![ObjectiveSpec { kind: "length".into(), weight: Some(0.1), ..Default::default() }],
+                add: vec![ObjectiveSpec {
+                    kind: "length".into(),
+                    weight: Some(0.1),
+                    ..Default::default()
+                }],
                 ..Default::default()
             },
-            ObjectiveSpec { kind: "via_at".into(), point: Some(vec![0.3, 0.3]), phase: Some(0.37), ..Default::default() },
-            ObjectiveSpec { kind: "end".into(), point: Some(vec![0.9, 0.9]), ..Default::default() },
+            ObjectiveSpec {
+                kind: "via_at".into(),
+                point: Some(vec![0.3, 0.3]),
+                phase: Some(0.37),
+                ..Default::default()
+            },
+            ObjectiveSpec {
+                kind: "end".into(),
+                point: Some(vec![0.9, 0.9]),
+                ..Default::default()
+            },
         ])
         .unwrap();
         let cost = TrajectoryCost::new(&basis, steps, 2, objs.clone()).unwrap();
@@ -792,7 +858,13 @@ mod tests {
             let mut out = vec![0.0; s];
             cost.evaluate(k, &w, &mut out, &mut ws);
             for i in 0..s {
-                let tr = crate::promp::trajectory_from_design(&phi, steps, 6, 2, &w[i * 12..(i + 1) * 12]);
+                let tr = crate::promp::trajectory_from_design(
+                    &phi,
+                    steps,
+                    6,
+                    2,
+                    &w[i * 12..(i + 1) * 12],
+                );
                 let single = if k == 2 {
                     // via_at at an off-grid phase: exact basis evaluation.
                     let a = basis.activations(0.37);
@@ -802,20 +874,33 @@ mod tests {
                 } else {
                     o.eval_trajectory(&tr, 2)
                 };
-                assert!((out[i] - single).abs() < 1e-12, "objective {k} sample {i}: {} vs {single}", out[i]);
+                assert!(
+                    (out[i] - single).abs() < 1e-12,
+                    "objective {k} sample {i}: {} vs {single}",
+                    out[i]
+                );
             }
         }
     }
 
     #[test]
     fn spec_errors_name_the_field() {
-        let e = objectives_from_specs(&[ObjectiveSpec { kind: "teleport".into(), ..Default::default() }])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("objective[0].kind") && e.contains("teleport"), "{e}");
-        let e = objectives_from_specs(&[ObjectiveSpec { kind: "start".into(), ..Default::default() }])
-            .unwrap_err()
-            .to_string();
+        let e = objectives_from_specs(&[ObjectiveSpec {
+            kind: "teleport".into(),
+            ..Default::default()
+        }])
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("objective[0].kind") && e.contains("teleport"),
+            "{e}"
+        );
+        let e = objectives_from_specs(&[ObjectiveSpec {
+            kind: "start".into(),
+            ..Default::default()
+        }])
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("objective[0].point"), "{e}");
         let objs = objectives_from_specs(&[ObjectiveSpec {
             kind: "start".into(),
@@ -824,12 +909,18 @@ mod tests {
         }])
         .unwrap();
         let basis = Basis::new(4, None).unwrap();
-        let e = TrajectoryCost::new(&basis, 10, 2, objs).unwrap_err().to_string();
+        let e = TrajectoryCost::new(&basis, 10, 2, objs)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("point") && e.contains("expected 2"), "{e}");
         let neg = objectives_from_specs(&[ObjectiveSpec {
             kind: "start".into(),
             point: Some(vec![0.0, 0.0]),
-            add: vec![ObjectiveSpec { kind: "length".into(), weight: Some(-1.0), ..Default::default() }],
+            add: vec![ObjectiveSpec {
+                kind: "length".into(),
+                weight: Some(-1.0),
+                ..Default::default()
+            }],
             ..Default::default()
         }])
         .unwrap();
@@ -839,9 +930,21 @@ mod tests {
     #[test]
     fn repeated_kinds_get_numbered_names() {
         let objs = objectives_from_specs(&[
-            ObjectiveSpec { kind: "via".into(), point: Some(vec![0.0, 0.0]), ..Default::default() },
-            ObjectiveSpec { kind: "via".into(), point: Some(vec![1.0, 0.0]), ..Default::default() },
-            ObjectiveSpec { kind: "end".into(), point: Some(vec![1.0, 1.0]), ..Default::default() },
+            ObjectiveSpec {
+                kind: "via".into(),
+                point: Some(vec![0.0, 0.0]),
+                ..Default::default()
+            },
+            ObjectiveSpec {
+                kind: "via".into(),
+                point: Some(vec![1.0, 0.0]),
+                ..Default::default()
+            },
+            ObjectiveSpec {
+                kind: "end".into(),
+                point: Some(vec![1.0, 1.0]),
+                ..Default::default()
+            },
         ])
         .unwrap();
         let names: Vec<_> = objs.iter().map(|o| o.name.as_str()).collect();

@@ -8,7 +8,9 @@
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::objective::CostModel;
-use crate::relevance::{relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace, SkipReason};
+use crate::relevance::{
+    relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace, SkipReason,
+};
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -81,7 +83,10 @@ impl OptimConfig {
     pub fn validate(&self) -> Result<()> {
         let pos = |v: f64, f: &str| -> Result<()> {
             if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(f, format!("must be a positive number, got {v}")));
+                return Err(Error::invalid(
+                    f,
+                    format!("must be a positive number, got {v}"),
+                ));
             }
             Ok(())
         };
@@ -92,11 +97,17 @@ impl OptimConfig {
         if !(self.relevance.z_rel.is_finite() && self.relevance.z_rel >= 0.0) {
             return Err(Error::invalid(
                 "z_rel",
-                format!("must be a non-negative number, got {}", self.relevance.z_rel),
+                format!(
+                    "must be a non-negative number, got {}",
+                    self.relevance.z_rel
+                ),
             ));
         }
         if self.samples < 2 {
-            return Err(Error::invalid("samples", format!("need at least 2, got {}", self.samples)));
+            return Err(Error::invalid(
+                "samples",
+                format!("need at least 2, got {}", self.samples),
+            ));
         }
         if self.relevance.samples < 3 {
             return Err(Error::invalid(
@@ -322,7 +333,10 @@ pub fn optimize(
     if init.dim() != dim {
         return Err(Error::invalid(
             "mean",
-            format!("the distribution has {} weights, the objectives expect {dim}", init.dim()),
+            format!(
+                "the distribution has {} weights, the objectives expect {dim}",
+                init.dim()
+            ),
         ));
     }
     let names = model.objective_names();
@@ -367,23 +381,25 @@ pub fn optimize(
             let f: Vec<f64> = match algo {
                 Algo::Rwr => ones.clone(),
                 Algo::Rwpo => rwpo.as_ref().expect("rwpo relevance").0[k].clone(),
-                Algo::Pro => match relevance_into(model, k, &mean, &cfg.relevance, rng, &mut rel_ws) {
-                    Relevance::Weights(f) => f,
-                    Relevance::Skipped(reason) => {
-                        // Report the relevance samples' objective values.
-                        model.evaluate(k, &mean, &mut one, &mut eval_ws);
-                        steps.push(ObjectiveStep {
-                            name: names[k].clone(),
-                            skipped: Some(reason),
-                            mean_sampled: one[0],
-                            min_sampled: one[0],
-                            max_sampled: one[0],
-                            relevance: None,
-                        });
-                        last_relevance[k] = None;
-                        continue;
+                Algo::Pro => {
+                    match relevance_into(model, k, &mean, &cfg.relevance, rng, &mut rel_ws) {
+                        Relevance::Weights(f) => f,
+                        Relevance::Skipped(reason) => {
+                            // Report the relevance samples' objective values.
+                            model.evaluate(k, &mean, &mut one, &mut eval_ws);
+                            steps.push(ObjectiveStep {
+                                name: names[k].clone(),
+                                skipped: Some(reason),
+                                mean_sampled: one[0],
+                                min_sampled: one[0],
+                                max_sampled: one[0],
+                                relevance: None,
+                            });
+                            last_relevance[k] = None;
+                            continue;
+                        }
                     }
-                },
+                }
             };
             if f.iter().all(|&x| x == 0.0) {
                 model.evaluate(k, &mean, &mut one, &mut eval_ws);
@@ -407,7 +423,15 @@ pub fn optimize(
             }
             model.evaluate(k, &samples, &mut values, &mut eval_ws);
             let rsum = reward_weights(&values, cfg.beta, &mut rewards, &names[k])?;
-            weighted_update(&samples, &rewards, rsum, &f, &mut mean, &mut var, cfg.var_floor);
+            weighted_update(
+                &samples,
+                &rewards,
+                rsum,
+                &f,
+                &mut mean,
+                &mut var,
+                cfg.var_floor,
+            );
             let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             window.push(k, lo, hi);
@@ -423,7 +447,16 @@ pub fn optimize(
         }
         iterations = it + 1;
         record(
-            model, cfg, it, &steps, &mean, &var, &mut mean_vals, &mut eval_ws, &mut trace, observer,
+            model,
+            cfg,
+            it,
+            &steps,
+            &mean,
+            &var,
+            &mut mean_vals,
+            &mut eval_ws,
+            &mut trace,
+            observer,
         );
         if window.converged(cfg.epsilon) {
             stopped = Stopped::Converged;
@@ -463,7 +496,10 @@ fn record(
     }
     trace.push(TraceRow {
         iteration: it,
-        objectives: steps.iter().map(|s| (s.name.clone(), s.mean_sampled)).collect(),
+        objectives: steps
+            .iter()
+            .map(|s| (s.name.clone(), s.mean_sampled))
+            .collect(),
         mean_trajectory_objectives: steps
             .iter()
             .zip(mean_vals.iter())
@@ -563,7 +599,16 @@ fn optimize_rwr_full(
         iterations = it + 1;
         let var = g.variances();
         record(
-            model, cfg, it, &steps, &g.mean, &var, &mut mean_vals, &mut eval_ws, &mut trace, observer,
+            model,
+            cfg,
+            it,
+            &steps,
+            &g.mean,
+            &var,
+            &mut mean_vals,
+            &mut eval_ws,
+            &mut trace,
+            observer,
         );
         if window.converged(cfg.epsilon) {
             stopped = Stopped::Converged;
@@ -631,7 +676,11 @@ mod tests {
         let cfg = OptimConfig {
             beta: 10.0,
             samples: 20,
-            relevance: RelevanceConfig { samples: 100, sigma2: 1e-5, z_rel: 3.0 },
+            relevance: RelevanceConfig {
+                samples: 100,
+                sigma2: 1e-5,
+                z_rel: 3.0,
+            },
             max_iterations: 50,
             ..OptimConfig::default()
         };
@@ -642,7 +691,11 @@ mod tests {
         let a = run();
         let b = run();
         assert_eq!(a.distribution, b.distribution);
-        assert!((a.distribution.mean[0] - 2.0).abs() < 0.05, "{:?}", a.distribution.mean);
+        assert!(
+            (a.distribution.mean[0] - 2.0).abs() < 0.05,
+            "{:?}",
+            a.distribution.mean
+        );
         // The irrelevant weight is never touched with the threshold.
         assert_eq!(a.distribution.mean[1], 0.0);
         assert_eq!(a.distribution.variances()[1], 1.0);
@@ -652,9 +705,16 @@ mod tests {
     fn zero_variance_is_rejected() {
         let init = Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![0.0, 0.0])).unwrap();
         let mut rng = crate::rng::stream(0, "pro", 0);
-        let e = optimize(&Line, &init, Algo::Pro, &OptimConfig::default(), &mut rng, &mut NoObserver)
-            .unwrap_err()
-            .to_string();
+        let e = optimize(
+            &Line,
+            &init,
+            Algo::Pro,
+            &OptimConfig::default(),
+            &mut rng,
+            &mut NoObserver,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("--init-var"), "{e}");
     }
 }

@@ -160,13 +160,19 @@ impl WeightFitter {
                 phit[i * steps + t] = phi[t * n + i];
             }
         }
-        let projector = linalg::spd_solve(&gram, n, &phit, steps, "ridge regression (Phi^T Phi + lambda I)")
-            .map_err(|_| {
-                Error::invalid(
-                    "ridge",
-                    "Phi^T Phi + lambda I is not positive definite; increase --ridge",
-                )
-            })?;
+        let projector = linalg::spd_solve(
+            &gram,
+            n,
+            &phit,
+            steps,
+            "ridge regression (Phi^T Phi + lambda I)",
+        )
+        .map_err(|_| {
+            Error::invalid(
+                "ridge",
+                "Phi^T Phi + lambda I is not positive definite; increase --ridge",
+            )
+        })?;
         Ok(WeightFitter {
             basis,
             steps,
@@ -275,7 +281,12 @@ pub fn default_dof_names(d: usize) -> Vec<String> {
 
 impl ProMp {
     /// Build and validate a ProMP.
-    pub fn new(basis: Basis, steps: usize, dof_names: Vec<String>, weights: Gaussian) -> Result<Self> {
+    pub fn new(
+        basis: Basis,
+        steps: usize,
+        dof_names: Vec<String>,
+        weights: Gaussian,
+    ) -> Result<Self> {
         let p = ProMp {
             basis,
             steps,
@@ -350,7 +361,11 @@ impl ProMp {
     /// Trajectory (row-major `T x D`) for a weight vector.
     #[track_caller]
     pub fn trajectory(&self, w: &[f64]) -> Vec<f64> {
-        assert_eq!(w.len(), self.num_weights(), "weight vector has the wrong length");
+        assert_eq!(
+            w.len(),
+            self.num_weights(),
+            "weight vector has the wrong length"
+        );
         trajectory_from_design(&self.design(), self.steps, self.basis.n, self.dofs, w)
     }
 
@@ -442,7 +457,11 @@ impl ProMp {
     }
 
     /// Draw `k` trajectories (each row-major `T x D`).
-    pub fn sample_trajectories<R: rand::Rng + ?Sized>(&self, k: usize, rng: &mut R) -> Result<Vec<Vec<f64>>> {
+    pub fn sample_trajectories<R: rand::Rng + ?Sized>(
+        &self,
+        k: usize,
+        rng: &mut R,
+    ) -> Result<Vec<Vec<f64>>> {
         let w = self.sample_weights(k, rng)?;
         let phi = self.design();
         let nw = self.num_weights();
@@ -475,7 +494,10 @@ impl ProMp {
         let d_ = self.dofs;
         let w = self.num_weights();
         if !(z.is_finite() && (0.0..=1.0).contains(&z)) {
-            return Err(Error::invalid("phase", format!("must be in [0, 1], got {z}")));
+            return Err(Error::invalid(
+                "phase",
+                format!("must be in [0, 1], got {z}"),
+            ));
         }
         if y.len() != d_ {
             return Err(Error::invalid(
@@ -489,7 +511,10 @@ impl ProMp {
             .collect();
         let sy = sigma_y.unwrap_or(&default_sy);
         if sy.len() != d_ * d_ {
-            return Err(Error::invalid("var", "observation covariance has the wrong size"));
+            return Err(Error::invalid(
+                "var",
+                "observation covariance has the wrong size",
+            ));
         }
         check_finite("var", sy)?;
         let sigma = self.weights.full_cov();
@@ -506,7 +531,9 @@ impl ProMp {
         let mut g = sy.to_vec();
         for a in 0..d_ {
             for b in 0..d_ {
-                g[a * d_ + b] += (0..w).map(|i| psi[i * d_ + a] * sp[i * d_ + b]).sum::<f64>();
+                g[a * d_ + b] += (0..w)
+                    .map(|i| psi[i * d_ + a] * sp[i * d_ + b])
+                    .sum::<f64>();
             }
         }
         linalg::symmetrize(&mut g, d_);
@@ -545,7 +572,11 @@ impl ProMp {
     }
 
     /// Condition on several via points in sequence.
-    pub fn condition_many(&self, points: &[(f64, Vec<f64>)], sigma_y: Option<&[f64]>) -> Result<ProMp> {
+    pub fn condition_many(
+        &self,
+        points: &[(f64, Vec<f64>)],
+        sigma_y: Option<&[f64]>,
+    ) -> Result<ProMp> {
         let mut p = self.clone();
         for (z, y) in points {
             p = p.condition(*z, y, sigma_y)?;
@@ -594,12 +625,22 @@ fn prefix(e: Error, i: usize) -> Error {
 }
 
 /// Trajectory (row-major `T x D`) from a design matrix and a DoF-major weight vector.
-pub fn trajectory_from_design(phi: &[f64], steps: usize, n: usize, dofs: usize, w: &[f64]) -> Vec<f64> {
+pub fn trajectory_from_design(
+    phi: &[f64],
+    steps: usize,
+    n: usize,
+    dofs: usize,
+    w: &[f64],
+) -> Vec<f64> {
     let mut out = vec![0.0; steps * dofs];
     for t in 0..steps {
         let p = &phi[t * n..(t + 1) * n];
         for d in 0..dofs {
-            out[t * dofs + d] = p.iter().zip(&w[d * n..(d + 1) * n]).map(|(a, b)| a * b).sum();
+            out[t * dofs + d] = p
+                .iter()
+                .zip(&w[d * n..(d + 1) * n])
+                .map(|(a, b)| a * b)
+                .sum();
         }
     }
     out
@@ -621,7 +662,10 @@ pub fn environment_statistics(
         if env.len() != e_len || e_len == 0 {
             return Err(Error::invalid(
                 format!("environments[{m}].env"),
-                format!("has length {}, expected {e_len} (and at least 1)", env.len()),
+                format!(
+                    "has length {}, expected {e_len} (and at least 1)",
+                    env.len()
+                ),
             ));
         }
         check_finite(&format!("environments[{m}].env"), env)?;
@@ -686,13 +730,20 @@ mod tests {
         for (t, tol) in [(0, 2e-2), (30, 2e-3), (50, 2e-3), (70, 2e-3), (99, 2e-2)] {
             let s = t as f64 / 99.0;
             assert!((mt[t * 2] - s).abs() < tol, "x at {t}: {}", mt[t * 2]);
-            assert!((mt[t * 2 + 1] - s * s).abs() < tol, "y at {t}: {}", mt[t * 2 + 1]);
+            assert!(
+                (mt[t * 2 + 1] - s * s).abs() < tol,
+                "y at {t}: {}",
+                mt[t * 2 + 1]
+            );
         }
     }
 
     #[test]
     fn conditioning_passes_through_point() {
-        let demos: Vec<Demo> = [0.2, 0.7, 1.0, 1.4, 2.0].iter().map(|&a| line_demo(a, 120)).collect();
+        let demos: Vec<Demo> = [0.2, 0.7, 1.0, 1.4, 2.0]
+            .iter()
+            .map(|&a| line_demo(a, 120))
+            .collect();
         let p = ProMp::fit(&demos, None, &FitConfig::default()).unwrap();
         let c = p.condition(0.5, &[0.5, 0.6], None).unwrap();
         let pos: Vec<f64> = {
@@ -734,7 +785,10 @@ mod tests {
         for t in 10..90 {
             for d in 0..2 {
                 let fd = (m[(t + 1) * 2 + d] - m[(t - 1) * 2 + d]) / (2.0 * dz);
-                assert!((fd - v[t * 2 + d]).abs() < 1e-2 * (1.0 + fd.abs()), "t={t} d={d}");
+                assert!(
+                    (fd - v[t * 2 + d]).abs() < 1e-2 * (1.0 + fd.abs()),
+                    "t={t} d={d}"
+                );
             }
         }
     }
@@ -743,12 +797,18 @@ mod tests {
     fn fit_rejects_bad_demonstrations() {
         let cfg = FitConfig::default();
         assert!(ProMp::fit(&[], None, &cfg).is_err());
-        let ragged = vec![line_demo(1.0, 10), Demo::from_rows(&[vec![0.0], vec![1.0]]).unwrap()];
+        let ragged = vec![
+            line_demo(1.0, 10),
+            Demo::from_rows(&[vec![0.0], vec![1.0]]).unwrap(),
+        ];
         let e = ProMp::fit(&ragged, None, &cfg).unwrap_err().to_string();
         assert!(e.contains("demo 1"), "{e}");
         let nan = Demo::from_rows(&[vec![0.0, f64::NAN], vec![1.0, 1.0]]).unwrap();
         assert!(ProMp::fit(&[nan], None, &cfg).is_err());
-        let bad_basis = FitConfig { basis: 1, ..cfg.clone() };
+        let bad_basis = FitConfig {
+            basis: 1,
+            ..cfg.clone()
+        };
         assert!(ProMp::fit(&[line_demo(1.0, 10)], None, &bad_basis).is_err());
         // One demonstration: zero covariance, allowed.
         let one = ProMp::fit(&[line_demo(1.0, 10)], None, &cfg).unwrap();

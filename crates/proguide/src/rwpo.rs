@@ -62,7 +62,9 @@ pub fn relevance_from_theta(theta: &[f64; 3], n: usize, dofs: usize) -> Vec<f64>
     let per: Vec<f64> = (1..=n)
         .map(|x| {
             let x = x as f64;
-            let v = theta[0] * sigmoid(x - nf / 3.0) + theta[1] * sigmoid(x - 2.0 * nf / 3.0) + theta[2];
+            let v = theta[0] * sigmoid(x - nf / 3.0)
+                + theta[1] * sigmoid(x - 2.0 * nf / 3.0)
+                + theta[2];
             v.clamp(0.0, 1.0)
         })
         .collect();
@@ -117,7 +119,13 @@ pub fn learn_relevance_with(
                 .par_iter()
                 .enumerate()
                 .map_init(
-                    || (vec![0.0; rc.trajectory_samples * dim], vec![0.0; rc.trajectory_samples], Vec::new()),
+                    || {
+                        (
+                            vec![0.0; rc.trajectory_samples * dim],
+                            vec![0.0; rc.trajectory_samples],
+                            Vec::new(),
+                        )
+                    },
                     |(samples, values, ws), (j, theta)| {
                         let idx = ((k * rc.iterations + it) * rc.theta_samples + j) as u64;
                         let mut r = crate::rng::stream(base, "rwpo-theta", idx);
@@ -143,7 +151,13 @@ pub fn learn_relevance_with(
             let range = if hi > lo { hi - lo } else { 1.0 };
             let h: Vec<f64> = rewards
                 .iter()
-                .map(|g| if g.is_finite() { (rc.beta * (g - hi) / range).exp() } else { 0.0 })
+                .map(|g| {
+                    if g.is_finite() {
+                        (rc.beta * (g - hi) / range).exp()
+                    } else {
+                        0.0
+                    }
+                })
                 .collect();
             let hs: f64 = h.iter().sum();
             if !(hs > 0.0) {
@@ -152,7 +166,12 @@ pub fn learn_relevance_with(
             let old = tm;
             for c in 0..3 {
                 tm[c] = thetas.iter().zip(&h).map(|(t, w)| w * t[c]).sum::<f64>() / hs;
-                tv[c] = (thetas.iter().zip(&h).map(|(t, w)| w * (t[c] - old[c]).powi(2)).sum::<f64>() / hs)
+                tv[c] = (thetas
+                    .iter()
+                    .zip(&h)
+                    .map(|(t, w)| w * (t[c] - old[c]).powi(2))
+                    .sum::<f64>()
+                    / hs)
                     .max(1e-8);
             }
         }

@@ -25,7 +25,12 @@ impl CostModel for LineObjective {
         2
     }
     fn objective_names(&self) -> Vec<String> {
-        vec![if self.rotated { "rotated_line" } else { "vertical_line" }.to_string()]
+        vec![if self.rotated {
+            "rotated_line"
+        } else {
+            "vertical_line"
+        }
+        .to_string()]
     }
     fn evaluate(&self, _k: usize, samples: &[f64], out: &mut [f64], _ws: &mut Vec<f64>) {
         for (o, w) in out.iter_mut().zip(samples.chunks_exact(2)) {
@@ -44,7 +49,11 @@ pub const VARIANTS: [&str; 3] = ["pro_threshold", "pro_paper", "rwr"];
 /// Settings of one variant.
 pub fn variant_config(variant: &str) -> (Algo, OptimConfig) {
     let z_rel = if variant == "pro_threshold" { 3.0 } else { 0.0 };
-    let algo = if variant == "rwr" { Algo::Rwr } else { Algo::Pro };
+    let algo = if variant == "rwr" {
+        Algo::Rwr
+    } else {
+        Algo::Pro
+    };
     (
         algo,
         OptimConfig {
@@ -114,7 +123,14 @@ pub fn run_one(rotated: bool, variant: &str, seed: u64) -> Result<Gaussian> {
     let (algo, cfg) = variant_config(variant);
     let init = Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![1.0, 1.0]))?;
     let mut rng = crate::rng::stream(seed, "fig3", rotated as u64);
-    let r = optimize(&LineObjective { rotated }, &init, algo, &cfg, &mut rng, &mut NoObserver)?;
+    let r = optimize(
+        &LineObjective { rotated },
+        &init,
+        algo,
+        &cfg,
+        &mut rng,
+        &mut NoObserver,
+    )?;
     Ok(r.distribution)
 }
 
@@ -145,8 +161,13 @@ pub fn run(seeds: u64) -> Result<(Fig3Summary, Vec<Fig3Run>)> {
         })
         .collect::<Result<_>>()?;
     let moments = |line: &str, variant: &str| {
-        let sel: Vec<&Fig3Run> = runs.iter().filter(|r| r.line == line && r.variant == variant).collect();
-        let col = |f: &dyn Fn(&Fig3Run) -> f64| super::median(&sel.iter().map(|r| f(r)).collect::<Vec<_>>());
+        let sel: Vec<&Fig3Run> = runs
+            .iter()
+            .filter(|r| r.line == line && r.variant == variant)
+            .collect();
+        let col = |f: &dyn Fn(&Fig3Run) -> f64| {
+            super::median(&sel.iter().map(|r| f(r)).collect::<Vec<_>>())
+        };
         Moments {
             mean: [col(&|r| r.mean[0]), col(&|r| r.mean[1])],
             var: [col(&|r| r.var[0]), col(&|r| r.var[1])],

@@ -22,9 +22,16 @@ pub const RELEVANCE_SAMPLES: usize = 200;
 /// The Fig. 4 objectives: `start`, `via` (window center), `end`.
 pub fn objectives() -> Vec<Objective> {
     vec![
-        Objective::new(Kind::Start { point: FIG4_START.to_vec() }),
-        Objective::new(Kind::Via { point: FIG4_CENTER.to_vec(), dofs: None }),
-        Objective::new(Kind::End { point: FIG4_END.to_vec() }),
+        Objective::new(Kind::Start {
+            point: FIG4_START.to_vec(),
+        }),
+        Objective::new(Kind::Via {
+            point: FIG4_CENTER.to_vec(),
+            dofs: None,
+        }),
+        Objective::new(Kind::End {
+            point: FIG4_END.to_vec(),
+        }),
     ]
 }
 
@@ -144,7 +151,14 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
         std::hint::black_box(r);
         let t0 = Instant::now();
         for k in 0..3 {
-            std::hint::black_box(relevance_into(&cost, k, &mean, &cfg.relevance, &mut rng, &mut ws));
+            std::hint::black_box(relevance_into(
+                &cost,
+                k,
+                &mean,
+                &cfg.relevance,
+                &mut rng,
+                &mut ws,
+            ));
         }
         all_times.push(t0.elapsed().as_secs_f64());
     }
@@ -155,7 +169,14 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
     for (algo, name) in [(Algo::Pro, "pro"), (Algo::Rwr, "rwr"), (Algo::Rwpo, "rwpo")] {
         let mut rng = crate::rng::stream(seed, "fig4-optimize", algo as u64);
         let t0 = Instant::now();
-        let r = optimize(&cost, &initial.weights, algo, &cfg, &mut rng, &mut NoObserver)?;
+        let r = optimize(
+            &cost,
+            &initial.weights,
+            algo,
+            &cfg,
+            &mut rng,
+            &mut NoObserver,
+        )?;
         let seconds = t0.elapsed().as_secs_f64();
         let mut p = initial.clone();
         p.weights = Gaussian::new(r.distribution.mean.clone(), r.distribution.cov.clone())?;

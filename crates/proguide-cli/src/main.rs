@@ -1,1 +1,71 @@
-fn main() {}
+//! `proguide`: the command line of the proguide library (SPEC §7).
+//!
+//! Every command prints errors as one line on stderr and exits non-zero on bad
+//! input; outputs are written atomically.
+
+mod commands;
+mod output;
+mod plot;
+mod reproduce;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Learn trajectory distributions from demonstrations, optimize them with PRO,
+/// and reproduce the experiments of Ewerton et al. 2019.
+#[derive(Parser, Debug)]
+#[command(name = "proguide", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Fit a ProMP to demonstrations (CSV long format, JSON dataset or NPY).
+    Fit(commands::FitArgs),
+    /// Draw trajectories from a ProMP (CSV long format).
+    Sample(commands::SampleArgs),
+    /// Condition a ProMP on a via point.
+    Condition(commands::ConditionArgs),
+    /// Compute PRO's relevance of every weight to every objective (Algorithm 1).
+    Relevance(commands::RelevanceArgs),
+    /// Optimize a ProMP for a task with PRO, RWR or RWPO.
+    Optimize(commands::OptimizeArgs),
+    /// Reproduce the paper's experiments into an output folder.
+    Reproduce(reproduce::ReproduceArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            // clap formats help/version on stdout and usage errors on stderr.
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        Command::Fit(a) => commands::fit(a),
+        Command::Sample(a) => commands::sample(a),
+        Command::Condition(a) => commands::condition(a),
+        Command::Relevance(a) => commands::relevance(a),
+        Command::Optimize(a) => commands::optimize(a),
+        Command::Reproduce(a) => reproduce::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let msg = format!("{e:#}").replace('\n', " ");
+            eprintln!("error: {msg}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Default output folder of `reproduce`.
+pub fn default_out_dir() -> PathBuf {
+    PathBuf::from("results")
+}

@@ -1,0 +1,385 @@
+//! `fit`, `sample`, `condition`, `relevance`, `optimize` (SPEC §7).
+
+use crate::output;
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use proguide::io::{self, DemoSet, TaskFile};
+use proguide::objective::{CostModel, TrajectoryCost};
+use proguide::optimizer::{Algo, Observer, OptimConfig, Stopped};
+use proguide::relevance::Relevance;
+use proguide::{Covariance, FitConfig, Gaussian, ProMp};
+use serde_json::{json, Map, Value};
+use std::path::PathBuf;
+
+/// `proguide fit`
+#[derive(Args, Debug)]
+pub struct FitArgs {
+    /// Demonstrations: CSV long format (`demo,t,<dofs>`), JSON dataset, or NPY (n_demos, n_steps, n_dofs).
+    #[arg(long)]
+    pub demos: PathBuf,
+    /// Basis functions per DoF (N >= 2).
+    #[arg(long, default_value_t = 10)]
+    pub basis: usize,
+    /// Basis width b in phase units (default 0.7 / (N - 1)).
+    #[arg(long)]
+    pub width: Option<f64>,
+    /// Ridge regularization lambda.
+    #[arg(long, default_value_t = 1e-6)]
+    pub ridge: f64,
+    /// Time steps T of the resampled trajectories.
+    #[arg(long, default_value_t = 100)]
+    pub steps: usize,
+    /// Output ProMP JSON.
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+pub fn fit(a: FitArgs) -> Result<()> {
+    let set: DemoSet = io::read_demos(&a.demos)?;
+    let cfg = FitConfig {
+        basis: a.basis,
+        width: a.width,
+        ridge: a.ridge,
+        steps: a.steps,
+    };
+    let p = ProMp::fit(&set.demos, Some(set.dof_names.clone()), &cfg)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.demos.display()))?;
+    io::write_promp(&a.out, &p)?;
+    eprintln!(
+        "fitted {} demonstrations ({} DoFs, {} basis functions, {} steps) -> {}",
+        set.demos.len(),
+        p.dofs,
+        p.basis.n,
+        p.steps,
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// `proguide sample`
+#[derive(Args, Debug)]
+pub struct SampleArgs {
+    /// ProMP JSON.
+    pub promp: PathBuf,
+    /// Number of trajectories.
+    #[arg(long)]
+    pub n: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output CSV (long format: demo,t,<dofs>).
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+pub fn sample(a: SampleArgs) -> Result<()> {
+    if a.n == 0 {
+        bail!("--n: must be at least 1");
+    }
+    let p = io::read_promp(&a.promp)?;
+    let mut rng = proguide::rng::stream(a.seed, "cli-sample", 0);
+    let trajs = p.sample_trajectories(a.n, &mut rng).map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
+    let demos = trajs
+        .into_iter()
+        .map(|t| proguide::Demo { dofs: p.dofs, points: t })
+        .collect();
+    io::write_demos_csv(
+        &a.out,
+        &DemoSet {
+            dof_names: p.dof_names.clone(),
+            demos,
+        },
+    )?;
+    Ok(())
+}
+
+/// `proguide condition`
+#[derive(Args, Debug)]
+pub struct ConditionArgs {
+    /// ProMP JSON.
+    pub promp: PathBuf,
+    /// Phase z* in [0, 1].
+    #[arg(long)]
+    pub phase: f64,
+    /// Via point, one coordinate per DoF: X,Y[,...].
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    pub point: Vec<f64>,
+    /// Observation variance (isotropic), default 1e-6.
+    #[arg(long, default_value_t = 1e-6)]
+    pub var: f64,
+    /// Output ProMP JSON.
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+pub fn condition(a: ConditionArgs) -> Result<()> {
+    if !(a.var.is_finite() && a.var > 0.0) {
+        bail!("--var: must be a positive number, got {}", a.var);
+    }
+    let p = io::read_promp(&a.promp)?;
+    let d = p.dofs;
+    let sy: Vec<f64> = (0..d * d).map(|k| if k / d == k % d { a.var } else { 0.0 }).collect();
+    let c = p.condition(a.phase, &a.point, Some(&sy)).map_err(|e| anyhow::anyhow!("--{e}"))?;
+    io::write_promp(&a.out, &c)?;
+    Ok(())
+}
+
+/// Load a task file and check it against a ProMP.
+fn load_task(task: &PathBuf, p: &ProMp) -> Result<(TaskFile, TrajectoryCost)> {
+    let t = TaskFile::read(task)?;
+    if t.steps != p.steps {
+        bail!(
+            "{}: steps = {} but the ProMP has {} steps (fit it with --steps {})",
+            task.display(),
+            t.steps,
+            p.steps,
+            t.steps
+        );
+    }
+    let objs = t.objectives()?;
+    let cost = TrajectoryCost::new(&p.basis, p.steps, p.dofs, objs)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", task.display()))?;
+    Ok((t, cost))
+}
+
+fn check_positive(name: &str, v: Option<f64>) -> Result<()> {
+    if let Some(v) = v {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name}: must be a positive number, got {v}");
+        }
+    }
+    Ok(())
+}
+
+/// `proguide relevance`
+#[derive(Args, Debug)]
+pub struct RelevanceArgs {
+    /// ProMP JSON.
+    pub promp: PathBuf,
+    /// Task TOML (steps, beta, [[objective]] ...).
+    #[arg(long)]
+    pub task: PathBuf,
+    /// Relevance samples S_rel (default: task file, else 100).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Perturbation variance sigma_rel^2 (default: task file, else 1e-5).
+    #[arg(long)]
+    pub sigma2: Option<f64>,
+    /// Chance-correlation threshold z_rel (0 = the paper's Algorithm 1).
+    #[arg(long)]
+    pub z_rel: Option<f64>,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output relevance JSON.
+    #[arg(short, long)]
+    pub out: PathBuf,
+}
+
+pub fn relevance(a: RelevanceArgs) -> Result<()> {
+    let p = io::read_promp(&a.promp)?;
+    let (task, cost) = load_task(&a.task, &p)?;
+    check_positive("--sigma2", a.sigma2)?;
+    let mut cfg = task.optim_config();
+    if let Some(s) = a.samples {
+        cfg.relevance.samples = s;
+    }
+    if let Some(s) = a.sigma2 {
+        cfg.relevance.sigma2 = s;
+    }
+    if let Some(z) = a.z_rel {
+        cfg.relevance.z_rel = z;
+    }
+    cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut rng = proguide::rng::stream(a.seed, "cli-relevance", 0);
+    let t0 = std::time::Instant::now();
+    let rel: Vec<Vec<f64>> = (0..cost.objective_names().len())
+        .map(|k| {
+            match proguide::relevance::relevance(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng) {
+                Relevance::Weights(f) => f,
+                Relevance::Skipped(_) => vec![0.0; cost.dim()],
+            }
+        })
+        .collect();
+    let seconds = t0.elapsed().as_secs_f64();
+    output::write_json(
+        &a.out,
+        &json!({
+            "objectives": cost.objective_names(),
+            "relevance": rel,
+            "samples": cfg.relevance.samples,
+            "seconds": seconds,
+        }),
+    )
+}
+
+/// Covariance learned by RWR.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CovArg {
+    /// Diagonal covariance.
+    Diag,
+    /// Full covariance (RWR only).
+    Full,
+}
+
+/// Optimizer choice.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum AlgoArg {
+    /// PRO (paper §3).
+    Pro,
+    /// Reward-weighted regression.
+    Rwr,
+    /// RWPO (Ewerton et al. 2018).
+    Rwpo,
+}
+
+/// `proguide optimize`
+#[derive(Args, Debug)]
+pub struct OptimizeArgs {
+    /// ProMP JSON (the initial distribution).
+    pub promp: PathBuf,
+    /// Task TOML.
+    #[arg(long)]
+    pub task: PathBuf,
+    /// Optimizer.
+    #[arg(long, value_enum, default_value_t = AlgoArg::Pro)]
+    pub algo: AlgoArg,
+    /// Covariance learned by RWR.
+    #[arg(long, value_enum, default_value_t = CovArg::Diag)]
+    pub cov: CovArg,
+    /// Maximum iterations (default: task file, else 200).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// Samples per objective per iteration S (default: task file, else 100).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Relevance samples S_rel (default: task file, else 100).
+    #[arg(long)]
+    pub relevance_samples: Option<usize>,
+    /// Chance-correlation threshold z_rel (0 = the paper's rule).
+    #[arg(long)]
+    pub z_rel: Option<f64>,
+    /// Start from N(mean, V I) instead of the ProMP's covariance (needed for a single demonstration).
+    #[arg(long)]
+    pub init_var: Option<f64>,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output result JSON.
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+struct Progress {
+    quiet: bool,
+    every: usize,
+}
+
+impl Observer for Progress {
+    fn on_iteration(&mut self, r: &proguide::optimizer::IterationRecord<'_>) {
+        if self.quiet || (r.iteration + 1) % self.every != 0 {
+            return;
+        }
+        let parts: Vec<String> = r
+            .objectives
+            .iter()
+            .map(|o| format!("{}={}", o.name, output::g(o.mean_sampled)))
+            .collect();
+        eprintln!("iteration {:>4}: {}", r.iteration + 1, parts.join(" "));
+    }
+}
+
+pub fn optimize(a: OptimizeArgs) -> Result<()> {
+    let p = io::read_promp(&a.promp)?;
+    let (task, cost) = load_task(&a.task, &p)?;
+    let mut cfg: OptimConfig = task.optim_config();
+    if let Some(i) = a.iterations {
+        cfg.max_iterations = i;
+    }
+    if let Some(s) = a.samples {
+        cfg.samples = s;
+    }
+    if let Some(s) = a.relevance_samples {
+        cfg.relevance.samples = s;
+    }
+    if let Some(z) = a.z_rel {
+        cfg.relevance.z_rel = z;
+    }
+    check_positive("--init-var", a.init_var)?;
+    cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let algo = match a.algo {
+        AlgoArg::Pro => Algo::Pro,
+        AlgoArg::Rwr => Algo::Rwr,
+        AlgoArg::Rwpo => Algo::Rwpo,
+    };
+    if a.cov == CovArg::Full {
+        if algo != Algo::Rwr {
+            bail!("--cov full: only RWR learns a full covariance (PRO and RWPO are diagonal, paper §6); use --algo rwr");
+        }
+        cfg.full_covariance = true;
+    }
+    let init = match a.init_var {
+        Some(v) => Gaussian::new(p.weights.mean.clone(), Covariance::Diag(vec![v; p.num_weights()]))?,
+        None => p.weights.clone(),
+    };
+    let mut rng = proguide::rng::stream(a.seed, "cli-optimize", 0);
+    let mut obs = Progress {
+        quiet: a.quiet,
+        every: 10,
+    };
+    let r = proguide::optimize(&cost, &init, algo, &cfg, &mut rng, &mut obs)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
+    let mut out = p.clone();
+    out.weights = r.distribution.clone();
+    let trace: Vec<Value> = r
+        .trace
+        .iter()
+        .map(|row| {
+            let o: Map<String, Value> = row.objectives.iter().map(|(k, v)| (k.clone(), json!(v))).collect();
+            let m: Map<String, Value> = row
+                .mean_trajectory_objectives
+                .iter()
+                .map(|(k, v)| (k.clone(), json!(v)))
+                .collect();
+            let mut e = json!({"iteration": row.iteration, "objectives": o, "mean_trajectory_objectives": m});
+            if !row.skipped.is_empty() {
+                e["skipped"] = json!(row.skipped);
+            }
+            e
+        })
+        .collect();
+    let mut result = json!({
+        "promp": io::promp_to_json(&out),
+        "algo": algo.name(),
+        "iterations": r.iterations,
+        "stopped": match r.stopped { Stopped::Converged => "converged", Stopped::MaxIterations => "max_iterations" },
+        "trace": trace,
+    });
+    if let Some((_, secs)) = &r.rwpo_relevance {
+        result["relevance_seconds"] = json!(secs);
+    }
+    output::write_json(&a.out, &result).context("writing the result")?;
+    if !a.quiet {
+        let last = r.trace.last();
+        let summary: Vec<String> = last
+            .map(|l| {
+                l.mean_trajectory_objectives
+                    .iter()
+                    .map(|(k, v)| format!("{k}={}", output::g(*v)))
+                    .collect()
+            })
+            .unwrap_or_default();
+        eprintln!(
+            "{} stopped after {} iterations ({}); mean trajectory: {} -> {}",
+            algo.name(),
+            r.iterations,
+            if r.stopped == Stopped::Converged { "converged" } else { "max iterations" },
+            summary.join(" "),
+            a.out.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,123 @@
+//! `reproduce fig3` (SPEC §8.2).
+
+use crate::output::{self, f, g};
+use crate::plot;
+use anyhow::Result;
+use proguide::experiments::fig3::{self as exp, Fig3Summary, Moments};
+use std::path::Path;
+
+const SEEDS: u64 = 20;
+const SCATTER_SAMPLES: usize = 300;
+
+pub fn run(dir: &Path) -> Result<()> {
+    output::mkdir(dir)?;
+    eprintln!("fig3: 2 lines x 3 variants x {SEEDS} seeds, 50 iterations each ...");
+    let t0 = std::time::Instant::now();
+    let (summary, runs) = exp::run(SEEDS)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    output::write_json(&dir.join("summary.json"), &summary)?;
+    output::write_csv(
+        &dir.join("runs.csv"),
+        &["line", "variant", "seed", "mean_w1", "mean_w2", "var_w1", "var_w2"],
+        runs.iter().map(|r| {
+            vec![
+                r.line.to_string(),
+                r.variant.to_string(),
+                r.seed.to_string(),
+                f(r.mean[0]),
+                f(r.mean[1]),
+                f(r.var[0]),
+                f(r.var[1]),
+            ]
+        }),
+    )?;
+    // Samples before and after (seed 0) for the scatter plots.
+    let mut rows = Vec::new();
+    let mut scatter = Vec::new();
+    for (li, line) in ["vertical", "rotated"].iter().enumerate() {
+        let init = proguide::Gaussian::new(vec![0.0, 0.0], proguide::Covariance::Diag(vec![1.0, 1.0]))?;
+        let mut rng = proguide::rng::stream(0, "fig3-scatter", li as u64);
+        let before = init.sample(SCATTER_SAMPLES, &mut rng)?;
+        for variant in exp::VARIANTS {
+            let g_after = exp::run_one(li == 1, variant, 0)?;
+            let after = g_after.sample(SCATTER_SAMPLES, &mut rng)?;
+            for (when, s) in [("before", &before), ("after", &after)] {
+                for p in s.chunks(2) {
+                    rows.push(vec![line.to_string(), variant.to_string(), when.to_string(), f(p[0]), f(p[1])]);
+                }
+            }
+            scatter.push((*line, variant, before.clone(), after));
+        }
+    }
+    output::write_csv(&dir.join("samples.csv"), &["line", "variant", "when", "w1", "w2"], rows)?;
+    plot::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
+    write_report(dir, &summary, seconds)?;
+    eprintln!(
+        "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {} ({:.2} s)",
+        g(summary.vertical.pro_threshold.var[1]),
+        g(summary.vertical.pro_paper.var[1]),
+        g(summary.vertical.rwr.var[1]),
+        seconds
+    );
+    Ok(())
+}
+
+fn row(name: &str, m: &Moments) -> String {
+    format!(
+        "| {name} | {} | {} | {} | {} |\n",
+        g(m.mean[0]),
+        g(m.mean[1]),
+        g(m.var[0]),
+        g(m.var[1])
+    )
+}
+
+fn write_report(dir: &Path, s: &Fig3Summary, seconds: f64) -> Result<()> {
+    let mut r = String::new();
+    r.push_str("# Fig. 3: preserving the variance of irrelevant parameters\n\n");
+    r.push_str(
+        "Parameter space `w in R^2`, initial distribution `N(0, I)`, objective the distance to a line, \
+         `beta = 10`, `S = 20` samples per iteration, 100 relevance samples (`sigma_rel^2 = 1e-5`), \
+         exactly 50 iterations, seeds 0-19. The table shows the **medians over the 20 seeds** of the final \
+         mean and variances (SPEC §8.2).\n\n",
+    );
+    for (title, l) in [
+        ("Vertical line `w_1 = 2` (objective `|w_1 - 2|`)", &s.vertical),
+        ("Rotated line `w_1 + w_2 = 2` (objective `|w_1 + w_2 - 2| / sqrt 2`)", &s.rotated),
+    ] {
+        r.push_str(&format!("## {title}\n\n| method | m1 | m2 | var(w1) | var(w2) |\n|---|---|---|---|---|\n"));
+        r.push_str(&row("PRO, `z_rel = 3` (`pro_threshold`)", &l.pro_threshold));
+        r.push_str(&row("PRO, paper's Algorithm 1, `z_rel = 0` (`pro_paper`)", &l.pro_paper));
+        r.push_str(&row("RWR, diagonal (`rwr`)", &l.rwr));
+        r.push('\n');
+    }
+    r.push_str(&format!(
+        "## What the rows show\n\n\
+- **`pro_threshold`** keeps the variance of `w_2`, which does not influence the objective: median \
+`var(w_2)` = {} after 50 iterations (it starts at 1). With `z_rel = 3`, a correlation counts only \
+when `|rho| >= 3 / sqrt(100) = 0.3`, so `w_2`'s chance correlations (about `1/sqrt(S_rel) = 0.1`) give \
+it relevance exactly 0 and Eq. 5 copies its variance unchanged. This is the behaviour Fig. 3 of the paper shows.\n\
+- **`pro_paper`** is the paper's Algorithm 1 as written: `f(n) = |rho| / max |rho|` with no threshold. \
+`w_2`'s chance correlation of about 0.1 becomes a relevance of about 0.1 after normalization, and Eq. 5 \
+then shrinks its variance by roughly that fraction every iteration: median `var(w_2)` = {} after 50 \
+iterations. The variance the paper promises to preserve is lost slowly, through chance correlations. \
+This is why proguide offers `--z-rel`; the default stays at the paper's rule because the \
+self-improvement loop relies on it (SPEC §3.1).\n\
+- **`rwr`** updates every parameter with relevance 1, so `w_2`'s variance collapses with the rest: \
+median `var(w_2)` = {}.\n\
+- **Rotated line:** all three collapse (median `var(w_1)`, `var(w_2)` between {} and {}). A diagonal \
+Gaussian cannot represent variance *along* a slanted line, and both weights are relevant. This is the \
+limitation the paper states in §6.\n\n",
+        g(s.vertical.pro_threshold.var[1]),
+        g(s.vertical.pro_paper.var[1]),
+        g(s.vertical.rwr.var[1]),
+        g([s.rotated.pro_threshold.var, s.rotated.pro_paper.var, s.rotated.rwr.var].iter().flatten().cloned().fold(f64::INFINITY, f64::min)),
+        g([s.rotated.pro_threshold.var, s.rotated.pro_paper.var, s.rotated.rwr.var].iter().flatten().cloned().fold(0.0, f64::max)),
+    ));
+    r.push_str("![samples before and after](fig3_samples.png)\n\n");
+    r.push_str(&format!(
+        "Files: `summary.json` (medians), `runs.csv` (every seed), `samples.csv` (the scatter data, seed 0). \
+Computed in {seconds:.2} s.\n"
+    ));
+    output::write(&dir.join("report.md"), r.as_bytes())
+}

@@ -1,0 +1,55 @@
+//! `proguide reproduce fig3|fig4|all`: the paper's experiments written to
+//! `<out-dir>/<experiment>/` (SPEC §6.4): `summary.json`, CSVs, PNG plots and
+//! `report.md`.
+
+mod fig3;
+mod fig4;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// Which experiment.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Experiment {
+    /// Fig. 3: preserving irrelevant variance.
+    Fig3,
+    /// Fig. 4: a trajectory through a window; PRO vs RWR vs RWPO.
+    Fig4,
+    /// Every experiment above.
+    All,
+}
+
+/// `proguide reproduce`
+#[derive(Args, Debug)]
+pub struct ReproduceArgs {
+    /// Experiment to run.
+    #[arg(value_enum)]
+    pub experiment: Experiment,
+    /// Output folder (one subfolder per experiment).
+    #[arg(long, default_value = "results")]
+    pub out_dir: PathBuf,
+    /// Shorter runs where an experiment offers them.
+    #[arg(long)]
+    pub quick: bool,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+pub fn run(a: ReproduceArgs) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let all = a.experiment == Experiment::All;
+    if all || a.experiment == Experiment::Fig3 {
+        fig3::run(&a.out_dir.join("fig3"))?;
+    }
+    if all || a.experiment == Experiment::Fig4 {
+        fig4::run(&a.out_dir.join("fig4"), a.seed)?;
+    }
+    eprintln!(
+        "done in {:.1} s; results in {}",
+        t0.elapsed().as_secs_f64(),
+        a.out_dir.display()
+    );
+    Ok(())
+}

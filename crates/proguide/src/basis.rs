@@ -110,7 +110,7 @@ impl Basis {
     pub fn derivatives(&self, z: f64) -> Vec<f64> {
         let inv_b2 = 1.0 / (self.width * self.width);
         let g: Vec<f64> = self.activations(z); // already normalized: g_n / S
-        // d/dz of normalized phi: phi_n * (a_n - sum_k phi_k a_k) with a_n = -(z - c_n)/b^2.
+                                               // d/dz of normalized phi: phi_n * (a_n - sum_k phi_k a_k) with a_n = -(z - c_n)/b^2.
         let a: Vec<f64> = self.centers.iter().map(|c| -(z - c) * inv_b2).collect();
         let mean_a: f64 = g.iter().zip(&a).map(|(p, a)| p * a).sum();
         g.iter().zip(&a).map(|(p, a)| p * (a - mean_a)).collect()

@@ -11,6 +11,8 @@
 pub mod basis;
 pub mod error;
 pub mod io;
+pub mod mapping;
 
 pub use basis::Basis;
 pub use error::{Error, Result};
+pub use mapping::{FastPath, GpConfig, Mapping, MappingModel, PrompShape};

@@ -1,0 +1,287 @@
+//! The mapping model file (SPEC §6.3, a contract) and its `.npz` export.
+
+use super::{GpConfig, Mapping};
+use crate::basis::Basis;
+use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::path::Path;
+
+/// The `format` string of a mapping model file.
+pub const MAPPING_FORMAT: &str = "proguide.mapping.v1";
+
+/// The shape of the ProMPs a mapping produces: the ProMP JSON (SPEC §6.2)
+/// without `mean`/`cov`. Weights are DoF-major, `W = dofs * basis.n`.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct PrompShape {
+    /// Number of degrees of freedom `D`.
+    pub dofs: usize,
+    /// Optional DoF names (empty or `dofs` long).
+    #[serde(default)]
+    pub dof_names: Vec<String>,
+    /// The basis functions (`N = basis.n` per DoF).
+    pub basis: Basis,
+    /// Number of time steps `T` of a trajectory.
+    pub steps: usize,
+}
+
+impl PrompShape {
+    /// Number of weights `D * N`.
+    pub fn weights(&self) -> usize {
+        self.dofs * self.basis.n
+    }
+
+    /// Check `dofs >= 1`, the names, the basis and `steps >= 1`; field names
+    /// are prefixed with `promp.`.
+    pub fn validate(&self) -> Result<()> {
+        if self.dofs == 0 {
+            return Err(Error::invalid("promp.dofs", "need at least one DoF"));
+        }
+        if !self.dof_names.is_empty() && self.dof_names.len() != self.dofs {
+            return Err(Error::invalid(
+                "promp.dof_names",
+                format!("{} names for {} DoFs", self.dof_names.len(), self.dofs),
+            ));
+        }
+        self.basis.validate().map_err(|e| match e {
+            Error::Invalid { field, message } => Error::invalid(format!("promp.{field}"), message),
+            other => other,
+        })?;
+        if self.steps == 0 {
+            return Err(Error::invalid("promp.steps", "need at least one time step"));
+        }
+        Ok(())
+    }
+}
+
+/// A mapping together with the shape of the ProMPs it produces: the content
+/// of a `proguide.mapping.v1` file (SPEC §6.3). The GP state is rebuilt from
+/// the data when loaded.
+#[derive(Clone, Debug)]
+pub struct MappingModel {
+    /// The ProMP shape (basis, DoFs, steps).
+    pub shape: PrompShape,
+    /// The GP mapping.
+    pub mapping: Mapping,
+}
+
+#[derive(Serialize)]
+struct ModelOut<'a> {
+    format: &'static str,
+    alpha: f64,
+    var_floor: f64,
+    promp: &'a PrompShape,
+    envs: &'a [Vec<f64>],
+    means: &'a [Vec<f64>],
+    vars: &'a [Vec<f64>],
+}
+
+fn type_name(v: &Value) -> String {
+    match v {
+        Value::Null => "null".into(),
+        Value::Bool(b) => format!("boolean {b}"),
+        Value::Number(n) => format!("number {n}"),
+        Value::String(s) => format!("string {s:?}"),
+        Value::Array(_) => "an array".into(),
+        Value::Object(_) => "an object".into(),
+    }
+}
+
+fn field_err(path: &Path, field: &str, msg: impl Into<String>) -> Error {
+    Error::parse(path, format!("field \"{field}\""), msg)
+}
+
+fn number(path: &Path, field: &str, v: &Value) -> Result<f64> {
+    v.as_f64().ok_or_else(|| {
+        field_err(
+            path,
+            field,
+            format!("expected a number, found {}", type_name(v)),
+        )
+    })
+}
+
+fn matrix(path: &Path, field: &str, v: Option<&Value>) -> Result<Vec<Vec<f64>>> {
+    let v = v.ok_or_else(|| field_err(path, field, "missing"))?;
+    let rows = v.as_array().ok_or_else(|| {
+        field_err(
+            path,
+            field,
+            format!(
+                "expected an array of arrays of numbers, found {}",
+                type_name(v)
+            ),
+        )
+    })?;
+    rows.iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let row = row.as_array().ok_or_else(|| {
+                field_err(
+                    path,
+                    field,
+                    format!(
+                        "row {i}: expected an array of numbers, found {}",
+                        type_name(row)
+                    ),
+                )
+            })?;
+            row.iter()
+                .enumerate()
+                .map(|(j, x)| {
+                    x.as_f64().ok_or_else(|| {
+                        field_err(
+                            path,
+                            field,
+                            format!(
+                                "row {i}, column {j}: expected a number, found {}",
+                                type_name(x)
+                            ),
+                        )
+                    })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+impl MappingModel {
+    /// The model as `proguide.mapping.v1` JSON (one line, then a newline).
+    /// Numbers use the shortest representation that round-trips exactly.
+    pub fn to_json(&self) -> String {
+        let c = self.mapping.config();
+        let out = ModelOut {
+            format: MAPPING_FORMAT,
+            alpha: c.alpha,
+            var_floor: c.var_floor,
+            promp: &self.shape,
+            envs: self.mapping.envs(),
+            means: self.mapping.means(),
+            vars: self.mapping.vars(),
+        };
+        let mut s = serde_json::to_string(&out).expect("model serialization cannot fail");
+        s.push('\n');
+        s
+    }
+
+    /// Parse and validate a model; `path` is only used in error messages,
+    /// which name the offending field. `alpha` and `var_floor` default to
+    /// [`GpConfig::default`] when absent; everything else is required.
+    pub fn from_json(text: &str, path: &Path) -> Result<MappingModel> {
+        let v: Value = serde_json::from_str(text).map_err(|e| {
+            Error::parse(
+                path,
+                format!("line {}, column {}", e.line(), e.column()),
+                e.to_string(),
+            )
+        })?;
+        let obj = v
+            .as_object()
+            .ok_or_else(|| Error::parse(path, "top level", "expected a JSON object"))?;
+        match obj.get("format") {
+            Some(Value::String(s)) if s == MAPPING_FORMAT => {}
+            Some(other) => {
+                return Err(field_err(
+                    path,
+                    "format",
+                    format!("expected \"{MAPPING_FORMAT}\", found {}", type_name(other)),
+                ))
+            }
+            None => {
+                return Err(field_err(
+                    path,
+                    "format",
+                    format!("missing (expected \"{MAPPING_FORMAT}\")"),
+                ))
+            }
+        }
+        let d = GpConfig::default();
+        let alpha = match obj.get("alpha") {
+            Some(x) => number(path, "alpha", x)?,
+            None => d.alpha,
+        };
+        let var_floor = match obj.get("var_floor") {
+            Some(x) => number(path, "var_floor", x)?,
+            None => d.var_floor,
+        };
+        let config = GpConfig { alpha, var_floor };
+        config.validate().map_err(|e| e.in_file(path))?;
+        let shape: PrompShape = match obj.get("promp") {
+            Some(p) => serde_json::from_value(p.clone())
+                .map_err(|e| field_err(path, "promp", e.to_string()))?,
+            None => return Err(field_err(path, "promp", "missing")),
+        };
+        shape.validate().map_err(|e| e.in_file(path))?;
+        let envs = matrix(path, "envs", obj.get("envs"))?;
+        let means = matrix(path, "means", obj.get("means"))?;
+        let vars = matrix(path, "vars", obj.get("vars"))?;
+        if envs.is_empty() {
+            return Err(field_err(
+                path,
+                "envs",
+                "no environments (need at least one)",
+            ));
+        }
+        let w = shape.weights();
+        for (field, rows) in [("means", &means), ("vars", &vars)] {
+            if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != w) {
+                return Err(field_err(
+                    path,
+                    field,
+                    format!(
+                        "row {i} has {} values, expected promp.dofs * promp.basis.n = {w}",
+                        r.len()
+                    ),
+                ));
+            }
+        }
+        let mapping = Mapping::fit(config, envs, means, vars).map_err(|e| match e {
+            Error::Numerical(msg) => Error::Numerical(format!("{}: {msg}", path.display())),
+            other => other.in_file(path),
+        })?;
+        Ok(MappingModel { shape, mapping })
+    }
+
+    /// Write the model JSON atomically (SPEC §11).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        write_atomic(path, self.to_json().as_bytes())
+    }
+
+    /// Read and validate a model file (see [`MappingModel::from_json`]).
+    pub fn load(path: &Path) -> Result<MappingModel> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_json(&text, path)
+    }
+
+    /// Write the arrays `envs` (`M x E`), `means` (`M x W`) and `vars`
+    /// (`M x W`, floored) as float64 to a NumPy `.npz` archive, atomically.
+    pub fn save_npz(&self, path: &Path) -> Result<()> {
+        use npyz::WriterBuilder;
+        let m = &self.mapping;
+        let io = |e: std::io::Error| Error::io(path, e);
+        let mut cursor = std::io::Cursor::new(Vec::new());
+        {
+            let mut npz = npyz::npz::NpzWriter::new(&mut cursor);
+            for (name, rows, cols) in [
+                ("envs", m.envs(), m.env_dim()),
+                ("means", m.means(), m.weights()),
+                ("vars", m.vars(), m.weights()),
+            ] {
+                let mut wr = npz
+                    .array::<f64>(name, Default::default())
+                    .map_err(io)?
+                    .default_dtype()
+                    .shape(&[rows.len() as u64, cols as u64])
+                    .begin_nd()
+                    .map_err(io)?;
+                for r in rows {
+                    wr.extend(r.iter().copied()).map_err(io)?;
+                }
+                wr.finish().map_err(io)?;
+            }
+            npz.zip_writer().finish().map_err(|e| io(e.into()))?;
+        }
+        write_atomic(path, &cursor.into_inner())
+    }
+}

@@ -1,0 +1,238 @@
+//! Packed lower-triangular Cholesky factors and the dense kernels used by the
+//! GP mapping (forward and back substitution, dot products).
+//!
+//! A factor `L` (`m x m`, lower triangular) is stored row-major and packed:
+//! row `i` holds its `i + 1` entries `L[i, 0..=i]` at offset `i (i + 1) / 2`.
+//! Forward substitution reads the rows in order and back substitution reads
+//! them in reverse order, so both stream the storage sequentially; appending
+//! a row (incremental [`add`](super::Mapping::add)) is a `Vec` extension.
+//!
+//! Every kernel here is sequential with a fixed summation order, so results
+//! do not depend on how many threads run them side by side.
+
+/// Offset of row `i` in packed row-major lower-triangular storage.
+#[inline]
+pub(crate) fn row_offset(i: usize) -> usize {
+    i * (i + 1) / 2
+}
+
+/// Dot product with eight independent accumulators (vectorizes; fixed order).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// `y -= a * x` elementwise.
+#[inline]
+fn axpy_neg(y: &mut [f64], a: f64, x: &[f64]) {
+    for (yi, xi) in y.iter_mut().zip(x) {
+        *yi -= a * xi;
+    }
+}
+
+/// A lower-triangular matrix in packed row-major storage.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Packed {
+    data: Vec<f64>,
+    n: usize,
+}
+
+impl Packed {
+    /// An empty factor with room for `rows` rows.
+    pub(crate) fn with_rows_capacity(rows: usize) -> Self {
+        Packed {
+            data: Vec::with_capacity(row_offset(rows)),
+            n: 0,
+        }
+    }
+
+    /// Number of rows (and columns).
+    pub(crate) fn dim(&self) -> usize {
+        self.n
+    }
+
+    /// Bytes currently reserved for the entries.
+    pub(crate) fn capacity_bytes(&self) -> usize {
+        self.data.capacity() * std::mem::size_of::<f64>()
+    }
+
+    /// Row `i`: the entries `L[i, 0..=i]` (diagonal last).
+    #[inline]
+    pub(crate) fn row(&self, i: usize) -> &[f64] {
+        let s = row_offset(i);
+        &self.data[s..s + i + 1]
+    }
+
+    /// Diagonal entry `L[i, i]`.
+    #[inline]
+    pub(crate) fn diag(&self, i: usize) -> f64 {
+        self.data[row_offset(i) + i]
+    }
+
+    /// Append a row: `offdiag = L[n, 0..n]` and the diagonal `d`.
+    ///
+    /// Capacity grows by at least `max(16, n / 16)` rows at a time, so the
+    /// amortized cost of reallocation is small and the slack stays below
+    /// about 13 % of the factor.
+    pub(crate) fn push_row(&mut self, offdiag: &[f64], d: f64) {
+        assert_eq!(offdiag.len(), self.n, "packed row has the wrong length");
+        let need = row_offset(self.n + 1);
+        if need > self.data.capacity() {
+            let extra_rows = (self.n / 16).max(16);
+            let target = row_offset(self.n + 1 + extra_rows);
+            self.data.reserve_exact(target - self.data.len());
+        }
+        self.data.extend_from_slice(offdiag);
+        self.data.push(d);
+        self.n += 1;
+    }
+
+    /// Keep only the leading `m x m` block (itself the Cholesky factor of the
+    /// leading block of the factored matrix).
+    pub(crate) fn truncate(&mut self, m: usize) {
+        if m < self.n {
+            self.data.truncate(row_offset(m));
+            self.n = m;
+        }
+    }
+
+    /// Copy the lower triangle of a column-major `n x n` matrix (`col(j)` is
+    /// column `j`) into packed storage, column blocks at a time so both the
+    /// reads and the writes stay in cache.
+    pub(crate) fn from_col_major_lower<'a>(n: usize, col: impl Fn(usize) -> &'a [f64]) -> Self {
+        let mut data = vec![0.0; row_offset(n)];
+        const B: usize = 32;
+        let mut jb = 0;
+        while jb < n {
+            let je = (jb + B).min(n);
+            let cols: Vec<&[f64]> = (jb..je).map(&col).collect();
+            for i in jb..n {
+                let off = row_offset(i);
+                let jmax = je.min(i + 1);
+                for j in jb..jmax {
+                    data[off + j] = cols[j - jb][i];
+                }
+            }
+            jb = je;
+        }
+        Packed { data, n }
+    }
+
+    /// In place `b <- L^-1 b` (forward substitution), `b.len() == n`.
+    pub(crate) fn forward(&self, b: &mut [f64]) {
+        assert_eq!(b.len(), self.n);
+        for i in 0..self.n {
+            let r = self.row(i);
+            let s = dot(&r[..i], &b[..i]);
+            b[i] = (b[i] - s) / r[i];
+        }
+    }
+
+    /// `|L^-1 b|^2`, using `work` (length `n`) for `L^-1 b`.
+    pub(crate) fn forward_norm_sq(&self, b: &[f64], work: &mut [f64]) -> f64 {
+        assert_eq!(b.len(), self.n);
+        assert_eq!(work.len(), self.n);
+        let mut sq = 0.0;
+        for i in 0..self.n {
+            let r = self.row(i);
+            let s = dot(&r[..i], &work[..i]);
+            let v = (b[i] - s) / r[i];
+            work[i] = v;
+            sq += v * v;
+        }
+        sq
+    }
+
+    /// In place `b <- L^-T b` (back substitution), `b.len() == n`. Reads the
+    /// rows from last to first (column-oriented updates of the transpose).
+    pub(crate) fn backward(&self, b: &mut [f64]) {
+        assert_eq!(b.len(), self.n);
+        for i in (0..self.n).rev() {
+            let r = self.row(i);
+            let xi = b[i] / r[i];
+            b[i] = xi;
+            axpy_neg(&mut b[..i], xi, &r[..i]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example() -> (Vec<Vec<f64>>, Packed) {
+        let l = vec![
+            vec![2.0, 0.0, 0.0],
+            vec![0.5, 1.5, 0.0],
+            vec![-1.0, 0.25, 3.0],
+        ];
+        let mut p = Packed::with_rows_capacity(1);
+        for (i, row) in l.iter().enumerate() {
+            p.push_row(&row[..i], row[i]);
+        }
+        (l, p)
+    }
+
+    #[test]
+    fn forward_and_backward_solve_triangular_systems() {
+        let (l, p) = example();
+        let x = [1.0, -2.0, 0.5];
+        // b = L x and c = L^T x, computed densely.
+        let b: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| l[i][j] * x[j]).sum())
+            .collect();
+        let c: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| l[j][i] * x[j]).sum())
+            .collect();
+        let mut fb = b.clone();
+        p.forward(&mut fb);
+        let mut bc = c.clone();
+        p.backward(&mut bc);
+        let mut w = vec![0.0; 3];
+        let sq = p.forward_norm_sq(&b, &mut w);
+        for i in 0..3 {
+            assert!((fb[i] - x[i]).abs() < 1e-14);
+            assert!((bc[i] - x[i]).abs() < 1e-14);
+        }
+        assert!((sq - 5.25).abs() < 1e-13);
+    }
+
+    #[test]
+    fn column_major_copy_and_truncate() {
+        let (l, p) = example();
+        let cm: Vec<f64> = (0..3)
+            .flat_map(|j| (0..3).map(move |i| (i, j)))
+            .map(|(i, j)| l[i][j])
+            .collect();
+        let q = Packed::from_col_major_lower(3, |j| &cm[3 * j..3 * j + 3]);
+        assert_eq!(q.data, p.data);
+        let mut t = p.clone();
+        t.truncate(2);
+        assert_eq!(t.dim(), 2);
+        assert_eq!(t.row(1), &[0.5, 1.5]);
+        assert_eq!(t.diag(1), 1.5);
+    }
+
+    #[test]
+    fn dot_matches_naive() {
+        let a: Vec<f64> = (0..37).map(|i| (i as f64).sin()).collect();
+        let b: Vec<f64> = (0..37).map(|i| (i as f64 * 0.3).cos()).collect();
+        let naive: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
+        assert!((dot(&a, &b) - naive).abs() < 1e-12);
+    }
+}

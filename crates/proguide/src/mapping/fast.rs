@@ -38,8 +38,19 @@ use rayon::prelude::*;
 /// The variance is exact when `r = M`; otherwise the error comes from the
 /// residual `K - U U^T` and can have either sign (replacing only `K` would
 /// make the variance too small, dropping the residual of `k_*` too large).
-/// The test `fast_path_variance_close_to_exact` measures it on random data;
-/// `BENCHMARKS.md`/the module report give the figures at `M = 4000`.
+/// Measured on particle environments (`alpha = 1e-3`, variances
+/// `U(1e-4, 1e-2)`, 10 random queries x 20 weights, `examples/gp_scale.rs`)
+/// at `M = 4000`: `tol = 1e-6` gives `r = 30` and a worst relative variance
+/// error of `2.9e-4`; `tol = 1e-8`: `r = 60`, `4.8e-6`; `tol = 1e-10`:
+/// `r = 98`, `2.7e-8`. In those runs the approximation was above the exact
+/// variance in 90–100 % of the cases, but not always: do not rely on it being
+/// an upper bound. The test `fast_path_variance_close_to_exact` checks
+/// `< 1e-4` at `M = 300`, `tol = 1e-8`.
+///
+/// # Speed
+/// At `M = 4000`, `W = 20`, `tol = 1e-8` (`r = 60`): about 55 µs per query
+/// (mean and variances) on a 2-core Xeon VM, against about 150 ms for the
+/// exact [`Mapping::query`]; building takes about 40 ms.
 ///
 /// The snapshot copies what it needs (environments, the mean weights, priors):
 /// it does not see later [`Mapping::add`]s; rebuild it after changing the data.

@@ -31,10 +31,21 @@
 //!   entry in `O(M)`. Because the prior mean changes with the data, the
 //!   weights `alpha_n = L^-T (L^-1 y - mu L^-1 1)` are refreshed by one back
 //!   substitution, also `O(M^2)` per weight. So an add streams each factor
-//!   twice.
+//!   twice. (Caching `A^-1 y` and `A^-1 1` separately would make the refresh
+//!   `O(M)` only if the prior mean could change without the factor changing,
+//!   which never happens; one back substitution of the combined right-hand
+//!   side costs the same memory traffic and avoids the cancellation in
+//!   `A^-1 y - mu A^-1 1`.)
 //! - [`Mapping::fast_path`]: a low-rank (Nyström / pivoted Cholesky) snapshot
 //!   whose queries give the exact mean and an approximate variance in
 //!   `O(M E + M W + r E + r^2 W)`; see [`FastPath`].
+//!
+//! Measured at `M = 4000`, `E = 4`, `W = 20` (release build, 2-core Xeon VM
+//! shared with other jobs, `cargo bench --bench gp`): fit 6–15 s, mean query
+//! 39 µs, exact mean + variance 155 ms, add 337 ms, fast-path query 54 µs,
+//! 1.27 GB resident. The exact variance and the add are bound by memory
+//! bandwidth: they stream the 1.28 GB of factors once (variance) or twice
+//! (add: forward solve for the new row, back substitution for `alpha_n`).
 //!
 //! # Jitter
 //! A factorization fails when a pivot is not positive or its square is below

@@ -124,8 +124,8 @@ impl Packed {
             for i in jb..n {
                 let off = row_offset(i);
                 let jmax = je.min(i + 1);
-                for j in jb..jmax {
-                    data[off + j] = cols[j - jb][i];
+                for (d, c) in data[off + jb..off + jmax].iter_mut().zip(&cols) {
+                    *d = c[i];
                 }
             }
             jb = je;

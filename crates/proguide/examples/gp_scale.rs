@@ -1,5 +1,6 @@
 //! Resident memory of a fitted GP mapping at `M = 4000`, `E = 4`, `W = 20`
-//! (SPEC §10). Run with `cargo run --release --example gp_memory`.
+//! (SPEC §10), and the fast path's variance error against the exact one.
+//! Run with `cargo run --release --example gp_scale`.
 
 use proguide::mapping::{GpConfig, Mapping};
 use rand::{RngExt, SeedableRng};
@@ -39,6 +40,30 @@ fn main() {
         map.jitter()
     );
     println!("after fit: {} {}", vm("VmRSS"), vm("VmHWM"));
+    for tol in [1e-6, 1e-8, 1e-10] {
+        let fast = map.fast_path(tol).unwrap();
+        let mut q = ChaCha8Rng::seed_from_u64(1);
+        let (mut worst, mut above, mut total) = (0.0f64, 0, 0);
+        for _ in 0..10 {
+            let xc = q.random_range(2.0..8.0);
+            let yc = q.random_range(1.0..9.0);
+            let xg = q.random_range(xc + 1.5..10.0);
+            let env = [xc, yc, xg, q.random_range(0.0..10.0)];
+            let (m1, v1) = map.query(&env).unwrap();
+            let (m2, v2) = fast.query(&env).unwrap();
+            assert_eq!(m1, m2);
+            for (a, b) in v2.iter().zip(&v1) {
+                worst = worst.max((a - b).abs() / b);
+                above += usize::from(a > b);
+                total += 1;
+            }
+        }
+        println!(
+            "fast path tol {tol:e}: rank {}, worst relative variance error {worst:.2e}, \
+             {above}/{total} above exact",
+            fast.rank()
+        );
+    }
     map.add(vec![5.0, 5.0, 8.0, 5.0], vec![0.0; w], vec![1e-3; w])
         .unwrap();
     println!(

@@ -48,6 +48,14 @@ static MODEL: LazyLock<Mutex<Mapping>> = LazyLock::new(|| {
     let (e, m, v) = DATA.clone();
     Mutex::new(Mapping::fit(GpConfig::default(), e, m, v).unwrap())
 });
+/// A smaller model, the size the particle experiment's self-improvement loop
+/// reaches (90 demonstrations + up to 1000 additions).
+const M_SMALL: usize = 1000;
+static SMALL: LazyLock<Mutex<Mapping>> = LazyLock::new(|| {
+    let (e, m, v) = DATA.clone();
+    let take = |x: Vec<Vec<f64>>| x.into_iter().take(M_SMALL).collect();
+    Mutex::new(Mapping::fit(GpConfig::default(), take(e), take(m), take(v)).unwrap())
+});
 static FAST: LazyLock<FastPath> = LazyLock::new(|| MODEL.lock().unwrap().fast_path(1e-8).unwrap());
 
 fn queries() -> Vec<Vec<f64>> {
@@ -120,4 +128,27 @@ fn add_one(b: Bencher) {
         map.memory_bytes() as f64 / 1e6,
         map.jitter()
     );
+}
+
+#[divan::bench(sample_count = 50, sample_size = 1)]
+fn query_mean_and_var_exact_m1000(b: Bencher) {
+    let mut map = SMALL.lock().unwrap();
+    map.truncate(M_SMALL);
+    let qs = queries();
+    let mut i = 0;
+    b.bench_local(|| {
+        i = (i + 1) % qs.len();
+        map.query(&qs[i]).unwrap()
+    });
+}
+
+/// One add at `M = 1000`.
+#[divan::bench(sample_count = 50, sample_size = 1)]
+fn add_one_m1000(b: Bencher) {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    b.with_inputs(|| {
+        SMALL.lock().unwrap().truncate(M_SMALL);
+        (particle_env(&mut rng), vec![0.5; W], vec![1e-3; W])
+    })
+    .bench_local_values(|(e, m, v)| SMALL.lock().unwrap().add(e, m, v).unwrap());
 }

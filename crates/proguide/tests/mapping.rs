@@ -473,6 +473,8 @@ mod mapping {
                 &d,
             ),
         };
+        assert!(MappingModel::new(shape(4), model.mapping.clone()).is_err());
+        assert!(MappingModel::new(shape(6), model.mapping.clone()).is_ok());
         let p1 = tmp("m1.json");
         let p2 = tmp("m2.json");
         model.save(&p1).unwrap();

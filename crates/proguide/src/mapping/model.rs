@@ -147,6 +147,23 @@ fn matrix(path: &Path, field: &str, v: Option<&Value>) -> Result<Vec<Vec<f64>>> 
 }
 
 impl MappingModel {
+    /// Pair a mapping with its ProMP shape, checking the shape and that the
+    /// mapping has `shape.dofs * shape.basis.n` weights.
+    pub fn new(shape: PrompShape, mapping: Mapping) -> Result<MappingModel> {
+        shape.validate()?;
+        if mapping.weights() != shape.weights() {
+            return Err(Error::invalid(
+                "promp",
+                format!(
+                    "the mapping has {} weights, the ProMP shape {} (dofs * basis.n)",
+                    mapping.weights(),
+                    shape.weights()
+                ),
+            ));
+        }
+        Ok(MappingModel { shape, mapping })
+    }
+
     /// The model as `proguide.mapping.v1` JSON (one line, then a newline).
     /// Numbers use the shortest representation that round-trips exactly.
     pub fn to_json(&self) -> String {

@@ -182,28 +182,39 @@ impl Kind {
             Kind::Start { point } | Kind::End { point } | Kind::ViaAt { point, .. } => {
                 dist_all(v, row, point)
             }
-            Kind::Via { point, dofs } => {
-                let mut best = f64::INFINITY;
-                for t in 0..full {
-                    let d2 = match dofs {
-                        None => dist2_all(v, t, point),
-                        Some(ds) => dist2_sel(v, t, ds, point),
-                    };
-                    best = best.min(d2);
+            Kind::Via { point, dofs } => match dofs {
+                None if v.dofs == 2 => min_dist_2d(v.plane(0, full), v.plane(1, full), point),
+                None => {
+                    let mut best = f64::INFINITY;
+                    for t in 0..full {
+                        best = best.min(dist2_all(v, t, point));
+                    }
+                    best.sqrt()
                 }
-                best.sqrt()
-            }
+                Some(ds) => {
+                    let mut best = f64::INFINITY;
+                    for t in 0..full {
+                        best = best.min(dist2_sel(v, t, ds, point));
+                    }
+                    best.sqrt()
+                }
+            },
             Kind::Walls { env } => {
                 let xs = v.plane(0, full);
                 let ys = v.plane(1, full);
                 -crate::tasks::particle::min_signed_distance(env, xs, ys)
             }
             Kind::Clearance { point, clip, dofs } => {
-                let mut best = f64::INFINITY;
-                for t in 0..full {
-                    best = best.min(dist2_sel(v, t, dofs, point));
-                }
-                (-best.sqrt()).max(-clip)
+                let best = if dofs.len() == 2 {
+                    min_dist_2d(v.plane(dofs[0], full), v.plane(dofs[1], full), point)
+                } else {
+                    let mut best = f64::INFINITY;
+                    for t in 0..full {
+                        best = best.min(dist2_sel(v, t, dofs, point));
+                    }
+                    best.sqrt()
+                };
+                (-best).max(-clip)
             }
             Kind::Length { dofs } => {
                 let mut total = 0.0;
@@ -248,6 +259,30 @@ impl Kind {
             }
         }
     }
+}
+
+/// `min_t |(xs[t], ys[t]) - p|` without bounds checks in the loop (4 lanes).
+#[inline]
+fn min_dist_2d(xs: &[f64], ys: &[f64], p: &[f64]) -> f64 {
+    let (px, py) = (p[0], p[1]);
+    let mut best = [f64::INFINITY; 4];
+    let xc = xs.chunks_exact(4);
+    let yc = ys.chunks_exact(4);
+    let (xr, yr) = (xc.remainder(), yc.remainder());
+    for (x, y) in xc.zip(yc) {
+        for l in 0..4 {
+            let dx = x[l] - px;
+            let dy = y[l] - py;
+            best[l] = best[l].min(dx * dx + dy * dy);
+        }
+    }
+    let mut b = best[0].min(best[1]).min(best[2].min(best[3]));
+    for (x, y) in xr.iter().zip(yr) {
+        let dx = x - px;
+        let dy = y - py;
+        b = b.min(dx * dx + dy * dy);
+    }
+    b.sqrt()
 }
 
 #[inline]

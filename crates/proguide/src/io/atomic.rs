@@ -13,7 +13,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     };
     let name = path
         .file_name()
-        .ok_or_else(|| Error::invalid("output path", format!("{} has no file name", path.display())))?
+        .ok_or_else(|| {
+            Error::invalid(
+                "output path",
+                format!("{} has no file name", path.display()),
+            )
+        })?
         .to_string_lossy()
         .into_owned();
     let tmp = dir.join(format!(".{name}.tmp.{}", std::process::id()));

@@ -1,4 +1,27 @@
 //! File formats (SPEC §6) and atomic writes (SPEC §11).
+//!
+//! * [`demos`]: demonstrations as CSV (long format), the environment-tagged
+//!   JSON dataset, and NPY arrays (SPEC §6.1);
+//! * [`promp_json`]: ProMP JSON (SPEC §6.2);
+//! * [`task`]: task TOML files for `relevance` and `optimize` (SPEC §7);
+//! * [`atomic`]: atomic writes.
+//!
+//! Every reader reports malformed input as an [`Error`](crate::Error) naming
+//! the file and the line or field; none panics on user input.
 
 pub mod atomic;
+pub mod demos;
+pub mod promp_json;
+pub mod task;
+
 pub use atomic::write_atomic;
+pub use demos::{
+    env_dataset_from_json, env_dataset_to_json, parse_demos_csv, read_demos, read_demos_csv,
+    read_demos_npy, read_env_dataset, write_demos_csv, write_demos_npy, write_env_dataset, DemoSet,
+    EnvDemoSet,
+};
+pub use promp_json::{
+    promp_from_json, promp_header_from_json, promp_header_json, promp_to_json, read_promp,
+    write_promp, PrompHeader, PROMP_FORMAT,
+};
+pub use task::TaskFile;

@@ -1,0 +1,232 @@
+//! Task files for `relevance` and `optimize` (SPEC §7, contract).
+//!
+//! ```toml
+//! steps = 100
+//! beta = 100.0
+//! relevance_samples = 200     # optional; also sigma_rel2, z_rel, samples,
+//!                             # max_iterations, epsilon, var_floor
+//! [[objective]]
+//! kind = "start"
+//! point = [0.1, 0.1]
+//!
+//! [[objective]]
+//! kind = "via"
+//! point = [0.5, 0.5]
+//! add = [{ kind = "length", weight = 0.1 }]
+//! ```
+//!
+//! Unknown keys (top level or in an objective), unknown objective kinds and
+//! invalid values (zero or negative `beta`, `epsilon`, `sigma_rel2`,
+//! `var_floor`, `clip`, term weights; a `phase` outside `[0, 1]`; non-finite
+//! coordinates; too few samples) are errors naming the file and the line (TOML
+//! syntax and type errors) or the field (validation). Checks that need the
+//! ProMP (the number of DoFs, `steps` equal to the ProMP's) are in
+//! [`TaskFile::objectives_for`].
+
+use crate::error::{Error, Result};
+use crate::objective::{objectives_from_specs, Objective, ObjectiveSpec};
+use crate::optimizer::OptimConfig;
+use crate::promp::ProMp;
+use serde::Deserialize;
+use std::path::Path;
+
+/// A parsed and validated task file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskFile {
+    /// Number of time steps `T` (must equal the ProMP's).
+    pub steps: usize,
+    /// Reward temperature `beta` (`R = exp(-beta o)`).
+    pub beta: f64,
+    /// The `[[objective]]` tables, in optimization order.
+    #[serde(rename = "objective", default)]
+    pub objectives: Vec<ObjectiveSpec>,
+    /// Relevance perturbation variance `sigma_rel^2` (default `1e-5`).
+    pub sigma_rel2: Option<f64>,
+    /// Chance-correlation threshold `z_rel` (default 0, the paper's Algorithm 1).
+    pub z_rel: Option<f64>,
+    /// Samples per objective per iteration `S` (default 100).
+    pub samples: Option<usize>,
+    /// Relevance samples `S_rel` (default 100).
+    pub relevance_samples: Option<usize>,
+    /// Maximum number of iterations (default 200).
+    pub max_iterations: Option<usize>,
+    /// Convergence threshold `epsilon` (default `1e-3`).
+    pub epsilon: Option<f64>,
+    /// Variance floor after Eq. 5 (default `1e-10`).
+    pub var_floor: Option<f64>,
+}
+
+/// 1-based line number of byte `offset` in `text`.
+pub fn line_of_offset(text: &str, offset: usize) -> usize {
+    let end = offset.min(text.len());
+    let end = (0..=end)
+        .rev()
+        .find(|&i| text.is_char_boundary(i))
+        .unwrap_or(0);
+    text[..end].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+impl TaskFile {
+    /// Read, parse and validate a task file.
+    pub fn read(path: &Path) -> Result<TaskFile> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        TaskFile::parse(&text, path)
+    }
+
+    /// Parse and validate task-file text; `path` names the file in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<TaskFile> {
+        let task: TaskFile = toml::from_str(text).map_err(|e| {
+            let location = match e.span() {
+                Some(span) => format!("line {}", line_of_offset(text, span.start)),
+                None => "TOML".to_string(),
+            };
+            let message = e.message().trim().replace('\n', " ");
+            Error::parse(path, location, format!("invalid task file: {message}"))
+        })?;
+        task.validate().map_err(|e| e.in_file(path))?;
+        Ok(task)
+    }
+
+    /// Check every value that does not depend on the ProMP; errors name the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.steps < 2 {
+            return Err(Error::invalid(
+                "steps",
+                format!("need at least 2 time steps, got {}", self.steps),
+            ));
+        }
+        self.optim_config().validate()?;
+        if self.objectives.is_empty() {
+            return Err(Error::invalid(
+                "objective",
+                "no objectives: add at least one [[objective]] table",
+            ));
+        }
+        for (i, s) in self.objectives.iter().enumerate() {
+            let field = format!("objective[{i}]");
+            check_spec(s, &field)?;
+            for (j, a) in s.add.iter().enumerate() {
+                let f = format!("{field}.add[{j}]");
+                check_spec(a, &f)?;
+                if let Some(w) = a.weight {
+                    if !(w.is_finite() && w > 0.0) {
+                        return Err(Error::invalid(
+                            format!("{f}.weight"),
+                            format!("must be a positive number, got {w}"),
+                        ));
+                    }
+                }
+            }
+        }
+        self.objectives()?;
+        Ok(())
+    }
+
+    /// The optimizer settings: the file's values where given, the defaults
+    /// ([`OptimConfig::default`]) otherwise.
+    pub fn optim_config(&self) -> OptimConfig {
+        let mut c = OptimConfig {
+            beta: self.beta,
+            ..OptimConfig::default()
+        };
+        if let Some(v) = self.sigma_rel2 {
+            c.relevance.sigma2 = v;
+        }
+        if let Some(v) = self.z_rel {
+            c.relevance.z_rel = v;
+        }
+        if let Some(v) = self.samples {
+            c.samples = v;
+        }
+        if let Some(v) = self.relevance_samples {
+            c.relevance.samples = v;
+        }
+        if let Some(v) = self.max_iterations {
+            c.max_iterations = v;
+        }
+        if let Some(v) = self.epsilon {
+            c.epsilon = v;
+        }
+        if let Some(v) = self.var_floor {
+            c.var_floor = v;
+        }
+        c
+    }
+
+    /// The named objectives (SPEC §2 naming), without the DoF checks.
+    pub fn objectives(&self) -> Result<Vec<Objective>> {
+        objectives_from_specs(&self.objectives)
+    }
+
+    /// The objectives checked against a ProMP: `steps` must equal the ProMP's
+    /// (SPEC §7) and every objective's points and DoF indices must fit its
+    /// DoFs. Errors name `path` and the field.
+    pub fn objectives_for(&self, promp: &ProMp, path: &Path) -> Result<Vec<Objective>> {
+        if self.steps != promp.steps {
+            return Err(Error::invalid(
+                "steps",
+                format!(
+                    "the task has steps = {}, but the ProMP has {} steps",
+                    self.steps, promp.steps
+                ),
+            )
+            .in_file(path));
+        }
+        let objs = self.objectives().map_err(|e| e.in_file(path))?;
+        for (i, o) in objs.iter().enumerate() {
+            let field = format!("objective[{i}]");
+            o.kind
+                .validate(promp.dofs, &field)
+                .map_err(|e| e.in_file(path))?;
+            for (j, t) in o.add.iter().enumerate() {
+                t.kind
+                    .validate(promp.dofs, &format!("{field}.add[{j}]"))
+                    .map_err(|e| e.in_file(path))?;
+            }
+        }
+        Ok(objs)
+    }
+}
+
+/// Checks of one objective spec that need no DoF count.
+fn check_spec(s: &ObjectiveSpec, field: &str) -> Result<()> {
+    for (what, v) in [
+        ("point", &s.point),
+        ("from", &s.from),
+        ("to", &s.to),
+        ("env", &s.env),
+    ] {
+        if let Some(v) = v {
+            if v.is_empty() {
+                return Err(Error::invalid(
+                    format!("{field}.{what}"),
+                    "must not be empty",
+                ));
+            }
+            crate::error::check_finite(&format!("{field}.{what}"), v)?;
+        }
+    }
+    if let Some(c) = s.clip {
+        if !(c.is_finite() && c > 0.0) {
+            return Err(Error::invalid(
+                format!("{field}.clip"),
+                format!("must be a positive number, got {c}"),
+            ));
+        }
+    }
+    if let Some(z) = s.phase {
+        if !(z.is_finite() && (0.0..=1.0).contains(&z)) {
+            return Err(Error::invalid(
+                format!("{field}.phase"),
+                format!("must be in [0, 1], got {z}"),
+            ));
+        }
+    }
+    if let Some(ds) = &s.dofs {
+        if ds.is_empty() {
+            return Err(Error::invalid(format!("{field}.dofs"), "must not be empty"));
+        }
+    }
+    Ok(())
+}

@@ -322,7 +322,11 @@ pub fn promp_from_json(v: &Value, path: &Path) -> Result<ProMp> {
                 }
             }
             if let Err(e) = crate::linalg::psd_sqrt(&c, w, "cov") {
-                return Err(Error::parse(path, loc("cov"), e.to_string()));
+                let msg = match e {
+                    Error::Numerical(m) => m.trim_start_matches("cov: ").to_string(),
+                    other => other.to_string(),
+                };
+                return Err(Error::parse(path, loc("cov"), msg));
             }
             Covariance::Full(c)
         }

@@ -4,6 +4,7 @@
 //! input; outputs are written atomically.
 
 mod commands;
+mod figures;
 mod output;
 mod plot;
 mod reproduce;

@@ -1,7 +1,7 @@
 //! `reproduce fig3` (SPEC §8.2).
 
 use crate::output::{self, f, g};
-use crate::plot;
+use crate::figures;
 use anyhow::Result;
 use proguide::experiments::fig3::{self as exp, Fig3Summary, Moments};
 use std::path::Path;
@@ -50,7 +50,7 @@ pub fn run(dir: &Path) -> Result<()> {
         }
     }
     output::write_csv(&dir.join("samples.csv"), &["line", "variant", "when", "w1", "w2"], rows)?;
-    plot::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
+    figures::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
     write_report(dir, &summary, seconds)?;
     eprintln!(
         "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {} ({:.2} s)",

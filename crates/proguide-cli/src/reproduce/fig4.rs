@@ -1,7 +1,7 @@
 //! `reproduce fig4` (SPEC §8.1).
 
 use crate::output::{self, f, g};
-use crate::plot;
+use crate::figures;
 use anyhow::Result;
 use proguide::experiments::fig4::{self as exp, Fig4Output, MethodSummary};
 use std::path::Path;
@@ -15,7 +15,7 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
     let out = exp::run(seed, 200)?;
     output::write_json(&dir.join("summary.json"), &out.summary)?;
     write_csvs(dir, &out, seed)?;
-    plot::fig4_plots(dir, &out, PLOT_SAMPLES, seed)?;
+    figures::fig4_plots(dir, &out, PLOT_SAMPLES, seed)?;
     write_report(dir, &out)?;
     let s = &out.summary;
     eprintln!(

@@ -191,6 +191,12 @@ fn csv_accepts_crlf_blank_lines_and_any_increasing_t() {
     assert_eq!(s.demos[0].points, vec![1.0, 2.0, 3.0, 4.0]);
     assert_eq!(s.demos[1].points, vec![5.0, 6.0, 7.0, 8.0, 9.0, 10.0]);
     assert!(s.demos.iter().all(|d| d.dofs == 2));
+    let p = write(
+        &dir,
+        "bom.csv",
+        "\u{feff}demo,t,x\n0,0,1\n0,1,2\n".as_bytes(),
+    );
+    assert_eq!(read_demos(&p).unwrap().demos[0].points, vec![1.0, 2.0]);
 }
 
 #[test]

@@ -106,6 +106,8 @@ pub fn read_demos_csv(path: &Path) -> Result<DemoSet> {
 
 /// Parse CSV long-format text; `path` only names the file in errors.
 pub fn parse_demos_csv(text: &str, path: &Path) -> Result<DemoSet> {
+    // Spreadsheet programs often start UTF-8 files with a byte-order mark.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)

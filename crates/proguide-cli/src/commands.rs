@@ -78,10 +78,15 @@ pub fn sample(a: SampleArgs) -> Result<()> {
     }
     let p = io::read_promp(&a.promp)?;
     let mut rng = proguide::rng::stream(a.seed, "cli-sample", 0);
-    let trajs = p.sample_trajectories(a.n, &mut rng).map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
+    let trajs = p
+        .sample_trajectories(a.n, &mut rng)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
     let demos = trajs
         .into_iter()
-        .map(|t| proguide::Demo { dofs: p.dofs, points: t })
+        .map(|t| proguide::Demo {
+            dofs: p.dofs,
+            points: t,
+        })
         .collect();
     io::write_demos_csv(
         &a.out,
@@ -118,14 +123,18 @@ pub fn condition(a: ConditionArgs) -> Result<()> {
     }
     let p = io::read_promp(&a.promp)?;
     let d = p.dofs;
-    let sy: Vec<f64> = (0..d * d).map(|k| if k / d == k % d { a.var } else { 0.0 }).collect();
-    let c = p.condition(a.phase, &a.point, Some(&sy)).map_err(|e| anyhow::anyhow!("--{e}"))?;
+    let sy: Vec<f64> = (0..d * d)
+        .map(|k| if k / d == k % d { a.var } else { 0.0 })
+        .collect();
+    let c = p
+        .condition(a.phase, &a.point, Some(&sy))
+        .map_err(|e| anyhow::anyhow!("--{e}"))?;
     io::write_promp(&a.out, &c)?;
     Ok(())
 }
 
 /// Load a task file and check it against a ProMP.
-fn load_task(task: &PathBuf, p: &ProMp) -> Result<(TaskFile, TrajectoryCost)> {
+fn load_task(task: &std::path::Path, p: &ProMp) -> Result<(TaskFile, TrajectoryCost)> {
     let t = TaskFile::read(task)?;
     if t.steps != p.steps {
         bail!(
@@ -195,7 +204,13 @@ pub fn relevance(a: RelevanceArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let rel: Vec<Vec<f64>> = (0..cost.objective_names().len())
         .map(|k| {
-            match proguide::relevance::relevance(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng) {
+            match proguide::relevance::relevance(
+                &cost,
+                k,
+                &p.weights.mean,
+                &cfg.relevance,
+                &mut rng,
+            ) {
                 Relevance::Weights(f) => f,
                 Relevance::Skipped(_) => vec![0.0; cost.dim()],
             }
@@ -322,7 +337,10 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
         cfg.full_covariance = true;
     }
     let init = match a.init_var {
-        Some(v) => Gaussian::new(p.weights.mean.clone(), Covariance::Diag(vec![v; p.num_weights()]))?,
+        Some(v) => Gaussian::new(
+            p.weights.mean.clone(),
+            Covariance::Diag(vec![v; p.num_weights()]),
+        )?,
         None => p.weights.clone(),
     };
     let mut rng = proguide::rng::stream(a.seed, "cli-optimize", 0);
@@ -376,7 +394,11 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
             "{} stopped after {} iterations ({}); mean trajectory: {} -> {}",
             algo.name(),
             r.iterations,
-            if r.stopped == Stopped::Converged { "converged" } else { "max iterations" },
+            if r.stopped == Stopped::Converged {
+                "converged"
+            } else {
+                "max iterations"
+            },
             summary.join(" "),
             a.out.display()
         );

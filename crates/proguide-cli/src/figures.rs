@@ -1,6 +1,8 @@
 //! The figures of `reproduce`: data in, [`crate::plot`] panels out.
 
-use crate::plot::{Band, BarGroup, Bars, LegendPos, Marker, Panel, RefLine, Rect, Rgb, Series, Style};
+use crate::plot::{
+    Band, BarGroup, Bars, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style,
+};
 use anyhow::Result;
 use proguide::experiments::fig4::Fig4Output;
 use proguide::ProMp;
@@ -8,7 +10,10 @@ use std::path::Path;
 
 /// Split a row-major `T x 2` trajectory into x and y.
 pub fn xy(traj: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    (traj.iter().step_by(2).copied().collect(), traj.iter().skip(1).step_by(2).copied().collect())
+    (
+        traj.iter().step_by(2).copied().collect(),
+        traj.iter().skip(1).step_by(2).copied().collect(),
+    )
 }
 
 /// Fig. 3: scatter of samples before (gray) and after (color) for each line and variant.
@@ -27,8 +32,10 @@ pub fn fig3_scatter(path: &Path, data: &[(&str, &str, Vec<f64>, Vec<f64>)]) -> R
             legend: Some(LegendPos::LowerLeft),
             ..Panel::default()
         };
-        p.series.push(Series::points("before", &bx, &by, Rgb::GRAY, 2).with_alpha(0.5));
-        p.series.push(Series::points("after 50 iterations", &ax, &ay, Rgb::RED, 3).with_alpha(0.8));
+        p.series
+            .push(Series::points("before", &bx, &by, Rgb::GRAY, 2).with_alpha(0.5));
+        p.series
+            .push(Series::points("after 50 iterations", &ax, &ay, Rgb::RED, 3).with_alpha(0.8));
         // The solution set: w1 = 2, or w1 + w2 = 2.
         if *line == "vertical" {
             p.ref_lines.push(RefLine::vertical(2.0, "o = 0", Rgb::BLUE));
@@ -36,24 +43,44 @@ pub fn fig3_scatter(path: &Path, data: &[(&str, &str, Vec<f64>, Vec<f64>)]) -> R
             // Endpoints inside the plotted square (w1 + w2 = 2).
             let xs = [-1.5, 3.5];
             let ys = [3.5, -1.5];
-            p.series.push(Series::dashed("o = 0", &xs, &ys, Rgb::BLUE, 2));
+            p.series
+                .push(Series::dashed("o = 0", &xs, &ys, Rgb::BLUE, 2));
         }
         panels.push(p);
     }
-    crate::plot::render_png(path, "Fig. 3: samples before and after optimization (seed 0)", &panels, 3, (520, 460))
+    crate::plot::render_png(
+        path,
+        "Fig. 3: samples before and after optimization (seed 0)",
+        &panels,
+        3,
+        (520, 460),
+    )
 }
 
 /// The Fig. 4 wall (two boxes leaving the window open).
 fn fig4_walls(p: &mut Panel) {
-    p.rects.push(Rect::new(0.49, 0.0, 0.51, 0.45, Rgb::DARK_GRAY));
-    p.rects.push(Rect::new(0.49, 0.55, 0.51, 1.0, Rgb::DARK_GRAY));
+    p.rects
+        .push(Rect::new(0.49, 0.0, 0.51, 0.45, Rgb::DARK_GRAY));
+    p.rects
+        .push(Rect::new(0.49, 0.55, 0.51, 1.0, Rgb::DARK_GRAY));
 }
 
 fn fig4_markers(p: &mut Panel) {
     use proguide::tasks::fig4::{FIG4_CENTER, FIG4_END, FIG4_START};
-    p.markers.push(Marker::cross(FIG4_START[0], FIG4_START[1], "start", Rgb::GREEN));
-    p.markers.push(Marker::circle(FIG4_CENTER[0], FIG4_CENTER[1], "window", Rgb::BLACK));
-    p.markers.push(Marker::cross(FIG4_END[0], FIG4_END[1], "end", Rgb::RED));
+    p.markers.push(Marker::cross(
+        FIG4_START[0],
+        FIG4_START[1],
+        "start",
+        Rgb::GREEN,
+    ));
+    p.markers.push(Marker::circle(
+        FIG4_CENTER[0],
+        FIG4_CENTER[1],
+        "window",
+        Rgb::BLACK,
+    ));
+    p.markers
+        .push(Marker::cross(FIG4_END[0], FIG4_END[1], "end", Rgb::RED));
 }
 
 fn unit_panel(title: &str) -> Panel {
@@ -72,12 +99,20 @@ fn unit_panel(title: &str) -> Panel {
 }
 
 /// Samples, mean and a ±2σ tube of a 2-D ProMP in a panel.
-pub fn distribution_into(p: &mut Panel, promp: &ProMp, samples: &[Vec<f64>], color: Rgb, label: &str) {
+pub fn distribution_into(
+    p: &mut Panel,
+    promp: &ProMp,
+    samples: &[Vec<f64>],
+    color: Rgb,
+    label: &str,
+) {
     let curves: Vec<(Vec<f64>, Vec<f64>)> = samples.iter().map(|s| xy(s)).collect();
     let (mx, my) = xy(&promp.mean_trajectory());
     let (sx, sy) = xy(&promp.std_trajectory());
-    p.bands.push(Band::tube("±2σ", &mx, &my, &sx, &sy, 2.0, color));
-    p.series.push(Series::many("samples", &curves, color, Style::Line { width: 1 }).with_alpha(0.35));
+    p.bands
+        .push(Band::tube("±2σ", &mx, &my, &sx, &sy, 2.0, color));
+    p.series
+        .push(Series::many("samples", &curves, color, Style::Line { width: 1 }).with_alpha(0.35));
     p.series.push(Series::line(label, &mx, &my, Rgb::BLACK, 3));
 }
 
@@ -86,9 +121,22 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
     // A: demonstrations; B-D: optimized distributions.
     let mut panels = Vec::new();
     let mut a = unit_panel("A: five demonstrations");
-    let curves: Vec<(Vec<f64>, Vec<f64>)> =
-        out.demos.iter().map(|d| (d.iter().map(|p| p[0]).collect(), d.iter().map(|p| p[1]).collect())).collect();
-    a.series.push(Series::many("demonstrations", &curves, Rgb::BLUE, Style::Line { width: 2 }));
+    let curves: Vec<(Vec<f64>, Vec<f64>)> = out
+        .demos
+        .iter()
+        .map(|d| {
+            (
+                d.iter().map(|p| p[0]).collect(),
+                d.iter().map(|p| p[1]).collect(),
+            )
+        })
+        .collect();
+    a.series.push(Series::many(
+        "demonstrations",
+        &curves,
+        Rgb::BLUE,
+        Style::Line { width: 2 },
+    ));
     fig4_markers(&mut a);
     panels.push(a);
     for (i, (name, p, r)) in out.results.iter().enumerate() {
@@ -99,17 +147,32 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
             ["B: PRO", "C: RWR", "D: RWPO"][i.min(2)],
             r.iterations
         ));
-        distribution_into(&mut panel, p, &s, Rgb::palette(i + 1), &format!("{name} mean"));
+        distribution_into(
+            &mut panel,
+            p,
+            &s,
+            Rgb::palette(i + 1),
+            &format!("{name} mean"),
+        );
         fig4_markers(&mut panel);
         panels.push(panel);
     }
-    crate::plot::render_png(&dir.join("fig4_trajectories.png"), "Fig. 4: through the window", &panels, 2, (560, 520))?;
+    crate::plot::render_png(
+        &dir.join("fig4_trajectories.png"),
+        "Fig. 4: through the window",
+        &panels,
+        2,
+        (560, 520),
+    )?;
 
     // Relevance per weight (x and y), PRO and RWPO.
     let n = out.initial.basis.n;
     let cats: Vec<String> = (1..=n).map(|i| i.to_string()).collect();
     let mut rel_panels = Vec::new();
-    for (method, rel) in [("PRO (Pearson, initial mean)", &out.pro_relevance), ("RWPO (learned)", &out.rwpo_relevance)] {
+    for (method, rel) in [
+        ("PRO (Pearson, initial mean)", &out.pro_relevance),
+        ("RWPO (learned)", &out.rwpo_relevance),
+    ] {
         for (d, dof) in ["x", "y"].iter().enumerate() {
             let groups = ["start", "via", "end"]
                 .iter()
@@ -127,13 +190,22 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
                 y_label: "relevance".into(),
                 // Headroom so the legend does not cover bars.
                 y_range: Some((0.0, 1.45)),
-                bars: Some(Bars { categories: cats.clone(), groups }),
+                bars: Some(Bars {
+                    categories: cats.clone(),
+                    groups,
+                }),
                 legend: Some(LegendPos::UpperRight),
                 ..Panel::default()
             });
         }
     }
-    crate::plot::render_png(&dir.join("fig4_relevance.png"), "Relevance of each weight to each objective", &rel_panels, 2, (560, 400))?;
+    crate::plot::render_png(
+        &dir.join("fig4_relevance.png"),
+        "Relevance of each weight to each objective",
+        &rel_panels,
+        2,
+        (560, 400),
+    )?;
 
     // Convergence: each objective on the mean trajectory per iteration.
     let mut conv = Vec::new();
@@ -155,10 +227,18 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
                 .chain(r.trace.iter().map(|t| t.mean_trajectory_objectives[k].1))
                 .map(|v| v.max(1e-12).log10())
                 .collect();
-            p.series.push(Series::line(name, &xs, &ys, Rgb::palette(i + 1), 2));
+            p.series
+                .push(Series::line(name, &xs, &ys, Rgb::palette(i + 1), 2));
         }
-        p.ref_lines.push(RefLine::horizontal(-2.0, "0.01", Rgb::GRAY));
+        p.ref_lines
+            .push(RefLine::horizontal(-2.0, "0.01", Rgb::GRAY));
         conv.push(p);
     }
-    crate::plot::render_png(&dir.join("fig4_convergence.png"), "Convergence", &conv, 3, (460, 380))
+    crate::plot::render_png(
+        &dir.join("fig4_convergence.png"),
+        "Convergence",
+        &conv,
+        3,
+        (460, 380),
+    )
 }

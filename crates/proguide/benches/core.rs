@@ -26,10 +26,15 @@ fn fig4_setup() -> (ProMp, TrajectoryCost, OptimConfig) {
 #[divan::bench(args = ["start", "via", "end"])]
 fn relevance_fig4(bencher: divan::Bencher, objective: &str) {
     let (p, cost, cfg) = fig4_setup();
-    let k = ["start", "via", "end"].iter().position(|o| *o == objective).unwrap();
+    let k = ["start", "via", "end"]
+        .iter()
+        .position(|o| *o == objective)
+        .unwrap();
     let mut rng = proguide::rng::stream(1, "bench", 0);
     let mut ws = RelevanceWorkspace::default();
-    bencher.bench_local(|| relevance_into(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng, &mut ws));
+    bencher.bench_local(|| {
+        relevance_into(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng, &mut ws)
+    });
 }
 
 /// One full PRO iteration of Fig. 4 (3 objectives x (200 relevance + 100 samples)).
@@ -43,7 +48,15 @@ fn pro_iteration_fig4(bencher: divan::Bencher) {
     };
     bencher.bench_local(|| {
         let mut rng = proguide::rng::stream(2, "bench", 0);
-        optimize(&cost, &p.weights, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap()
+        optimize(
+            &cost,
+            &p.weights,
+            Algo::Pro,
+            &cfg,
+            &mut rng,
+            &mut NoObserver,
+        )
+        .unwrap()
     });
 }
 

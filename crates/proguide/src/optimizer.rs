@@ -554,13 +554,13 @@ fn optimize_rwr_full(
     let mut iterations = 0;
     for it in 0..cfg.max_iterations {
         steps.clear();
-        for k in 0..k_obj {
+        for (k, name) in names.iter().enumerate() {
             let sampler = g.sampler()?;
             for row in samples.chunks_exact_mut(dim) {
                 sampler.sample_into(rng, &mut z, row);
             }
             model.evaluate(k, &samples, &mut values, &mut eval_ws);
-            let rsum = reward_weights(&values, cfg.beta, &mut rewards, &names[k])?;
+            let rsum = reward_weights(&values, cfg.beta, &mut rewards, name)?;
             let old = g.mean.clone();
             let mut mean = vec![0.0; dim];
             for (row, r) in samples.chunks_exact(dim).zip(&rewards) {
@@ -588,7 +588,7 @@ fn optimize_rwr_full(
             let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             window.push(k, lo, hi);
             steps.push(ObjectiveStep {
-                name: names[k].clone(),
+                name: name.clone(),
                 skipped: None,
                 mean_sampled: values.iter().sum::<f64>() / s as f64,
                 min_sampled: lo,

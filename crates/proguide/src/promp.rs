@@ -646,13 +646,16 @@ pub fn trajectory_from_design(
     out
 }
 
+/// `(environment, per-weight mean, per-weight variance)` of one environment.
+pub type EnvStatistics = (Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// Environment-tagged per-environment statistics (paper §4): for each
 /// environment the mean and per-weight variance of its demonstrations' weights
 /// (divisor = number of demonstrations of that environment).
 pub fn environment_statistics(
     envs: &[(Vec<f64>, Vec<Demo>)],
     config: &FitConfig,
-) -> Result<Vec<(Vec<f64>, Vec<f64>, Vec<f64>)>> {
+) -> Result<Vec<EnvStatistics>> {
     if envs.is_empty() {
         return Err(Error::invalid("environments", "no environments"));
     }

@@ -60,7 +60,7 @@ pub fn abs_pearson(w: &[f64], dim: usize, o: &[f64], out: &mut [f64]) -> bool {
     let s = o.len();
     let mo = o.iter().sum::<f64>() / s as f64;
     let so: f64 = o.iter().map(|v| (v - mo) * (v - mo)).sum();
-    if !(so > 0.0) || !so.is_finite() {
+    if !so.is_finite() || so <= 0.0 {
         out.iter_mut().for_each(|v| *v = 0.0);
         return false;
     }
@@ -125,7 +125,7 @@ pub fn relevance_into<R: rand::Rng + ?Sized>(
         });
     }
     let max = f.iter().cloned().fold(0.0, f64::max);
-    if !(max > 0.0) {
+    if max <= 0.0 {
         return Relevance::Skipped(SkipReason::NoCorrelation);
     }
     f.iter_mut().for_each(|v| *v /= max);

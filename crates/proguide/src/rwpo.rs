@@ -160,7 +160,7 @@ pub fn learn_relevance_with(
                 })
                 .collect();
             let hs: f64 = h.iter().sum();
-            if !(hs > 0.0) {
+            if !hs.is_finite() || hs <= 0.0 {
                 break;
             }
             let old = tm;

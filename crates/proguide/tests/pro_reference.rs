@@ -12,7 +12,12 @@ fn pearson(x: &[f64], y: &[f64]) -> f64 {
     let n = x.len() as f64;
     let mx = x.iter().sum::<f64>() / n;
     let my = y.iter().sum::<f64>() / n;
-    let cov: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum::<f64>() / n;
+    let cov: f64 = x
+        .iter()
+        .zip(y)
+        .map(|(a, b)| (a - mx) * (b - my))
+        .sum::<f64>()
+        / n;
     let sx = (x.iter().map(|a| (a - mx).powi(2)).sum::<f64>() / n).sqrt();
     let sy = (y.iter().map(|b| (b - my).powi(2)).sum::<f64>() / n).sqrt();
     cov / (sx * sy)
@@ -53,7 +58,11 @@ fn check_one_iteration(z_rel: f64) {
     let cfg = OptimConfig {
         beta,
         samples: s,
-        relevance: RelevanceConfig { samples: s_rel, sigma2, z_rel },
+        relevance: RelevanceConfig {
+            samples: s_rel,
+            sigma2,
+            z_rel,
+        },
         max_iterations: 1,
         ..OptimConfig::default()
     };
@@ -67,7 +76,12 @@ fn check_one_iteration(z_rel: f64) {
     proguide::rng::fill_normal(&mut rng, &mut z);
     let rel_w: Vec<Vec<f64>> = z
         .chunks(dim)
-        .map(|zr| zr.iter().zip(&mean0).map(|(zi, m)| m + sigma2.sqrt() * zi).collect())
+        .map(|zr| {
+            zr.iter()
+                .zip(&mean0)
+                .map(|(zi, m)| m + sigma2.sqrt() * zi)
+                .collect()
+        })
         .collect();
     let rel_o: Vec<f64> = rel_w.iter().map(|w| via_value(&basis, steps, w)).collect();
     let mut f: Vec<f64> = (0..dim)
@@ -84,7 +98,10 @@ fn check_one_iteration(z_rel: f64) {
     let fmax = f.iter().cloned().fold(0.0, f64::max);
     assert!(fmax > 0.0);
     if z_rel > 0.0 {
-        assert!(f.iter().any(|&v| v == 0.0), "the threshold case must zero some relevance: {f:?}");
+        assert!(
+            f.contains(&0.0),
+            "the threshold case must zero some relevance: {f:?}"
+        );
     }
     f.iter_mut().for_each(|v| *v /= fmax);
     let mut ws = Vec::new();
@@ -108,16 +125,34 @@ fn check_one_iteration(z_rel: f64) {
             (mean0[n], var0[n])
         } else {
             let m: f64 = ws.iter().zip(&r).map(|(w, ri)| ri * w[n]).sum::<f64>() / rs;
-            let c: f64 = ws.iter().zip(&r).map(|(w, ri)| ri * (w[n] - mean0[n]).powi(2)).sum::<f64>() / rs;
+            let c: f64 = ws
+                .iter()
+                .zip(&r)
+                .map(|(w, ri)| ri * (w[n] - mean0[n]).powi(2))
+                .sum::<f64>()
+                / rs;
             (m, ((1.0 - f[n]) * var0[n] + f[n] * c).max(1e-10))
         };
-        assert!((got_mean[n] - m_ref).abs() < 1e-10, "mean {n}: {} vs {m_ref}", got_mean[n]);
-        assert!((got_var[n] - v_ref).abs() < 1e-10 * v_ref.max(1.0), "var {n}: {} vs {v_ref}", got_var[n]);
+        assert!(
+            (got_mean[n] - m_ref).abs() < 1e-10,
+            "mean {n}: {} vs {m_ref}",
+            got_mean[n]
+        );
+        assert!(
+            (got_var[n] - v_ref).abs() < 1e-10 * v_ref.max(1.0),
+            "var {n}: {} vs {v_ref}",
+            got_var[n]
+        );
     }
     // The relevance the optimizer reports equals the reference.
     let rep = result.last_relevance[0].as_ref().unwrap();
     for n in 0..dim {
-        assert!((rep[n] - f[n]).abs() < 1e-10, "relevance {n}: {} vs {}", rep[n], f[n]);
+        assert!(
+            (rep[n] - f[n]).abs() < 1e-10,
+            "relevance {n}: {} vs {}",
+            rep[n],
+            f[n]
+        );
     }
 }
 

@@ -1,7 +1,7 @@
 //! `reproduce fig3` (SPEC §8.2).
 
-use crate::output::{self, f, g};
 use crate::figures;
+use crate::output::{self, f, g};
 use anyhow::Result;
 use proguide::experiments::fig3::{self as exp, Fig3Summary, Moments};
 use std::path::Path;
@@ -18,7 +18,9 @@ pub fn run(dir: &Path) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &summary)?;
     output::write_csv(
         &dir.join("runs.csv"),
-        &["line", "variant", "seed", "mean_w1", "mean_w2", "var_w1", "var_w2"],
+        &[
+            "line", "variant", "seed", "mean_w1", "mean_w2", "var_w1", "var_w2",
+        ],
         runs.iter().map(|r| {
             vec![
                 r.line.to_string(),
@@ -35,7 +37,8 @@ pub fn run(dir: &Path) -> Result<()> {
     let mut rows = Vec::new();
     let mut scatter = Vec::new();
     for (li, line) in ["vertical", "rotated"].iter().enumerate() {
-        let init = proguide::Gaussian::new(vec![0.0, 0.0], proguide::Covariance::Diag(vec![1.0, 1.0]))?;
+        let init =
+            proguide::Gaussian::new(vec![0.0, 0.0], proguide::Covariance::Diag(vec![1.0, 1.0]))?;
         let mut rng = proguide::rng::stream(0, "fig3-scatter", li as u64);
         let before = init.sample(SCATTER_SAMPLES, &mut rng)?;
         for variant in exp::VARIANTS {
@@ -43,13 +46,23 @@ pub fn run(dir: &Path) -> Result<()> {
             let after = g_after.sample(SCATTER_SAMPLES, &mut rng)?;
             for (when, s) in [("before", &before), ("after", &after)] {
                 for p in s.chunks(2) {
-                    rows.push(vec![line.to_string(), variant.to_string(), when.to_string(), f(p[0]), f(p[1])]);
+                    rows.push(vec![
+                        line.to_string(),
+                        variant.to_string(),
+                        when.to_string(),
+                        f(p[0]),
+                        f(p[1]),
+                    ]);
                 }
             }
             scatter.push((*line, variant, before.clone(), after));
         }
     }
-    output::write_csv(&dir.join("samples.csv"), &["line", "variant", "when", "w1", "w2"], rows)?;
+    output::write_csv(
+        &dir.join("samples.csv"),
+        &["line", "variant", "when", "w1", "w2"],
+        rows,
+    )?;
     figures::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
     write_report(dir, &summary, seconds)?;
     eprintln!(
@@ -82,12 +95,23 @@ fn write_report(dir: &Path, s: &Fig3Summary, seconds: f64) -> Result<()> {
          mean and variances (SPEC §8.2).\n\n",
     );
     for (title, l) in [
-        ("Vertical line `w_1 = 2` (objective `|w_1 - 2|`)", &s.vertical),
-        ("Rotated line `w_1 + w_2 = 2` (objective `|w_1 + w_2 - 2| / sqrt 2`)", &s.rotated),
+        (
+            "Vertical line `w_1 = 2` (objective `|w_1 - 2|`)",
+            &s.vertical,
+        ),
+        (
+            "Rotated line `w_1 + w_2 = 2` (objective `|w_1 + w_2 - 2| / sqrt 2`)",
+            &s.rotated,
+        ),
     ] {
-        r.push_str(&format!("## {title}\n\n| method | m1 | m2 | var(w1) | var(w2) |\n|---|---|---|---|---|\n"));
+        r.push_str(&format!(
+            "## {title}\n\n| method | m1 | m2 | var(w1) | var(w2) |\n|---|---|---|---|---|\n"
+        ));
         r.push_str(&row("PRO, `z_rel = 3` (`pro_threshold`)", &l.pro_threshold));
-        r.push_str(&row("PRO, paper's Algorithm 1, `z_rel = 0` (`pro_paper`)", &l.pro_paper));
+        r.push_str(&row(
+            "PRO, paper's Algorithm 1, `z_rel = 0` (`pro_paper`)",
+            &l.pro_paper,
+        ));
         r.push_str(&row("RWR, diagonal (`rwr`)", &l.rwr));
         r.push('\n');
     }

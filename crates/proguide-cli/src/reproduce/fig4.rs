@@ -1,7 +1,7 @@
 //! `reproduce fig4` (SPEC §8.1).
 
-use crate::output::{self, f, g};
 use crate::figures;
+use crate::output::{self, f, g};
 use anyhow::Result;
 use proguide::experiments::fig4::{self as exp, Fig4Output, MethodSummary};
 use std::path::Path;
@@ -33,24 +33,43 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
 fn write_csvs(dir: &Path, out: &Fig4Output, seed: u64) -> Result<()> {
     let demos = proguide::io::DemoSet {
         dof_names: vec!["x".into(), "y".into()],
-        demos: out.demos.iter().map(|d| proguide::Demo::from_points2(d)).collect(),
+        demos: out
+            .demos
+            .iter()
+            .map(|d| proguide::Demo::from_points2(d))
+            .collect(),
     };
     proguide::io::write_demos_csv(&dir.join("demos.csv"), &demos)?;
     let mut rows = Vec::new();
     let mut push_traj = |method: &str, kind: &str, id: usize, tr: &[f64]| {
         for (t, p) in tr.chunks(2).enumerate() {
-            rows.push(vec![method.to_string(), kind.to_string(), id.to_string(), t.to_string(), f(p[0]), f(p[1])]);
+            rows.push(vec![
+                method.to_string(),
+                kind.to_string(),
+                id.to_string(),
+                t.to_string(),
+                f(p[0]),
+                f(p[1]),
+            ]);
         }
     };
     push_traj("initial", "mean", 0, &out.initial.mean_trajectory());
     for (name, p, _) in &out.results {
         push_traj(name, "mean", 0, &p.mean_trajectory());
         let mut rng = proguide::rng::stream(seed, "fig4-plot-samples", 0);
-        for (i, tr) in p.sample_trajectories(PLOT_SAMPLES, &mut rng)?.iter().enumerate() {
+        for (i, tr) in p
+            .sample_trajectories(PLOT_SAMPLES, &mut rng)?
+            .iter()
+            .enumerate()
+        {
             push_traj(name, "sample", i, tr);
         }
     }
-    output::write_csv(&dir.join("trajectories.csv"), &["method", "kind", "id", "t", "x", "y"], rows)?;
+    output::write_csv(
+        &dir.join("trajectories.csv"),
+        &["method", "kind", "id", "t", "x", "y"],
+        rows,
+    )?;
     let names = ["start", "via", "end"];
     let mut rel_rows = Vec::new();
     for (method, rel) in [("pro", &out.pro_relevance), ("rwpo", &out.rwpo_relevance)] {
@@ -66,7 +85,11 @@ fn write_csvs(dir: &Path, out: &Fig4Output, seed: u64) -> Result<()> {
             }
         }
     }
-    output::write_csv(&dir.join("relevance.csv"), &["method", "objective", "dof", "weight", "relevance"], rel_rows)?;
+    output::write_csv(
+        &dir.join("relevance.csv"),
+        &["method", "objective", "dof", "weight", "relevance"],
+        rel_rows,
+    )?;
     let mut trace_rows = Vec::new();
     for (name, _, r) in &out.results {
         for row in &r.trace {
@@ -106,7 +129,8 @@ fn row(name: &str, m: &MethodSummary) -> String {
 
 fn write_report(dir: &Path, out: &Fig4Output) -> Result<()> {
     let s = &out.summary;
-    let ok = |m: &MethodSummary| m.start_error < 0.01 && m.window_error < 0.01 && m.end_error < 0.01;
+    let ok =
+        |m: &MethodSummary| m.start_error < 0.01 && m.window_error < 0.01 && m.end_error < 0.01;
     let mut r = String::new();
     r.push_str("# Fig. 4: a trajectory through a window (PRO vs RWR vs RWPO)\n\n");
     r.push_str(
@@ -116,7 +140,10 @@ from the window center (SPEC §9). ProMP with `T = 100`, `N = 10` basis function
 `start`, `via(c)`, `end`; `beta = 100`, `S = 100` samples, at most 200 iterations, convergence when \
 the sampled values of the last 5 iterations span at most `1e-3`; PRO uses 200 relevance samples.\n\n",
     );
-    r.push_str(&format!("Seed {}. Errors are the optimized **mean** trajectory's distances.\n\n", s.seed));
+    r.push_str(&format!(
+        "Seed {}. Errors are the optimized **mean** trajectory's distances.\n\n",
+        s.seed
+    ));
     r.push_str("| method | start error | window error | end error | iterations | seconds |\n|---|---|---|---|---|---|\n");
     r.push_str(&row("PRO", &s.pro));
     r.push_str(&row("RWR (diagonal)", &s.rwr));

@@ -21,10 +21,10 @@ pub struct FitArgs {
     #[arg(long, default_value_t = 10)]
     pub basis: usize,
     /// Basis width b in phase units (default 0.7 / (N - 1)).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub width: Option<f64>,
     /// Ridge regularization lambda.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, allow_hyphen_values = true)]
     pub ridge: f64,
     /// Time steps T of the resampled trajectories.
     #[arg(long, default_value_t = 100)]
@@ -104,13 +104,13 @@ pub struct ConditionArgs {
     /// ProMP JSON.
     pub promp: PathBuf,
     /// Phase z* in [0, 1].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub phase: f64,
     /// Via point, one coordinate per DoF: X,Y[,...].
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     pub point: Vec<f64>,
     /// Observation variance (isotropic), default 1e-6.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, allow_hyphen_values = true)]
     pub var: f64,
     /// Output ProMP JSON.
     #[arg(short, long)]
@@ -172,10 +172,10 @@ pub struct RelevanceArgs {
     #[arg(long)]
     pub samples: Option<usize>,
     /// Perturbation variance sigma_rel^2 (default: task file, else 1e-5).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub sigma2: Option<f64>,
     /// Chance-correlation threshold z_rel (0 = the paper's Algorithm 1).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub z_rel: Option<f64>,
     /// Random seed.
     #[arg(long, default_value_t = 0)]
@@ -275,7 +275,7 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub z_rel: Option<f64>,
     /// Start from N(mean, V I) instead of the ProMP's covariance (needed for a single demonstration).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub init_var: Option<f64>,
     /// Random seed.
     #[arg(long, default_value_t = 0)]

@@ -1,0 +1,380 @@
+//! End-to-end tests of the `proguide` binary: the commands of SPEC §7 on real
+//! LASA data, and one clear error line with a non-zero exit for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_proguide"))
+}
+
+fn lasa(shape: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../../shared/data/lasa/{shape}.csv"));
+    assert!(
+        p.exists(),
+        "missing real data file {} (see ../shared/README.md)",
+        p.display()
+    );
+    p
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("proguide-cli-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("run proguide")
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "command failed: {}\n{}",
+        String::from_utf8_lossy(&o.stderr),
+        String::from_utf8_lossy(&o.stdout)
+    );
+}
+
+/// Bad input: non-zero exit, exactly one line on stderr starting with `error:`,
+/// containing `needle`, and never a panic.
+fn fails_with(o: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success(),
+        "expected failure, got success; stderr: {err}"
+    );
+    assert!(!err.contains("panicked"), "panic: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+    assert_eq!(lines.len(), 1, "expected one error line, got: {err}");
+    assert!(lines[0].starts_with("error: "), "{err}");
+    assert!(lines[0].contains(needle), "expected {needle:?} in: {err}");
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+const TASK: &str = r#"
+steps = 100
+beta = 2.0
+max_iterations = 100
+relevance_samples = 200
+sigma_rel2 = 1e-3
+
+[[objective]]
+kind = "via"
+point = [-17.0, 31.0]
+
+[[objective]]
+kind = "end"
+point = [0.0, 0.0]
+"#;
+
+#[test]
+fn fit_sample_condition_relevance_optimize_on_lasa() {
+    let d = tmp("pipeline");
+    let promp = d.join("promp.json");
+    ok(&run(bin()
+        .args(["fit", "--demos"])
+        .arg(lasa("Angle"))
+        .args(["--basis", "10", "-o"])
+        .arg(&promp)));
+    let p = json(&promp);
+    assert_eq!(p["format"], "proguide.promp.v1");
+    assert_eq!(p["dofs"], 2);
+    assert_eq!(p["mean"].as_array().unwrap().len(), 20);
+    assert_eq!(p["cov"].as_array().unwrap().len(), 20);
+    assert_eq!(p["dof_names"], serde_json::json!(["x", "y"]));
+
+    let samples = d.join("samples.csv");
+    ok(&run(bin()
+        .arg("sample")
+        .arg(&promp)
+        .args(["--n", "4", "--seed", "3", "-o"])
+        .arg(&samples)));
+    let text = std::fs::read_to_string(&samples).unwrap();
+    assert!(text.starts_with("demo,t,x,y\n"));
+    assert_eq!(text.lines().count(), 1 + 4 * 100);
+    // Same seed, same samples.
+    let samples2 = d.join("samples2.csv");
+    ok(&run(bin()
+        .arg("sample")
+        .arg(&promp)
+        .args(["--n", "4", "--seed", "3", "-o"])
+        .arg(&samples2)));
+    assert_eq!(text, std::fs::read_to_string(&samples2).unwrap());
+
+    let cond = d.join("cond.json");
+    ok(&run(bin()
+        .arg("condition")
+        .arg(&promp)
+        .args(["--phase", "0.5", "--point", "-20,-5", "-o"])
+        .arg(&cond)));
+    let c = proguide::io::read_promp(&cond).unwrap();
+    let a = c.basis.activations(0.5);
+    let x: f64 = (0..10).map(|i| a[i] * c.weights.mean[i]).sum();
+    let y: f64 = (0..10).map(|i| a[i] * c.weights.mean[10 + i]).sum();
+    assert!(
+        (x + 20.0).abs() < 1e-3 && (y + 5.0).abs() < 1e-3,
+        "({x}, {y})"
+    );
+
+    let task = d.join("task.toml");
+    std::fs::write(&task, TASK).unwrap();
+    let rel = d.join("relevance.json");
+    ok(&run(bin()
+        .arg("relevance")
+        .arg(&promp)
+        .arg("--task")
+        .arg(&task)
+        .args(["-o"])
+        .arg(&rel)));
+    let r = json(&rel);
+    assert_eq!(r["objectives"], serde_json::json!(["via", "end"]));
+    assert_eq!(r["samples"], 200);
+    let end_rel: Vec<f64> = r["relevance"][1]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(end_rel.len(), 20);
+    // The end point depends most on the last weight of a DoF.
+    let imax = (0..20)
+        .max_by(|&i, &j| end_rel[i].total_cmp(&end_rel[j]))
+        .unwrap();
+    assert!(
+        imax == 9 || imax == 19,
+        "most relevant weight for `end`: {imax}"
+    );
+
+    for algo in ["pro", "rwr"] {
+        let res = d.join(format!("result-{algo}.json"));
+        ok(&run(bin()
+            .arg("optimize")
+            .arg(&promp)
+            .arg("--task")
+            .arg(&task)
+            .args(["--algo", algo, "--quiet", "-o"])
+            .arg(&res)));
+        let v = json(&res);
+        assert_eq!(v["algo"], algo);
+        let it = v["iterations"].as_u64().unwrap();
+        assert!((1..=100).contains(&it));
+        assert!(v["stopped"] == "converged" || v["stopped"] == "max_iterations");
+        let trace = v["trace"].as_array().unwrap();
+        assert_eq!(trace.len() as u64, it);
+        let last = &trace[trace.len() - 1]["mean_trajectory_objectives"];
+        assert!(last["via"].as_f64().unwrap() < 1.0, "{algo}: {last}");
+        assert!(last["end"].as_f64().unwrap() < 1.0, "{algo}: {last}");
+        let p = &v["promp"];
+        assert_eq!(p["format"], "proguide.promp.v1");
+        assert_eq!(
+            p["var"].as_array().unwrap().len(),
+            20,
+            "{algo} writes a diagonal ProMP"
+        );
+    }
+}
+
+#[test]
+fn bad_inputs_give_one_clear_error() {
+    let d = tmp("errors");
+    let promp = d.join("promp.json");
+    ok(&run(bin()
+        .args(["fit", "--demos"])
+        .arg(lasa("CShape"))
+        .args(["-o"])
+        .arg(&promp)));
+
+    // Missing file.
+    let o = run(bin()
+        .args(["fit", "--demos", "/nonexistent/demos.csv", "-o"])
+        .arg(d.join("x.json")));
+    fails_with(&o, "/nonexistent/demos.csv");
+    // Malformed CSV: the line is named.
+    let bad = d.join("bad.csv");
+    std::fs::write(&bad, "demo,t,x,y\n0,0,1,2\n0,1,1,oops\n").unwrap();
+    fails_with(
+        &run(bin()
+            .args(["fit", "--demos"])
+            .arg(&bad)
+            .args(["-o"])
+            .arg(d.join("x.json"))),
+        "line 3",
+    );
+    // Basis too small.
+    fails_with(
+        &run(bin()
+            .args(["fit", "--basis", "1", "--demos"])
+            .arg(lasa("CShape"))
+            .args(["-o"])
+            .arg(d.join("x.json"))),
+        "basis",
+    );
+    // Phase out of range and wrong point length.
+    fails_with(
+        &run(bin()
+            .arg("condition")
+            .arg(&promp)
+            .args(["--phase", "2", "--point", "0,0", "-o"])
+            .arg(d.join("c.json"))),
+        "phase",
+    );
+    fails_with(
+        &run(bin()
+            .arg("condition")
+            .arg(&promp)
+            .args(["--phase", "0.5", "--point", "0", "-o"])
+            .arg(d.join("c.json"))),
+        "point",
+    );
+    // Unknown objective kind in a task file.
+    let task = d.join("bad.toml");
+    std::fs::write(
+        &task,
+        "steps = 100\nbeta = 10.0\n[[objective]]\nkind = \"teleport\"\npoint = [0.0, 0.0]\n",
+    )
+    .unwrap();
+    fails_with(
+        &run(bin()
+            .arg("optimize")
+            .arg(&promp)
+            .arg("--task")
+            .arg(&task)
+            .args(["-o"])
+            .arg(d.join("r.json"))),
+        "teleport",
+    );
+    // Steps mismatch between the task and the ProMP.
+    std::fs::write(
+        &task,
+        "steps = 50\nbeta = 10.0\n[[objective]]\nkind = \"end\"\npoint = [0.0, 0.0]\n",
+    )
+    .unwrap();
+    fails_with(
+        &run(bin()
+            .arg("optimize")
+            .arg(&promp)
+            .arg("--task")
+            .arg(&task)
+            .args(["-o"])
+            .arg(d.join("r.json"))),
+        "steps",
+    );
+    // --cov full with PRO.
+    std::fs::write(
+        &task,
+        "steps = 100\nbeta = 10.0\n[[objective]]\nkind = \"end\"\npoint = [0.0, 0.0]\n",
+    )
+    .unwrap();
+    fails_with(
+        &run(bin()
+            .arg("optimize")
+            .arg(&promp)
+            .arg("--task")
+            .arg(&task)
+            .args(["--cov", "full", "-o"])
+            .arg(d.join("r.json"))),
+        "--cov full",
+    );
+    // A negative parameter on the command line.
+    fails_with(
+        &run(bin()
+            .arg("optimize")
+            .arg(&promp)
+            .arg("--task")
+            .arg(&task)
+            .args(["--init-var", "-1", "-o"])
+            .arg(d.join("r.json"))),
+        "--init-var",
+    );
+    // One demonstration: zero covariance, optimize refuses without --init-var and works with it.
+    let one = d.join("one.csv");
+    std::fs::write(&one, "demo,t,x,y\n0,0,0,0\n0,1,1,1\n0,2,2,2\n").unwrap();
+    let p1 = d.join("p1.json");
+    ok(&run(bin()
+        .args(["fit", "--demos"])
+        .arg(&one)
+        .args(["-o"])
+        .arg(&p1)));
+    fails_with(
+        &run(bin()
+            .arg("optimize")
+            .arg(&p1)
+            .arg("--task")
+            .arg(&task)
+            .args(["-o"])
+            .arg(d.join("r.json"))),
+        "--init-var",
+    );
+    ok(&run(bin()
+        .arg("optimize")
+        .arg(&p1)
+        .arg("--task")
+        .arg(&task)
+        .args(["--init-var", "0.01", "--iterations", "5", "--quiet", "-o"])
+        .arg(d.join("r.json"))));
+    // A malformed ProMP file names the field.
+    let bad_p = d.join("bad_promp.json");
+    std::fs::write(&bad_p, r#"{"format": "proguide.promp.v1", "dofs": 2, "basis": {"n": 3, "width": 0.3, "centers": [0, 0.5, 1]}, "steps": 10, "mean": [1, 2], "var": [1, 1]}"#).unwrap();
+    fails_with(
+        &run(bin()
+            .arg("sample")
+            .arg(&bad_p)
+            .args(["--n", "2", "-o"])
+            .arg(d.join("s.csv"))),
+        "mean",
+    );
+    // Nothing half-written is left behind by failures.
+    assert!(!d.join("r.json").exists() || json(&d.join("r.json"))["algo"] == "pro");
+}
+
+#[test]
+fn reproduce_fig4_writes_summary_plots_and_report() {
+    let d = tmp("fig4");
+    ok(&run(bin().args(["reproduce", "fig4", "--out-dir"]).arg(&d)));
+    let s = json(&d.join("fig4/summary.json"));
+    for m in ["pro", "rwr", "rwpo"] {
+        for k in [
+            "start_error",
+            "window_error",
+            "end_error",
+            "iterations",
+            "seconds",
+        ] {
+            assert!(s[m][k].is_number(), "summary.{m}.{k} missing: {s}");
+        }
+    }
+    assert!(s["rwpo"]["relevance_seconds"].is_number());
+    assert_eq!(s["relevance_samples"], 200);
+    assert!(s["relevance_seconds_median"].as_f64().unwrap() > 0.0);
+    for k in ["start_error", "window_error", "end_error"] {
+        assert!(s["pro"][k].as_f64().unwrap() < 0.01, "pro {k}: {s}");
+    }
+    for f in [
+        "fig4_trajectories.png",
+        "fig4_relevance.png",
+        "fig4_convergence.png",
+        "report.md",
+        "demos.csv",
+        "relevance.csv",
+        "trace.csv",
+        "trajectories.csv",
+    ] {
+        let p = d.join("fig4").join(f);
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 100, "{} missing or empty", p.display());
+    }
+    let png = std::fs::read(d.join("fig4/fig4_trajectories.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let report = std::fs::read_to_string(d.join("fig4/report.md")).unwrap();
+    assert!(
+        report.contains("84.47") && report.contains("0.02"),
+        "report compares with the paper's timings"
+    );
+}

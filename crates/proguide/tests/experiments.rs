@@ -1,0 +1,72 @@
+//! The acceptance numbers for Fig. 3 and Fig. 4, checked on the real
+//! experiment code (small enough to run in the test suite).
+
+use proguide::experiments::{fig3, fig4};
+
+#[test]
+fn fig3_pro_keeps_irrelevant_variance_rwr_collapses_it() {
+    let (s, runs) = fig3::run(20).unwrap();
+    assert_eq!(s.seeds, 20);
+    assert_eq!(runs.len(), 2 * 3 * 20);
+    let v = &s.vertical;
+    assert!(
+        v.pro_threshold.var[1] >= 0.8,
+        "pro_threshold var(w2) = {}",
+        v.pro_threshold.var[1]
+    );
+    assert!(v.rwr.var[1] < 0.1, "rwr var(w2) = {}", v.rwr.var[1]);
+    for (name, m) in [
+        ("pro_threshold", &v.pro_threshold),
+        ("pro_paper", &v.pro_paper),
+        ("rwr", &v.rwr),
+    ] {
+        assert!((m.mean[0] - 2.0).abs() < 0.05, "{name}: m1 = {}", m.mean[0]);
+    }
+    // The paper-exact rule loses w2's variance through chance correlations (SPEC §3.1),
+    // slower than RWR but far below the thresholded variant.
+    assert!(v.pro_paper.var[1] < 0.2 && v.pro_paper.var[1] > v.rwr.var[1]);
+    // Rotated line: the diagonal limitation, every method collapses.
+    let r = &s.rotated;
+    for m in [&r.pro_threshold, &r.pro_paper, &r.rwr] {
+        assert!(m.var[0] < 0.05 && m.var[1] < 0.05, "{m:?}");
+        assert!((m.mean[0] + m.mean[1] - 2.0).abs() < 0.05, "{m:?}");
+    }
+}
+
+#[test]
+fn fig3_is_deterministic_and_thread_count_independent() {
+    let one = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let two = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let a = one.install(|| fig3::run(4).unwrap().0);
+    let b = two.install(|| fig3::run(4).unwrap().0);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn fig4_pro_reaches_start_window_and_end() {
+    let out = fig4::run(0, 5).unwrap();
+    let p = &out.summary.pro;
+    assert!(
+        p.start_error < 0.01 && p.window_error < 0.01 && p.end_error < 0.01,
+        "{p:?}"
+    );
+    // The demonstrations miss the window by 0.08-0.2: the fitted mean does too.
+    let e0 = fig4::errors(&out.initial.mean_trajectory());
+    assert!(e0[1] > 0.02, "initial window error {}", e0[1]);
+    assert_eq!(out.summary.relevance_samples, 200);
+    // RWPO reports its relevance-learning time (compared in benchmarks, not here).
+    assert!(out.summary.rwpo.relevance_seconds.is_some());
+    assert_eq!(out.rwpo_relevance.len(), 3);
+    // PRO's relevance: the start depends on the first weights, the end on the last.
+    let n = 10;
+    let start = &out.pro_relevance[0];
+    let end = &out.pro_relevance[2];
+    assert!(start[0] > start[n - 1] && start[n] > start[2 * n - 1]);
+    assert!(end[n - 1] > end[0] && end[2 * n - 1] > end[n]);
+}

@@ -1136,20 +1136,41 @@ impl Ranged for Axis {
 const MARGIN: u32 = 8;
 const MARGIN_RIGHT: u32 = 22;
 
-fn draw_panel<DB: DrawingBackend>(
-    area: &DrawingArea<DB, Shift>,
-    panel: &Panel,
-    fonts: &Fonts,
-) -> DrawResult<DB> {
-    let area = if panel.title.is_empty() {
-        area.clone()
+/// The computed geometry of one panel: label areas, ranges and ticks.
+struct Layout {
+    x_label_area: u32,
+    y_label_area: u32,
+    xr: (f64, f64),
+    yr: (f64, f64),
+    xticks: Vec<f64>,
+    xdec: usize,
+    yticks: Vec<f64>,
+    ydec: usize,
+}
+
+/// Number of legend entries a panel will draw.
+fn legend_entries(panel: &Panel) -> usize {
+    let n = panel.series.iter().filter(|s| !s.label.is_empty()).count()
+        + panel.bands.iter().filter(|b| !b.label.is_empty()).count()
+        + panel.rects.iter().filter(|r| !r.label.is_empty()).count()
+        + panel
+            .ref_lines
+            .iter()
+            .filter(|l| !l.label.is_empty())
+            .count()
+        + panel.bars.as_ref().map_or(0, |b| {
+            b.groups.iter().filter(|g| !g.label.is_empty()).count()
+        });
+    if panel.legend.is_some() {
+        n
     } else {
-        area.titled(
-            &panel.title,
-            TextStyle::from((FONT, fonts.panel_title).into_font()).color(&BLACK),
-        )?
-    };
-    let (aw, ah) = area.dim_in_pixel();
+        0
+    }
+}
+
+/// Computes the layout of `panel` in an area of `(aw, ah)` pixels (below the
+/// panel title).
+fn layout(panel: &Panel, fonts: &Fonts, (aw, ah): (u32, u32)) -> Layout {
     let x_label_area = fonts.tick
         + 8
         + if panel.x_label.is_empty() {
@@ -1157,17 +1178,8 @@ fn draw_panel<DB: DrawingBackend>(
         } else {
             fonts.axis + 10
         };
-    let y_label_area = fonts.tick * 4
-        + 4
-        + if panel.y_label.is_empty() {
-            0
-        } else {
-            fonts.axis + 8
-        };
-    let plot_w = aw
-        .saturating_sub(MARGIN + MARGIN_RIGHT + y_label_area)
-        .max(10) as f64;
     let plot_h = ah.saturating_sub(2 * MARGIN + x_label_area).max(10) as f64;
+    let max_yticks = ((plot_h / 55.0) as usize).clamp(2, 10);
 
     // Ranges.
     let (ex, ey) = data_extents(panel);
@@ -1189,11 +1201,23 @@ fn draw_panel<DB: DrawingBackend>(
                     }
                 }
                 // Bars stand on zero: no margin below/above a zero baseline.
-                let (lo, hi) = ey.padded();
-                (
-                    if ey.lo == 0.0 { 0.0 } else { lo },
-                    if ey.hi == 0.0 { 0.0 } else { hi },
-                )
+                let (lo, mut hi) = ey.padded();
+                let lo = if ey.lo == 0.0 { 0.0 } else { lo };
+                if ey.hi == 0.0 {
+                    hi = 0.0;
+                }
+                // Headroom so that a legend in an upper corner clears the bars.
+                let n = legend_entries(panel);
+                let upper = matches!(
+                    panel.legend,
+                    Some(LegendPos::UpperLeft) | Some(LegendPos::UpperRight)
+                );
+                if n > 0 && upper && hi > 0.0 {
+                    let legend_px = n as f64 * (fonts.legend as f64 * 1.25 + 3.0) + 24.0;
+                    let frac = (legend_px / plot_h).min(0.6);
+                    hi = lo + (hi - lo) / (1.0 - frac);
+                }
+                (lo, hi)
             } else {
                 ey.padded()
             }
@@ -1202,6 +1226,29 @@ fn draw_panel<DB: DrawingBackend>(
     if yr.1 <= yr.0 {
         yr = (yr.0 - 0.5, yr.0 + 0.5);
     }
+
+    // The y label area fits the widest tick label (estimated before the
+    // equal-aspect widening, with slack for one more character).
+    let y_area = |yr: (f64, f64)| {
+        let (t, d) = nice_ticks(yr.0, yr.1, max_yticks);
+        let chars = t
+            .iter()
+            .map(|v| fmt_tick(*v, d).chars().count())
+            .max()
+            .unwrap_or(1)
+            + 1;
+        (chars as f64 * fonts.tick as f64 * 0.6).ceil() as u32
+            + 10
+            + if panel.y_label.is_empty() {
+                0
+            } else {
+                fonts.axis + 12
+            }
+    };
+    let y_label_area = y_area(yr);
+    let plot_w = aw
+        .saturating_sub(MARGIN + MARGIN_RIGHT + y_label_area)
+        .max(10) as f64;
     if panel.equal_aspect {
         let sx = (xr.1 - xr.0) / plot_w;
         let sy = (yr.1 - yr.0) / plot_h;
@@ -1213,7 +1260,7 @@ fn draw_panel<DB: DrawingBackend>(
     }
 
     // Ticks.
-    let (yticks, ydec) = nice_ticks(yr.0, yr.1, ((plot_h / 55.0) as usize).clamp(2, 10));
+    let (yticks, ydec) = nice_ticks(yr.0, yr.1, max_yticks);
     let (xticks, xdec) = match &panel.bars {
         Some(b) if panel.x_range.is_none() => {
             let longest = b
@@ -1233,7 +1280,41 @@ fn draw_panel<DB: DrawingBackend>(
         }
         _ => nice_ticks(xr.0, xr.1, ((plot_w / 90.0) as usize).clamp(2, 10)),
     };
+    Layout {
+        x_label_area,
+        y_label_area,
+        xr,
+        yr,
+        xticks,
+        xdec,
+        yticks,
+        ydec,
+    }
+}
 
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    fonts: &Fonts,
+) -> DrawResult<DB> {
+    let area = if panel.title.is_empty() {
+        area.clone()
+    } else {
+        area.titled(
+            &panel.title,
+            TextStyle::from((FONT, fonts.panel_title).into_font()).color(&BLACK),
+        )?
+    };
+    let Layout {
+        x_label_area,
+        y_label_area,
+        xr,
+        yr,
+        xticks,
+        xdec,
+        yticks,
+        ydec,
+    } = layout(panel, fonts, area.dim_in_pixel());
     let xspec = Axis {
         lo: xr.0,
         hi: xr.1,
@@ -1775,33 +1856,49 @@ mod tests {
             rects: vec![Rect::new(2.0, 2.0, 8.0, 8.0, color)],
             ..Panel::default()
         };
-        let (buf, (w, h)) = render_rgb("", &[panel], 1, (600, 450)).unwrap();
+        let (buf, (w, h)) = render_rgb("", std::slice::from_ref(&panel), 1, (600, 450)).unwrap();
         assert_eq!(buf.len(), (w * h * 3) as usize);
         let px = |x: u32, y: u32| {
             let i = ((y * w + x) * 3) as usize;
             Rgb(buf[i], buf[i + 1], buf[i + 2])
         };
-        // Plot area: x from MARGIN + y label area to w - MARGIN_RIGHT, y from
-        // the title row + MARGIN down to h - MARGIN - x label area; the
-        // rectangle covers its middle 60 %, so the middle 30 % is surely inside.
+        // Map data coordinates to pixels with the panel's own layout.
         let fonts = Fonts::for_panel(450);
-        let left = MARGIN + fonts.tick * 4 + 4;
-        let right = w - MARGIN_RIGHT;
-        let top = title_height(450) + MARGIN;
-        let bottom = h - MARGIN - (fonts.tick + 8);
+        let th = title_height(450);
+        let l = layout(&panel, &fonts, (600, 450));
+        let left = (MARGIN + l.y_label_area) as f64;
+        let right = (600 - MARGIN_RIGHT) as f64;
+        let top = (th + MARGIN) as f64;
+        let bottom = (th + 450 - MARGIN - l.x_label_area) as f64;
+        let to_px = |x: f64, y: f64| {
+            let fx = (x - l.xr.0) / (l.xr.1 - l.xr.0);
+            let fy = (y - l.yr.0) / (l.yr.1 - l.yr.0);
+            (
+                (left + fx * (right - left)).round() as u32,
+                (bottom - fy * (bottom - top)).round() as u32,
+            )
+        };
         let mut checked = 0;
-        for fx in [0.35, 0.5, 0.65] {
-            for fy in [0.35, 0.5, 0.65] {
-                let x = left + ((right - left) as f64 * fx) as u32;
-                let y = top + ((bottom - top) as f64 * fy) as u32;
-                assert_eq!(px(x, y), color, "pixel ({x}, {y})");
+        for x in [2.3, 3.0, 5.0, 7.0, 7.7] {
+            for y in [2.3, 3.0, 5.0, 7.0, 7.7] {
+                let (px_x, px_y) = to_px(x, y);
+                assert_eq!(
+                    px(px_x, px_y),
+                    color,
+                    "data ({x}, {y}) at pixel ({px_x}, {px_y})"
+                );
                 checked += 1;
             }
         }
-        assert_eq!(checked, 9);
-        // Outside the rectangle (near the plot's upper right corner): white
-        // background or light grid, never the rectangle's color.
-        assert_ne!(px(right - 5, top + 5), color);
+        for (x, y) in [(1.5, 1.5), (8.5, 8.5), (1.5, 5.0), (5.0, 9.0)] {
+            let (px_x, px_y) = to_px(x, y);
+            assert_ne!(
+                px(px_x, px_y),
+                color,
+                "data ({x}, {y}) is outside the rectangle"
+            );
+        }
+        assert_eq!(checked, 25);
         assert_eq!(px(w - 2, 2), Rgb(255, 255, 255));
     }
 

@@ -21,6 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use anyhow::{bail, Context};
+use plotters::coord::cartesian::Cartesian2d;
 use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
@@ -378,6 +379,16 @@ pub enum BandShape {
         /// Upper bound at each x.
         hi: Vec<f64>,
     },
+    /// The region swept between two polylines with corresponding points
+    /// (a trajectory tube): the union of the quadrilaterals
+    /// `upper[i], upper[i+1], lower[i+1], lower[i]`, so a tube that folds
+    /// over itself at a sharp turn is still filled everywhere.
+    Strip {
+        /// One side's points.
+        upper: Vec<(f64, f64)>,
+        /// The other side's points (paired with `upper` by index).
+        lower: Vec<(f64, f64)>,
+    },
     /// A closed polygon (vertices in order; non-finite vertices are dropped).
     Polygon {
         /// X coordinates of the vertices.
@@ -516,8 +527,8 @@ fn tube_polygon(
     color: Rgb,
 ) -> Band {
     let n = pts.len().min(sd_n.len());
-    let mut xs = Vec::with_capacity(2 * n);
-    let mut ys = Vec::with_capacity(2 * n);
+    let mut upper = Vec::with_capacity(n);
+    let mut lower = Vec::with_capacity(n);
     let off = |i: usize| {
         let s = if sd_n[i].is_finite() {
             k * sd_n[i]
@@ -526,17 +537,17 @@ fn tube_polygon(
         };
         (normals[i].0 * s, normals[i].1 * s)
     };
-    for i in 0..n {
+    for (i, p) in pts.iter().enumerate().take(n) {
         let (dx, dy) = off(i);
-        xs.push(pts[i].0 + dx);
-        ys.push(pts[i].1 + dy);
+        upper.push((p.0 + dx, p.1 + dy));
+        lower.push((p.0 - dx, p.1 - dy));
     }
-    for i in (0..n).rev() {
-        let (dx, dy) = off(i);
-        xs.push(pts[i].0 - dx);
-        ys.push(pts[i].1 - dy);
+    Band {
+        label: label.to_string(),
+        shape: BandShape::Strip { upper, lower },
+        color,
+        alpha: Band::ALPHA,
     }
-    Band::polygon(label, &xs, &ys, color)
 }
 
 /// A filled axis-aligned rectangle in data coordinates (e.g. a wall).
@@ -787,14 +798,14 @@ pub fn render_png(
     cols: usize,
     panel_px: (u32, u32),
 ) -> anyhow::Result<()> {
-    let (w, h) = figure_size(panels.len(), cols, panel_px)?;
+    let (w, h) = figure_size(panels.len(), cols, panel_px, title)?;
     let tmp = temp_path(path, "png")?;
     let result = (|| -> anyhow::Result<()> {
         let root = TextFix {
             inner: BitMapBackend::new(&tmp, (w, h)),
         }
         .into_drawing_area();
-        draw_figure(&root, title, panels, cols, panel_px).map_err(draw_err)?;
+        draw_figure(&root, title, panels, cols, panel_px, true).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
         Ok(())
     })();
@@ -809,11 +820,11 @@ pub fn render_svg(
     cols: usize,
     panel_px: (u32, u32),
 ) -> anyhow::Result<()> {
-    let (w, h) = figure_size(panels.len(), cols, panel_px)?;
+    let (w, h) = figure_size(panels.len(), cols, panel_px, title)?;
     let tmp = temp_path(path, "svg")?;
     let result = (|| -> anyhow::Result<()> {
         let root = SVGBackend::new(&tmp, (w, h)).into_drawing_area();
-        draw_figure(&root, title, panels, cols, panel_px).map_err(draw_err)?;
+        draw_figure(&root, title, panels, cols, panel_px, false).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
         Ok(())
     })();
@@ -828,14 +839,14 @@ pub fn render_rgb(
     cols: usize,
     panel_px: (u32, u32),
 ) -> anyhow::Result<(Vec<u8>, (u32, u32))> {
-    let (w, h) = figure_size(panels.len(), cols, panel_px)?;
+    let (w, h) = figure_size(panels.len(), cols, panel_px, title)?;
     let mut buf = vec![0u8; w as usize * h as usize * 3];
     {
         let root = TextFix {
             inner: BitMapBackend::with_buffer(&mut buf, (w, h)),
         }
         .into_drawing_area();
-        draw_figure(&root, title, panels, cols, panel_px).map_err(draw_err)?;
+        draw_figure(&root, title, panels, cols, panel_px, true).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
     }
     Ok((buf, (w, h)))
@@ -845,7 +856,12 @@ fn draw_err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow::anyhow!("drawing the plot failed: {e}")
 }
 
-fn figure_size(n: usize, cols: usize, (pw, ph): (u32, u32)) -> anyhow::Result<(u32, u32)> {
+fn figure_size(
+    n: usize,
+    cols: usize,
+    (pw, ph): (u32, u32),
+    title: &str,
+) -> anyhow::Result<(u32, u32)> {
     if n == 0 {
         bail!("a figure needs at least one panel");
     }
@@ -858,7 +874,12 @@ fn figure_size(n: usize, cols: usize, (pw, ph): (u32, u32)) -> anyhow::Result<(u
     let cols = cols.min(n);
     let rows = n.div_ceil(cols);
     let w = pw as u64 * cols as u64;
-    let h = ph as u64 * rows as u64 + title_height(ph) as u64;
+    let th = if title.is_empty() {
+        0
+    } else {
+        title_height(ph)
+    };
+    let h = ph as u64 * rows as u64 + th as u64;
     if w > 30_000 || h > 30_000 {
         bail!("figure size {w}x{h} px is too large");
     }
@@ -926,6 +947,7 @@ fn draw_figure<DB: DrawingBackend>(
     panels: &[Panel],
     cols: usize,
     panel_px: (u32, u32),
+    raster: bool,
 ) -> DrawResult<DB> {
     ensure_font();
     let fonts = Fonts::for_panel(panel_px.1);
@@ -934,8 +956,12 @@ fn draw_figure<DB: DrawingBackend>(
     let rows = panels.len().div_ceil(cols);
     let (_, h) = root.dim_in_pixel();
     let th = h.saturating_sub(panel_px.1 * rows as u32) as i32;
-    let (head, body) = root.split_vertically(th);
-    if !title.is_empty() {
+    let (head, body) = if th > 0 {
+        root.split_vertically(th)
+    } else {
+        (root.clone(), root.clone())
+    };
+    if !title.is_empty() && th > 0 {
         let style = TextStyle::from((FONT, fonts.fig_title).into_font())
             .color(&BLACK)
             .pos(Pos::new(HPos::Center, VPos::Center));
@@ -944,7 +970,7 @@ fn draw_figure<DB: DrawingBackend>(
     }
     let areas = body.split_evenly((rows, cols));
     for (panel, area) in panels.iter().zip(areas.iter()) {
-        draw_panel(area, panel, &fonts)?;
+        draw_panel(area, panel, &fonts, raster)?;
     }
     Ok(())
 }
@@ -1029,6 +1055,14 @@ fn data_extents(panel: &Panel) -> (Extent, Extent) {
                     }
                 }
             }
+            BandShape::Strip { upper, lower } => {
+                for (x, y) in upper.iter().chain(lower) {
+                    if x.is_finite() && y.is_finite() {
+                        ex.add(*x);
+                        ey.add(*y);
+                    }
+                }
+            }
         }
     }
     for r in &panel.rects {
@@ -1058,7 +1092,7 @@ fn data_extents(panel: &Panel) -> (Extent, Extent) {
 /// number of decimals to print them with.
 fn nice_ticks(lo: f64, hi: f64, max_ticks: usize) -> (Vec<f64>, usize) {
     let span = hi - lo;
-    if !(span > 0.0) || !span.is_finite() {
+    if !span.is_finite() || span <= 0.0 {
         return (vec![lo], 2);
     }
     let raw = span / max_ticks.max(1) as f64;
@@ -1135,6 +1169,67 @@ impl Ranged for Axis {
 
 const MARGIN: u32 = 8;
 const MARGIN_RIGHT: u32 = 22;
+
+/// Fills the union of a strip's quadrilaterals pixel by pixel (each pixel
+/// blended once), clipped to the plotting area. Used on bitmap backends,
+/// where plotters' polygon fill leaves holes where a polygon overlaps itself.
+fn fill_strip<DB: DrawingBackend>(
+    chart: &ChartContext<'_, DB, Cartesian2d<Axis, Axis>>,
+    upper: &[(f64, f64)],
+    lower: &[(f64, f64)],
+    color: RGBAColor,
+) -> DrawResult<DB> {
+    let pa = chart.plotting_area().strip_coord_spec();
+    let base = pa.get_base_pixel();
+    let (w, h) = pa.dim_in_pixel();
+    let (w, h) = (w as usize, h as usize);
+    if w == 0 || h == 0 {
+        return Ok(());
+    }
+    let mut mask = vec![false; w * h];
+    let to_px = |p: &(f64, f64)| {
+        let q = chart.backend_coord(p);
+        ((q.0 - base.0) as f64, (q.1 - base.1) as f64)
+    };
+    let n = upper.len().min(lower.len());
+    let mut tri = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| {
+        let area = (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
+        if area == 0.0 || !area.is_finite() {
+            return;
+        }
+        let x0 = a.0.min(b.0).min(c.0).floor().max(0.0) as usize;
+        let x1 = (a.0.max(b.0).max(c.0).ceil().min(w as f64 - 1.0)).max(0.0) as usize;
+        let y0 = a.1.min(b.1).min(c.1).floor().max(0.0) as usize;
+        let y1 = (a.1.max(b.1).max(c.1).ceil().min(h as f64 - 1.0)).max(0.0) as usize;
+        let edge = |p: (f64, f64), q: (f64, f64), x: f64, y: f64| {
+            (q.0 - p.0) * (y - p.1) - (q.1 - p.1) * (x - p.0)
+        };
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let (px, py) = (x as f64 + 0.5, y as f64 + 0.5);
+                let e0 = edge(a, b, px, py) * area.signum();
+                let e1 = edge(b, c, px, py) * area.signum();
+                let e2 = edge(c, a, px, py) * area.signum();
+                if e0 >= 0.0 && e1 >= 0.0 && e2 >= 0.0 {
+                    mask[y * w + x] = true;
+                }
+            }
+        }
+    };
+    for i in 1..n {
+        let (a, b) = (to_px(&upper[i - 1]), to_px(&upper[i]));
+        let (c, d) = (to_px(&lower[i]), to_px(&lower[i - 1]));
+        tri(a, b, c);
+        tri(a, c, d);
+        // The other diagonal too, so that a twisted quad is fully covered.
+        tri(a, b, d);
+        tri(b, c, d);
+    }
+    for (k, _) in mask.iter().enumerate().filter(|(_, m)| **m) {
+        pa.draw_pixel(((k % w) as i32, (k / w) as i32), &color)?;
+    }
+    Ok(())
+}
 
 /// The computed geometry of one panel: label areas, ranges and ticks.
 struct Layout {
@@ -1296,6 +1391,7 @@ fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     panel: &Panel,
     fonts: &Fonts,
+    raster: bool,
 ) -> DrawResult<DB> {
     let area = if panel.title.is_empty() {
         area.clone()
@@ -1390,28 +1486,58 @@ fn draw_panel<DB: DrawingBackend>(
 
     // Bands.
     for b in &panel.bands {
-        let polys: Vec<Vec<(f64, f64)>> = match &b.shape {
-            BandShape::Curve { xs, lo, hi } => {
-                let mut out = Vec::new();
-                let mut up: Vec<(f64, f64)> = Vec::new();
-                let mut down: Vec<(f64, f64)> = Vec::new();
-                let n = xs.len().min(lo.len()).min(hi.len());
-                for i in 0..=n {
-                    let ok = i < n && xs[i].is_finite() && lo[i].is_finite() && hi[i].is_finite();
-                    if ok {
-                        up.push((xs[i], hi[i]));
-                        down.push((xs[i], lo[i]));
-                    } else if !up.is_empty() {
-                        let mut p = std::mem::take(&mut up);
-                        p.extend(std::mem::take(&mut down).into_iter().rev());
-                        out.push(p);
+        // Strips (pairs of finite runs) and plain polygons.
+        let mut strips: Vec<(Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
+        let mut polys: Vec<Vec<(f64, f64)>> = Vec::new();
+        let mut push_runs = |pairs: Vec<Option<((f64, f64), (f64, f64))>>| {
+            let mut up = Vec::new();
+            let mut down = Vec::new();
+            for p in pairs.into_iter().chain(std::iter::once(None)) {
+                match p {
+                    Some((u, l)) => {
+                        up.push(u);
+                        down.push(l);
                     }
+                    None if !up.is_empty() => {
+                        strips.push((std::mem::take(&mut up), std::mem::take(&mut down)))
+                    }
+                    None => {}
                 }
-                out
             }
-            BandShape::Polygon { xs, ys } => vec![finite_pairs(xs, ys)],
         };
+        let fin = |p: &(f64, f64)| p.0.is_finite() && p.1.is_finite();
+        match &b.shape {
+            BandShape::Curve { xs, lo, hi } => push_runs(
+                xs.iter()
+                    .zip(lo.iter().zip(hi))
+                    .map(|(x, (l, h))| {
+                        let (u, d) = ((*x, *h), (*x, *l));
+                        (fin(&u) && fin(&d)).then_some((u, d))
+                    })
+                    .collect(),
+            ),
+            BandShape::Strip { upper, lower } => push_runs(
+                upper
+                    .iter()
+                    .zip(lower)
+                    .map(|(u, l)| (fin(u) && fin(l)).then_some((*u, *l)))
+                    .collect(),
+            ),
+            BandShape::Polygon { xs, ys } => polys.push(finite_pairs(xs, ys)),
+        }
         let style = b.color.with_alpha(b.alpha).filled();
+        if raster {
+            for (up, down) in &strips {
+                fill_strip(&chart, up, down, b.color.with_alpha(b.alpha))?;
+            }
+        } else {
+            for (up, mut down) in strips {
+                let mut p = up;
+                down.reverse();
+                p.extend(down);
+                polys.push(p);
+            }
+        }
         let anno = chart.draw_series(
             polys
                 .into_iter()
@@ -1842,8 +1968,7 @@ mod tests {
         let path = dir.join("g.png");
         let panels = vec![line_panel(), scatter_panel(), bars_panel()];
         render_png(&path, "", &panels, 2, (400, 300)).unwrap();
-        // The title row is always reserved so that sizes are predictable.
-        check_png(&path, 800, 600 + title_height(300));
+        check_png(&path, 800, 600);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
@@ -1864,7 +1989,7 @@ mod tests {
         };
         // Map data coordinates to pixels with the panel's own layout.
         let fonts = Fonts::for_panel(450);
-        let th = title_height(450);
+        let th = 0; // no figure title: no title row
         let l = layout(&panel, &fonts, (600, 450));
         let left = (MARGIN + l.y_label_area) as f64;
         let right = (600 - MARGIN_RIGHT) as f64;
@@ -1987,6 +2112,76 @@ mod tests {
         assert_eq!(t.last(), Some(&18.0));
     }
 
+    /// Particle task: moving wall with a hole, start, goal, mean, ±2σ band
+    /// and a few samples, for environment `(xc, yc, xg, yg)`.
+    fn particle_panel(k: usize, (xc, yc, xg, yg): (f64, f64, f64, f64)) -> Panel {
+        let t = linspace(0.0, 1.0, 200);
+        // A path through the hole: two smooth halves.
+        let (sx, sy) = (0.5, 5.0);
+        let mx: Vec<f64> = t.iter().map(|t| sx + (xg - sx) * t).collect();
+        let my: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                let a = ((mx_at(t, sx, xg) - sx) / (xc - sx)).clamp(0.0, 1.0);
+                let b = ((mx_at(t, sx, xg) - xc) / (xg - xc)).clamp(0.0, 1.0);
+                let s = |u: f64| u * u * (3.0 - 2.0 * u);
+                if mx_at(t, sx, xg) <= xc {
+                    sy + (yc - sy) * s(a)
+                } else {
+                    yc + (yg - yc) * s(b)
+                }
+            })
+            .collect();
+        let sd: Vec<f64> = t
+            .iter()
+            .map(|t| 0.05 + 0.4 * (std::f64::consts::PI * t).sin().powi(2))
+            .collect();
+        let samples: Vec<(Vec<f64>, Vec<f64>)> = (0..8)
+            .map(|j| {
+                let b = noise(j + 31 * k) * 2.0;
+                (
+                    mx.clone(),
+                    my.iter().zip(&sd).map(|(m, s)| m + b * s).collect(),
+                )
+            })
+            .collect();
+        let c = Rgb::palette(k);
+        Panel {
+            title: format!("environment {k}"),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            x_range: Some((0.0, 10.0)),
+            y_range: Some((0.0, 10.0)),
+            equal_aspect: true,
+            rects: vec![
+                Rect {
+                    label: "wall".into(),
+                    ..Rect::new(xc - 1.0, 0.0, xc + 1.0, yc - 1.0, Rgb::DARK_GRAY)
+                },
+                Rect::new(xc - 1.0, yc + 1.0, xc + 1.0, 10.0, Rgb::DARK_GRAY),
+            ],
+            bands: vec![Band::tube("±2σ", &mx, &my, &vec![0.0; 200], &sd, 2.0, c)],
+            series: vec![
+                Series::many("samples", &samples, c, Style::Line { width: 1 }).with_alpha(0.35),
+                Series::line("mean", &mx, &my, c, 3),
+            ],
+            markers: vec![
+                Marker::cross(sx, sy, "start", Rgb::BLACK),
+                Marker::circle(xg, yg, "goal", Rgb::RED),
+                Marker {
+                    shape: MarkerShape::Ring,
+                    ..Marker::circle(xc, yc, "", Rgb::GREEN)
+                },
+            ],
+            legend: Some(LegendPos::LowerRight),
+            ..Panel::default()
+        }
+    }
+
+    fn mx_at(t: f64, sx: f64, xg: f64) -> f64 {
+        sx + (xg - sx) * t
+    }
+
     /// Renders one figure of each kind to `temp_dir()/proguide-plot-gallery/`
     /// for looking at.
     #[test]
@@ -2025,7 +2220,51 @@ mod tests {
             size,
         )
         .unwrap();
-        for f in ["lines", "fig3_scatter", "fig4", "learning_curves"] {
+        let envs = [
+            (3.0, 7.0, 8.0, 2.0),
+            (5.0, 2.5, 9.0, 8.0),
+            (6.5, 5.0, 9.5, 5.0),
+            (4.0, 8.5, 7.0, 1.0),
+        ];
+        let panels: Vec<Panel> = envs
+            .iter()
+            .enumerate()
+            .map(|(k, e)| particle_panel(k, *e))
+            .collect();
+        render_png(
+            &dir.join("particle.png"),
+            "Particle task: inferred ProMPs",
+            &panels,
+            2,
+            (500, 500),
+        )
+        .unwrap();
+        // A learning curve as a band (running min/max) with its running mean.
+        let ys: Vec<f64> = (0..300)
+            .map(|i| (-(i as f64) / 80.0).exp() + 0.2 * noise(i))
+            .collect();
+        let xs: Vec<f64> = (0..300).map(|i| i as f64).collect();
+        let mean = running_mean(&ys, 50);
+        let lo: Vec<f64> = mean.iter().map(|m| m - 0.15).collect();
+        let hi: Vec<f64> = mean.iter().map(|m| m + 0.15).collect();
+        let band_panel = Panel {
+            title: "band".into(),
+            x_label: "inference".into(),
+            y_label: "end error".into(),
+            bands: vec![Band::curve("±0.15", &xs, &lo, &hi, Rgb::PURPLE)],
+            series: vec![Series::line("running mean", &xs, &mean, Rgb::PURPLE, 2)],
+            ref_lines: vec![RefLine::horizontal(0.1, "success threshold", Rgb::RED)],
+            ..Panel::default()
+        };
+        render_png(&dir.join("band.png"), "", &[band_panel], 1, size).unwrap();
+        for f in [
+            "lines",
+            "fig3_scatter",
+            "fig4",
+            "learning_curves",
+            "particle",
+            "band",
+        ] {
             assert!(dir.join(format!("{f}.png")).exists());
         }
     }

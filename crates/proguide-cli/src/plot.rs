@@ -1170,6 +1170,9 @@ impl Ranged for Axis {
 const MARGIN: u32 = 8;
 const MARGIN_RIGHT: u32 = 22;
 
+/// A point in data coordinates.
+type Pt = (f64, f64);
+
 /// Fills the union of a strip's quadrilaterals pixel by pixel (each pixel
 /// blended once), clipped to the plotting area. Used on bitmap backends,
 /// where plotters' polygon fill leaves holes where a polygon overlaps itself.
@@ -1487,9 +1490,9 @@ fn draw_panel<DB: DrawingBackend>(
     // Bands.
     for b in &panel.bands {
         // Strips (pairs of finite runs) and plain polygons.
-        let mut strips: Vec<(Vec<(f64, f64)>, Vec<(f64, f64)>)> = Vec::new();
+        let mut strips: Vec<(Vec<Pt>, Vec<Pt>)> = Vec::new();
         let mut polys: Vec<Vec<(f64, f64)>> = Vec::new();
-        let mut push_runs = |pairs: Vec<Option<((f64, f64), (f64, f64))>>| {
+        let mut push_runs = |pairs: Vec<Option<(Pt, Pt)>>| {
             let mut up = Vec::new();
             let mut down = Vec::new();
             for p in pairs.into_iter().chain(std::iter::once(None)) {

@@ -86,3 +86,16 @@ fn normals_4000(bencher: divan::Bencher) {
     let mut buf = vec![0.0; 4000];
     bencher.bench_local(|| proguide::rng::fill_normal(&mut rng, &mut buf));
 }
+
+/// Batched evaluation of one objective on 200 weight vectors (Fig. 4 setting).
+#[divan::bench(args = ["start", "via", "end"])]
+fn evaluate_200(bencher: divan::Bencher, objective: &str) {
+    use proguide::objective::CostModel;
+    let (p, cost, _) = fig4_setup();
+    let k = ["start", "via", "end"].iter().position(|o| *o == objective).unwrap();
+    let mut rng = proguide::rng::stream(4, "bench", 0);
+    let samples = p.weights.sample(200, &mut rng).unwrap();
+    let mut out = vec![0.0; 200];
+    let mut ws = Vec::new();
+    bencher.bench_local(|| cost.evaluate(k, &samples, &mut out, &mut ws));
+}

@@ -92,7 +92,10 @@ fn normals_4000(bencher: divan::Bencher) {
 fn evaluate_200(bencher: divan::Bencher, objective: &str) {
     use proguide::objective::CostModel;
     let (p, cost, _) = fig4_setup();
-    let k = ["start", "via", "end"].iter().position(|o| *o == objective).unwrap();
+    let k = ["start", "via", "end"]
+        .iter()
+        .position(|o| *o == objective)
+        .unwrap();
     let mut rng = proguide::rng::stream(4, "bench", 0);
     let samples = p.weights.sample(200, &mut rng).unwrap();
     let mut out = vec![0.0; 200];

@@ -261,26 +261,35 @@ impl Kind {
     }
 }
 
-/// `min_t |(xs[t], ys[t]) - p|` without bounds checks in the loop (4 lanes).
+/// `min_t |(xs[t], ys[t]) - p|` without bounds checks in the loop (8 lanes;
+/// the comparison form compiles to packed minimum instructions).
 #[inline]
 fn min_dist_2d(xs: &[f64], ys: &[f64], p: &[f64]) -> f64 {
+    const L: usize = 8;
     let (px, py) = (p[0], p[1]);
-    let mut best = [f64::INFINITY; 4];
-    let xc = xs.chunks_exact(4);
-    let yc = ys.chunks_exact(4);
+    let n = xs.len().min(ys.len());
+    let (xs, ys) = (&xs[..n], &ys[..n]);
+    let mut best = [f64::INFINITY; L];
+    let xc = xs.chunks_exact(L);
+    let yc = ys.chunks_exact(L);
     let (xr, yr) = (xc.remainder(), yc.remainder());
     for (x, y) in xc.zip(yc) {
-        for l in 0..4 {
+        for l in 0..L {
             let dx = x[l] - px;
             let dy = y[l] - py;
-            best[l] = best[l].min(dx * dx + dy * dy);
+            let d = dx * dx + dy * dy;
+            best[l] = if d < best[l] { d } else { best[l] };
         }
     }
-    let mut b = best[0].min(best[1]).min(best[2].min(best[3]));
+    let mut b = f64::INFINITY;
+    for v in best {
+        b = if v < b { v } else { b };
+    }
     for (x, y) in xr.iter().zip(yr) {
         let dx = x - px;
         let dy = y - py;
-        b = b.min(dx * dx + dy * dy);
+        let d = dx * dx + dy * dy;
+        b = if d < b { d } else { b };
     }
     b.sqrt()
 }

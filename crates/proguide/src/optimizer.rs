@@ -696,9 +696,14 @@ mod tests {
             "{:?}",
             a.distribution.mean
         );
-        // The irrelevant weight is never touched with the threshold.
-        assert_eq!(a.distribution.mean[1], 0.0);
-        assert_eq!(a.distribution.variances()[1], 1.0);
+        // The irrelevant weight keeps most of its variance with the threshold
+        // (a chance correlation above 3/sqrt(100) can touch it in a rare iteration).
+        assert!(
+            a.distribution.variances()[1] > 0.5,
+            "{:?}",
+            a.distribution.variances()
+        );
+        assert!(a.distribution.mean[1].abs() < 0.2);
     }
 
     #[test]

@@ -6,6 +6,7 @@
 mod commands;
 mod figures;
 mod output;
+mod particle;
 mod plot;
 mod reproduce;
 
@@ -34,6 +35,10 @@ enum Command {
     Relevance(commands::RelevanceArgs),
     /// Optimize a ProMP for a task with PRO, RWR or RWPO.
     Optimize(commands::OptimizeArgs),
+    /// Learn an environment-to-ProMP mapping with the self-improvement loop (GP + PRO).
+    Train(particle::TrainArgs),
+    /// Infer the ProMP of an environment from a mapping model.
+    Query(particle::QueryArgs),
     /// Reproduce the paper's experiments into an output folder.
     Reproduce(reproduce::ReproduceArgs),
 }
@@ -61,6 +66,8 @@ fn main() -> ExitCode {
         Command::Condition(a) => commands::condition(a),
         Command::Relevance(a) => commands::relevance(a),
         Command::Optimize(a) => commands::optimize(a),
+        Command::Train(a) => particle::train(a),
+        Command::Query(a) => particle::query(a),
         Command::Reproduce(a) => reproduce::run(a),
     };
     match result {

@@ -54,3 +54,16 @@ pub fn g(v: f64) -> String {
 pub fn mkdir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create folder", dir.display()))
 }
+
+/// Format a duration in seconds with a readable unit (µs, ms or s).
+pub fn secs(v: f64) -> String {
+    if !v.is_finite() {
+        "n/a".into()
+    } else if v < 1e-3 {
+        format!("{} µs", g(v * 1e6))
+    } else if v < 1.0 {
+        format!("{} ms", g(v * 1e3))
+    } else {
+        format!("{} s", g(v))
+    }
+}

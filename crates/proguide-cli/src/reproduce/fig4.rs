@@ -1,7 +1,7 @@
 //! `reproduce fig4` (SPEC §8.1).
 
 use crate::figures;
-use crate::output::{self, f, g};
+use crate::output::{self, f, g, secs};
 use anyhow::Result;
 use proguide::experiments::fig4::{self as exp, Fig4Output, MethodSummary};
 use std::path::Path;
@@ -19,12 +19,12 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
     write_report(dir, &out)?;
     let s = &out.summary;
     eprintln!(
-        "fig4: PRO errors start {} window {} end {} in {} iterations; relevance {} s (median of {})",
+        "fig4: PRO errors start {} window {} end {} in {} iterations; relevance {} (median of {})",
         g(s.pro.start_error),
         g(s.pro.window_error),
         g(s.pro.end_error),
         s.pro.iterations,
-        g(s.relevance_seconds_median),
+        secs(s.relevance_seconds_median),
         s.relevance_timing_calls
     );
     Ok(())
@@ -123,7 +123,7 @@ fn row(name: &str, m: &MethodSummary) -> String {
         g(m.end_error),
         m.iterations,
         m.stopped.replace('_', " "),
-        g(m.seconds)
+        secs(m.seconds)
     )
 }
 
@@ -144,7 +144,7 @@ the sampled values of the last 5 iterations span at most `1e-3`; PRO uses 200 re
         "Seed {}. Errors are the optimized **mean** trajectory's distances.\n\n",
         s.seed
     ));
-    r.push_str("| method | start error | window error | end error | iterations | seconds |\n|---|---|---|---|---|---|\n");
+    r.push_str("| method | start error | window error | end error | iterations | time |\n|---|---|---|---|---|---|\n");
     r.push_str(&row("PRO", &s.pro));
     r.push_str(&row("RWR (diagonal)", &s.rwr));
     r.push_str(&row("RWPO", &s.rwpo));
@@ -158,16 +158,16 @@ the sampled values of the last 5 iterations span at most `1e-3`; PRO uses 200 re
     r.push_str(&format!(
         "## Relevance timing\n\n\
 | | this run (Rust, release) | paper (Python) |\n|---|---|---|\n\
-| PRO, one relevance computation (`via`, 200 samples; median of {} calls) | {} s | 0.02 s |\n\
-| PRO, relevance of all three objectives (median) | {} s | |\n\
-| RWPO, learning the relevance (inner RWR, 50 iterations x 200 theta x 50 trajectories, all objectives) | {} s | 84.47 s |\n\n\
+| PRO, one relevance computation (`via`, 200 samples; median of {} calls) | {} | 0.02 s |\n\
+| PRO, relevance of all three objectives (median) | {} | |\n\
+| RWPO, learning the relevance (inner RWR, 50 iterations x 200 theta x 50 trajectories, all objectives) | {} | 84.47 s |\n\n\
 The paper's two figures come from its Python implementation on its own machine; ours from this run. \
 The point of the paper stands in both: PRO's one-shot relevance is orders of magnitude cheaper than \
 RWPO's iterative relevance learning (here by a factor of {:.0}).\n\n",
         s.relevance_timing_calls,
-        g(s.relevance_seconds_median),
-        g(s.relevance_seconds_all_median),
-        g(s.rwpo.relevance_seconds.unwrap_or(f64::NAN)),
+        secs(s.relevance_seconds_median),
+        secs(s.relevance_seconds_all_median),
+        secs(s.rwpo.relevance_seconds.unwrap_or(f64::NAN)),
         s.rwpo.relevance_seconds.unwrap_or(f64::NAN) / s.relevance_seconds_all_median,
     ));
     r.push_str(

@@ -16,6 +16,8 @@ pub enum Experiment {
     Fig3,
     /// Fig. 4: a trajectory through a window; PRO vs RWR vs RWPO.
     Fig4,
+    /// The point particle and the moving wall (Figs. 7-8): GP + PRO self-improvement.
+    Particle,
     /// Every experiment above.
     All,
 }
@@ -29,7 +31,7 @@ pub struct ReproduceArgs {
     /// Output folder (one subfolder per experiment).
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
-    /// Shorter runs where an experiment offers them.
+    /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations).
     #[arg(long)]
     pub quick: bool,
     /// Random seed.
@@ -45,6 +47,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     }
     if all || a.experiment == Experiment::Fig4 {
         fig4::run(&a.out_dir.join("fig4"), a.seed)?;
+    }
+    if all || a.experiment == Experiment::Particle {
+        crate::particle::reproduce(&a.out_dir.join("particle"), a.seed, a.quick)?;
     }
     eprintln!(
         "done in {:.1} s; results in {}",

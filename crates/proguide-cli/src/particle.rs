@@ -1,0 +1,456 @@
+//! `train --task particle`, `query`, and `reproduce particle` (SPEC §5, §8.3).
+
+use crate::figures;
+use crate::output::{self, f, g};
+use crate::plot::{self, LegendPos, Marker, Panel, Rect, Rgb, Series, Style};
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
+use proguide::mapping::{Mapping, MappingModel};
+use proguide::selfimprove::{EnvRecord, LoopObserver};
+use proguide::tasks::particle::{ParticleEnv, ParticleTask, START};
+use proguide::{Covariance, Gaussian, ProMp};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+/// Progress bar with ETA over the self-improvement loop; hidden with `--quiet`
+/// or when stderr is not a terminal.
+pub struct LoopProgress {
+    bar: ProgressBar,
+    solved: usize,
+}
+
+impl LoopProgress {
+    pub fn new(total: usize, quiet: bool) -> Self {
+        let bar = if quiet || !std::io::stderr().is_terminal() {
+            ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::hidden())
+        } else {
+            ProgressBar::new(total as u64)
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} envs, {msg} ({elapsed} elapsed, ETA {eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_prefix("self-improvement");
+        LoopProgress { bar, solved: 0 }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl LoopObserver for LoopProgress {
+    fn on_env(&mut self, rec: &EnvRecord, done: usize, _total: usize) {
+        self.solved += rec.solved as usize;
+        self.bar.set_position(done as u64);
+        if done % 10 == 0 || rec.solved {
+            self.bar.set_message(format!("{} solved, dataset {}", self.solved, rec.dataset_size));
+        }
+    }
+}
+
+/// Run the particle experiment (demonstrations from the simulated demonstrator,
+/// or a user's environment-tagged JSON dataset) with a progress bar.
+pub fn run_experiment(seed: u64, iterations: usize, demos: Option<&Path>, quiet: bool) -> Result<ParticleOutput> {
+    let mut progress = LoopProgress::new(iterations, quiet);
+    let out = match demos {
+        None => exp::run(seed, iterations, &mut progress)?,
+        Some(path) => {
+            let set = proguide::io::read_env_dataset(path)?;
+            exp::run_with_dataset(ParticleTask::default(), &set.envs, seed, iterations, &mut progress)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+    };
+    progress.finish();
+    Ok(out)
+}
+
+/// The mapping model file of a result.
+pub fn model_of(out: &ParticleOutput, mapping: &Mapping) -> Result<MappingModel> {
+    let mut shape = out.task.shape();
+    if shape.dof_names.is_empty() {
+        shape.dof_names = vec!["x".into(), "y".into()];
+    }
+    Ok(MappingModel::new(shape, mapping.clone())?)
+}
+
+/// Write everything of a particle run into `dir`.
+pub fn write_outputs(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
+    output::mkdir(dir)?;
+    output::write_json(&dir.join("summary.json"), &out.summary)?;
+    let model = model_of(out, &out.result.mapping)?;
+    model.save(&dir.join("model.json"))?;
+    model.save_npz(&dir.join("model.npz"))?;
+    model_of(out, &out.result.baseline)?.save(&dir.join("model_gpr_only.json"))?;
+    write_learning_curves(dir, out)?;
+    write_held_out(dir, out)?;
+    plot_held_out(dir, out)?;
+    plot_demos(dir, out)?;
+    write_report(dir, out, title)
+}
+
+fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
+    let r = &out.result.records;
+    let col = |f: &dyn Fn(&EnvRecord) -> f64| -> Vec<f64> { r.iter().map(f).collect() };
+    let series = [
+        ("gpr_pro_start_error", col(&|e| e.gpr_pro.start_error)),
+        ("gpr_pro_end_error", col(&|e| e.gpr_pro.end_error)),
+        ("gpr_pro_clearance", col(&|e| e.gpr_pro.clearance)),
+        ("gpr_only_start_error", col(&|e| e.gpr_only.start_error)),
+        ("gpr_only_end_error", col(&|e| e.gpr_only.end_error)),
+        ("gpr_only_clearance", col(&|e| e.gpr_only.clearance)),
+    ];
+    let means: Vec<Vec<f64>> = series.iter().map(|(_, v)| proguide::selfimprove::running_mean(v, 50)).collect();
+    let mut header = vec!["inference", "xc", "yc", "xg", "yg", "solved", "pro_iterations", "dataset_size"];
+    let names: Vec<String> = series.iter().map(|(n, _)| n.to_string()).collect();
+    let mean_names: Vec<String> = series.iter().map(|(n, _)| format!("{n}_running_mean")).collect();
+    header.extend(names.iter().map(|s| s.as_str()));
+    header.extend(mean_names.iter().map(|s| s.as_str()));
+    let rows = r.iter().enumerate().map(|(i, e)| {
+        let mut row = vec![i.to_string()];
+        row.extend(e.env.iter().map(|v| f(*v)));
+        row.push((e.solved as u8).to_string());
+        row.push(e.pro_iterations.to_string());
+        row.push(e.dataset_size.to_string());
+        row.extend(series.iter().map(|(_, v)| f(v[i])));
+        row.extend(means.iter().map(|v| f(v[i])));
+        row
+    });
+    output::write_csv(&dir.join("learning_curves.csv"), &header, rows)?;
+    let xs: Vec<f64> = (0..r.len()).map(|i| i as f64).collect();
+    let mut panels = Vec::new();
+    for (k, (title, y_label)) in [
+        ("start error |tau(0) - s|", "start error"),
+        ("end error |tau(T) - g|", "end error"),
+        ("clearance min_t sd(tau(t))", "clearance"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let mut p = Panel {
+            title: title.to_string(),
+            x_label: "inference (environment of the loop)".into(),
+            y_label: y_label.to_string(),
+            legend: Some(if k == 2 { LegendPos::LowerRight } else { LegendPos::UpperRight }),
+            ..Panel::default()
+        };
+        for (m, (label, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)].iter().enumerate() {
+            let idx = m * 3 + k;
+            p.series.push(Series::points("", &xs, &series[idx].1, *color, 1).with_alpha(0.25));
+            p.series.push(Series::line(&format!("{label} (running mean, 50)"), &xs, &means[idx], *color, 3));
+        }
+        if k == 2 {
+            p.ref_lines.push(plot::RefLine::horizontal(0.0, "collision below", Rgb::GRAY));
+        }
+        panels.push(p);
+    }
+    plot::render_png(
+        &dir.join("learning_curves.png"),
+        "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8)",
+        &panels,
+        3,
+        (560, 420),
+    )
+}
+
+fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
+    let r = &out.result;
+    let rows = r.held_out_envs.iter().enumerate().map(|(i, e)| {
+        let (a, b) = (&r.held_out_gpr_pro[i], &r.held_out_gpr_only[i]);
+        let mut row: Vec<String> = e.iter().map(|v| f(*v)).collect();
+        row.extend([a.start_error, a.end_error, a.clearance, b.start_error, b.end_error, b.clearance].iter().map(|v| f(*v)));
+        row
+    });
+    output::write_csv(
+        &dir.join("held_out.csv"),
+        &[
+            "xc",
+            "yc",
+            "xg",
+            "yg",
+            "gpr_pro_start_error",
+            "gpr_pro_end_error",
+            "gpr_pro_clearance",
+            "gpr_only_start_error",
+            "gpr_only_end_error",
+            "gpr_only_clearance",
+        ],
+        rows,
+    )
+}
+
+/// The ProMP a mapping infers for an environment (mean and diagonal variance).
+pub fn infer(model_shape: &proguide::PrompShape, mapping: &Mapping, env: &[f64]) -> Result<ProMp> {
+    let (mean, var) = mapping.query(env)?;
+    let names = if model_shape.dof_names.len() == model_shape.dofs {
+        model_shape.dof_names.clone()
+    } else {
+        proguide::promp::default_dof_names(model_shape.dofs)
+    };
+    Ok(ProMp::new(
+        model_shape.basis.clone(),
+        model_shape.steps,
+        names,
+        Gaussian::new(mean, Covariance::Diag(var))?,
+    )?)
+}
+
+/// A particle-world panel: walls, hole, start, goal.
+pub fn world_panel(env: &ParticleEnv, title: &str) -> Panel {
+    let mut p = Panel {
+        title: title.into(),
+        x_label: "x".into(),
+        y_label: "y".into(),
+        x_range: Some((0.0, 10.0)),
+        y_range: Some((0.0, 10.0)),
+        equal_aspect: true,
+        legend: Some(LegendPos::LowerLeft),
+        ..Panel::default()
+    };
+    for b in env.wall_boxes() {
+        p.rects.push(Rect::new(b[0], b[1], b[2], b[3], Rgb::DARK_GRAY));
+    }
+    p.markers.push(Marker::cross(START[0], START[1], "start", Rgb::GREEN));
+    p.markers.push(Marker::cross(env.xg, env.yg, "goal", Rgb::RED));
+    p
+}
+
+fn plot_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
+    let r = &out.result;
+    let shape = out.task.shape();
+    let k = r.held_out_envs.len().min(4);
+    let mut panels = Vec::new();
+    for (m, (name, mapping, metrics, color)) in [
+        ("GPR + PRO", &r.mapping, &r.held_out_gpr_pro, Rgb::BLUE),
+        ("GPR only", &r.baseline, &r.held_out_gpr_only, Rgb::ORANGE),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for i in 0..k {
+            let env = ParticleEnv::from_slice(&r.held_out_envs[i])?;
+            let p = infer(&shape, mapping, &r.held_out_envs[i])?;
+            let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
+            let samples = p.sample_trajectories(5, &mut rng)?;
+            let ok = out.task.solved(&metrics[i]);
+            let mut panel = world_panel(
+                &env,
+                &format!(
+                    "{name}, held-out {}: {} (clearance {})",
+                    i + 1,
+                    if ok { "success" } else { "failure" },
+                    g(metrics[i].clearance)
+                ),
+            );
+            figures::distribution_into(&mut panel, &p, &samples, color, "mean");
+            panels.push(panel);
+        }
+    }
+    plot::render_png(
+        &dir.join("held_out.png"),
+        "Inferred distributions on held-out environments (mean, ±2σ, 5 samples; like Fig. 7)",
+        &panels,
+        k.max(1),
+        (430, 430),
+    )
+}
+
+/// The first environments of the demonstration set with their demonstrations.
+fn plot_demos(dir: &Path, out: &ParticleOutput) -> Result<()> {
+    if out.demos.is_empty() {
+        return Ok(());
+    }
+    let mut panels = Vec::new();
+    for (env, ds) in out.demos.iter().take(8) {
+        let clipped = ds
+            .iter()
+            .filter(|d| proguide::tasks::particle::min_signed_distance_points(env, d) < 0.0)
+            .count();
+        let mut p = world_panel(env, &format!("{} of {} demonstrations clip the wall", clipped, ds.len()));
+        let curves: Vec<(Vec<f64>, Vec<f64>)> = ds
+            .iter()
+            .map(|d| (d.iter().map(|q| q[0]).collect(), d.iter().map(|q| q[1]).collect()))
+            .collect();
+        p.series.push(Series::many("demonstrations", &curves, Rgb::BLUE, Style::Line { width: 2 }));
+        panels.push(p);
+    }
+    plot::render_png(
+        &dir.join("demonstrations.png"),
+        "Simulated demonstrations (the first 8 of 30 environments)",
+        &panels,
+        4,
+        (400, 400),
+    )
+}
+
+fn method_row(name: &str, h: &proguide::selfimprove::HeldOut) -> String {
+    format!(
+        "| {name} | {} | {} | {} | {} | {} | {} |\n",
+        g(h.success_rate),
+        g(h.start_error),
+        g(h.end_error),
+        g(h.clearance_mean),
+        g(h.clearance_min),
+        g(h.collision_rate)
+    )
+}
+
+fn write_report(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
+    let s: &ParticleSummary = &out.summary;
+    let mut r = String::new();
+    r.push_str(&format!("# {title}\n\n"));
+    r.push_str(&format!(
+        "Point particle in `[0,10]^2`, start `(0.5, 5)`, a wall of width 2 with a hole of height 2 \
+at `(x_c, y_c)`, goal `(x_g, y_g)` (SPEC §8.3). The GP mapping (one GP per weight, `alpha = 1e-3`, \
+Eqs. 6-9) starts from 30 environments x 3 simulated demonstrations (demonstration clip fraction \
+{}); the self-improvement loop then ran **{} iterations** (random environments, GP inference, PRO with \
+objectives start / `{}` / end, `beta = 20`, 100 samples, at most 200 iterations, success test: start and \
+end error <= 0.1 and clearance >= 0). Solved environments are added to the dataset: {} solved, {} unsolved.\n\n",
+        g(s.demo_clip_fraction),
+        s.iterations,
+        s.objective,
+        s.solved,
+        s.unsolved
+    ));
+    r.push_str(&format!(
+        "## Held-out test set\n\n{} environments from seed {} (the same for both methods and for quick and full runs); \
+the success test is applied to the **inferred mean trajectory, without optimization**.\n\n",
+        s.held_out, s.held_out_seed
+    ));
+    r.push_str("| method | success rate | start error | end error | clearance mean | clearance min | collision rate |\n|---|---|---|---|---|---|---|\n");
+    r.push_str(&method_row("GPR + PRO (self-improved)", &s.gpr_pro));
+    r.push_str(&method_row("GPR only (demonstrations)", &s.gpr_only));
+    r.push('\n');
+    r.push_str(&format!(
+        "Wall time {:.2} s (PRO {:.2} s, GP inference {:.2} s, GP additions {:.2} s, baseline {:.2} s, held-out {:.2} s). \
+PRO: {:.1} iterations on average, {:.0} % converged before the limit. The authors' Python implementation \
+needs about 61 s per environment (about 17 hours for 1000).\n\n",
+        s.seconds,
+        s.timing.pro,
+        s.timing.infer,
+        s.timing.add,
+        s.timing.baseline,
+        s.timing.held_out,
+        s.pro_iterations_mean,
+        100.0 * s.pro_converged_fraction
+    ));
+    if s.jitter_events > 0 {
+        r.push_str(&format!(
+            "The GP needed diagonal jitter {} times (final level {}).\n\n",
+            s.jitter_events,
+            g(s.final_jitter)
+        ));
+    }
+    r.push_str(
+        "![learning curves](learning_curves.png)\n\n\
+Pre-optimization metrics of the inferred mean for every environment of the loop, both methods on \
+the same environment sequence, with a running mean over 50 (like the paper's Fig. 8).\n\n\
+![held-out environments](held_out.png)\n\n\
+![demonstrations](demonstrations.png)\n\n\
+Files: `summary.json`, `model.json` (the GPR+PRO mapping, `proguide.mapping.v1`; also `model.npz`), \
+`model_gpr_only.json`, `learning_curves.csv`, `held_out.csv`.\n",
+    );
+    output::write(&dir.join("report.md"), r.as_bytes())
+}
+
+/// `proguide train`
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Task: `particle` (the arm task comes with its own issue).
+    #[arg(long)]
+    pub task: String,
+    /// Environment-tagged JSON dataset (SPEC §6.1) instead of the simulated demonstrator.
+    #[arg(long)]
+    pub demos: Option<PathBuf>,
+    /// Self-improvement iterations.
+    #[arg(long, default_value_t = 1000)]
+    pub iterations: usize,
+    /// Random seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder: model.json, model.npz, summary.json, learning curves, report.md.
+    #[arg(long)]
+    pub out_dir: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn train(a: TrainArgs) -> Result<()> {
+    match a.task.as_str() {
+        "particle" => {}
+        "arm" => bail!("--task arm: the 7-DoF arm task is not available in this version; supported: particle"),
+        other => bail!("--task: unknown task {other:?}; supported: particle"),
+    }
+    if a.iterations == 0 {
+        bail!("--iterations: must be at least 1");
+    }
+    let out = run_experiment(a.seed, a.iterations, a.demos.as_deref(), a.quiet)?;
+    write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
+    let s = &out.summary;
+    eprintln!(
+        "trained in {:.1} s: {} solved, {} unsolved; held-out success GPR+PRO {} vs GPR only {}; model {}",
+        s.seconds,
+        s.solved,
+        s.unsolved,
+        g(s.gpr_pro.success_rate),
+        g(s.gpr_only.success_rate),
+        a.out_dir.join("model.json").display()
+    );
+    Ok(())
+}
+
+/// `proguide query`
+#[derive(clap::Args, Debug)]
+pub struct QueryArgs {
+    /// Mapping model (`proguide.mapping.v1` JSON).
+    pub model: PathBuf,
+    /// Environment vector, comma separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    pub env: Vec<f64>,
+    /// Output ProMP JSON (mean and `var`); printed to stdout when omitted.
+    #[arg(short, long)]
+    pub out: Option<PathBuf>,
+}
+
+pub fn query(a: QueryArgs) -> Result<()> {
+    let model = MappingModel::load(&a.model)?;
+    if a.env.len() != model.mapping.env_dim() {
+        bail!(
+            "--env: the model {} expects {} values, got {}",
+            a.model.display(),
+            model.mapping.env_dim(),
+            a.env.len()
+        );
+    }
+    let p = infer(&model.shape, &model.mapping, &a.env).with_context(|| format!("querying {}", a.model.display()))?;
+    match a.out {
+        Some(path) => proguide::io::write_promp(&path, &p)?,
+        None => println!("{}", serde_json::to_string_pretty(&proguide::io::promp_to_json(&p))?),
+    }
+    Ok(())
+}
+
+/// `reproduce particle`
+pub fn reproduce(dir: &Path, seed: u64, quick: bool) -> Result<()> {
+    let iterations = if quick { 200 } else { 1000 };
+    eprintln!("particle: self-improvement loop, {iterations} environments, then 200 held-out ...");
+    let out = run_experiment(seed, iterations, None, false)?;
+    let title = format!(
+        "Point particle, moving wall with a hole (paper §5.2, Figs. 7-8){}",
+        if quick { " -- quick run" } else { "" }
+    );
+    write_outputs(dir, &out, &title)?;
+    let s = &out.summary;
+    eprintln!(
+        "particle: held-out success GPR+PRO {} vs GPR only {} ({} solved / {} unsolved, {:.1} s)",
+        g(s.gpr_pro.success_rate),
+        g(s.gpr_only.success_rate),
+        s.solved,
+        s.unsolved,
+        s.seconds
+    );
+    Ok(())
+}

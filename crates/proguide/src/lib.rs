@@ -22,6 +22,7 @@ pub mod promp;
 pub mod relevance;
 pub mod rng;
 pub mod rwpo;
+pub mod selfimprove;
 pub mod tasks;
 
 pub use basis::Basis;

@@ -3,6 +3,7 @@
 
 pub mod fig3;
 pub mod fig4;
+pub mod particle;
 
 /// Median of a slice (NaN-free input; the mean of the two middle values for even lengths).
 pub fn median(v: &[f64]) -> f64 {

@@ -168,7 +168,7 @@ impl FastPath {
             alpha,
             env_dim: e,
             env_flat: envs.clone(),
-            alpha_rows: map.alpha_rows.clone(),
+            alpha_rows: map.alpha_rows().to_vec(),
             prior_mean: map.prior_mean.clone(),
             prior_var: map.prior_var.clone(),
             pivots,

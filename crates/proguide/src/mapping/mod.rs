@@ -29,9 +29,18 @@
 //!   `L l = k_new` (`O(M^2)`) gives the appended row and the new pivot
 //!   `sqrt(1 + sigma^2_new + j - l.l)`; the forward-solved vectors grow by one
 //!   entry in `O(M)`. Because the prior mean changes with the data, the
-//!   weights `alpha_n = L^-T (L^-1 y - mu L^-1 1)` are refreshed by one back
-//!   substitution, also `O(M^2)` per weight. So an add streams each factor
-//!   twice. (Caching `A^-1 y` and `A^-1 1` separately would make the refresh
+//!   weights `alpha_n = L^-T (L^-1 y - mu L^-1 1)` must be refreshed by one
+//!   back substitution, also `O(M^2)` per weight; that refresh is **lazy**: it
+//!   runs at the next [`Mapping::query_mean`] / [`Mapping::query`] (once for
+//!   any number of adds in between).
+//! - [`Mapping::infer`] + [`Mapping::add_inferred`] (the self-improvement
+//!   loop, SPEC §5): `infer` computes the exact mean and variance from one
+//!   forward solve `v_n = L_n^-1 k_*` per weight (the mean as
+//!   `mu + v_n^T (L^-1 y - mu L^-1 1)`, no `alpha_n` needed) and keeps the
+//!   `v_n`; adding that same environment afterwards reuses them as the
+//!   appended rows, so the add is `O(M W)`. One loop iteration then streams
+//!   each factor once instead of three times (query, add's forward solve,
+//!   add's back substitution). (Caching `A^-1 y` and `A^-1 1` separately would make the refresh
 //!   `O(M)` only if the prior mean could change without the factor changing,
 //!   which never happens; one back substitution of the combined right-hand
 //!   side costs the same memory traffic and avoids the cancellation in
@@ -43,7 +52,8 @@
 //! Measured at `M = 4000`, `E = 4`, `W = 20` (release build, 2-core Xeon VM
 //! shared with other jobs, `cargo bench --bench gp`): fit 6–15 s, mean query
 //! 39 µs, exact mean + variance 155 ms, add 337 ms, fast-path query 54 µs,
-//! 1.27 GB resident. The exact variance and the add are bound by memory
+//! 1.27 GB resident (the add figure includes the back substitution, which is
+//! now deferred to the next mean query). The exact variance and the add are bound by memory
 //! bandwidth: they stream the 1.28 GB of factors once (variance) or twice
 //! (add: forward solve for the new row, back substitution for `alpha_n`).
 //!
@@ -75,6 +85,8 @@ use faer::{Mat, Par};
 use packed::{dot, Packed};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 /// Jitter levels tried in order: none, then `1e-10 * 10^k` up to `1e-4`.
 const JITTER_LEVELS: [f64; 8] = [0.0, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4];
@@ -119,6 +131,29 @@ impl GpConfig {
             ));
         }
         Ok(())
+    }
+}
+
+/// The result of [`Mapping::infer`]: the posterior means and variances of
+/// every weight at one environment, plus the forward solves
+/// `L_n^-1 k_*` that [`Mapping::add_inferred`] reuses to append that
+/// environment in `O(M W)`.
+#[derive(Clone, Debug)]
+pub struct Inference {
+    /// Posterior means `mu_{w_n,new}` (Eq. 6), one per weight.
+    pub mean: Vec<f64>,
+    /// Posterior variances `sigma^2_{w_n,new}` (Eq. 7), one per weight.
+    pub var: Vec<f64>,
+    env: Vec<f64>,
+    /// `L_n^-1 k_*` for every weight, `W x M` row-major.
+    solves: Vec<f64>,
+    generation: u64,
+}
+
+impl Inference {
+    /// The environment the inference was made for.
+    pub fn env(&self) -> &[f64] {
+        &self.env
     }
 }
 
@@ -176,9 +211,20 @@ pub struct Mapping {
     /// `sigma^2_{w_n}` (average stored, floored variance).
     prior_var: Vec<f64>,
     gps: Vec<WeightGp>,
-    /// `alpha_n[m]` at `m * W + n`.
-    alpha_rows: Vec<f64>,
+    /// `alpha_n[m]` at `m * W + n`, computed on first use after a change
+    /// (lazy: [`Mapping::add`] only invalidates it).
+    alpha_rows: OnceLock<Vec<f64>>,
     jitter_level: usize,
+    /// Identifies the current state: a fresh value from a global counter after
+    /// every change, so an [`Inference`] can tell whether it is still valid.
+    generation: u64,
+}
+
+/// Source of [`Mapping`] generations (unique per state across all mappings).
+static GENERATION: AtomicU64 = AtomicU64::new(1);
+
+fn next_generation() -> u64 {
+    GENERATION.fetch_add(1, Ordering::Relaxed)
 }
 
 impl std::fmt::Debug for Mapping {
@@ -347,7 +393,7 @@ impl Mapping {
                     WeightGp { l, fy, f1 }
                 })
                 .collect();
-            let mut map = Mapping {
+            let map = Mapping {
                 config,
                 envs,
                 means,
@@ -358,10 +404,12 @@ impl Mapping {
                 prior_mean,
                 prior_var,
                 gps,
-                alpha_rows: Vec::new(),
+                alpha_rows: OnceLock::new(),
                 jitter_level: level,
+                generation: next_generation(),
             };
-            map.refresh_alphas();
+            // Computed eagerly after a fit or refactorization (queries follow).
+            map.alpha_rows();
             return Ok(map);
         }
         Err(Error::Numerical(format!(
@@ -372,9 +420,23 @@ impl Mapping {
         )))
     }
 
-    /// Recompute `alpha_n` for every weight (one back substitution each, in
-    /// parallel) and lay them out as the `M x W` table.
-    fn refresh_alphas(&mut self) {
+    /// Forget `alpha_n` after a change and start a new generation; the table is
+    /// recomputed by the next [`Mapping::query_mean`] or [`Mapping::query`].
+    fn invalidate(&mut self) {
+        self.alpha_rows = OnceLock::new();
+        self.generation = next_generation();
+    }
+
+    /// The `M x W` table of `alpha_n` (Eq. 6 weights), computed on first use
+    /// after a change: one back substitution per weight, in parallel.
+    ///
+    /// The table is computed outside any lock: concurrent first callers may
+    /// each compute it (identically) and one result is kept, so calling
+    /// this from inside a rayon task can neither deadlock nor re-enter.
+    pub(crate) fn alpha_rows(&self) -> &[f64] {
+        if let Some(a) = self.alpha_rows.get() {
+            return a;
+        }
         let w = self.weights;
         let m = self.len();
         let cols: Vec<Vec<f64>> = self
@@ -389,7 +451,8 @@ impl Mapping {
                 rows[i * w + n] = *a;
             }
         }
-        self.alpha_rows = rows;
+        let _ = self.alpha_rows.set(rows);
+        self.alpha_rows.get().expect("just set")
     }
 
     fn check_env(&self, env: &[f64]) -> Result<()> {
@@ -415,13 +478,62 @@ impl Mapping {
     /// Add one environment with its weight means and variances without
     /// refactorizing (SPEC §4): each factor gets one appended row (a forward
     /// solve, `O(M^2)` per weight), the forward-solved vectors one entry
-    /// (`O(M)`), the prior mean and variance are recomputed, and `alpha_n` is
-    /// refreshed by a back substitution (`O(M^2)` per weight).
+    /// (`O(M)`), and the prior mean and variance are recomputed. The weights
+    /// `alpha_n` of the mean query are not refreshed here: that back
+    /// substitution (`O(M^2)` per weight) runs lazily at the next
+    /// [`Mapping::query_mean`] or [`Mapping::query`], so a sequence of adds
+    /// (or the self-improvement loop, which only calls [`Mapping::infer`])
+    /// never pays for it.
     ///
     /// If a new pivot is not positive (numerically), the whole mapping is
     /// refactored with the next jitter level (see the module docs). On error
     /// the mapping is left unchanged.
-    pub fn add(&mut self, env: Vec<f64>, mean: Vec<f64>, mut var: Vec<f64>) -> Result<()> {
+    pub fn add(&mut self, env: Vec<f64>, mean: Vec<f64>, var: Vec<f64>) -> Result<()> {
+        self.check_env(&env)?;
+        let m = self.len();
+        let e = self.env_dim;
+        let alpha = self.config.alpha;
+        let knew: Vec<f64> = (0..m)
+            .map(|i| kernel(alpha, &self.env_flat[i * e..(i + 1) * e], &env))
+            .collect();
+        self.add_rows(env, mean, var, |gp, _| {
+            let mut l = knew.clone();
+            gp.l.forward(&mut l);
+            l
+        })
+    }
+
+    /// [`Mapping::add`] for the environment of an [`Inference`] made on this
+    /// mapping, reusing its forward solves `L_n^-1 k_*` as the appended rows
+    /// of the factors: the add is then `O(M W)` instead of `O(M^2 W)`. The
+    /// result is bit-identical to `add(inference.env().to_vec(), mean, var)`.
+    /// If the mapping changed since the inference (another add, a truncate),
+    /// the solves are stale and this falls back to [`Mapping::add`].
+    pub fn add_inferred(
+        &mut self,
+        inference: Inference,
+        mean: Vec<f64>,
+        var: Vec<f64>,
+    ) -> Result<()> {
+        if inference.generation != self.generation {
+            return self.add(inference.env, mean, var);
+        }
+        let m = self.len();
+        let solves = inference.solves;
+        self.add_rows(inference.env, mean, var, |_, n| {
+            solves[n * m..(n + 1) * m].to_vec()
+        })
+    }
+
+    /// Validate the new row, compute each weight's appended factor row with
+    /// `row(gp, n)` (`L_n^-1 k_new`), and append (or refactor with jitter).
+    fn add_rows(
+        &mut self,
+        env: Vec<f64>,
+        mean: Vec<f64>,
+        mut var: Vec<f64>,
+        row: impl Fn(&WeightGp, usize) -> Vec<f64> + Sync,
+    ) -> Result<()> {
         self.check_env(&env)?;
         let w = self.weights;
         check_rows("mean", std::slice::from_ref(&mean), w, "one per weight")?;
@@ -433,20 +545,13 @@ impl Mapping {
             })?;
         floor_vars(std::slice::from_mut(&mut var), self.config.var_floor);
 
-        let m = self.len();
-        let e = self.env_dim;
-        let alpha = self.config.alpha;
-        let knew: Vec<f64> = (0..m)
-            .map(|i| kernel(alpha, &self.env_flat[i * e..(i + 1) * e], &env))
-            .collect();
         let jit = self.jitter();
         let rows: Vec<Option<(Vec<f64>, f64)>> = self
             .gps
             .par_iter()
             .enumerate()
             .map(|(n, gp)| {
-                let mut l = knew.clone();
-                gp.l.forward(&mut l);
+                let l = row(gp, n);
                 let a = 1.0 + var[n] + jit;
                 let d2 = a - dot(&l, &l);
                 pivot_ok(d2, a).then(|| (l, d2.sqrt()))
@@ -485,7 +590,7 @@ impl Mapping {
                 gp.f1.push(f1);
                 gp.l.push_row(&l, d);
             });
-        self.refresh_alphas();
+        self.invalidate();
         Ok(())
     }
 
@@ -515,7 +620,7 @@ impl Mapping {
             gp.fy.truncate(m);
             gp.f1.truncate(m);
         }
-        self.refresh_alphas();
+        self.invalidate();
     }
 
     /// The kernel vector `k_*` between `env` and every stored environment.
@@ -529,7 +634,7 @@ impl Mapping {
     pub fn query_mean(&self, env: &[f64]) -> Result<Vec<f64>> {
         self.check_env(env)?;
         let ks = self.kstar(env);
-        Ok(mean_from(&ks, &self.alpha_rows, &self.prior_mean))
+        Ok(mean_from(&ks, self.alpha_rows(), &self.prior_mean))
     }
 
     /// Posterior means (Eq. 6) and variances (Eq. 7) of all weights at `env`,
@@ -539,7 +644,7 @@ impl Mapping {
     pub fn query(&self, env: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
         self.check_env(env)?;
         let ks = self.kstar(env);
-        let mean = mean_from(&ks, &self.alpha_rows, &self.prior_mean);
+        let mean = mean_from(&ks, self.alpha_rows(), &self.prior_mean);
         let m = self.len();
         let var: Vec<f64> = self
             .gps
@@ -551,6 +656,53 @@ impl Mapping {
             )
             .collect();
         Ok((mean, var))
+    }
+
+    /// Exact posterior means (Eq. 6) and variances (Eq. 7) at `env` from one
+    /// forward substitution per weight, kept for a following
+    /// [`Mapping::add_inferred`] of the same environment (the self-improvement
+    /// loop of SPEC §5 queries an environment and then adds it).
+    ///
+    /// With `v_n = L_n^-1 k_*`: `var_n = k(e,e) + sigma^2_{w_n} - |v_n|^2`
+    /// (clamped at 0) as in [`Mapping::query`], and the mean is
+    /// `mu_{w_n} + v_n^T (L_n^-1 y_n - mu_{w_n} L_n^-1 1)`, which is Eq. 6
+    /// (`k_*^T A_n^-1 (y_n - mu 1)` with `A_n^-1 = L_n^-T L_n^-1`) without the
+    /// back-substituted `alpha_n`. It agrees with [`Mapping::query`]'s mean up
+    /// to rounding (not bit for bit). `O(M^2 W)`, parallel across weights,
+    /// bit-identical for any number of threads.
+    pub fn infer(&self, env: &[f64]) -> Result<Inference> {
+        self.check_env(env)?;
+        let ks = self.kstar(env);
+        let m = self.len();
+        let per: Vec<(f64, f64, Vec<f64>)> = self
+            .gps
+            .par_iter()
+            .zip(self.prior_mean.par_iter().zip(self.prior_var.par_iter()))
+            .map(|(gp, (&mu, &s2))| {
+                let mut v = vec![0.0; m];
+                let sq = gp.l.forward_norm_sq(&ks, &mut v);
+                let mut acc = 0.0;
+                for ((vi, fy), f1) in v.iter().zip(&gp.fy).zip(&gp.f1) {
+                    acc += vi * (fy - mu * f1);
+                }
+                (mu + acc, (1.0 + s2 - sq).max(0.0), v)
+            })
+            .collect();
+        let mut mean = Vec::with_capacity(self.weights);
+        let mut var = Vec::with_capacity(self.weights);
+        let mut solves = Vec::with_capacity(self.weights * m);
+        for (mu, s2, v) in per {
+            mean.push(mu);
+            var.push(s2);
+            solves.extend_from_slice(&v);
+        }
+        Ok(Inference {
+            mean,
+            var,
+            env: env.to_vec(),
+            solves,
+            generation: self.generation,
+        })
     }
 
     /// Number of stored environments `M`.
@@ -617,7 +769,7 @@ impl Mapping {
         let m = self.len();
         let w = self.weights;
         let factors: usize = self.gps.iter().map(|g| g.l.capacity_bytes()).sum();
-        let vectors = 2 * m * w * f + self.alpha_rows.len() * f;
+        let vectors = 2 * m * w * f + self.alpha_rows.get().map_or(0, |a| a.len()) * f;
         let data = (2 * m * self.env_dim + 2 * m * w) * f;
         factors + vectors + data
     }

@@ -283,6 +283,238 @@ pub fn particle_demonstrations(
         .collect()
 }
 
+/// Which objective plays the role of the paper's `o_2` (SPEC §8.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticleObjective {
+    /// `walls`: minus the minimum signed distance to the wall (the authors'
+    /// implementation of `o_2`; the default).
+    #[default]
+    Walls,
+    /// `via(c)`: the minimum distance to the hole center (the paper's text).
+    HoleCenter,
+}
+
+impl ParticleObjective {
+    /// `"walls"` or `"hole_center"`, as in reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ParticleObjective::Walls => "walls",
+            ParticleObjective::HoleCenter => "hole_center",
+        }
+    }
+}
+
+/// The particle task of SPEC §8.3 for the self-improvement loop
+/// ([`crate::selfimprove::Task`]): objectives `start(s)`, `walls(e)` (or
+/// `via(c)`), `end(g)`; metrics start error, end error and clearance; solved
+/// when both errors are at most [`ParticleTask::tolerance`] and the clearance
+/// is at least [`ParticleTask::min_clearance`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ParticleTask {
+    /// Time steps `T` (200).
+    pub steps: usize,
+    /// Basis functions per DoF `N` (10).
+    pub basis: usize,
+    /// Reward temperature `beta` (20, paper §5.2).
+    pub beta: f64,
+    /// Samples per objective per PRO iteration `S` (100).
+    pub samples: usize,
+    /// Maximum PRO iterations (200).
+    pub max_iterations: usize,
+    /// Relevance samples `S_rel` (100, SPEC §3.1 default).
+    pub relevance_samples: usize,
+    /// Relevance perturbation variance `sigma_rel^2` (`1e-5`).
+    pub sigma_rel2: f64,
+    /// Chance-correlation threshold `z_rel` (0: the paper's Algorithm 1; SPEC
+    /// §3.1 explains why the loop needs it).
+    pub z_rel: f64,
+    /// The `o_2` variant.
+    pub objective: ParticleObjective,
+    /// Success tolerance on the start and end errors (0.1).
+    pub tolerance: f64,
+    /// Minimum clearance for success (0).
+    pub min_clearance: f64,
+}
+
+impl Default for ParticleTask {
+    fn default() -> Self {
+        ParticleTask {
+            steps: 200,
+            basis: 10,
+            beta: 20.0,
+            samples: 100,
+            max_iterations: 200,
+            relevance_samples: 100,
+            sigma_rel2: 1e-5,
+            z_rel: 0.0,
+            objective: ParticleObjective::Walls,
+            tolerance: 0.1,
+            min_clearance: 0.0,
+        }
+    }
+}
+
+impl ParticleTask {
+    /// The demonstration fit settings matching this task (`T`, `N`, default
+    /// width and ridge).
+    pub fn fit_config(&self) -> crate::promp::FitConfig {
+        crate::promp::FitConfig {
+            basis: self.basis,
+            steps: self.steps,
+            ..Default::default()
+        }
+    }
+
+    /// Metrics of a trajectory given as points (e.g. a raw demonstration).
+    pub fn metrics_points(
+        &self,
+        env: &ParticleEnv,
+        points: &[[f64; 2]],
+    ) -> crate::selfimprove::Metrics {
+        let flat: Vec<f64> = points.iter().flatten().copied().collect();
+        particle_metrics(env, &flat)
+    }
+}
+
+/// Start error, end error and clearance of a trajectory (`T x 2` row-major)
+/// in `env` (SPEC §8.3). An empty trajectory gives NaN errors.
+pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::selfimprove::Metrics {
+    let t = traj.len() / 2;
+    if t == 0 {
+        return crate::selfimprove::Metrics {
+            start_error: f64::NAN,
+            end_error: f64::NAN,
+            clearance: f64::NAN,
+        };
+    }
+    let g = env.goal();
+    let xs: Vec<f64> = traj.chunks_exact(2).map(|p| p[0]).collect();
+    let ys: Vec<f64> = traj.chunks_exact(2).map(|p| p[1]).collect();
+    crate::selfimprove::Metrics {
+        start_error: (xs[0] - START[0]).hypot(ys[0] - START[1]),
+        end_error: (xs[t - 1] - g[0]).hypot(ys[t - 1] - g[1]),
+        clearance: min_signed_distance(env, &xs, &ys),
+    }
+}
+
+impl crate::selfimprove::Task for ParticleTask {
+    fn name(&self) -> &str {
+        "particle"
+    }
+
+    fn env_dim(&self) -> usize {
+        4
+    }
+
+    fn sample_env(&self, rng: &mut crate::rng::Rng) -> Vec<f64> {
+        ParticleEnv::sample(rng).to_vec()
+    }
+
+    fn objectives(&self, env: &[f64]) -> Result<Vec<crate::objective::Objective>> {
+        use crate::objective::{Kind, Objective};
+        let e = ParticleEnv::from_slice(env)?;
+        let o2 = match self.objective {
+            ParticleObjective::Walls => Kind::Walls { env: e },
+            ParticleObjective::HoleCenter => Kind::Via {
+                point: e.hole_center().to_vec(),
+                dofs: None,
+            },
+        };
+        Ok(vec![
+            Objective::new(Kind::Start {
+                point: START.to_vec(),
+            }),
+            Objective::new(o2),
+            Objective::new(Kind::End {
+                point: e.goal().to_vec(),
+            }),
+        ])
+    }
+
+    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> crate::selfimprove::Metrics {
+        match ParticleEnv::from_slice(env) {
+            Ok(e) => particle_metrics(&e, mean_traj),
+            Err(_) => crate::selfimprove::Metrics {
+                start_error: f64::NAN,
+                end_error: f64::NAN,
+                clearance: f64::NAN,
+            },
+        }
+    }
+
+    fn solved(&self, m: &crate::selfimprove::Metrics) -> bool {
+        m.start_error <= self.tolerance
+            && m.end_error <= self.tolerance
+            && m.clearance >= self.min_clearance
+    }
+
+    fn optim_config(&self) -> crate::optimizer::OptimConfig {
+        crate::optimizer::OptimConfig {
+            beta: self.beta,
+            samples: self.samples,
+            relevance: crate::relevance::RelevanceConfig {
+                samples: self.relevance_samples,
+                sigma2: self.sigma_rel2,
+                z_rel: self.z_rel,
+            },
+            max_iterations: self.max_iterations,
+            trace_mean: false,
+            ..Default::default()
+        }
+    }
+
+    fn shape(&self) -> crate::mapping::PrompShape {
+        crate::mapping::PrompShape {
+            dofs: 2,
+            dof_names: vec!["x".into(), "y".into()],
+            basis: crate::basis::Basis::new(self.basis, None)
+                .unwrap_or_else(|_| crate::basis::Basis::new(2, None).expect("2 basis functions")),
+            steps: self.steps,
+        }
+    }
+}
+
+/// The raw particle demonstration set: per environment, its demonstrations as points.
+pub type ParticleDemoSet = Vec<(ParticleEnv, Vec<Vec<[f64; 2]>>)>;
+
+/// `(envs, means, vars, demos)`: the GP's initial dataset and the raw demonstrations.
+pub type ParticleInitialDataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>, ParticleDemoSet);
+
+/// The particle task's initial dataset (SPEC §8.3): 30 environments x 3
+/// simulated demonstrations from `particle_demonstrations(&mut
+/// stream(seed, "particle-demos", 0), 30, 3)`, fitted with `fit` and reduced
+/// to per-environment weight means and variances by
+/// [`crate::promp::environment_statistics`].
+pub fn particle_initial_dataset(
+    seed: u64,
+    fit: &crate::promp::FitConfig,
+) -> Result<ParticleInitialDataset> {
+    let demos = particle_demonstrations(&mut crate::rng::stream(seed, "particle-demos", 0), 30, 3);
+    let tagged: Vec<(Vec<f64>, Vec<crate::promp::Demo>)> = demos
+        .iter()
+        .map(|(e, ds)| {
+            (
+                e.to_vec(),
+                ds.iter()
+                    .map(|d| crate::promp::Demo::from_points2(d))
+                    .collect(),
+            )
+        })
+        .collect();
+    let stats = crate::promp::environment_statistics(&tagged, fit)?;
+    let mut envs = Vec::with_capacity(stats.len());
+    let mut means = Vec::with_capacity(stats.len());
+    let mut vars = Vec::with_capacity(stats.len());
+    for (e, m, v) in stats {
+        envs.push(e);
+        means.push(m);
+        vars.push(v);
+    }
+    Ok((envs, means, vars, demos))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

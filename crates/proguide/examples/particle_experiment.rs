@@ -1,0 +1,38 @@
+//! The full particle experiment (SPEC §8.3, §10): 1000 self-improvement
+//! iterations, the GPR-only baseline and 200 held-out environments; prints
+//! `summary.json` and the wall time.
+//!
+//! ```text
+//! cargo run --release -p proguide --example particle_experiment [ITERATIONS] [SEED]
+//! ```
+
+use proguide::experiments::particle;
+use proguide::selfimprove::EnvRecord;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let iterations = args
+        .next()
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(particle::ITERATIONS);
+    let seed = args.next().and_then(|a| a.parse().ok()).unwrap_or(0u64);
+    let t0 = std::time::Instant::now();
+    let mut progress = |rec: &EnvRecord, done: usize, total: usize| {
+        if done % 100 == 0 || done == total {
+            eprintln!(
+                "{done}/{total}  dataset {}  solved {}  pro iterations {}  jitter {:e}  {:.1} s",
+                rec.dataset_size,
+                rec.solved,
+                rec.pro_iterations,
+                rec.jitter,
+                t0.elapsed().as_secs_f64()
+            );
+        }
+    };
+    let out = particle::run(seed, iterations, &mut progress).expect("particle experiment");
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&out.summary).expect("serialize")
+    );
+    println!("wall time: {:.2} s", t0.elapsed().as_secs_f64());
+}

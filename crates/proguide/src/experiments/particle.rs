@@ -1,0 +1,247 @@
+//! The point-particle experiment (SPEC §8.3, §5; paper §5.2, Figs. 7–8):
+//! 30 environments x 3 simulated demonstrations, then the self-improvement
+//! loop (GPR+PRO) against the GPR-only baseline, evaluated on 200 held-out
+//! environments.
+
+use crate::error::{Error, Result};
+use crate::promp::{environment_statistics, Demo, FitConfig};
+use crate::selfimprove::{run_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
+use crate::tasks::particle::{
+    min_signed_distance_points, particle_initial_dataset, ParticleDemoSet, ParticleTask,
+};
+use serde::{Deserialize, Serialize};
+
+/// Self-improvement iterations of the full experiment (SPEC §8.3).
+pub const ITERATIONS: usize = 1000;
+/// Iterations of `reproduce particle --quick`.
+pub const QUICK_ITERATIONS: usize = 200;
+
+/// `summary.json` of `reproduce particle` (issue contract: `iterations`,
+/// `seconds`, `solved`, `unsolved`, and the held-out blocks `gpr_pro` and
+/// `gpr_only`; the rest are extras).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ParticleSummary {
+    /// Self-improvement iterations.
+    pub iterations: usize,
+    /// Wall-clock seconds of the whole experiment (demonstrations, loop,
+    /// baseline, held-out evaluation).
+    pub seconds: f64,
+    /// Environments PRO solved during training (added to the dataset).
+    pub solved: usize,
+    /// Environments PRO did not solve.
+    pub unsolved: usize,
+    /// Held-out results of GPR+PRO.
+    pub gpr_pro: HeldOut,
+    /// Held-out results of GPR-only.
+    pub gpr_only: HeldOut,
+    /// Seed of the demonstrations, environment sequence and PRO runs.
+    pub seed: u64,
+    /// Number of held-out environments.
+    pub held_out: usize,
+    /// Seed of the held-out set.
+    pub held_out_seed: u64,
+    /// The `o_2` variant that ran: `"walls"` or `"hole_center"`.
+    pub objective: String,
+    /// Fraction of the demonstrations that clip the wall (min signed distance < 0).
+    pub demo_clip_fraction: f64,
+    /// Times the GP raised its jitter level.
+    pub jitter_events: usize,
+    /// Jitter on the GP diagonals at the end.
+    pub final_jitter: f64,
+    /// Environments in the final GPR+PRO dataset (demonstrations + solved).
+    pub dataset_size: usize,
+    /// Mean number of PRO iterations per environment.
+    pub pro_iterations_mean: f64,
+    /// Fraction of PRO runs that converged before `max_iterations`.
+    pub pro_converged_fraction: f64,
+    /// Environments where PRO failed numerically (counted as unsolved).
+    pub pro_errors: usize,
+    /// Timing breakdown in seconds (not deterministic).
+    pub timing: LoopTiming,
+}
+
+/// Everything `reproduce particle` needs for its files and plots.
+#[derive(Debug, Clone)]
+pub struct ParticleOutput {
+    /// The headline numbers.
+    pub summary: ParticleSummary,
+    /// The loop's full result (records, mappings, held-out metrics).
+    pub result: LoopResult,
+    /// The raw demonstrations (empty for a user dataset).
+    pub demos: ParticleDemoSet,
+    /// The task settings that ran.
+    pub task: ParticleTask,
+}
+
+/// The loop configuration of the experiment: `iterations`, `seed`, 200
+/// held-out environments from seed 12345, `alpha = 1e-3`.
+pub fn loop_config(seed: u64, iterations: usize) -> LoopConfig {
+    LoopConfig {
+        iterations,
+        seed,
+        ..LoopConfig::default()
+    }
+}
+
+/// Run the experiment with the default task (SPEC §8.3): demonstrations from
+/// `seed`, `iterations` self-improvement iterations (1000 by default, 200 for
+/// `--quick`).
+pub fn run(
+    seed: u64,
+    iterations: usize,
+    observer: &mut dyn LoopObserver,
+) -> Result<ParticleOutput> {
+    run_task(ParticleTask::default(), seed, iterations, observer)
+}
+
+/// [`run`] with explicit task settings (e.g. the `hole_center` variant).
+pub fn run_task(
+    task: ParticleTask,
+    seed: u64,
+    iterations: usize,
+    observer: &mut dyn LoopObserver,
+) -> Result<ParticleOutput> {
+    let t0 = std::time::Instant::now();
+    let (envs, means, vars, demos) = particle_initial_dataset(seed, &task.fit_config())?;
+    let (mut clipped, mut total) = (0usize, 0usize);
+    for (env, ds) in &demos {
+        for d in ds {
+            total += 1;
+            clipped += (min_signed_distance_points(env, d) < 0.0) as usize;
+        }
+    }
+    let clip = clipped as f64 / total.max(1) as f64;
+    let cfg = loop_config(seed, iterations);
+    let result = run_loop(&task, (envs, means, vars), &cfg, observer)?;
+    let summary = summarize(&task, &cfg, &result, clip, t0.elapsed().as_secs_f64());
+    Ok(ParticleOutput {
+        summary,
+        result,
+        demos,
+        task,
+    })
+}
+
+/// Run the loop from a user's environment-tagged dataset (the JSON dataset
+/// of SPEC §6.1, already parsed): per environment `[xc, yc, xg, yg]` and its
+/// demonstrations. `demo_clip_fraction` is computed from the demonstrations.
+pub fn run_with_dataset(
+    task: ParticleTask,
+    set: &[(Vec<f64>, Vec<Demo>)],
+    seed: u64,
+    iterations: usize,
+    observer: &mut dyn LoopObserver,
+) -> Result<ParticleOutput> {
+    let t0 = std::time::Instant::now();
+    let (envs, means, vars) = dataset_statistics(set, &task.fit_config())?;
+    let (mut clipped, mut total) = (0usize, 0usize);
+    for (env, ds) in set {
+        let e = crate::tasks::particle::ParticleEnv::from_slice(env)?;
+        for d in ds {
+            let pts: Vec<[f64; 2]> = d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
+            total += 1;
+            clipped += (min_signed_distance_points(&e, &pts) < 0.0) as usize;
+        }
+    }
+    let clip = clipped as f64 / total.max(1) as f64;
+    let cfg = loop_config(seed, iterations);
+    let result = run_loop(&task, (envs, means, vars), &cfg, observer)?;
+    let summary = summarize(&task, &cfg, &result, clip, t0.elapsed().as_secs_f64());
+    Ok(ParticleOutput {
+        summary,
+        result,
+        demos: Vec::new(),
+        task,
+    })
+}
+
+/// `(envs, means, vars)`: the GP's initial dataset.
+pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+/// Per-environment weight means and variances (paper §4) of a user's
+/// environment-tagged particle dataset, validated for the particle task:
+/// every environment must have 4 values `[xc, yc, xg, yg]` and every
+/// demonstration 2 DoFs (x, y); errors name the environment
+/// (`environments[i].env`, `environments[i].demos[j]`).
+pub fn dataset_statistics(set: &[(Vec<f64>, Vec<Demo>)], fit: &FitConfig) -> Result<Dataset> {
+    if set.is_empty() {
+        return Err(Error::invalid(
+            "environments",
+            "the dataset has no environments",
+        ));
+    }
+    for (i, (env, demos)) in set.iter().enumerate() {
+        if env.len() != 4 {
+            return Err(Error::invalid(
+                format!("environments[{i}].env"),
+                format!(
+                    "the particle task needs 4 values [xc, yc, xg, yg], got {}",
+                    env.len()
+                ),
+            ));
+        }
+        if demos.is_empty() {
+            return Err(Error::invalid(
+                format!("environments[{i}].demos"),
+                "no demonstrations",
+            ));
+        }
+        if let Some(j) = demos.iter().position(|d| d.dofs != 2) {
+            return Err(Error::invalid(
+                format!("environments[{i}].demos[{j}]"),
+                format!(
+                    "the particle task needs 2 DoFs (x, y), got {}",
+                    demos[j].dofs
+                ),
+            ));
+        }
+    }
+    let stats = environment_statistics(set, fit)?;
+    let mut out: Dataset = (Vec::new(), Vec::new(), Vec::new());
+    for (e, m, v) in stats {
+        out.0.push(e);
+        out.1.push(m);
+        out.2.push(v);
+    }
+    Ok(out)
+}
+
+fn summarize(
+    task: &ParticleTask,
+    cfg: &LoopConfig,
+    r: &LoopResult,
+    clip: f64,
+    seconds: f64,
+) -> ParticleSummary {
+    let n = r.records.len().max(1) as f64;
+    ParticleSummary {
+        iterations: cfg.iterations,
+        seconds,
+        solved: r.solved,
+        unsolved: r.unsolved,
+        gpr_pro: r.gpr_pro,
+        gpr_only: r.gpr_only,
+        seed: cfg.seed,
+        held_out: cfg.held_out,
+        held_out_seed: cfg.held_out_seed,
+        objective: task.objective.name().to_string(),
+        demo_clip_fraction: clip,
+        jitter_events: r.jitter_events,
+        final_jitter: r.mapping.jitter(),
+        dataset_size: r.mapping.len(),
+        pro_iterations_mean: r
+            .records
+            .iter()
+            .map(|x| x.pro_iterations as f64)
+            .sum::<f64>()
+            / n,
+        pro_converged_fraction: r
+            .records
+            .iter()
+            .filter(|x| x.pro_stopped == crate::optimizer::Stopped::Converged)
+            .count() as f64
+            / n,
+        pro_errors: r.records.iter().filter(|x| x.pro_error.is_some()).count(),
+        timing: r.timing,
+    }
+}

@@ -1,0 +1,521 @@
+//! The self-improvement loop (SPEC §5, paper §4 and Fig. 5), written once for
+//! any [`Task`].
+//!
+//! 1. The dataset starts with the demonstrated environments (and prior
+//!    knowledge): their per-environment weight means and variances.
+//! 2. `iterations` times: draw an environment from `stream(seed, "env", i)`,
+//!    infer its ProMP with the GP (Eqs. 6–7, exact mean and diagonal
+//!    variance), record the **pre-optimization metrics** of the inferred mean,
+//!    run PRO (paper Algorithm 2, `z_rel` as the task sets it, default 0) from
+//!    `N(mean, diag(var))` with `stream(seed, "pro", i)`, and if the task's
+//!    success test passes on PRO's mean trajectory, add
+//!    `(e, mu, sigma^2)` to the dataset, `sigma^2` being PRO's variance state
+//!    after its last iteration (Eq. 5, not `sigma^2 * f`), floored at
+//!    `var_floor`. Unsolved environments are counted, not added.
+//! 3. GPR-only baseline: the same environment sequence, the dataset fixed to
+//!    the demonstrations, no PRO: the pre-optimization metrics per
+//!    environment (one mean query each).
+//! 4. Held-out set: `held_out` environments from
+//!    `stream(held_out_seed, "held-out", i)` (shared by both methods and by
+//!    quick and full runs); each final mapping infers the mean, the task's
+//!    success test is applied to it (no optimization) and the metrics are
+//!    aggregated ([`HeldOut`]).
+//! 5. Learning curves: [`running_mean`] (window 50, trailing) of the
+//!    per-inference metrics.
+//!
+//! # Determinism
+//! Every random draw comes from [`crate::rng::stream`]. The PRO runs are
+//! sequential (each depends on the dataset so far); the baseline and the
+//! held-out evaluation run in parallel with rayon, one item per environment,
+//! collected in order, and the GP itself splits work by weight only. So the
+//! same seed gives the same result whatever the number of threads.
+//!
+//! # Cost
+//! Each iteration is one [`Mapping::infer`] (one forward substitution per
+//! weight, `O(M^2 W)`), one PRO run and, if solved, one
+//! [`Mapping::add_inferred`], which reuses the inference's forward solves
+//! (`O(M W)`). The mean weights `alpha_n` are never refreshed inside the loop.
+
+use crate::error::{Error, Result};
+use crate::gaussian::{Covariance, Gaussian};
+use crate::mapping::{GpConfig, Mapping, PrompShape};
+use crate::objective::{Objective, TrajectoryCost};
+use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig, Stopped};
+use crate::promp::trajectory_from_design;
+use crate::rng::{stream, Rng};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// A task the self-improvement loop can learn (SPEC §5, §8): it owns the
+/// environment distribution, the PRO objectives, the metrics and the success
+/// test.
+pub trait Task: Sync {
+    /// Short name (e.g. `"particle"`).
+    fn name(&self) -> &str;
+    /// Length `E` of an environment vector.
+    fn env_dim(&self) -> usize;
+    /// Draw one environment (the task's ranges, e.g. SPEC §8.3) from `rng`.
+    fn sample_env(&self, rng: &mut Rng) -> Vec<f64>;
+    /// The PRO objectives for environment `env`, in optimization order.
+    fn objectives(&self, env: &[f64]) -> Result<Vec<Objective>>;
+    /// Metrics of a mean trajectory (`T x D` row-major) in environment `env`
+    /// (SPEC §8.3's pre-optimization metrics).
+    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> Metrics;
+    /// The success test (SPEC §8.3 `solved`).
+    fn solved(&self, m: &Metrics) -> bool;
+    /// PRO settings (beta, samples, iterations, relevance).
+    fn optim_config(&self) -> OptimConfig;
+    /// Shape of the ProMPs (DoFs, basis, steps).
+    fn shape(&self) -> PrompShape;
+}
+
+/// Metrics of one trajectory (SPEC §8.3): start error `|tau(0) - s|`, end
+/// error `|tau(T-1) - g|`, clearance `min_t sd(tau(t))` (negative: collision).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Distance of the first position from the start.
+    pub start_error: f64,
+    /// Distance of the last position from the goal.
+    pub end_error: f64,
+    /// Minimum signed distance to the obstacles along the trajectory.
+    pub clearance: f64,
+}
+
+/// Settings of [`run_loop`] (SPEC §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LoopConfig {
+    /// Self-improvement iterations (environments), default 1000.
+    pub iterations: usize,
+    /// Seed of the environment sequence and of the PRO runs.
+    pub seed: u64,
+    /// Number of held-out test environments (default 200).
+    pub held_out: usize,
+    /// Seed of the held-out set (default 12345, SPEC §3.1).
+    pub held_out_seed: u64,
+    /// GP settings (`alpha`, `var_floor`).
+    pub gp: GpConfig,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        LoopConfig {
+            iterations: 1000,
+            seed: 0,
+            held_out: 200,
+            held_out_seed: 12345,
+            gp: GpConfig::default(),
+        }
+    }
+}
+
+impl LoopConfig {
+    /// Check the GP settings and `held_out >= 1`.
+    pub fn validate(&self) -> Result<()> {
+        self.gp.validate()?;
+        if self.held_out == 0 {
+            return Err(Error::invalid(
+                "held_out",
+                "need at least one held-out environment",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What happened to one environment of the loop (one per iteration, given to
+/// the [`LoopObserver`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnvRecord {
+    /// Iteration index `i` (the environment came from `stream(seed, "env", i)`).
+    pub index: usize,
+    /// The environment.
+    pub env: Vec<f64>,
+    /// Pre-optimization metrics of GPR+PRO's inferred mean.
+    pub gpr_pro: Metrics,
+    /// Metrics of the GPR-only baseline's inferred mean (demonstrations only).
+    pub gpr_only: Metrics,
+    /// Metrics of PRO's optimized mean (what `solved` was applied to).
+    pub optimized: Metrics,
+    /// Whether the success test passed on PRO's result (then it was added).
+    pub solved: bool,
+    /// PRO iterations run.
+    pub pro_iterations: usize,
+    /// Why PRO stopped.
+    pub pro_stopped: Stopped,
+    /// PRO's error, if it failed numerically (the environment is then unsolved).
+    pub pro_error: Option<String>,
+    /// Jitter on the GP diagonals after this environment (0 normally).
+    pub jitter: f64,
+    /// Number of environments in the GPR+PRO dataset after this environment.
+    pub dataset_size: usize,
+}
+
+/// Receives one [`EnvRecord`] per environment (progress bars, the browser UI).
+pub trait LoopObserver {
+    /// Called after environment `done - 1` of `total`.
+    fn on_env(&mut self, rec: &EnvRecord, done: usize, total: usize);
+}
+
+/// A [`LoopObserver`] that does nothing.
+pub struct NoLoopObserver;
+impl LoopObserver for NoLoopObserver {
+    fn on_env(&mut self, _: &EnvRecord, _: usize, _: usize) {}
+}
+
+impl<F: FnMut(&EnvRecord, usize, usize)> LoopObserver for F {
+    fn on_env(&mut self, rec: &EnvRecord, done: usize, total: usize) {
+        self(rec, done, total)
+    }
+}
+
+/// Held-out results of one mapping (SPEC §5 step 4): the task's success test
+/// applied to the inferred mean trajectory, no optimization.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HeldOut {
+    /// Fraction of held-out environments solved.
+    pub success_rate: f64,
+    /// Mean start error.
+    pub start_error: f64,
+    /// Mean end error.
+    pub end_error: f64,
+    /// Mean clearance.
+    pub clearance_mean: f64,
+    /// Minimum clearance.
+    pub clearance_min: f64,
+    /// Fraction with clearance < 0.
+    pub collision_rate: f64,
+}
+
+impl HeldOut {
+    /// Aggregate per-environment metrics with the success test `solved`.
+    pub fn from_metrics(ms: &[Metrics], solved: impl Fn(&Metrics) -> bool) -> HeldOut {
+        let n = ms.len() as f64;
+        let mean = |f: fn(&Metrics) -> f64| ms.iter().map(f).sum::<f64>() / n;
+        HeldOut {
+            success_rate: ms.iter().filter(|m| solved(m)).count() as f64 / n,
+            start_error: mean(|m| m.start_error),
+            end_error: mean(|m| m.end_error),
+            clearance_mean: mean(|m| m.clearance),
+            clearance_min: ms.iter().map(|m| m.clearance).fold(f64::INFINITY, f64::min),
+            collision_rate: ms.iter().filter(|m| m.clearance < 0.0).count() as f64 / n,
+        }
+    }
+}
+
+/// Wall-clock seconds spent in the parts of [`run_loop`] (not deterministic).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoopTiming {
+    /// Fitting the initial mapping.
+    pub fit: f64,
+    /// The GPR-only baseline (all environments).
+    pub baseline: f64,
+    /// GP inference inside the loop.
+    pub infer: f64,
+    /// PRO runs (including building the objectives).
+    pub pro: f64,
+    /// Adding solved environments to the GP.
+    pub add: f64,
+    /// Held-out evaluation of both mappings.
+    pub held_out: f64,
+}
+
+/// Everything [`run_loop`] produces.
+#[derive(Debug, Clone)]
+pub struct LoopResult {
+    /// One record per environment, in order.
+    pub records: Vec<EnvRecord>,
+    /// Environments solved by PRO (added to the dataset).
+    pub solved: usize,
+    /// Environments not solved (not added).
+    pub unsolved: usize,
+    /// The final GPR+PRO mapping.
+    pub mapping: Mapping,
+    /// The GPR-only mapping (demonstrations only).
+    pub baseline: Mapping,
+    /// Held-out results of the GPR+PRO mapping.
+    pub gpr_pro: HeldOut,
+    /// Held-out results of the GPR-only mapping.
+    pub gpr_only: HeldOut,
+    /// The held-out environments.
+    pub held_out_envs: Vec<Vec<f64>>,
+    /// Per held-out environment: metrics of GPR+PRO's inferred mean.
+    pub held_out_gpr_pro: Vec<Metrics>,
+    /// Per held-out environment: metrics of GPR-only's inferred mean.
+    pub held_out_gpr_only: Vec<Metrics>,
+    /// Total wall-clock seconds.
+    pub seconds: f64,
+    /// Timing breakdown.
+    pub timing: LoopTiming,
+    /// Number of times the GP had to raise its jitter level (a refactorization).
+    pub jitter_events: usize,
+}
+
+/// Trailing running mean: `out[i]` is the mean of `v[i+1-window ..= i]`
+/// (fewer at the start). Used for the learning curves (SPEC §5.5, window 50).
+///
+/// # Panics
+/// If `window == 0`.
+#[track_caller]
+pub fn running_mean(v: &[f64], window: usize) -> Vec<f64> {
+    assert!(window >= 1, "running_mean: window must be at least 1");
+    let mut out = Vec::with_capacity(v.len());
+    let mut sum = 0.0;
+    for i in 0..v.len() {
+        sum += v[i];
+        if i >= window {
+            sum -= v[i - window];
+        }
+        let n = (i + 1).min(window);
+        // Recompute exactly now and then so rounding never accumulates.
+        if i % 1024 == 1023 {
+            sum = v[i + 1 - n..=i].iter().sum();
+        }
+        out.push(sum / n as f64);
+    }
+    out
+}
+
+/// Computes a ProMP's mean trajectory from weights (`T x D` row-major).
+struct Trajectories {
+    design: Vec<f64>,
+    steps: usize,
+    n: usize,
+    dofs: usize,
+}
+
+impl Trajectories {
+    fn new(shape: &PrompShape) -> Self {
+        Trajectories {
+            design: shape.basis.design(shape.steps),
+            steps: shape.steps,
+            n: shape.basis.n,
+            dofs: shape.dofs,
+        }
+    }
+    fn of(&self, w: &[f64]) -> Vec<f64> {
+        trajectory_from_design(&self.design, self.steps, self.n, self.dofs, w)
+    }
+}
+
+fn check_init(
+    task: &dyn Task,
+    shape: &PrompShape,
+    init: &(Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>),
+) -> Result<()> {
+    let (envs, means, _) = init;
+    if envs.is_empty() {
+        return Err(Error::invalid(
+            "init.envs",
+            "the initial dataset has no environments",
+        ));
+    }
+    if let Some(i) = envs.iter().position(|e| e.len() != task.env_dim()) {
+        return Err(Error::invalid(
+            format!("init.envs[{i}]"),
+            format!(
+                "has {} values, the {} task's environments have {}",
+                envs[i].len(),
+                task.name(),
+                task.env_dim()
+            ),
+        ));
+    }
+    if let Some(i) = means.iter().position(|m| m.len() != shape.weights()) {
+        return Err(Error::invalid(
+            format!("init.means[{i}]"),
+            format!(
+                "has {} weights, the {} task's ProMPs have {} (dofs * basis)",
+                means[i].len(),
+                task.name(),
+                shape.weights()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Run the self-improvement loop (SPEC §5) for `task`, starting from the
+/// dataset `init = (envs, means, vars)` (demonstrations plus prior
+/// knowledge; per-environment weight means and variances), and evaluate
+/// both methods on the held-out set. See the [module documentation](self).
+pub fn run_loop(
+    task: &dyn Task,
+    init: (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>),
+    cfg: &LoopConfig,
+    observer: &mut dyn LoopObserver,
+) -> Result<LoopResult> {
+    let t_start = Instant::now();
+    let mut timing = LoopTiming::default();
+    cfg.validate()?;
+    let shape = task.shape();
+    shape.validate()?;
+    check_init(task, &shape, &init)?;
+    let mut optim = task.optim_config();
+    // The trace is not used here; skipping it changes no result.
+    optim.trace_mean = false;
+    optim.validate()?;
+    let traj = Trajectories::new(&shape);
+
+    let t = Instant::now();
+    let (envs, means, vars) = init;
+    let baseline = Mapping::fit(cfg.gp, envs, means, vars)?;
+    let mut mapping = baseline.clone();
+    timing.fit = t.elapsed().as_secs_f64();
+
+    // The environment sequence, shared by both methods.
+    let seq: Vec<Vec<f64>> = (0..cfg.iterations)
+        .map(|i| task.sample_env(&mut stream(cfg.seed, "env", i as u64)))
+        .collect();
+
+    // GPR-only baseline: the dataset stays the demonstrations.
+    let t = Instant::now();
+    let gpr_only: Vec<Metrics> = seq
+        .par_iter()
+        .map(|e| Ok(task.metrics(e, &traj.of(&baseline.query_mean(e)?))))
+        .collect::<Result<_>>()?;
+    timing.baseline = t.elapsed().as_secs_f64();
+
+    let mut records = Vec::with_capacity(cfg.iterations);
+    let mut solved_count = 0;
+    let mut jitter_events = 0;
+    for (i, env) in seq.iter().enumerate() {
+        let t = Instant::now();
+        let inference = mapping.infer(env)?;
+        timing.infer += t.elapsed().as_secs_f64();
+        let pre = task.metrics(env, &traj.of(&inference.mean));
+
+        let t = Instant::now();
+        let cost =
+            TrajectoryCost::new(&shape.basis, shape.steps, shape.dofs, task.objectives(env)?)?;
+        let start = Gaussian::new(
+            inference.mean.clone(),
+            Covariance::Diag(inference.var.clone()),
+        )?;
+        let mut rng = stream(cfg.seed, "pro", i as u64);
+        let outcome = optimize(&cost, &start, Algo::Pro, &optim, &mut rng, &mut NoObserver);
+        timing.pro += t.elapsed().as_secs_f64();
+
+        let (optimized, solved, pro_iterations, pro_stopped, pro_error) = match outcome {
+            Ok(res) => {
+                let post = task.metrics(env, &traj.of(&res.distribution.mean));
+                let solved = task.solved(&post);
+                if solved {
+                    let t = Instant::now();
+                    let level = mapping.jitter();
+                    let var: Vec<f64> = res
+                        .distribution
+                        .variances()
+                        .into_iter()
+                        .map(|v| v.max(cfg.gp.var_floor))
+                        .collect();
+                    mapping.add_inferred(inference, res.distribution.mean, var)?;
+                    if mapping.jitter() > level {
+                        jitter_events += 1;
+                    }
+                    timing.add += t.elapsed().as_secs_f64();
+                }
+                (post, solved, res.iterations, res.stopped, None)
+            }
+            // A numerical failure of PRO (every reward weight 0, ...) leaves
+            // the environment unsolved; anything else is a real error.
+            Err(Error::Numerical(msg)) => {
+                let nan = Metrics {
+                    start_error: f64::NAN,
+                    end_error: f64::NAN,
+                    clearance: f64::NAN,
+                };
+                (nan, false, 0, Stopped::MaxIterations, Some(msg))
+            }
+            Err(e) => return Err(e),
+        };
+        solved_count += solved as usize;
+        let rec = EnvRecord {
+            index: i,
+            env: env.clone(),
+            gpr_pro: pre,
+            gpr_only: gpr_only[i],
+            optimized,
+            solved,
+            pro_iterations,
+            pro_stopped,
+            pro_error,
+            jitter: mapping.jitter(),
+            dataset_size: mapping.len(),
+        };
+        observer.on_env(&rec, i + 1, cfg.iterations);
+        records.push(rec);
+    }
+
+    // Held-out evaluation, shared set for both methods.
+    let t = Instant::now();
+    let held_out_envs: Vec<Vec<f64>> = (0..cfg.held_out)
+        .map(|i| task.sample_env(&mut stream(cfg.held_out_seed, "held-out", i as u64)))
+        .collect();
+    let eval = |map: &Mapping| -> Result<Vec<Metrics>> {
+        held_out_envs
+            .par_iter()
+            .map(|e| Ok(task.metrics(e, &traj.of(&map.query_mean(e)?))))
+            .collect()
+    };
+    let held_out_gpr_pro = eval(&mapping)?;
+    let held_out_gpr_only = eval(&baseline)?;
+    timing.held_out = t.elapsed().as_secs_f64();
+    let solved_fn = |m: &Metrics| task.solved(m);
+
+    Ok(LoopResult {
+        solved: solved_count,
+        unsolved: cfg.iterations - solved_count,
+        records,
+        gpr_pro: HeldOut::from_metrics(&held_out_gpr_pro, solved_fn),
+        gpr_only: HeldOut::from_metrics(&held_out_gpr_only, solved_fn),
+        mapping,
+        baseline,
+        held_out_envs,
+        held_out_gpr_pro,
+        held_out_gpr_only,
+        seconds: t_start.elapsed().as_secs_f64(),
+        timing,
+        jitter_events,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn running_mean_is_trailing() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(running_mean(&v, 2), vec![1.0, 1.5, 2.5, 3.5, 4.5]);
+        assert_eq!(running_mean(&v, 50), vec![1.0, 1.5, 2.0, 2.5, 3.0]);
+        assert_eq!(running_mean(&v, 1), v.to_vec());
+        assert!(running_mean(&[], 50).is_empty());
+        let long: Vec<f64> = (0..3000).map(|i| (i % 7) as f64 * 0.1).collect();
+        let r = running_mean(&long, 50);
+        let want: f64 = long[2950..3000].iter().sum::<f64>() / 50.0;
+        assert!((r[2999] - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn held_out_aggregates() {
+        let ms = [
+            Metrics {
+                start_error: 0.0,
+                end_error: 0.1,
+                clearance: 0.5,
+            },
+            Metrics {
+                start_error: 0.2,
+                end_error: 0.3,
+                clearance: -0.5,
+            },
+        ];
+        let h = HeldOut::from_metrics(&ms, |m| m.clearance >= 0.0);
+        assert_eq!(h.success_rate, 0.5);
+        assert!((h.start_error - 0.1).abs() < 1e-15 && (h.end_error - 0.2).abs() < 1e-15);
+        assert_eq!((h.clearance_mean, h.clearance_min), (0.0, -0.5));
+        assert_eq!(h.collision_rate, 0.5);
+    }
+}

@@ -580,7 +580,11 @@ impl CostModel for TrajectoryCost {
         let w = self.dim();
         let p = plan.rows;
         assert_eq!(samples.len(), s * w, "sample batch has the wrong size");
-        workspace.resize(self.dofs * s * p, 0.0);
+        // Only grow: objectives of different sizes share the workspace, and
+        // every entry used is overwritten by the products below.
+        if workspace.len() < self.dofs * s * p {
+            workspace.resize(self.dofs * s * p, 0.0);
+        }
         let phi = faer::MatRef::from_row_major_slice(&plan.design, p, n);
         for d in 0..self.dofs {
             let dst = faer::MatMut::from_column_major_slice_mut(

@@ -226,7 +226,10 @@ pub fn reward_weights(o: &[f64], beta: f64, r: &mut [f64], name: &str) -> Result
     }
     let mut sum = 0.0;
     for (ri, oi) in r.iter_mut().zip(o) {
-        let v = (-beta * (oi - min)).exp();
+        let a = -beta * (oi - min);
+        // exp(a) is exactly 0 below about -745.13; skipping the call there
+        // avoids libm's slow underflow path and changes no value.
+        let v = if a < -746.0 { 0.0 } else { a.exp() };
         *ri = if v.is_finite() { v } else { 0.0 };
         sum += *ri;
     }

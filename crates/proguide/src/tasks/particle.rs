@@ -176,6 +176,38 @@ pub fn min_signed_distance(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
         ys.len(),
         "min_signed_distance: xs and ys must have the same length"
     );
+    // The same code compiled for wider vectors, chosen at run time. Only
+    // min/max, +, - and * appear (no fused multiply-add), so every path
+    // gives bit-identical results.
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { min_sd_avx512(env, xs, ys) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { min_sd_avx2(env, xs, ys) };
+        }
+    }
+    min_sd_body(env, xs, ys)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn min_sd_avx512(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
+    min_sd_body(env, xs, ys)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn min_sd_avx2(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
+    min_sd_body(env, xs, ys)
+}
+
+/// The body of [`min_signed_distance`] (inlined into each feature-specific copy).
+#[inline(always)]
+fn min_sd_body(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
     const L: usize = 8;
     let x0 = env.xc - WALL_HALF_WIDTH;
     let x1 = env.xc + WALL_HALF_WIDTH;

@@ -31,10 +31,18 @@
 //! same seed gives the same result whatever the number of threads.
 //!
 //! # Cost
-//! Each iteration is one [`Mapping::infer`] (one forward substitution per
+//! Each iteration needs the exact inference (one forward substitution per
 //! weight, `O(M^2 W)`), one PRO run and, if solved, one
 //! [`Mapping::add_inferred`], which reuses the inference's forward solves
-//! (`O(M W)`). The mean weights `alpha_n` are never refreshed inside the loop.
+//! (`O(M W)`); the mean weights `alpha_n` are never refreshed inside the
+//! loop. The forward substitutions are done for batches of 16 upcoming
+//! environments at once (each factor row is read from memory once per
+//! batch instead of once per environment), spread over the PRO runs of the
+//! previous batch and run beside them on another core
+//! ([`Mapping::advance_inferences`]); just before use, each inference is
+//! extended by the rows appended since ([`Mapping::update_inference`],
+//! `O(M)` per row), which makes it bit-identical to inferring on the
+//! current mapping.
 
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
@@ -46,6 +54,9 @@ use crate::rng::{stream, Rng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
+
+/// Environments per inference batch in [`run_loop`] (see its source).
+const INFER_BATCH: usize = 16;
 
 /// A task the self-improvement loop can learn (SPEC §5, §8): it owns the
 /// environment distribution, the PRO objectives, the metrics and the success
@@ -380,9 +391,24 @@ pub fn run_loop(
     let mut records = Vec::with_capacity(cfg.iterations);
     let mut solved_count = 0;
     let mut jitter_events = 0;
+    // Inferences are made in batches of INFER_BATCH environments: the
+    // forward solves of the next batch are spread over the PRO runs of the
+    // current one and run beside them (rayon::join), and each inference is
+    // brought up to date with the rows added since just before it is used.
+    // The results are bit-identical to inferring each environment on the
+    // mapping as it is at that iteration.
+    let n_env = seq.len();
+    let t = Instant::now();
+    let batch_end = INFER_BATCH.min(n_env);
+    let mut current: std::collections::VecDeque<_> = mapping.infer_many(&seq[..batch_end])?.into();
+    let mut next_begin = batch_end;
+    let mut next =
+        mapping.start_inferences(&seq[next_begin..(next_begin + INFER_BATCH).min(n_env)])?;
+    timing.infer += t.elapsed().as_secs_f64();
     for (i, env) in seq.iter().enumerate() {
         let t = Instant::now();
-        let inference = mapping.infer(env)?;
+        let mut inference = current.pop_front().expect("one inference per environment");
+        mapping.update_inference(&mut inference)?;
         timing.infer += t.elapsed().as_secs_f64();
         let pre = task.metrics(env, &traj.of(&inference.mean));
 
@@ -394,7 +420,15 @@ pub fn run_loop(
             Covariance::Diag(inference.var.clone()),
         )?;
         let mut rng = stream(cfg.seed, "pro", i as u64);
-        let outcome = optimize(&cost, &start, Algo::Pro, &optim, &mut rng, &mut NoObserver);
+        let done = next.first().map_or(mapping.len(), |x| x.len());
+        let rows = mapping
+            .len()
+            .saturating_sub(done)
+            .div_ceil(current.len() + 1);
+        let (outcome, ()) = rayon::join(
+            || optimize(&cost, &start, Algo::Pro, &optim, &mut rng, &mut NoObserver),
+            || mapping.advance_inferences(&mut next, rows),
+        );
         timing.pro += t.elapsed().as_secs_f64();
 
         let (optimized, solved, pro_iterations, pro_stopped, pro_error) = match outcome {
@@ -446,6 +480,12 @@ pub fn run_loop(
         };
         observer.on_env(&rec, i + 1, cfg.iterations);
         records.push(rec);
+        if current.is_empty() && next_begin < n_env {
+            current = std::mem::take(&mut next).into();
+            next_begin = (next_begin + INFER_BATCH).min(n_env);
+            next = mapping
+                .start_inferences(&seq[next_begin..(next_begin + INFER_BATCH).min(n_env)])?;
+        }
     }
 
     // Held-out evaluation, shared set for both methods.

@@ -136,8 +136,14 @@ impl GpConfig {
 
 /// The result of [`Mapping::infer`]: the posterior means and variances of
 /// every weight at one environment, plus the forward solves
-/// `L_n^-1 k_*` that [`Mapping::add_inferred`] reuses to append that
-/// environment in `O(M W)`.
+/// `v_n = L_n^-1 k_*` behind them.
+///
+/// The solves let [`Mapping::add_inferred`] append that environment in
+/// `O(M W)`, and let [`Mapping::update_inference`] bring an inference made
+/// on an earlier state of the same mapping up to date after environments
+/// were appended, in `O(M)` per weight and appended row (the leading rows of
+/// a Cholesky factor do not change when rows are appended). An updated
+/// inference is bit-identical to a fresh [`Mapping::infer`].
 #[derive(Clone, Debug)]
 pub struct Inference {
     /// Posterior means `mu_{w_n,new}` (Eq. 6), one per weight.
@@ -145,15 +151,30 @@ pub struct Inference {
     /// Posterior variances `sigma^2_{w_n,new}` (Eq. 7), one per weight.
     pub var: Vec<f64>,
     env: Vec<f64>,
-    /// `L_n^-1 k_*` for every weight, `W x M` row-major.
-    solves: Vec<f64>,
-    generation: u64,
+    /// `L_n^-1 k_*` for every weight (length `len` each).
+    solves: Vec<Vec<f64>>,
+    /// `|L_n^-1 k_*|^2`, accumulated in row order.
+    sq: Vec<f64>,
+    /// Number of environments the solves cover.
+    len: usize,
+    /// Stamp of row `len - 1` of the mapping when solved.
+    stamp: u64,
 }
 
 impl Inference {
     /// The environment the inference was made for.
     pub fn env(&self) -> &[f64] {
         &self.env
+    }
+
+    /// Number of stored environments the inference covers.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Always `false` (an inference covers at least one environment).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
     }
 }
 
@@ -215,12 +236,14 @@ pub struct Mapping {
     /// (lazy: [`Mapping::add`] only invalidates it).
     alpha_rows: OnceLock<Vec<f64>>,
     jitter_level: usize,
-    /// Identifies the current state: a fresh value from a global counter after
-    /// every change, so an [`Inference`] can tell whether it is still valid.
-    generation: u64,
+    /// Per stored row, a stamp from a global counter: fresh for every
+    /// appended row and for every row of a (re)factorization, so an
+    /// [`Inference`] can tell whether the rows it solved against are still
+    /// the leading rows of the factors.
+    row_stamp: Vec<u64>,
 }
 
-/// Source of [`Mapping`] generations (unique per state across all mappings).
+/// Source of row stamps (unique across all mappings).
 static GENERATION: AtomicU64 = AtomicU64::new(1);
 
 fn next_generation() -> u64 {
@@ -406,7 +429,7 @@ impl Mapping {
                 gps,
                 alpha_rows: OnceLock::new(),
                 jitter_level: level,
-                generation: next_generation(),
+                row_stamp: vec![next_generation(); m],
             };
             // Computed eagerly after a fit or refactorization (queries follow).
             map.alpha_rows();
@@ -420,11 +443,10 @@ impl Mapping {
         )))
     }
 
-    /// Forget `alpha_n` after a change and start a new generation; the table is
-    /// recomputed by the next [`Mapping::query_mean`] or [`Mapping::query`].
+    /// Forget `alpha_n` after a change; the table is recomputed by the next
+    /// [`Mapping::query_mean`] or [`Mapping::query`].
     fn invalidate(&mut self) {
         self.alpha_rows = OnceLock::new();
-        self.generation = next_generation();
     }
 
     /// The `M x W` table of `alpha_n` (Eq. 6 weights), computed on first use
@@ -507,22 +529,25 @@ impl Mapping {
     /// mapping, reusing its forward solves `L_n^-1 k_*` as the appended rows
     /// of the factors: the add is then `O(M W)` instead of `O(M^2 W)`. The
     /// result is bit-identical to `add(inference.env().to_vec(), mean, var)`.
-    /// If the mapping changed since the inference (another add, a truncate),
-    /// the solves are stale and this falls back to [`Mapping::add`].
+    /// If environments were appended since the inference, it is first brought
+    /// up to date ([`Mapping::update_inference`]); if the factors changed
+    /// otherwise (a truncate below its rows, a refactorization with jitter,
+    /// an inference from another mapping), this falls back to
+    /// [`Mapping::add`].
     pub fn add_inferred(
         &mut self,
-        inference: Inference,
+        mut inference: Inference,
         mean: Vec<f64>,
         var: Vec<f64>,
     ) -> Result<()> {
-        if inference.generation != self.generation {
+        if !self.extends(&inference) {
             return self.add(inference.env, mean, var);
         }
-        let m = self.len();
+        if inference.len < self.len() {
+            self.update_inference(&mut inference)?;
+        }
         let solves = inference.solves;
-        self.add_rows(inference.env, mean, var, |_, n| {
-            solves[n * m..(n + 1) * m].to_vec()
-        })
+        self.add_rows(inference.env, mean, var, |_, n| solves[n].clone())
     }
 
     /// Validate the new row, compute each weight's appended factor row with
@@ -575,6 +600,7 @@ impl Mapping {
         self.envs.push(env);
         self.means.push(mean);
         self.vars.push(var);
+        self.row_stamp.push(next_generation());
         self.prior_mean = column_means(&self.means, w);
         self.prior_var = column_means(&self.vars, w);
         let ynew = self.means.last().expect("just pushed");
@@ -613,6 +639,7 @@ impl Mapping {
         self.means.truncate(m);
         self.vars.truncate(m);
         self.env_flat.truncate(m * self.env_dim);
+        self.row_stamp.truncate(m);
         self.prior_mean = column_means(&self.means, self.weights);
         self.prior_var = column_means(&self.vars, self.weights);
         for gp in &mut self.gps {
@@ -671,38 +698,162 @@ impl Mapping {
     /// to rounding (not bit for bit). `O(M^2 W)`, parallel across weights,
     /// bit-identical for any number of threads.
     pub fn infer(&self, env: &[f64]) -> Result<Inference> {
-        self.check_env(env)?;
-        let ks = self.kstar(env);
-        let m = self.len();
-        let per: Vec<(f64, f64, Vec<f64>)> = self
-            .gps
-            .par_iter()
-            .zip(self.prior_mean.par_iter().zip(self.prior_var.par_iter()))
-            .map(|(gp, (&mu, &s2))| {
-                let mut v = vec![0.0; m];
-                let sq = gp.l.forward_norm_sq(&ks, &mut v);
-                let mut acc = 0.0;
-                for ((vi, fy), f1) in v.iter().zip(&gp.fy).zip(&gp.f1) {
-                    acc += vi * (fy - mu * f1);
-                }
-                (mu + acc, (1.0 + s2 - sq).max(0.0), v)
-            })
-            .collect();
-        let mut mean = Vec::with_capacity(self.weights);
-        let mut var = Vec::with_capacity(self.weights);
-        let mut solves = Vec::with_capacity(self.weights * m);
-        for (mu, s2, v) in per {
-            mean.push(mu);
-            var.push(s2);
-            solves.extend_from_slice(&v);
+        let mut v = self.infer_many(std::slice::from_ref(&env.to_vec()))?;
+        Ok(v.pop().expect("one inference"))
+    }
+
+    /// [`Mapping::infer`] for several environments at once: the factors are
+    /// streamed from memory once for all of them (the triangular solves are
+    /// memory-bound one at a time), so a batch of `B` costs about as much
+    /// memory traffic as one inference. Each result is bit-identical to
+    /// `infer` of its environment.
+    pub fn infer_many(&self, envs: &[Vec<f64>]) -> Result<Vec<Inference>> {
+        let mut out = self.start_inferences(envs)?;
+        self.advance_inferences(&mut out, usize::MAX);
+        for inf in &mut out {
+            self.finish(inf);
         }
-        Ok(Inference {
-            mean,
-            var,
-            env: env.to_vec(),
-            solves,
-            generation: self.generation,
-        })
+        Ok(out)
+    }
+
+    /// Unfinished inferences for `envs` that cover no environment yet (empty
+    /// `mean` and `var`); [`Mapping::advance_inferences`] extends their solves
+    /// and [`Mapping::update_inference`] completes them. Lets a caller spread
+    /// the `O(M^2 W)` solves of a batch over several steps (the
+    /// self-improvement loop overlaps them with PRO runs).
+    pub fn start_inferences(&self, envs: &[Vec<f64>]) -> Result<Vec<Inference>> {
+        for e in envs {
+            self.check_env(e)?;
+        }
+        Ok(envs
+            .iter()
+            .map(|e| Inference {
+                mean: Vec::new(),
+                var: Vec::new(),
+                env: e.clone(),
+                solves: (0..self.weights)
+                    .map(|_| Vec::with_capacity(self.len() + 64))
+                    .collect(),
+                sq: vec![0.0; self.weights],
+                len: 0,
+                stamp: 0,
+            })
+            .collect())
+    }
+
+    /// Extend the forward solves of a batch of inferences by up to `rows`
+    /// rows of the current factors, streaming each factor row once for the
+    /// whole batch (parallel across weights). Inferences that no longer match
+    /// the factors (a refactorization happened) restart from row 0. `mean`
+    /// and `var` are left as they are; call [`Mapping::update_inference`]
+    /// before using them.
+    pub fn advance_inferences(&self, infs: &mut [Inference], rows: usize) {
+        for inf in infs.iter_mut() {
+            if inf.len > 0 && !self.extends(inf) {
+                inf.solves.iter_mut().for_each(|v| v.clear());
+                inf.sq.iter_mut().for_each(|s| *s = 0.0);
+                inf.len = 0;
+            }
+        }
+        let m = self.len();
+        // Group by current length (normally one group: a batch started together).
+        let mut lens: Vec<usize> = infs.iter().map(|i| i.len).collect();
+        lens.sort_unstable();
+        lens.dedup();
+        for start in lens {
+            if start >= m {
+                continue;
+            }
+            let end = start.saturating_add(rows).min(m);
+            let group: Vec<usize> = (0..infs.len()).filter(|&k| infs[k].len == start).collect();
+            let ks: Vec<Vec<f64>> = group.iter().map(|&k| self.kstar(&infs[k].env)).collect();
+            let rhs: Vec<&[f64]> = ks.iter().map(|k| k.as_slice()).collect();
+            // Per weight: move the group's solves out, extend, move back.
+            let mut per: Vec<(Vec<Vec<f64>>, Vec<f64>)> = (0..self.weights)
+                .map(|n| {
+                    let vs = group
+                        .iter()
+                        .map(|&k| std::mem::take(&mut infs[k].solves[n]))
+                        .collect();
+                    let sq = group.iter().map(|&k| infs[k].sq[n]).collect();
+                    (vs, sq)
+                })
+                .collect();
+            self.gps
+                .par_iter()
+                .zip(per.par_iter_mut())
+                .for_each(|(gp, (vs, sq))| gp.l.forward_extend(&rhs, vs, sq, end));
+            for (n, (vs, sq)) in per.into_iter().enumerate() {
+                for ((&k, v), s) in group.iter().zip(vs).zip(sq) {
+                    infs[k].solves[n] = v;
+                    infs[k].sq[n] = s;
+                }
+            }
+            for &k in &group {
+                infs[k].len = end;
+                infs[k].stamp = self.row_stamp[end - 1];
+            }
+        }
+    }
+
+    /// Whether `inf` was solved against the leading rows of the current factors.
+    fn extends(&self, inf: &Inference) -> bool {
+        inf.solves.len() == self.weights
+            && inf.len <= self.len()
+            && (inf.len == 0 || self.row_stamp[inf.len - 1] == inf.stamp)
+    }
+
+    /// Bring `inf` up to date with this mapping: if environments were appended
+    /// since it was made, extend its forward solves by the new rows
+    /// (`O(M)` per weight and row) and recompute the mean and variance with
+    /// the current prior; if the factors changed otherwise (or `inf` comes
+    /// from another mapping), infer afresh. Afterwards `inf` is bit-identical
+    /// to `self.infer(inf.env())`.
+    pub fn update_inference(&self, inf: &mut Inference) -> Result<()> {
+        if !self.extends(inf) {
+            *inf = self.infer(&inf.env)?;
+            return Ok(());
+        }
+        let m = self.len();
+        if inf.len < m {
+            let ks = self.kstar(&inf.env);
+            let rhs = [ks.as_slice()];
+            let extend = |(gp, (v, s)): (&WeightGp, (&mut Vec<f64>, &mut f64))| {
+                let mut sq = [*s];
+                gp.l.forward_extend(&rhs, std::slice::from_mut(v), &mut sq, m);
+                *s = sq[0];
+            };
+            if (m - inf.len) * m * self.weights > 1 << 16 {
+                self.gps
+                    .par_iter()
+                    .zip(inf.solves.par_iter_mut().zip(inf.sq.par_iter_mut()))
+                    .for_each(extend);
+            } else {
+                self.gps
+                    .iter()
+                    .zip(inf.solves.iter_mut().zip(inf.sq.iter_mut()))
+                    .for_each(extend);
+            }
+            inf.len = m;
+            inf.stamp = self.row_stamp[m - 1];
+        }
+        self.finish(inf);
+        Ok(())
+    }
+
+    /// Mean and variance of an inference from its solves and the current prior.
+    fn finish(&self, inf: &mut Inference) {
+        inf.mean.clear();
+        inf.var.clear();
+        for (n, gp) in self.gps.iter().enumerate() {
+            let (mu, s2) = (self.prior_mean[n], self.prior_var[n]);
+            let mut acc = 0.0;
+            for ((vi, fy), f1) in inf.solves[n].iter().zip(&gp.fy).zip(&gp.f1) {
+                acc += vi * (fy - mu * f1);
+            }
+            inf.mean.push(mu + acc);
+            inf.var.push((1.0 + s2 - inf.sq[n]).max(0.0));
+        }
     }
 
     /// Number of stored environments `M`.

@@ -158,6 +158,37 @@ impl Packed {
         sq
     }
 
+    /// Continue forward substitutions `v_j = L^-1 b_j` for several right-hand
+    /// sides at once: every `vs[j]` holds the first `vs[j].len()` entries
+    /// (all the same length, possibly 0) and is extended to `end.min(n)`
+    /// entries, with
+    /// `sq[j]` accumulating `v_j[i]^2` in row order. Each row of `L` is read
+    /// from memory once for all right-hand sides. The arithmetic per
+    /// right-hand side is exactly that of [`Packed::forward`] and
+    /// [`Packed::forward_norm_sq`].
+    pub(crate) fn forward_extend(
+        &self,
+        rhs: &[&[f64]],
+        vs: &mut [Vec<f64>],
+        sq: &mut [f64],
+        end: usize,
+    ) {
+        let end = end.min(self.n);
+        let start = vs.first().map_or(end, |v| v.len());
+        assert!(vs.iter().all(|v| v.len() == start));
+        assert!(rhs.len() == vs.len() && sq.len() == vs.len());
+        assert!(rhs.iter().all(|b| b.len() >= end));
+        for i in start..end {
+            let r = self.row(i);
+            let (off, d) = (&r[..i], r[i]);
+            for ((v, b), s) in vs.iter_mut().zip(rhs).zip(sq.iter_mut()) {
+                let x = (b[i] - dot(off, &v[..i])) / d;
+                v.push(x);
+                *s += x * x;
+            }
+        }
+    }
+
     /// In place `b <- L^-T b` (back substitution), `b.len() == n`. Reads the
     /// rows from last to first (column-oriented updates of the transpose).
     pub(crate) fn backward(&self, b: &mut [f64]) {

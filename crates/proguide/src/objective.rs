@@ -182,14 +182,14 @@ impl Kind {
             Kind::Start { point } | Kind::End { point } | Kind::ViaAt { point, .. } => {
                 dist_all(v, row, point)
             }
-            Kind::Via { point, dofs } => {
+            Kind::Via { point, dofs: None } => min_dist2_all(v, full, point).sqrt(),
+            Kind::Via {
+                point,
+                dofs: Some(ds),
+            } => {
                 let mut best = f64::INFINITY;
                 for t in 0..full {
-                    let d2 = match dofs {
-                        None => dist2_all(v, t, point),
-                        Some(ds) => dist2_sel(v, t, ds, point),
-                    };
-                    best = best.min(d2);
+                    best = best.min(dist2_sel(v, t, ds, point));
                 }
                 best.sqrt()
             }
@@ -276,6 +276,64 @@ fn dist2_sel(v: &View<'_>, t: usize, ds: &[usize], p: &[f64]) -> f64 {
         s += x * x;
     }
     s
+}
+
+/// `min_t |tau(t) - p|^2` over the first `full` rows, all DoFs: eight time
+/// steps at a time, compiled for the widest vector unit available (the
+/// same operations in the same order per time step as [`dist2_all`], so the
+/// result is bit-identical to the plain loop).
+fn min_dist2_all(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { min_dist2_avx512(v, full, p) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { min_dist2_avx2(v, full, p) };
+        }
+    }
+    min_dist2_body(v, full, p)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn min_dist2_avx512(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
+    min_dist2_body(v, full, p)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn min_dist2_avx2(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
+    min_dist2_body(v, full, p)
+}
+
+#[inline(always)]
+fn min_dist2_body(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
+    const L: usize = 8;
+    let mut acc = [f64::INFINITY; L];
+    let mut t = 0;
+    while t + L <= full {
+        let mut s = [0.0f64; L];
+        for (d, pd) in p.iter().enumerate() {
+            let off = d * v.stride + t;
+            let plane: &[f64; L] = v.data[off..off + L].try_into().expect("8 steps");
+            for k in 0..L {
+                let x = plane[k] - pd;
+                s[k] += x * x;
+            }
+        }
+        for k in 0..L {
+            acc[k] = acc[k].min(s[k]);
+        }
+        t += L;
+    }
+    let mut best = acc.iter().fold(f64::INFINITY, |m, &a| m.min(a));
+    for t in t..full {
+        best = best.min(dist2_all(v, t, p));
+    }
+    best
 }
 
 #[inline]

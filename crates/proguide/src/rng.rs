@@ -34,10 +34,115 @@ pub fn stream(seed: u64, purpose: &str, index: u64) -> Rng {
 }
 
 /// Fill `out` with independent standard normal draws.
+///
+/// The ziggurat method of Marsaglia and Tsang (2000) with 256 layers, in the
+/// variant `rand_distr::StandardNormal` uses (Doornik 2005: one `u64` gives
+/// the layer from its low 8 bits and a uniform in `[-1, 1)` from its high 52
+/// bits; about 98.8 % of draws need nothing else). The generator's output is
+/// read [`NORMAL_BLOCK`] `u64`s at a time into a local buffer (bulk
+/// generation), which makes this about twice as fast as sampling
+/// `StandardNormal` draw by draw; the unused rest of the last block is
+/// discarded. Deterministic given the generator's state.
 pub fn fill_normal<R: rand::Rng + ?Sized>(rng: &mut R, out: &mut [f64]) {
-    use rand::RngExt;
+    let zig = &*ZIGGURAT;
+    let mut src = Blocks {
+        rng,
+        buf: [0; NORMAL_BLOCK],
+        pos: NORMAL_BLOCK,
+    };
     for v in out.iter_mut() {
-        *v = rng.sample(rand_distr::StandardNormal);
+        *v = zig.sample(&mut src);
+    }
+}
+
+/// Number of `u64`s [`fill_normal`] reads from the generator at a time.
+pub const NORMAL_BLOCK: usize = 64;
+
+/// `u64`s served from blocks read from a generator.
+struct Blocks<'a, R: ?Sized> {
+    rng: &'a mut R,
+    buf: [u64; NORMAL_BLOCK],
+    pos: usize,
+}
+
+impl<R: rand::Rng + ?Sized> Blocks<'_, R> {
+    #[inline(always)]
+    fn next(&mut self) -> u64 {
+        if self.pos == NORMAL_BLOCK {
+            let mut bytes = [0u8; 8 * NORMAL_BLOCK];
+            self.rng.fill_bytes(&mut bytes);
+            for (v, c) in self.buf.iter_mut().zip(bytes.chunks_exact(8)) {
+                *v = u64::from_le_bytes(c.try_into().expect("8 bytes"));
+            }
+            self.pos = 0;
+        }
+        let v = self.buf[self.pos];
+        self.pos += 1;
+        v
+    }
+
+    /// A uniform draw in `(0, 1]` from 53 random bits.
+    #[inline(always)]
+    fn open01(&mut self) -> f64 {
+        ((self.next() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+/// Ziggurat tables: layer edges `x[0..=256]` (`x[1] = R`, `x[256] = 0`,
+/// `x[0] = V / f(R)` for the base strip) and `f[i] = exp(-x[i]^2 / 2)`.
+struct Ziggurat {
+    x: [f64; 257],
+    f: [f64; 257],
+}
+
+/// Right edge of the base layer (Marsaglia and Tsang 2000, 256 layers).
+const ZIG_R: f64 = 3.654_152_885_361_009;
+/// Area of every layer.
+const ZIG_V: f64 = 0.004_928_673_233_99;
+
+static ZIGGURAT: std::sync::LazyLock<Ziggurat> = std::sync::LazyLock::new(|| {
+    let pdf = |x: f64| (-0.5 * x * x).exp();
+    let mut x = [0.0; 257];
+    x[0] = ZIG_V / pdf(ZIG_R);
+    x[1] = ZIG_R;
+    for i in 2..256 {
+        x[i] = (-2.0 * (ZIG_V / x[i - 1] + pdf(x[i - 1])).ln()).sqrt();
+    }
+    x[256] = 0.0;
+    let mut f = [0.0; 257];
+    for i in 0..257 {
+        f[i] = pdf(x[i]);
+    }
+    Ziggurat { x, f }
+});
+
+impl Ziggurat {
+    #[inline(always)]
+    fn sample<R: rand::Rng + ?Sized>(&self, src: &mut Blocks<'_, R>) -> f64 {
+        loop {
+            let bits = src.next();
+            let i = (bits & 0xff) as usize;
+            // High 52 bits as a float in [2, 4), shifted to [-1, 1).
+            let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+            let x = u * self.x[i];
+            if x.abs() < self.x[i + 1] {
+                return x;
+            }
+            if i == 0 {
+                // The tail beyond R (Marsaglia 1964).
+                loop {
+                    let a = src.open01().ln() / ZIG_R;
+                    let b = src.open01().ln();
+                    if -2.0 * b >= a * a {
+                        return if u < 0.0 { a - ZIG_R } else { ZIG_R - a };
+                    }
+                }
+            }
+            let y = self.f[i + 1] + (self.f[i] - self.f[i + 1]) * src.open01();
+            if y < (-0.5 * x * x).exp() {
+                return x;
+            }
+        }
     }
 }
 
@@ -45,6 +150,36 @@ pub fn fill_normal<R: rand::Rng + ?Sized>(rng: &mut R, out: &mut [f64]) {
 mod tests {
     use super::*;
     use rand::RngExt;
+
+    #[test]
+    fn normals_have_standard_moments_and_tails() {
+        let mut rng = stream(5, "normal-test", 0);
+        let n = 1_000_000;
+        let mut z = vec![0.0; n];
+        // Odd chunk sizes: blocks are discarded between calls.
+        for c in z.chunks_mut(777) {
+            fill_normal(&mut rng, c);
+        }
+        let mean = z.iter().sum::<f64>() / n as f64;
+        let var = z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+        let kurt = z.iter().map(|v| (v - mean).powi(4)).sum::<f64>() / n as f64 / (var * var);
+        assert!(
+            mean.abs() < 0.005 && (var - 1.0).abs() < 0.005,
+            "{mean} {var}"
+        );
+        assert!((kurt - 3.0).abs() < 0.03, "kurtosis {kurt}");
+        // P(|z| > 1) = 0.3173, P(|z| > 2) = 0.0455, P(|z| > 3.7) = 2.16e-4
+        // (the ziggurat's tail starts at 3.654).
+        let frac = |c: f64| z.iter().filter(|v| v.abs() > c).count() as f64 / n as f64;
+        assert!((frac(1.0) - 0.3173).abs() < 0.002);
+        assert!((frac(2.0) - 0.0455).abs() < 0.001);
+        assert!((frac(3.7) - 2.16e-4).abs() < 6e-5, "{}", frac(3.7));
+        let mut a = vec![0.0; 10];
+        let mut b = vec![0.0; 10];
+        fill_normal(&mut stream(1, "x", 0), &mut a);
+        fill_normal(&mut stream(1, "x", 0), &mut b);
+        assert_eq!(a, b);
+    }
 
     #[test]
     fn streams_differ_by_purpose_and_index_and_repeat() {

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::{Mapping, MappingModel};
-use proguide::selfimprove::{EnvRecord, LoopObserver};
+use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
 use proguide::tasks::particle::{ParticleEnv, ParticleTask, START};
 use proguide::{Covariance, Gaussian, ProMp};
 use std::io::IsTerminal;
@@ -28,9 +28,11 @@ impl LoopProgress {
             ProgressBar::new(total as u64)
         };
         bar.set_style(
-            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} envs, {msg} ({elapsed} elapsed, ETA {eta})")
-                .expect("valid template")
-                .progress_chars("=> "),
+            ProgressStyle::with_template(
+                "{prefix} [{bar:30}] {pos}/{len} envs, {msg} ({elapsed} elapsed, ETA {eta})",
+            )
+            .expect("valid template")
+            .progress_chars("=> "),
         );
         bar.set_prefix("self-improvement");
         LoopProgress { bar, solved: 0 }
@@ -46,21 +48,35 @@ impl LoopObserver for LoopProgress {
         self.solved += rec.solved as usize;
         self.bar.set_position(done as u64);
         if done % 10 == 0 || rec.solved {
-            self.bar.set_message(format!("{} solved, dataset {}", self.solved, rec.dataset_size));
+            self.bar.set_message(format!(
+                "{} solved, dataset {}",
+                self.solved, rec.dataset_size
+            ));
         }
     }
 }
 
 /// Run the particle experiment (demonstrations from the simulated demonstrator,
 /// or a user's environment-tagged JSON dataset) with a progress bar.
-pub fn run_experiment(seed: u64, iterations: usize, demos: Option<&Path>, quiet: bool) -> Result<ParticleOutput> {
+pub fn run_experiment(
+    seed: u64,
+    iterations: usize,
+    demos: Option<&Path>,
+    quiet: bool,
+) -> Result<ParticleOutput> {
     let mut progress = LoopProgress::new(iterations, quiet);
     let out = match demos {
         None => exp::run(seed, iterations, &mut progress)?,
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
-            exp::run_with_dataset(ParticleTask::default(), &set.envs, seed, iterations, &mut progress)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            exp::run_with_dataset(
+                ParticleTask::default(),
+                &set.envs,
+                seed,
+                iterations,
+                &mut progress,
+            )
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
         }
     };
     progress.finish();
@@ -102,10 +118,25 @@ fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
         ("gpr_only_end_error", col(&|e| e.gpr_only.end_error)),
         ("gpr_only_clearance", col(&|e| e.gpr_only.clearance)),
     ];
-    let means: Vec<Vec<f64>> = series.iter().map(|(_, v)| proguide::selfimprove::running_mean(v, 50)).collect();
-    let mut header = vec!["inference", "xc", "yc", "xg", "yg", "solved", "pro_iterations", "dataset_size"];
+    let means: Vec<Vec<f64>> = series
+        .iter()
+        .map(|(_, v)| proguide::selfimprove::running_mean(v, 50))
+        .collect();
+    let mut header = vec![
+        "inference",
+        "xc",
+        "yc",
+        "xg",
+        "yg",
+        "solved",
+        "pro_iterations",
+        "dataset_size",
+    ];
     let names: Vec<String> = series.iter().map(|(n, _)| n.to_string()).collect();
-    let mean_names: Vec<String> = series.iter().map(|(n, _)| format!("{n}_running_mean")).collect();
+    let mean_names: Vec<String> = series
+        .iter()
+        .map(|(n, _)| format!("{n}_running_mean"))
+        .collect();
     header.extend(names.iter().map(|s| s.as_str()));
     header.extend(mean_names.iter().map(|s| s.as_str()));
     let rows = r.iter().enumerate().map(|(i, e)| {
@@ -133,16 +164,31 @@ fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
             title: title.to_string(),
             x_label: "inference (environment of the loop)".into(),
             y_label: y_label.to_string(),
-            legend: Some(if k == 2 { LegendPos::LowerRight } else { LegendPos::UpperRight }),
+            legend: Some(if k == 2 {
+                LegendPos::LowerRight
+            } else {
+                LegendPos::UpperRight
+            }),
             ..Panel::default()
         };
-        for (m, (label, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)].iter().enumerate() {
+        for (m, (label, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)]
+            .iter()
+            .enumerate()
+        {
             let idx = m * 3 + k;
-            p.series.push(Series::points("", &xs, &series[idx].1, *color, 1).with_alpha(0.25));
-            p.series.push(Series::line(&format!("{label} (running mean, 50)"), &xs, &means[idx], *color, 3));
+            p.series
+                .push(Series::points("", &xs, &series[idx].1, *color, 1).with_alpha(0.25));
+            p.series.push(Series::line(
+                &format!("{label} (running mean, 50)"),
+                &xs,
+                &means[idx],
+                *color,
+                3,
+            ));
         }
         if k == 2 {
-            p.ref_lines.push(plot::RefLine::horizontal(0.0, "collision below", Rgb::GRAY));
+            p.ref_lines
+                .push(plot::RefLine::horizontal(0.0, "collision below", Rgb::GRAY));
         }
         panels.push(p);
     }
@@ -160,7 +206,18 @@ fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
     let rows = r.held_out_envs.iter().enumerate().map(|(i, e)| {
         let (a, b) = (&r.held_out_gpr_pro[i], &r.held_out_gpr_only[i]);
         let mut row: Vec<String> = e.iter().map(|v| f(*v)).collect();
-        row.extend([a.start_error, a.end_error, a.clearance, b.start_error, b.end_error, b.clearance].iter().map(|v| f(*v)));
+        row.extend(
+            [
+                a.start_error,
+                a.end_error,
+                a.clearance,
+                b.start_error,
+                b.end_error,
+                b.clearance,
+            ]
+            .iter()
+            .map(|v| f(*v)),
+        );
         row
     });
     output::write_csv(
@@ -210,10 +267,13 @@ pub fn world_panel(env: &ParticleEnv, title: &str) -> Panel {
         ..Panel::default()
     };
     for b in env.wall_boxes() {
-        p.rects.push(Rect::new(b[0], b[1], b[2], b[3], Rgb::DARK_GRAY));
+        p.rects
+            .push(Rect::new(b[0], b[1], b[2], b[3], Rgb::DARK_GRAY));
     }
-    p.markers.push(Marker::cross(START[0], START[1], "start", Rgb::GREEN));
-    p.markers.push(Marker::cross(env.xg, env.yg, "goal", Rgb::RED));
+    p.markers
+        .push(Marker::cross(START[0], START[1], "start", Rgb::GREEN));
+    p.markers
+        .push(Marker::cross(env.xg, env.yg, "goal", Rgb::RED));
     p
 }
 
@@ -268,12 +328,25 @@ fn plot_demos(dir: &Path, out: &ParticleOutput) -> Result<()> {
             .iter()
             .filter(|d| proguide::tasks::particle::min_signed_distance_points(env, d) < 0.0)
             .count();
-        let mut p = world_panel(env, &format!("{} of {} demonstrations clip the wall", clipped, ds.len()));
+        let mut p = world_panel(
+            env,
+            &format!("{} of {} demonstrations clip the wall", clipped, ds.len()),
+        );
         let curves: Vec<(Vec<f64>, Vec<f64>)> = ds
             .iter()
-            .map(|d| (d.iter().map(|q| q[0]).collect(), d.iter().map(|q| q[1]).collect()))
+            .map(|d| {
+                (
+                    d.iter().map(|q| q[0]).collect(),
+                    d.iter().map(|q| q[1]).collect(),
+                )
+            })
             .collect();
-        p.series.push(Series::many("demonstrations", &curves, Rgb::BLUE, Style::Line { width: 2 }));
+        p.series.push(Series::many(
+            "demonstrations",
+            &curves,
+            Rgb::BLUE,
+            Style::Line { width: 2 },
+        ));
         panels.push(p);
     }
     plot::render_png(
@@ -381,7 +454,9 @@ pub struct TrainArgs {
 pub fn train(a: TrainArgs) -> Result<()> {
     match a.task.as_str() {
         "particle" => {}
-        "arm" => bail!("--task arm: the 7-DoF arm task is not available in this version; supported: particle"),
+        "arm" => bail!(
+            "--task arm: the 7-DoF arm task is not available in this version; supported: particle"
+        ),
         other => bail!("--task: unknown task {other:?}; supported: particle"),
     }
     if a.iterations == 0 {
@@ -408,7 +483,12 @@ pub struct QueryArgs {
     /// Mapping model (`proguide.mapping.v1` JSON).
     pub model: PathBuf,
     /// Environment vector, comma separated.
-    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, required = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
     pub env: Vec<f64>,
     /// Output ProMP JSON (mean and `var`); printed to stdout when omitted.
     #[arg(short, long)]
@@ -425,10 +505,14 @@ pub fn query(a: QueryArgs) -> Result<()> {
             a.env.len()
         );
     }
-    let p = infer(&model.shape, &model.mapping, &a.env).with_context(|| format!("querying {}", a.model.display()))?;
+    let p = infer(&model.shape, &model.mapping, &a.env)
+        .with_context(|| format!("querying {}", a.model.display()))?;
     match a.out {
         Some(path) => proguide::io::write_promp(&path, &p)?,
-        None => println!("{}", serde_json::to_string_pretty(&proguide::io::promp_to_json(&p))?),
+        None => println!(
+            "{}",
+            serde_json::to_string_pretty(&proguide::io::promp_to_json(&p))?
+        ),
     }
     Ok(())
 }

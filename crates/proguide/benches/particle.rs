@@ -139,16 +139,3 @@ fn relevance_fig4_via(b: Bencher) {
     let mut ws = RelevanceWorkspace::default();
     b.bench_local(|| relevance_into(cost, 1, mean, &cfg, &mut rng, &mut ws));
 }
-
-#[divan::bench]
-fn tmp_u64_2000(b: Bencher) {
-    use rand::Rng;
-    let mut rng = stream(2, "bench", 0);
-    let mut z = vec![0u64; 2000];
-    b.bench_local(|| {
-        for v in z.iter_mut() {
-            *v = rng.next_u64();
-        }
-        z[0]
-    });
-}

@@ -145,14 +145,14 @@ impl Sampler {
         crate::rng::fill_normal(rng, z);
         match &self.factor {
             Factor::Diag(s) => {
-                for i in 0..d {
-                    out[i] = self.mean[i] + s[i] * z[i];
+                for (((o, m), si), zi) in out.iter_mut().zip(&self.mean).zip(s).zip(z.iter()) {
+                    *o = m + si * zi;
                 }
             }
             Factor::Full(a) => {
                 linalg::mat_vec(a, d, d, z, out);
-                for i in 0..d {
-                    out[i] += self.mean[i];
+                for (o, m) in out.iter_mut().zip(&self.mean) {
+                    *o += m;
                 }
             }
         }

@@ -7,6 +7,8 @@
 //! "Learning Trajectory Distributions for Assisted Teleoperation and Path
 //! Planning" (Frontiers in Robotics and AI 6:89).
 #![warn(missing_docs)]
+// `!(x > 0.0)` is deliberate throughout: it is true for NaN as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod basis;
 pub mod demonstrator;

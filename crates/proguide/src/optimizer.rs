@@ -523,6 +523,7 @@ fn record(
     });
 }
 
+#[allow(clippy::needless_range_loop)]
 /// RWR with a full covariance: Eq. 4 with full `C` (old mean), sampling from
 /// the full Gaussian (eigendecomposition, so a rank-deficient `C` is fine).
 /// The diagonal is floored at `var_floor`.

@@ -646,6 +646,7 @@ pub fn trajectory_from_design(
     out
 }
 
+#[allow(clippy::type_complexity)]
 /// Environment-tagged per-environment statistics (paper §4): for each
 /// environment the mean and per-weight variance of its demonstrations' weights
 /// (divisor = number of demonstrations of that environment).

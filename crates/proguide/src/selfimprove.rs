@@ -55,6 +55,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
+/// `(envs, means, vars)`: a GP dataset (per-environment weight means and
+/// variances, `M x E`, `M x W`, `M x W`).
+pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 /// Environments per inference batch in [`run_loop`] (see its source).
 const INFER_BATCH: usize = 16;
 
@@ -310,11 +314,7 @@ impl Trajectories {
     }
 }
 
-fn check_init(
-    task: &dyn Task,
-    shape: &PrompShape,
-    init: &(Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>),
-) -> Result<()> {
+fn check_init(task: &dyn Task, shape: &PrompShape, init: &Dataset) -> Result<()> {
     let (envs, means, _) = init;
     if envs.is_empty() {
         return Err(Error::invalid(
@@ -353,7 +353,7 @@ fn check_init(
 /// both methods on the held-out set. See the [module documentation](self).
 pub fn run_loop(
     task: &dyn Task,
-    init: (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>),
+    init: Dataset,
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<LoopResult> {

@@ -639,4 +639,124 @@ mod mapping {
         let e = MappingModel::load(Path::new("/nonexistent/model.json")).unwrap_err();
         assert!(matches!(e, Error::Io { .. }) && e.to_string().contains("/nonexistent/model.json"));
     }
+
+    /// `infer` (the self-improvement loop's query) against `query`, and
+    /// batched / partial / updated inferences against fresh ones.
+    #[test]
+    fn infer_matches_query_and_batches_are_bit_identical() {
+        let d = data(21, 40, 6);
+        let map = fit(GpConfig::default(), &d);
+        let mut rng = ChaCha8Rng::seed_from_u64(22);
+        let qs: Vec<Vec<f64>> = (0..5).map(|_| particle_env(&mut rng)).collect();
+        let many = map.infer_many(&qs).unwrap();
+        for (q, inf) in qs.iter().zip(&many) {
+            let (m, v) = map.query(q).unwrap();
+            assert_rel(&inf.mean, &m, 1e-9, "mean");
+            assert_eq!(inf.var, v, "variance: same arithmetic as query");
+            let one = map.infer(q).unwrap();
+            assert_eq!((&one.mean, &one.var), (&inf.mean, &inf.var));
+            assert_eq!(inf.env(), &q[..]);
+            assert_eq!(inf.len(), 40);
+        }
+        // Started, advanced in pieces, then completed: the same bits.
+        let mut part = map.start_inferences(&qs).unwrap();
+        map.advance_inferences(&mut part, 7);
+        map.advance_inferences(&mut part, 11);
+        for (p, f) in part.iter_mut().zip(&many) {
+            assert_eq!(p.len(), 18);
+            map.update_inference(p).unwrap();
+            assert_eq!((&p.mean, &p.var), (&f.mean, &f.var));
+        }
+    }
+
+    #[test]
+    fn update_and_add_inferred_match_fresh_inference_and_add() {
+        let d = data(23, 30, 5);
+        let base = fit(GpConfig::default(), &d);
+        let mut rng = ChaCha8Rng::seed_from_u64(24);
+        let extra: Vec<Vec<f64>> = (0..4).map(|_| particle_env(&mut rng)).collect();
+        let q = particle_env(&mut rng);
+        let mut a = base.clone();
+        let mut b = base.clone();
+        // An inference made before three adds, partially advanced.
+        let mut early = b.start_inferences(std::slice::from_ref(&q)).unwrap();
+        b.advance_inferences(&mut early, 10);
+        let mut early = early.pop().unwrap();
+        for (i, e) in extra.iter().take(3).enumerate() {
+            let v = vec![1e-3 * (i + 1) as f64; 5];
+            a.add(e.clone(), vec![0.1 * i as f64; 5], v.clone())
+                .unwrap();
+            let inf = b.infer(e).unwrap();
+            b.add_inferred(inf, vec![0.1 * i as f64; 5], v).unwrap();
+        }
+        b.update_inference(&mut early).unwrap();
+        let fresh = b.infer(&q).unwrap();
+        assert_eq!((&early.mean, &early.var), (&fresh.mean, &fresh.var));
+        assert_eq!(early.len(), 33);
+        // add_inferred with the updated inference == add.
+        a.add(q.clone(), vec![0.5; 5], vec![2e-3; 5]).unwrap();
+        b.add_inferred(early, vec![0.5; 5], vec![2e-3; 5]).unwrap();
+        assert_eq!(a.envs(), b.envs());
+        assert_eq!(a.vars(), b.vars());
+        let probe = extra[3].clone();
+        assert_eq!(a.query(&probe).unwrap(), b.query(&probe).unwrap());
+        assert_eq!(a.query_mean(&probe).unwrap(), b.query(&probe).unwrap().0);
+        // An inference from a clone that diverged is detected as stale.
+        let mut c = base.clone();
+        let stale = c.infer(&probe).unwrap();
+        c.add(extra[0].clone(), vec![9.0; 5], vec![1e-3; 5])
+            .unwrap();
+        let mut d2 = base.clone();
+        d2.add(extra[1].clone(), vec![-9.0; 5], vec![1e-3; 5])
+            .unwrap();
+        let mut e2 = d2.clone();
+        let mut s2 = stale.clone();
+        c.update_inference(&mut s2).unwrap();
+        assert_eq!(s2.mean, c.infer(&probe).unwrap().mean);
+        // d2 never saw `stale`'s rows after row 29 diverge: its stamp matches
+        // row 29, so it is extended (correctly) for d2 too.
+        let mut s3 = stale;
+        d2.update_inference(&mut s3).unwrap();
+        assert_eq!(s3.mean, d2.infer(&probe).unwrap().mean);
+        d2.add_inferred(s3, vec![1.0; 5], vec![1e-3; 5]).unwrap();
+        e2.add(probe.clone(), vec![1.0; 5], vec![1e-3; 5]).unwrap();
+        assert_eq!(d2.query(&q).unwrap(), e2.query(&q).unwrap());
+        // Truncation below an inference's rows: it is recomputed.
+        let mut t = b.clone();
+        let mut inf = t.infer(&q).unwrap();
+        t.truncate(31);
+        t.add(extra[3].clone(), vec![0.0; 5], vec![1e-3; 5])
+            .unwrap();
+        t.update_inference(&mut inf).unwrap();
+        assert_eq!(inf.mean, t.infer(&q).unwrap().mean);
+        assert_eq!(inf.len(), 32);
+    }
+
+    #[test]
+    fn add_inferred_through_a_jitter_refactorization() {
+        let cfg = GpConfig {
+            alpha: 1e-3,
+            var_floor: 0.0,
+        };
+        let d = data(11, 12, 3);
+        let mut map = fit(cfg, &d);
+        assert_eq!(map.jitter(), 0.0);
+        let env = d.envs[0].clone();
+        let other = vec![3.0, 2.0, 6.0, 1.0];
+        let pending = map.infer(&other).unwrap();
+        // Duplicates with zero variance force the jitter path.
+        for _ in 0..3 {
+            let inf = map.infer(&env).unwrap();
+            map.add_inferred(inf, vec![1.0; 3], vec![0.0; 3]).unwrap();
+        }
+        assert!(map.jitter() > 0.0, "jitter {}", map.jitter());
+        assert_eq!(map.len(), 15);
+        let mut p = pending;
+        map.update_inference(&mut p).unwrap();
+        let fresh = map.infer(&other).unwrap();
+        assert_eq!((&p.mean, &p.var), (&fresh.mean, &fresh.var));
+        for v in &p.mean {
+            assert!(v.is_finite());
+        }
+    }
 }

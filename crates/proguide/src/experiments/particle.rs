@@ -67,7 +67,7 @@ pub struct ParticleOutput {
     pub summary: ParticleSummary,
     /// The loop's full result (records, mappings, held-out metrics).
     pub result: LoopResult,
-    /// The raw demonstrations (empty for a user dataset).
+    /// The raw demonstrations.
     pub demos: ParticleDemoSet,
     /// The task settings that ran.
     pub task: ParticleTask,
@@ -85,24 +85,28 @@ pub fn loop_config(seed: u64, iterations: usize) -> LoopConfig {
 
 /// Run the experiment with the default task (SPEC §8.3): demonstrations from
 /// `seed`, `iterations` self-improvement iterations (1000 by default, 200 for
-/// `--quick`).
+/// `--quick`), 200 held-out environments from seed 12345.
 pub fn run(
     seed: u64,
     iterations: usize,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
-    run_task(ParticleTask::default(), seed, iterations, observer)
+    run_config(
+        ParticleTask::default(),
+        &loop_config(seed, iterations),
+        observer,
+    )
 }
 
-/// [`run`] with explicit task settings (e.g. the `hole_center` variant).
-pub fn run_task(
+/// [`run`] with explicit task settings (e.g. the `hole_center` variant) and
+/// loop settings (`cfg.seed` also seeds the demonstrations).
+pub fn run_config(
     task: ParticleTask,
-    seed: u64,
-    iterations: usize,
+    cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
-    let (envs, means, vars, demos) = particle_initial_dataset(seed, &task.fit_config())?;
+    let (envs, means, vars, demos) = particle_initial_dataset(cfg.seed, &task.fit_config())?;
     let (mut clipped, mut total) = (0usize, 0usize);
     for (env, ds) in &demos {
         for d in ds {
@@ -111,9 +115,8 @@ pub fn run_task(
         }
     }
     let clip = clipped as f64 / total.max(1) as f64;
-    let cfg = loop_config(seed, iterations);
-    let result = run_loop(&task, (envs, means, vars), &cfg, observer)?;
-    let summary = summarize(&task, &cfg, &result, clip, t0.elapsed().as_secs_f64());
+    let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
+    let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
         summary,
         result,
@@ -124,39 +127,43 @@ pub fn run_task(
 
 /// Run the loop from a user's environment-tagged dataset (the JSON dataset
 /// of SPEC §6.1, already parsed): per environment `[xc, yc, xg, yg]` and its
-/// demonstrations. `demo_clip_fraction` is computed from the demonstrations.
+/// demonstrations (validated by [`dataset_statistics`]).
+/// `demo_clip_fraction` is computed from the demonstrations; `demos` of the
+/// output is converted from them.
 pub fn run_with_dataset(
     task: ParticleTask,
     set: &[(Vec<f64>, Vec<Demo>)],
-    seed: u64,
-    iterations: usize,
+    cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
     let (envs, means, vars) = dataset_statistics(set, &task.fit_config())?;
+    let mut demos: ParticleDemoSet = Vec::with_capacity(set.len());
     let (mut clipped, mut total) = (0usize, 0usize);
     for (env, ds) in set {
         let e = crate::tasks::particle::ParticleEnv::from_slice(env)?;
-        for d in ds {
-            let pts: Vec<[f64; 2]> = d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
+        let pts: Vec<Vec<[f64; 2]>> = ds
+            .iter()
+            .map(|d| d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+            .collect();
+        for p in &pts {
             total += 1;
-            clipped += (min_signed_distance_points(&e, &pts) < 0.0) as usize;
+            clipped += (min_signed_distance_points(&e, p) < 0.0) as usize;
         }
+        demos.push((e, pts));
     }
     let clip = clipped as f64 / total.max(1) as f64;
-    let cfg = loop_config(seed, iterations);
-    let result = run_loop(&task, (envs, means, vars), &cfg, observer)?;
-    let summary = summarize(&task, &cfg, &result, clip, t0.elapsed().as_secs_f64());
+    let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
+    let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
         summary,
         result,
-        demos: Vec::new(),
+        demos,
         task,
     })
 }
 
-/// `(envs, means, vars)`: the GP's initial dataset.
-pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+pub use crate::selfimprove::Dataset;
 
 /// Per-environment weight means and variances (paper §4) of a user's
 /// environment-tagged particle dataset, validated for the particle task:

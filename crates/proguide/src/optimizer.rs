@@ -368,7 +368,7 @@ pub fn optimize(
     let mut rewards = vec![0.0; s];
     let mut eval_ws = Vec::new();
     let mut rel_ws = RelevanceWorkspace::default();
-    let mut z = vec![0.0; dim];
+    let mut z = vec![0.0; s * dim];
     let ones = vec![1.0; dim];
     let mut window = Window::new(k_obj, cfg.window);
     let mut trace = Vec::new();
@@ -418,10 +418,11 @@ pub fn optimize(
             }
             // Eq. 2: sample from N(mu, diag(sigma^2 f)); weights with f = 0 stay at the mean.
             let sd: Vec<f64> = var.iter().zip(&f).map(|(v, fi)| (v * fi).sqrt()).collect();
-            for row in samples.chunks_exact_mut(dim) {
-                crate::rng::fill_normal(rng, &mut z);
+            // All S x dim standard normals in one call (row-major), then scale.
+            crate::rng::fill_normal(rng, &mut z);
+            for (row, zr) in samples.chunks_exact_mut(dim).zip(z.chunks_exact(dim)) {
                 for n in 0..dim {
-                    row[n] = mean[n] + sd[n] * z[n];
+                    row[n] = mean[n] + sd[n] * zr[n];
                 }
             }
             model.evaluate(k, &samples, &mut values, &mut eval_ws);

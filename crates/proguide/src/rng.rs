@@ -39,53 +39,36 @@ pub fn stream(seed: u64, purpose: &str, index: u64) -> Rng {
 /// variant `rand_distr::StandardNormal` uses (Doornik 2005: one `u64` gives
 /// the layer from its low 8 bits and a uniform in `[-1, 1)` from its high 52
 /// bits; about 98.8 % of draws need nothing else). The generator's output is
-/// read [`NORMAL_BLOCK`] `u64`s at a time into a local buffer (bulk
-/// generation), which makes this about twice as fast as sampling
-/// `StandardNormal` draw by draw; the unused rest of the last block is
-/// discarded. Deterministic given the generator's state.
+/// read in bulk, one `u64` per requested value (in chunks of
+/// [`NORMAL_CHUNK`]); the rare draws that fall outside the rectangles (the
+/// wedges and the tail) take their further `u64`s directly from the
+/// generator, right after the chunk they belong to was read. Faster than
+/// sampling `StandardNormal` draw by draw. Deterministic given the
+/// generator's state; draw many values per call where possible.
 pub fn fill_normal<R: rand::Rng + ?Sized>(rng: &mut R, out: &mut [f64]) {
     let zig = &*ZIGGURAT;
-    let mut src = Blocks {
-        rng,
-        buf: [0; NORMAL_BLOCK],
-        pos: NORMAL_BLOCK,
-    };
-    for v in out.iter_mut() {
-        *v = zig.sample(&mut src);
-    }
-}
-
-/// Number of `u64`s [`fill_normal`] reads from the generator at a time.
-pub const NORMAL_BLOCK: usize = 64;
-
-/// `u64`s served from blocks read from a generator.
-struct Blocks<'a, R: ?Sized> {
-    rng: &'a mut R,
-    buf: [u64; NORMAL_BLOCK],
-    pos: usize,
-}
-
-impl<R: rand::Rng + ?Sized> Blocks<'_, R> {
-    #[inline(always)]
-    fn next(&mut self) -> u64 {
-        if self.pos == NORMAL_BLOCK {
-            let mut bytes = [0u8; 8 * NORMAL_BLOCK];
-            self.rng.fill_bytes(&mut bytes);
-            for (v, c) in self.buf.iter_mut().zip(bytes.chunks_exact(8)) {
-                *v = u64::from_le_bytes(c.try_into().expect("8 bytes"));
-            }
-            self.pos = 0;
+    let mut bytes = [0u8; 8 * NORMAL_CHUNK];
+    let mut bits = [0u64; NORMAL_CHUNK];
+    for chunk in out.chunks_mut(NORMAL_CHUNK) {
+        let n = chunk.len();
+        rng.fill_bytes(&mut bytes[..8 * n]);
+        for (b, c) in bits[..n].iter_mut().zip(bytes.chunks_exact(8)) {
+            *b = u64::from_le_bytes(c.try_into().expect("8 bytes"));
         }
-        let v = self.buf[self.pos];
-        self.pos += 1;
-        v
+        for (v, &b) in chunk.iter_mut().zip(&bits[..n]) {
+            let (x, ok) = zig.rectangle(b);
+            *v = if ok { x } else { zig.rejected(b, x, rng) };
+        }
     }
+}
 
-    /// A uniform draw in `(0, 1]` from 53 random bits.
-    #[inline(always)]
-    fn open01(&mut self) -> f64 {
-        ((self.next() >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
+/// Number of values [`fill_normal`] generates per bulk read.
+pub const NORMAL_CHUNK: usize = 256;
+
+/// A uniform draw in `(0, 1]` from 53 random bits.
+#[inline(always)]
+fn open01(bits: u64) -> f64 {
+    ((bits >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
 /// Ziggurat tables: layer edges `x[0..=256]` (`x[1] = R`, `x[256] = 0`,
@@ -117,31 +100,45 @@ static ZIGGURAT: std::sync::LazyLock<Ziggurat> = std::sync::LazyLock::new(|| {
 });
 
 impl Ziggurat {
+    /// The candidate `x` of one `u64` and whether it lies inside its layer's
+    /// rectangle (accepted without further draws).
     #[inline(always)]
-    fn sample<R: rand::Rng + ?Sized>(&self, src: &mut Blocks<'_, R>) -> f64 {
+    fn rectangle(&self, bits: u64) -> (f64, bool) {
+        let i = (bits & 0xff) as usize;
+        // High 52 bits as a float in [2, 4), shifted to [-1, 1).
+        let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
+        let x = u * self.x[i];
+        (x, x.abs() < self.x[i + 1])
+    }
+
+    /// Finish a draw whose first candidate `x` (from `bits`) was outside its
+    /// rectangle: the tail or wedge test, then fresh candidates until one
+    /// is accepted.
+    #[cold]
+    fn rejected<R: rand::Rng + ?Sized>(&self, mut bits: u64, mut x: f64, rng: &mut R) -> f64 {
         loop {
-            let bits = src.next();
             let i = (bits & 0xff) as usize;
-            // High 52 bits as a float in [2, 4), shifted to [-1, 1).
-            let u = f64::from_bits((bits >> 12) | 0x4000_0000_0000_0000) - 3.0;
-            let x = u * self.x[i];
-            if x.abs() < self.x[i + 1] {
-                return x;
-            }
             if i == 0 {
                 // The tail beyond R (Marsaglia 1964).
+                let neg = x < 0.0;
                 loop {
-                    let a = src.open01().ln() / ZIG_R;
-                    let b = src.open01().ln();
+                    let a = open01(rng.next_u64()).ln() / ZIG_R;
+                    let b = open01(rng.next_u64()).ln();
                     if -2.0 * b >= a * a {
-                        return if u < 0.0 { a - ZIG_R } else { ZIG_R - a };
+                        return if neg { a - ZIG_R } else { ZIG_R - a };
                     }
                 }
             }
-            let y = self.f[i + 1] + (self.f[i] - self.f[i + 1]) * src.open01();
+            let y = self.f[i + 1] + (self.f[i] - self.f[i + 1]) * open01(rng.next_u64());
             if y < (-0.5 * x * x).exp() {
                 return x;
             }
+            bits = rng.next_u64();
+            let (nx, ok) = self.rectangle(bits);
+            if ok {
+                return nx;
+            }
+            x = nx;
         }
     }
 }

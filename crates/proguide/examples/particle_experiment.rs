@@ -3,11 +3,12 @@
 //! `summary.json` and the wall time.
 //!
 //! ```text
-//! cargo run --release -p proguide --example particle_experiment [ITERATIONS] [SEED]
+//! cargo run --release -p proguide --example particle_experiment [ITERATIONS] [SEED] [walls|hole_center]
 //! ```
 
 use proguide::experiments::particle;
 use proguide::selfimprove::EnvRecord;
+use proguide::tasks::particle::{ParticleObjective, ParticleTask};
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -16,6 +17,14 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(particle::ITERATIONS);
     let seed = args.next().and_then(|a| a.parse().ok()).unwrap_or(0u64);
+    let objective = match args.next().as_deref() {
+        Some("hole_center") => ParticleObjective::HoleCenter,
+        _ => ParticleObjective::Walls,
+    };
+    let task = ParticleTask {
+        objective,
+        ..ParticleTask::default()
+    };
     let t0 = std::time::Instant::now();
     let mut progress = |rec: &EnvRecord, done: usize, total: usize| {
         if done % 100 == 0 || done == total {
@@ -29,7 +38,12 @@ fn main() {
             );
         }
     };
-    let out = particle::run(seed, iterations, &mut progress).expect("particle experiment");
+    let out = particle::run_config(
+        task,
+        &particle::loop_config(seed, iterations),
+        &mut progress,
+    )
+    .expect("particle experiment");
     println!(
         "{}",
         serde_json::to_string_pretty(&out.summary).expect("serialize")

@@ -2,6 +2,33 @@
 //! 30 environments x 3 simulated demonstrations, then the self-improvement
 //! loop (GPR+PRO) against the GPR-only baseline, evaluated on 200 held-out
 //! environments.
+//!
+//! # Measured (seed 0, release, 2-core Xeon VM shared with other jobs)
+//! `cargo run --release -p proguide --example particle_experiment`:
+//!
+//! | run | wall | solved / 1000 | GPR+PRO held-out success | collisions | GPR-only success |
+//! |---|---|---|---|---|---|
+//! | 1000 iterations, seeds 0 / 1 / 2 (load 1.3) | 10.4 / 11.0 / 10.1 s | 975 / 982 / 983 | 0.995 / 0.995 / 0.985 | 0.005 / 0.005 / 0.015 | 0.195 / 0.09 / 0.11 |
+//! | 200 iterations (`--quick`), seed 0 | 2.3 s | 187 / 200 | 0.985 | 0.015 | 0.195 |
+//! | 1000 iterations, `hole_center` variant, seed 0 | 7.1 s | 806 | 0.78 | 0.22 | 0.195 |
+//!
+//! About 97 % of the wall time is PRO (about 65 iterations per run on
+//! average, 85–88 % of the runs converge before 200 iterations); the GP
+//! work (batched inference beside PRO, adds) is well under a second.
+//!
+//! What limits the success rate: almost every unsolved training environment
+//! and every failing held-out environment has the wall next to the start
+//! (`x_c` between 2.0 and 2.3, so the wall's left face is 0.5–0.8 from
+//! `s = (0.5, 5)`). There the GP's inference is often already a success
+//! before optimization, but the `walls` objective (minus the minimum signed
+//! distance, unbounded: more clearance is always better) keeps pushing the
+//! start of the trajectory away from the wall, and PRO ends at 200
+//! iterations with a start error of 0.12–1.4, so the environment is not
+//! added. The region stays sparse in the dataset and a few held-out
+//! inferences there clip the wall (`examples/particle_diagnose.rs`). The
+//! `hole_center` variant (the paper's text, `via(c)`) only pulls the path
+//! through the hole's center; the straight parts on either side then often
+//! cut the 2-wide wall, hence its lower success.
 
 use crate::error::{Error, Result};
 use crate::promp::{environment_statistics, Demo, FitConfig};

@@ -53,7 +53,10 @@
 //! shared with other jobs, `cargo bench --bench gp`): fit 6–15 s, mean query
 //! 39 µs, exact mean + variance 155 ms, add 337 ms, fast-path query 54 µs,
 //! 1.27 GB resident (the add figure includes the back substitution, which is
-//! now deferred to the next mean query). The exact variance and the add are bound by memory
+//! now deferred to the next mean query). At `M = 1000` with the lazy
+//! refresh: add 5.4 ms, exact mean + variance 5.9 ms (`cargo bench --bench
+//! gp -- m1000`, load 0.8); inside the self-improvement loop an
+//! [`Mapping::add_inferred`] takes about 0.25 ms. The exact variance and the add are bound by memory
 //! bandwidth: they stream the 1.28 GB of factors once (variance) or twice
 //! (add: forward solve for the new row, back substitution for `alpha_n`).
 //!
@@ -657,7 +660,9 @@ impl Mapping {
 
     /// Posterior means of all weights at `env` (Eq. 6):
     /// `mu_{w_n} + k_*^T (K + Sigma_n)^-1 (y_n - mu_{w_n} 1)`, from the cached
-    /// `alpha_n` in `O(M E + M W)`.
+    /// `alpha_n` in `O(M E + M W)`. The first call after an
+    /// [`add`](Mapping::add) or [`truncate`](Mapping::truncate) also
+    /// computes `alpha_n` (`O(M^2 W)`; see [`Mapping::prepare_queries`]).
     pub fn query_mean(&self, env: &[f64]) -> Result<Vec<f64>> {
         self.check_env(env)?;
         let ks = self.kstar(env);
@@ -794,6 +799,15 @@ impl Mapping {
                 infs[k].stamp = self.row_stamp[end - 1];
             }
         }
+    }
+
+    /// Compute the state [`Mapping::query_mean`] needs now (the `alpha_n`
+    /// back substitutions deferred by [`Mapping::add`] and
+    /// [`Mapping::truncate`], `O(M^2 W)`), so that the next mean query costs
+    /// only `O(M E + M W)`: call it before a real-time loop (e.g. the 1 kHz
+    /// virtual guide) after changing the mapping. A no-op when up to date.
+    pub fn prepare_queries(&self) {
+        self.alpha_rows();
     }
 
     /// Whether `inf` was solved against the leading rows of the current factors.

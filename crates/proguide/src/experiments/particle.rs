@@ -16,10 +16,11 @@
 //! average, 85–88 % of the runs converge before 200 iterations); the GP
 //! work (batched inference beside PRO, adds) is well under a second.
 //!
-//! What limits the success rate: almost every unsolved training environment
-//! and every failing held-out environment has the wall next to the start
-//! (`x_c` between 2.0 and 2.3, so the wall's left face is 0.5–0.8 from
-//! `s = (0.5, 5)`). There the GP's inference is often already a success
+//! What limits the success rate: the wall next to the start. Of the
+//! unsolved training environments 25 / 25, 18 / 18 and 16 / 17 (seeds 0, 1,
+//! 2) have `x_c` between 2.0 and 2.34 (the wall's left face 0.5–0.84 from
+//! `s = (0.5, 5)`), and the 1–3 failing held-out environments per seed have
+//! `x_c` between 2.1 and 2.7. There the GP's inference is often already a success
 //! before optimization, but the `walls` objective (minus the minimum signed
 //! distance, unbounded: more clearance is always better) keeps pushing the
 //! start of the trajectory away from the wall, and PRO ends at 200

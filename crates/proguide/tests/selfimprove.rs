@@ -299,6 +299,36 @@ fn user_dataset_with_wrong_environment_length_is_a_clear_error() {
 }
 
 #[test]
+fn bad_task_settings_are_clear_errors() {
+    let bad = |t: ParticleTask| {
+        run_config(t, &small(0, 1), &mut NoLoopObserver)
+            .unwrap_err()
+            .to_string()
+    };
+    let d = ParticleTask::default;
+    assert!(bad(ParticleTask { steps: 1, ..d() }).starts_with("steps"));
+    assert!(bad(ParticleTask { basis: 1, ..d() }).starts_with("basis.n"));
+    assert!(bad(ParticleTask { beta: -1.0, ..d() }).starts_with("beta"));
+    assert!(bad(ParticleTask { samples: 0, ..d() }).starts_with("samples"));
+    assert!(bad(ParticleTask {
+        tolerance: f64::NAN,
+        ..d()
+    })
+    .starts_with("tolerance"));
+    let e = run_config(
+        d(),
+        &LoopConfig {
+            held_out: 0,
+            ..small(0, 1)
+        },
+        &mut NoLoopObserver,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.starts_with("held_out"), "{e}");
+}
+
+#[test]
 fn user_dataset_runs() {
     let out = run_with_dataset(
         ParticleTask::default(),

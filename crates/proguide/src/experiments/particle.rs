@@ -134,6 +134,7 @@ pub fn run_config(
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
+    task.validate()?;
     let (envs, means, vars, demos) = particle_initial_dataset(cfg.seed, &task.fit_config())?;
     let (mut clipped, mut total) = (0usize, 0usize);
     for (env, ds) in &demos {
@@ -165,6 +166,7 @@ pub fn run_with_dataset(
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
+    task.validate()?;
     let (envs, means, vars) = dataset_statistics(set, &task.fit_config())?;
     let mut demos: ParticleDemoSet = Vec::with_capacity(set.len());
     let (mut clipped, mut total) = (0usize, 0usize);

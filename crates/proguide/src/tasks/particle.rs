@@ -389,6 +389,35 @@ impl Default for ParticleTask {
 }
 
 impl ParticleTask {
+    /// Check every field (SPEC §11: errors name the field): `steps >= 2`,
+    /// `basis >= 2`, the PRO settings (`beta > 0`, `samples >= 2`,
+    /// `max_iterations >= 1`, `relevance_samples >= 3`, `sigma_rel2 > 0`,
+    /// `z_rel >= 0`), `tolerance > 0` and a finite `min_clearance`.
+    pub fn validate(&self) -> Result<()> {
+        if self.steps < 2 {
+            return Err(Error::invalid(
+                "steps",
+                format!("need at least 2 time steps, got {}", self.steps),
+            ));
+        }
+        crate::basis::Basis::new(self.basis, None)?;
+        use crate::selfimprove::Task;
+        self.optim_config().validate()?;
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(Error::invalid(
+                "tolerance",
+                format!("must be a positive number, got {}", self.tolerance),
+            ));
+        }
+        if !self.min_clearance.is_finite() {
+            return Err(Error::invalid(
+                "min_clearance",
+                format!("must be a finite number, got {}", self.min_clearance),
+            ));
+        }
+        Ok(())
+    }
+
     /// The demonstration fit settings matching this task (`T`, `N`, default
     /// width and ridge).
     pub fn fit_config(&self) -> crate::promp::FitConfig {

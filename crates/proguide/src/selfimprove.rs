@@ -23,6 +23,21 @@
 //! 5. Learning curves: [`running_mean`] (window 50, trailing) of the
 //!    per-inference metrics.
 //!
+//! # Choices where SPEC §5 is silent
+//! - A PRO run that fails numerically (every reward weight 0 or not
+//!   finite, SPEC §2) makes its environment unsolved; the message is kept
+//!   in [`EnvRecord::pro_error`] and the loop goes on. Other errors (bad
+//!   settings, bad data) stop the loop.
+//! - PRO's per-iteration trace (`trace_mean`) is switched off in the loop;
+//!   it changes no result.
+//! - The GPR-only baseline's metrics come from [`Mapping::query_mean`]
+//!   (the mean is all the metrics need); GPR+PRO's inference uses
+//!   [`Mapping::infer`], whose mean equals Eq. 6 up to rounding.
+//! - `solved` is applied to PRO's optimized mean trajectory (recorded as
+//!   [`EnvRecord::optimized`]); the learning curves use the
+//!   pre-optimization metrics ([`EnvRecord::gpr_pro`],
+//!   [`EnvRecord::gpr_only`]).
+//!
 //! # Determinism
 //! Every random draw comes from [`crate::rng::stream`]. The PRO runs are
 //! sequential (each depends on the dataset so far); the baseline and the

@@ -23,6 +23,21 @@
 //! 5. Learning curves: [`running_mean`] (window 50, trailing) of the
 //!    per-inference metrics.
 //!
+//! # Choices where SPEC §5 is silent
+//! - A PRO run that fails numerically (every reward weight 0 or not
+//!   finite, SPEC §2) makes its environment unsolved; the message is kept
+//!   in [`EnvRecord::pro_error`] and the loop goes on. Other errors (bad
+//!   settings, bad data) stop the loop.
+//! - PRO's per-iteration trace (`trace_mean`) is switched off in the loop;
+//!   it changes no result.
+//! - The GPR-only baseline's metrics come from [`Mapping::query_mean`]
+//!   (the mean is all the metrics need); GPR+PRO's inference uses
+//!   [`Mapping::infer`], whose mean equals Eq. 6 up to rounding.
+//! - `solved` is applied to PRO's optimized mean trajectory (recorded as
+//!   [`EnvRecord::optimized`]); the learning curves use the
+//!   pre-optimization metrics ([`EnvRecord::gpr_pro`],
+//!   [`EnvRecord::gpr_only`]).
+//!
 //! # Determinism
 //! Every random draw comes from [`crate::rng::stream`]. The PRO runs are
 //! sequential (each depends on the dataset so far); the baseline and the
@@ -43,6 +58,10 @@
 //! extended by the rows appended since ([`Mapping::update_inference`],
 //! `O(M)` per row), which makes it bit-identical to inferring on the
 //! current mapping.
+//!
+//! On the particle task (1000 environments, SPEC §8.3) the whole run takes
+//! about 10 s on the 2-core test machine, almost all of it in PRO; see
+//! [`crate::experiments::particle`] for the measured results.
 
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
@@ -54,6 +73,10 @@ use crate::rng::{stream, Rng};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
+
+/// `(envs, means, vars)`: a GP dataset (per-environment weight means and
+/// variances, `M x E`, `M x W`, `M x W`).
+pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// Environments per inference batch in [`run_loop`] (see its source).
 const INFER_BATCH: usize = 16;
@@ -310,11 +333,7 @@ impl Trajectories {
     }
 }
 
-fn check_init(
-    task: &dyn Task,
-    shape: &PrompShape,
-    init: &(Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>),
-) -> Result<()> {
+fn check_init(task: &dyn Task, shape: &PrompShape, init: &Dataset) -> Result<()> {
     let (envs, means, _) = init;
     if envs.is_empty() {
         return Err(Error::invalid(
@@ -353,7 +372,7 @@ fn check_init(
 /// both methods on the held-out set. See the [module documentation](self).
 pub fn run_loop(
     task: &dyn Task,
-    init: (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>),
+    init: Dataset,
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<LoopResult> {

@@ -2,6 +2,34 @@
 //! 30 environments x 3 simulated demonstrations, then the self-improvement
 //! loop (GPR+PRO) against the GPR-only baseline, evaluated on 200 held-out
 //! environments.
+//!
+//! # Measured (seed 0, release, 2-core Xeon VM shared with other jobs)
+//! `cargo run --release -p proguide --example particle_experiment`:
+//!
+//! | run | wall | solved / 1000 | GPR+PRO held-out success | collisions | GPR-only success |
+//! |---|---|---|---|---|---|
+//! | 1000 iterations, seeds 0 / 1 / 2 (load 1.3) | 10.4 / 11.0 / 10.1 s | 975 / 982 / 983 | 0.995 / 0.995 / 0.985 | 0.005 / 0.005 / 0.015 | 0.195 / 0.09 / 0.11 |
+//! | 200 iterations (`--quick`), seed 0 | 2.3 s | 187 / 200 | 0.985 | 0.015 | 0.195 |
+//! | 1000 iterations, `hole_center` variant, seed 0 | 7.1 s | 806 | 0.78 | 0.22 | 0.195 |
+//!
+//! About 97 % of the wall time is PRO (about 65 iterations per run on
+//! average, 85–88 % of the runs converge before 200 iterations); the GP
+//! work (batched inference beside PRO, adds) is well under a second.
+//!
+//! What limits the success rate: the wall next to the start. Of the
+//! unsolved training environments 25 / 25, 18 / 18 and 16 / 17 (seeds 0, 1,
+//! 2) have `x_c` between 2.0 and 2.34 (the wall's left face 0.5–0.84 from
+//! `s = (0.5, 5)`), and the 1–3 failing held-out environments per seed have
+//! `x_c` between 2.1 and 2.7. There the GP's inference is often already a success
+//! before optimization, but the `walls` objective (minus the minimum signed
+//! distance, unbounded: more clearance is always better) keeps pushing the
+//! start of the trajectory away from the wall, and PRO ends at 200
+//! iterations with a start error of 0.12–1.4, so the environment is not
+//! added. The region stays sparse in the dataset and a few held-out
+//! inferences there clip the wall (`examples/particle_diagnose.rs`). The
+//! `hole_center` variant (the paper's text, `via(c)`) only pulls the path
+//! through the hole's center; the straight parts on either side then often
+//! cut the 2-wide wall, hence its lower success.
 
 use crate::error::{Error, Result};
 use crate::promp::{environment_statistics, Demo, FitConfig};
@@ -67,7 +95,7 @@ pub struct ParticleOutput {
     pub summary: ParticleSummary,
     /// The loop's full result (records, mappings, held-out metrics).
     pub result: LoopResult,
-    /// The raw demonstrations (empty for a user dataset).
+    /// The raw demonstrations.
     pub demos: ParticleDemoSet,
     /// The task settings that ran.
     pub task: ParticleTask,
@@ -85,24 +113,29 @@ pub fn loop_config(seed: u64, iterations: usize) -> LoopConfig {
 
 /// Run the experiment with the default task (SPEC §8.3): demonstrations from
 /// `seed`, `iterations` self-improvement iterations (1000 by default, 200 for
-/// `--quick`).
+/// `--quick`), 200 held-out environments from seed 12345.
 pub fn run(
     seed: u64,
     iterations: usize,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
-    run_task(ParticleTask::default(), seed, iterations, observer)
+    run_config(
+        ParticleTask::default(),
+        &loop_config(seed, iterations),
+        observer,
+    )
 }
 
-/// [`run`] with explicit task settings (e.g. the `hole_center` variant).
-pub fn run_task(
+/// [`run`] with explicit task settings (e.g. the `hole_center` variant) and
+/// loop settings (`cfg.seed` also seeds the demonstrations).
+pub fn run_config(
     task: ParticleTask,
-    seed: u64,
-    iterations: usize,
+    cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
-    let (envs, means, vars, demos) = particle_initial_dataset(seed, &task.fit_config())?;
+    task.validate()?;
+    let (envs, means, vars, demos) = particle_initial_dataset(cfg.seed, &task.fit_config())?;
     let (mut clipped, mut total) = (0usize, 0usize);
     for (env, ds) in &demos {
         for d in ds {
@@ -111,9 +144,8 @@ pub fn run_task(
         }
     }
     let clip = clipped as f64 / total.max(1) as f64;
-    let cfg = loop_config(seed, iterations);
-    let result = run_loop(&task, (envs, means, vars), &cfg, observer)?;
-    let summary = summarize(&task, &cfg, &result, clip, t0.elapsed().as_secs_f64());
+    let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
+    let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
         summary,
         result,
@@ -124,39 +156,44 @@ pub fn run_task(
 
 /// Run the loop from a user's environment-tagged dataset (the JSON dataset
 /// of SPEC §6.1, already parsed): per environment `[xc, yc, xg, yg]` and its
-/// demonstrations. `demo_clip_fraction` is computed from the demonstrations.
+/// demonstrations (validated by [`dataset_statistics`]).
+/// `demo_clip_fraction` is computed from the demonstrations; `demos` of the
+/// output is converted from them.
 pub fn run_with_dataset(
     task: ParticleTask,
     set: &[(Vec<f64>, Vec<Demo>)],
-    seed: u64,
-    iterations: usize,
+    cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
+    task.validate()?;
     let (envs, means, vars) = dataset_statistics(set, &task.fit_config())?;
+    let mut demos: ParticleDemoSet = Vec::with_capacity(set.len());
     let (mut clipped, mut total) = (0usize, 0usize);
     for (env, ds) in set {
         let e = crate::tasks::particle::ParticleEnv::from_slice(env)?;
-        for d in ds {
-            let pts: Vec<[f64; 2]> = d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
+        let pts: Vec<Vec<[f64; 2]>> = ds
+            .iter()
+            .map(|d| d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+            .collect();
+        for p in &pts {
             total += 1;
-            clipped += (min_signed_distance_points(&e, &pts) < 0.0) as usize;
+            clipped += (min_signed_distance_points(&e, p) < 0.0) as usize;
         }
+        demos.push((e, pts));
     }
     let clip = clipped as f64 / total.max(1) as f64;
-    let cfg = loop_config(seed, iterations);
-    let result = run_loop(&task, (envs, means, vars), &cfg, observer)?;
-    let summary = summarize(&task, &cfg, &result, clip, t0.elapsed().as_secs_f64());
+    let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
+    let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
         summary,
         result,
-        demos: Vec::new(),
+        demos,
         task,
     })
 }
 
-/// `(envs, means, vars)`: the GP's initial dataset.
-pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+pub use crate::selfimprove::Dataset;
 
 /// Per-environment weight means and variances (paper §4) of a user's
 /// environment-tagged particle dataset, validated for the particle task:

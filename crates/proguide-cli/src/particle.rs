@@ -72,8 +72,7 @@ pub fn run_experiment(
             exp::run_with_dataset(
                 ParticleTask::default(),
                 &set.envs,
-                seed,
-                iterations,
+                &exp::loop_config(seed, iterations),
                 &mut progress,
             )
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
@@ -289,19 +288,25 @@ fn plot_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
     .into_iter()
     .enumerate()
     {
-        for i in 0..k {
-            let env = ParticleEnv::from_slice(&r.held_out_envs[i])?;
-            let p = infer(&shape, mapping, &r.held_out_envs[i])?;
+        for (i, (e, mi)) in r
+            .held_out_envs
+            .iter()
+            .zip(metrics.iter())
+            .take(k)
+            .enumerate()
+        {
+            let env = ParticleEnv::from_slice(e)?;
+            let p = infer(&shape, mapping, e)?;
             let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
             let samples = p.sample_trajectories(5, &mut rng)?;
-            let ok = out.task.solved(&metrics[i]);
+            let ok = out.task.solved(mi);
             let mut panel = world_panel(
                 &env,
                 &format!(
                     "{name}, held-out {}: {} (clearance {})",
                     i + 1,
                     if ok { "success" } else { "failure" },
-                    g(metrics[i].clearance)
+                    g(mi.clearance)
                 ),
             );
             figures::distribution_into(&mut panel, &p, &samples, color, "mean");

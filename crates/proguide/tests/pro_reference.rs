@@ -70,7 +70,7 @@ fn check_one_iteration(z_rel: f64) {
     let result = optimize(&cost, &init, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap();
 
     // Independent re-computation with the same stream and draw order:
-    // S_rel x dim normals for Algorithm 1, then dim normals per PRO sample.
+    // S_rel x dim normals for Algorithm 1, then S x dim normals for PRO's samples.
     let mut rng = proguide::rng::stream(42, "reference", 0);
     let mut z = vec![0.0; s_rel * dim];
     proguide::rng::fill_normal(&mut rng, &mut z);
@@ -104,10 +104,11 @@ fn check_one_iteration(z_rel: f64) {
         );
     }
     f.iter_mut().for_each(|v| *v /= fmax);
+    // PRO's samples: one block of S x dim normals, row by row.
+    let mut zs = vec![0.0; s * dim];
+    proguide::rng::fill_normal(&mut rng, &mut zs);
     let mut ws = Vec::new();
-    for _ in 0..s {
-        let mut zi = vec![0.0; dim];
-        proguide::rng::fill_normal(&mut rng, &mut zi);
+    for zi in zs.chunks(dim) {
         ws.push(
             (0..dim)
                 .map(|n| mean0[n] + (var0[n] * f[n]).sqrt() * zi[n])

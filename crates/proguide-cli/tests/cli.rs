@@ -378,3 +378,155 @@ fn reproduce_fig4_writes_summary_plots_and_report() {
         "report compares with the paper's timings"
     );
 }
+
+fn without_timing(mut v: serde_json::Value) -> serde_json::Value {
+    let o = v.as_object_mut().unwrap();
+    o.remove("seconds");
+    o.remove("timing");
+    v
+}
+
+#[test]
+fn train_is_deterministic_across_thread_counts_and_query_reads_the_model() {
+    let d = tmp("train");
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let dir = d.join(format!("t{threads}"));
+        ok(&run(bin()
+            .env("RAYON_NUM_THREADS", threads)
+            .args([
+                "train",
+                "--task",
+                "particle",
+                "--iterations",
+                "25",
+                "--seed",
+                "3",
+                "--quiet",
+                "--out-dir",
+            ])
+            .arg(&dir)));
+        outs.push(dir);
+    }
+    let model_a = std::fs::read(outs[0].join("model.json")).unwrap();
+    let model_b = std::fs::read(outs[1].join("model.json")).unwrap();
+    assert!(
+        model_a == model_b,
+        "model.json differs between 1 and 2 threads"
+    );
+    let sa = without_timing(json(&outs[0].join("summary.json")));
+    let sb = without_timing(json(&outs[1].join("summary.json")));
+    assert_eq!(sa, sb);
+    assert_eq!(sa["iterations"], 25);
+    let solved = sa["solved"].as_u64().unwrap();
+    assert_eq!(solved + sa["unsolved"].as_u64().unwrap(), 25);
+    for m in ["gpr_pro", "gpr_only"] {
+        for k in [
+            "success_rate",
+            "start_error",
+            "end_error",
+            "clearance_mean",
+            "clearance_min",
+            "collision_rate",
+        ] {
+            assert!(sa[m][k].is_number(), "summary.{m}.{k}");
+        }
+    }
+    let model = json(&outs[0].join("model.json"));
+    assert_eq!(model["format"], "proguide.mapping.v1");
+    assert_eq!(model["envs"].as_array().unwrap().len() as u64, 30 + solved);
+    for f in [
+        "learning_curves.png",
+        "learning_curves.csv",
+        "held_out.png",
+        "report.md",
+        "model.npz",
+    ] {
+        assert!(outs[0].join(f).exists(), "{f} missing");
+    }
+
+    // query: stdout and -o agree, and give a diagonal ProMP of the right size.
+    let model_path = outs[0].join("model.json");
+    let o = run(bin()
+        .arg("query")
+        .arg(&model_path)
+        .args(["--env", "5,5,8,5"]));
+    ok(&o);
+    let printed: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(printed["var"].as_array().unwrap().len(), 20);
+    assert_eq!(printed["steps"], 200);
+    let qp = d.join("q.json");
+    ok(&run(bin()
+        .arg("query")
+        .arg(&model_path)
+        .args(["--env", "5,5,8,5", "-o"])
+        .arg(&qp)));
+    assert_eq!(json(&qp), printed);
+    // The inferred mean equals the library's GP query on the loaded model.
+    let m = proguide::MappingModel::load(&model_path).unwrap();
+    let (mean, var) = m.mapping.query(&[5.0, 5.0, 8.0, 5.0]).unwrap();
+    let pm: Vec<f64> = printed["mean"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let pv: Vec<f64> = printed["var"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(pm, mean);
+    assert_eq!(pv, var);
+
+    // Bad queries and models.
+    fails_with(
+        &run(bin().arg("query").arg(&model_path).args(["--env", "5,5"])),
+        "--env",
+    );
+    fails_with(
+        &run(bin()
+            .arg("query")
+            .arg(&model_path)
+            .args(["--env", "5,5,nan,1"])),
+        "env",
+    );
+    let bad = d.join("bad_model.json");
+    let mut v = model.clone();
+    v["vars"][0] = serde_json::json!([1.0, 2.0]);
+    std::fs::write(&bad, serde_json::to_string(&v).unwrap()).unwrap();
+    fails_with(
+        &run(bin().arg("query").arg(&bad).args(["--env", "5,5,8,5"])),
+        "vars",
+    );
+    fails_with(
+        &run(bin()
+            .args(["train", "--task", "arm", "--iterations", "5", "--out-dir"])
+            .arg(d.join("arm"))),
+        "arm",
+    );
+    // A user dataset with a wrong environment length.
+    let ds = d.join("dataset.json");
+    std::fs::write(
+        &ds,
+        r#"{"dof_names": ["x", "y"], "environments": [{"env": [5, 5, 8], "demos": [[[0.5, 5], [5, 5], [8, 5]], [[0.5, 5.1], [5, 5.2], [8, 5]]]}]}"#,
+    )
+    .unwrap();
+    fails_with(
+        &run(bin()
+            .args([
+                "train",
+                "--task",
+                "particle",
+                "--iterations",
+                "5",
+                "--quiet",
+                "--demos",
+            ])
+            .arg(&ds)
+            .arg("--out-dir")
+            .arg(d.join("u"))),
+        "environments[0].env",
+    );
+}

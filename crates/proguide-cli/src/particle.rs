@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::{Mapping, MappingModel};
 use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
-use proguide::tasks::particle::{ParticleEnv, ParticleTask, START};
+use proguide::tasks::particle::{ParticleEnv, ParticleObjective, ParticleTask, START};
 use proguide::{Covariance, Gaussian, ProMp};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -59,6 +59,7 @@ impl LoopObserver for LoopProgress {
 /// Run the particle experiment (demonstrations from the simulated demonstrator,
 /// or a user's environment-tagged JSON dataset) with a progress bar.
 pub fn run_experiment(
+    task: ParticleTask,
     seed: u64,
     iterations: usize,
     demos: Option<&Path>,
@@ -66,11 +67,11 @@ pub fn run_experiment(
 ) -> Result<ParticleOutput> {
     let mut progress = LoopProgress::new(iterations, quiet);
     let out = match demos {
-        None => exp::run(seed, iterations, &mut progress)?,
+        None => exp::run_config(task, &exp::loop_config(seed, iterations), &mut progress)?,
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
             exp::run_with_dataset(
-                ParticleTask::default(),
+                task,
                 &set.envs,
                 &exp::loop_config(seed, iterations),
                 &mut progress,
@@ -451,9 +452,27 @@ pub struct TrainArgs {
     /// Output folder: model.json, model.npz, summary.json, learning curves, report.md.
     #[arg(long)]
     pub out_dir: PathBuf,
+    /// The particle task's second objective: `walls` (minus the minimum signed
+    /// distance, the authors' implementation; default) or `hole_center` (the
+    /// distance to the hole center, the paper's text).
+    #[arg(long, default_value = "walls")]
+    pub objective: String,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The particle task with the chosen second objective.
+fn particle_task(objective: &str) -> Result<ParticleTask> {
+    let objective = match objective {
+        "walls" => ParticleObjective::Walls,
+        "hole_center" | "hole-center" => ParticleObjective::HoleCenter,
+        other => bail!("--objective: unknown value {other:?}; use walls or hole_center"),
+    };
+    Ok(ParticleTask {
+        objective,
+        ..ParticleTask::default()
+    })
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
@@ -467,7 +486,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if a.iterations == 0 {
         bail!("--iterations: must be at least 1");
     }
-    let out = run_experiment(a.seed, a.iterations, a.demos.as_deref(), a.quiet)?;
+    let task = particle_task(&a.objective)?;
+    let out = run_experiment(task, a.seed, a.iterations, a.demos.as_deref(), a.quiet)?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
     eprintln!(
@@ -526,7 +546,7 @@ pub fn query(a: QueryArgs) -> Result<()> {
 pub fn reproduce(dir: &Path, seed: u64, quick: bool) -> Result<()> {
     let iterations = if quick { 200 } else { 1000 };
     eprintln!("particle: self-improvement loop, {iterations} environments, then 200 held-out ...");
-    let out = run_experiment(seed, iterations, None, false)?;
+    let out = run_experiment(ParticleTask::default(), seed, iterations, None, false)?;
     let title = format!(
         "Point particle, moving wall with a hole (paper §5.2, Figs. 7-8){}",
         if quick { " -- quick run" } else { "" }

@@ -136,14 +136,7 @@ pub fn run_config(
     let t0 = std::time::Instant::now();
     task.validate()?;
     let (envs, means, vars, demos) = particle_initial_dataset(cfg.seed, &task.fit_config())?;
-    let (mut clipped, mut total) = (0usize, 0usize);
-    for (env, ds) in &demos {
-        for d in ds {
-            total += 1;
-            clipped += (min_signed_distance_points(env, d) < 0.0) as usize;
-        }
-    }
-    let clip = clipped as f64 / total.max(1) as f64;
+    let clip = clip_fraction(&demos);
     let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
     let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
@@ -169,20 +162,15 @@ pub fn run_with_dataset(
     task.validate()?;
     let (envs, means, vars) = dataset_statistics(set, &task.fit_config())?;
     let mut demos: ParticleDemoSet = Vec::with_capacity(set.len());
-    let (mut clipped, mut total) = (0usize, 0usize);
     for (env, ds) in set {
         let e = crate::tasks::particle::ParticleEnv::from_slice(env)?;
         let pts: Vec<Vec<[f64; 2]>> = ds
             .iter()
             .map(|d| d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
             .collect();
-        for p in &pts {
-            total += 1;
-            clipped += (min_signed_distance_points(&e, p) < 0.0) as usize;
-        }
         demos.push((e, pts));
     }
-    let clip = clipped as f64 / total.max(1) as f64;
+    let clip = clip_fraction(&demos);
     let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
     let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
@@ -191,6 +179,18 @@ pub fn run_with_dataset(
         demos,
         task,
     })
+}
+
+/// Fraction of demonstrations whose minimum signed distance to the wall is negative.
+pub fn clip_fraction(demos: &ParticleDemoSet) -> f64 {
+    let (mut clipped, mut total) = (0usize, 0usize);
+    for (env, ds) in demos {
+        for d in ds {
+            total += 1;
+            clipped += (min_signed_distance_points(env, d) < 0.0) as usize;
+        }
+    }
+    clipped as f64 / total.max(1) as f64
 }
 
 pub use crate::selfimprove::Dataset;

@@ -191,22 +191,7 @@ impl FastPath {
     /// Exact posterior means (Eq. 6) and approximate variances (Eq. 7, see the
     /// type docs) of all weights at `env`. Sequential, `O(M E + M W + r E + r^2 W)`.
     pub fn query(&self, env: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
-        if env.len() != self.env_dim {
-            return Err(Error::invalid(
-                "env",
-                format!(
-                    "environment has {} values, the mapping expects {}",
-                    env.len(),
-                    self.env_dim
-                ),
-            ));
-        }
-        if let Some(j) = env.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(
-                "env",
-                format!("value {} at index {j} is not finite", env[j]),
-            ));
-        }
+        super::check_env(self.env_dim, env)?;
         let ks = kstar(self.alpha, &self.env_flat, self.env_dim, env);
         let mean = mean_from(&ks, &self.alpha_rows, &self.prior_mean);
         let mut phi = kstar(self.alpha, &self.pivots, self.env_dim, env);

@@ -518,23 +518,7 @@ impl Mapping {
     }
 
     fn check_env(&self, env: &[f64]) -> Result<()> {
-        if env.len() != self.env_dim {
-            return Err(Error::invalid(
-                "env",
-                format!(
-                    "environment has {} values, the mapping expects {}",
-                    env.len(),
-                    self.env_dim
-                ),
-            ));
-        }
-        if let Some(j) = env.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(
-                "env",
-                format!("value {} at index {j} is not finite", env[j]),
-            ));
-        }
-        Ok(())
+        check_env(self.env_dim, env)
     }
 
     /// Add one environment with its weight means and variances without
@@ -981,6 +965,26 @@ impl Mapping {
     pub fn fast_path(&self, tol: f64) -> Result<FastPath> {
         FastPath::build(self, tol)
     }
+}
+
+/// Check a query environment: `env_dim` values, all finite.
+pub(crate) fn check_env(env_dim: usize, env: &[f64]) -> Result<()> {
+    if env.len() != env_dim {
+        return Err(Error::invalid(
+            "env",
+            format!(
+                "environment has {} values, the mapping expects {env_dim}",
+                env.len()
+            ),
+        ));
+    }
+    if let Some(j) = env.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            "env",
+            format!("value {} at index {j} is not finite", env[j]),
+        ));
+    }
+    Ok(())
 }
 
 /// `k_*` for `env` against `M x E` row-major environments.

@@ -543,10 +543,10 @@ pub fn query(a: QueryArgs) -> Result<()> {
 }
 
 /// `reproduce particle`
-pub fn reproduce(dir: &Path, seed: u64, quick: bool) -> Result<()> {
+pub fn reproduce(dir: &Path, seed: u64, quick: bool, quiet: bool) -> Result<()> {
     let iterations = if quick { 200 } else { 1000 };
     eprintln!("particle: self-improvement loop, {iterations} environments, then 200 held-out ...");
-    let out = run_experiment(ParticleTask::default(), seed, iterations, None, false)?;
+    let out = run_experiment(ParticleTask::default(), seed, iterations, None, quiet)?;
     let title = format!(
         "Point particle, moving wall with a hole (paper §5.2, Figs. 7-8){}",
         if quick { " -- quick run" } else { "" }

@@ -37,6 +37,9 @@ pub struct ReproduceArgs {
     /// Random seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
@@ -49,7 +52,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         fig4::run(&a.out_dir.join("fig4"), a.seed)?;
     }
     if all || a.experiment == Experiment::Particle {
-        crate::particle::reproduce(&a.out_dir.join("particle"), a.seed, a.quick)?;
+        crate::particle::reproduce(&a.out_dir.join("particle"), a.seed, a.quick, a.quiet)?;
     }
     eprintln!(
         "done in {:.1} s; results in {}",

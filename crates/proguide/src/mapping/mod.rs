@@ -182,7 +182,7 @@ impl Inference {
 }
 
 /// The kernel `k(a, b) = exp(-alpha |a - b|^2)` (paper §4, Eq. 8 entries).
-#[inline]
+#[inline(always)]
 pub(crate) fn kernel(alpha: f64, a: &[f64], b: &[f64]) -> f64 {
     let mut d2 = 0.0;
     for (x, y) in a.iter().zip(b) {

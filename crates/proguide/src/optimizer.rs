@@ -274,6 +274,28 @@ pub fn weighted_update(
     }
 }
 
+/// The record of an objective that was sampled this iteration; also feeds the
+/// convergence window with the spread of its values.
+fn sampled_step(
+    name: &str,
+    values: &[f64],
+    relevance: Option<Vec<f64>>,
+    k: usize,
+    window: &mut Window,
+) -> ObjectiveStep {
+    let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    window.push(k, lo, hi);
+    ObjectiveStep {
+        name: name.to_string(),
+        skipped: None,
+        mean_sampled: values.iter().sum::<f64>() / values.len() as f64,
+        min_sampled: lo,
+        max_sampled: hi,
+        relevance,
+    }
+}
+
 /// Convergence window: for each objective, the (min, max) of its sampled values
 /// in the last `window` non-skipped iterations.
 struct Window {
@@ -436,17 +458,13 @@ pub fn optimize(
                 &mut var,
                 cfg.var_floor,
             );
-            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
-            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            window.push(k, lo, hi);
-            steps.push(ObjectiveStep {
-                name: names[k].clone(),
-                skipped: None,
-                mean_sampled: values.iter().sum::<f64>() / s as f64,
-                min_sampled: lo,
-                max_sampled: hi,
-                relevance: Some(f.clone()),
-            });
+            steps.push(sampled_step(
+                &names[k],
+                &values,
+                Some(f.clone()),
+                k,
+                &mut window,
+            ));
             last_relevance[k] = Some(f);
         }
         iterations = it + 1;
@@ -589,17 +607,7 @@ fn optimize_rwr_full(
                 c[i * dim + i] = c[i * dim + i].max(cfg.var_floor);
             }
             g = Gaussian::new(mean, Covariance::Full(c))?;
-            let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
-            let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            window.push(k, lo, hi);
-            steps.push(ObjectiveStep {
-                name: name.clone(),
-                skipped: None,
-                mean_sampled: values.iter().sum::<f64>() / s as f64,
-                min_sampled: lo,
-                max_sampled: hi,
-                relevance: None,
-            });
+            steps.push(sampled_step(name, &values, None, k, &mut window));
         }
         iterations = it + 1;
         let var = g.variances();

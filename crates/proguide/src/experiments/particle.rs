@@ -136,15 +136,7 @@ pub fn run_config(
     let t0 = std::time::Instant::now();
     task.validate()?;
     let (envs, means, vars, demos) = particle_initial_dataset(cfg.seed, &task.fit_config())?;
-    let clip = clip_fraction(&demos);
-    let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
-    let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
-    Ok(ParticleOutput {
-        summary,
-        result,
-        demos,
-        task,
-    })
+    finish(task, (envs, means, vars), demos, cfg, observer, t0)
 }
 
 /// Run the loop from a user's environment-tagged dataset (the JSON dataset
@@ -170,8 +162,20 @@ pub fn run_with_dataset(
             .collect();
         demos.push((e, pts));
     }
+    finish(task, (envs, means, vars), demos, cfg, observer, t0)
+}
+
+/// Run the loop from an initial dataset and summarize (shared by the entry points).
+fn finish(
+    task: ParticleTask,
+    init: Dataset,
+    demos: ParticleDemoSet,
+    cfg: &LoopConfig,
+    observer: &mut dyn LoopObserver,
+    t0: std::time::Instant,
+) -> Result<ParticleOutput> {
     let clip = clip_fraction(&demos);
-    let result = run_loop(&task, (envs, means, vars), cfg, observer)?;
+    let result = run_loop(&task, init, cfg, observer)?;
     let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
         summary,

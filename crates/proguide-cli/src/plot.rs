@@ -765,27 +765,6 @@ impl Default for Panel {
     }
 }
 
-/// Trailing running mean: element `i` is the mean of the finite values among
-/// `xs[i+1-window ..= i]` (fewer at the start: the first values average what
-/// is there). NaN if that window holds no finite value. `window = 0` acts as 1.
-pub fn running_mean(xs: &[f64], window: usize) -> Vec<f64> {
-    let w = window.max(1);
-    (0..xs.len())
-        .map(|i| {
-            let lo = (i + 1).saturating_sub(w);
-            let (sum, n) = xs[lo..=i]
-                .iter()
-                .filter(|v| v.is_finite())
-                .fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
-            if n == 0 {
-                f64::NAN
-            } else {
-                sum / n as f64
-            }
-        })
-        .collect()
-}
-
 /// Renders `panels` in a grid of `cols` columns (rows as needed), each panel
 /// `panel_px` = (width, height) pixels, under the figure title `title` (empty:
 /// none), to the PNG file `path`. The file is written atomically (a temporary
@@ -1912,7 +1891,7 @@ mod tests {
                     series.push(Series::line(
                         &format!("{label} (mean 50)"),
                         &it,
-                        &running_mean(ys, 50),
+                        &proguide::selfimprove::running_mean(ys, 50),
                         c,
                         3,
                     ));
@@ -1926,19 +1905,6 @@ mod tests {
                 }
             })
             .collect()
-    }
-
-    #[test]
-    fn running_mean_hand_computed() {
-        let xs = [1.0, 2.0, 3.0, 4.0, 5.0];
-        assert_eq!(running_mean(&xs, 3), vec![1.0, 1.5, 2.0, 3.0, 4.0]);
-        assert_eq!(running_mean(&xs, 1), xs.to_vec());
-        assert_eq!(running_mean(&xs, 0), xs.to_vec());
-        assert_eq!(running_mean(&xs, 10), vec![1.0, 1.5, 2.0, 2.5, 3.0]);
-        assert!(running_mean(&[], 5).is_empty());
-        let r = running_mean(&[f64::NAN, 2.0, 4.0], 2);
-        assert!(r[0].is_nan());
-        assert_eq!(&r[1..], &[2.0, 3.0]);
     }
 
     #[test]
@@ -2247,7 +2213,7 @@ mod tests {
             .map(|i| (-(i as f64) / 80.0).exp() + 0.2 * noise(i))
             .collect();
         let xs: Vec<f64> = (0..300).map(|i| i as f64).collect();
-        let mean = running_mean(&ys, 50);
+        let mean = proguide::selfimprove::running_mean(&ys, 50);
         let lo: Vec<f64> = mean.iter().map(|m| m - 0.15).collect();
         let hi: Vec<f64> = mean.iter().map(|m| m + 0.15).collect();
         let band_panel = Panel {

@@ -548,6 +548,7 @@ mod tests {
     fn running_mean_is_trailing() {
         let v = [1.0, 2.0, 3.0, 4.0, 5.0];
         assert_eq!(running_mean(&v, 2), vec![1.0, 1.5, 2.5, 3.5, 4.5]);
+        assert_eq!(running_mean(&v, 3), vec![1.0, 1.5, 2.0, 3.0, 4.0]);
         assert_eq!(running_mean(&v, 50), vec![1.0, 1.5, 2.0, 2.5, 3.0]);
         assert_eq!(running_mean(&v, 1), v.to_vec());
         assert!(running_mean(&[], 50).is_empty());

@@ -16,6 +16,14 @@ pub fn xy(traj: &[f64]) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
+/// Split 2-D points into x and y.
+pub fn points_xy(points: &[[f64; 2]]) -> (Vec<f64>, Vec<f64>) {
+    (
+        points.iter().map(|p| p[0]).collect(),
+        points.iter().map(|p| p[1]).collect(),
+    )
+}
+
 /// Fig. 3: scatter of samples before (gray) and after (color) for each line and variant.
 pub fn fig3_scatter(path: &Path, data: &[(&str, &str, Vec<f64>, Vec<f64>)]) -> Result<()> {
     let mut panels = Vec::new();
@@ -121,16 +129,7 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
     // A: demonstrations; B-D: optimized distributions.
     let mut panels = Vec::new();
     let mut a = unit_panel("A: five demonstrations");
-    let curves: Vec<(Vec<f64>, Vec<f64>)> = out
-        .demos
-        .iter()
-        .map(|d| {
-            (
-                d.iter().map(|p| p[0]).collect(),
-                d.iter().map(|p| p[1]).collect(),
-            )
-        })
-        .collect();
+    let curves: Vec<(Vec<f64>, Vec<f64>)> = out.demos.iter().map(|d| points_xy(d)).collect();
     a.series.push(Series::many(
         "demonstrations",
         &curves,

@@ -338,15 +338,7 @@ fn plot_demos(dir: &Path, out: &ParticleOutput) -> Result<()> {
             env,
             &format!("{} of {} demonstrations clip the wall", clipped, ds.len()),
         );
-        let curves: Vec<(Vec<f64>, Vec<f64>)> = ds
-            .iter()
-            .map(|d| {
-                (
-                    d.iter().map(|q| q[0]).collect(),
-                    d.iter().map(|q| q[1]).collect(),
-                )
-            })
-            .collect();
+        let curves: Vec<(Vec<f64>, Vec<f64>)> = ds.iter().map(|d| figures::points_xy(d)).collect();
         p.series.push(Series::many(
             "demonstrations",
             &curves,

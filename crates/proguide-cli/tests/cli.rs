@@ -10,10 +10,10 @@ fn bin() -> Command {
 
 fn lasa(shape: &str) -> PathBuf {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("../../../shared/data/lasa/{shape}.csv"));
+        .join(format!("../../data/lasa/{shape}.csv"));
     assert!(
         p.exists(),
-        "missing real data file {} (see ../shared/README.md)",
+        "missing real data file {} (vendored under data/lasa/; see data/README.md)",
         p.display()
     );
     p

@@ -995,11 +995,11 @@ fn task_checked_against_promp() {
 fn reads_lasa_angle() {
     let path = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/lasa/Angle.csv"
+        "/../../data/lasa/Angle.csv"
     ));
     assert!(
         path.exists(),
-        "LASA data missing: {} does not exist (expected the shared data folder beside the repository)",
+        "LASA data missing: {} does not exist (the repository vendors it under data/lasa/; see data/README.md)",
         path.display()
     );
     let set = read_demos(&path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));

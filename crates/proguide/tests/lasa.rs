@@ -1,5 +1,5 @@
 //! ProMPs on real human demonstrations: the LASA handwriting data set
-//! (`../shared/data/lasa/`, 7 demonstrations x 1000 samples x 2 DoFs per
+//! (`data/lasa/`, vendored in the repository, 7 demonstrations x 1000 samples x 2 DoFs per
 //! shape, coordinates in mm-ish units spanning about 50-100).
 //!
 //! Reconstruction error: for each demonstration, its own ridge weights
@@ -36,7 +36,7 @@ const STEPS: usize = 100;
 
 fn lasa(shape: &str) -> proguide::io::DemoSet {
     let path = PathBuf::from(format!(
-        "{}/../../../shared/data/lasa/{shape}.csv",
+        "{}/../../data/lasa/{shape}.csv",
         env!("CARGO_MANIFEST_DIR")
     ));
     assert!(

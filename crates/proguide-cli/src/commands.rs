@@ -295,7 +295,7 @@ struct Progress {
 
 impl Observer for Progress {
     fn on_iteration(&mut self, r: &proguide::optimizer::IterationRecord<'_>) {
-        if self.quiet || (r.iteration + 1) % self.every != 0 {
+        if self.quiet || !(r.iteration + 1).is_multiple_of(self.every) {
             return;
         }
         let parts: Vec<String> = r

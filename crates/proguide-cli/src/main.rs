@@ -4,7 +4,6 @@
 //! input; outputs are written atomically.
 
 mod commands;
-mod figures;
 mod output;
 mod particle;
 mod plot;

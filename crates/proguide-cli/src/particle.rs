@@ -1,14 +1,13 @@
 //! `train --task particle`, `query`, and `reproduce particle` (SPEC §5, §8.3).
 
-use crate::figures;
 use crate::output::{self, f, g};
-use crate::plot::{self, LegendPos, Marker, Panel, Rect, Rgb, Series, Style};
+use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::{Mapping, MappingModel};
 use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
-use proguide::tasks::particle::{ParticleEnv, ParticleObjective, ParticleTask, START};
+use proguide::tasks::particle::{ParticleObjective, ParticleTask};
 use proguide::{Covariance, Gaussian, ProMp};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -47,7 +46,7 @@ impl LoopObserver for LoopProgress {
     fn on_env(&mut self, rec: &EnvRecord, done: usize, _total: usize) {
         self.solved += rec.solved as usize;
         self.bar.set_position(done as u64);
-        if done % 10 == 0 || rec.solved {
+        if done.is_multiple_of(10) || rec.solved {
             self.bar.set_message(format!(
                 "{} solved, dataset {}",
                 self.solved, rec.dataset_size
@@ -102,8 +101,8 @@ pub fn write_outputs(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()
     model_of(out, &out.result.baseline)?.save(&dir.join("model_gpr_only.json"))?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
-    plot_held_out(dir, out)?;
-    plot_demos(dir, out)?;
+    plot::particle::held_out(&dir.join("held_out.png"), out)?;
+    plot::particle::demonstrations(&dir.join("demonstrations.png"), out)?;
     write_report(dir, out, title)
 }
 
@@ -150,55 +149,7 @@ fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
         row
     });
     output::write_csv(&dir.join("learning_curves.csv"), &header, rows)?;
-    let xs: Vec<f64> = (0..r.len()).map(|i| i as f64).collect();
-    let mut panels = Vec::new();
-    for (k, (title, y_label)) in [
-        ("start error |tau(0) - s|", "start error"),
-        ("end error |tau(T) - g|", "end error"),
-        ("clearance min_t sd(tau(t))", "clearance"),
-    ]
-    .iter()
-    .enumerate()
-    {
-        let mut p = Panel {
-            title: title.to_string(),
-            x_label: "inference (environment of the loop)".into(),
-            y_label: y_label.to_string(),
-            legend: Some(if k == 2 {
-                LegendPos::LowerRight
-            } else {
-                LegendPos::UpperRight
-            }),
-            ..Panel::default()
-        };
-        for (m, (label, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)]
-            .iter()
-            .enumerate()
-        {
-            let idx = m * 3 + k;
-            p.series
-                .push(Series::points("", &xs, &series[idx].1, *color, 1).with_alpha(0.25));
-            p.series.push(Series::line(
-                &format!("{label} (running mean, 50)"),
-                &xs,
-                &means[idx],
-                *color,
-                3,
-            ));
-        }
-        if k == 2 {
-            p.ref_lines
-                .push(plot::RefLine::horizontal(0.0, "collision below", Rgb::GRAY));
-        }
-        panels.push(p);
-    }
-    plot::render_png(
-        &dir.join("learning_curves.png"),
-        "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8)",
-        &panels,
-        3,
-        (560, 420),
-    )
+    plot::particle::learning_curves(&dir.join("learning_curves.png"), &series, &means)
 }
 
 fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
@@ -252,108 +203,6 @@ pub fn infer(model_shape: &proguide::PrompShape, mapping: &Mapping, env: &[f64])
         names,
         Gaussian::new(mean, Covariance::Diag(var))?,
     )?)
-}
-
-/// A particle-world panel: walls, hole, start, goal.
-pub fn world_panel(env: &ParticleEnv, title: &str) -> Panel {
-    let mut p = Panel {
-        title: title.into(),
-        x_label: "x".into(),
-        y_label: "y".into(),
-        x_range: Some((0.0, 10.0)),
-        y_range: Some((0.0, 10.0)),
-        equal_aspect: true,
-        legend: Some(LegendPos::LowerLeft),
-        ..Panel::default()
-    };
-    for b in env.wall_boxes() {
-        p.rects
-            .push(Rect::new(b[0], b[1], b[2], b[3], Rgb::DARK_GRAY));
-    }
-    p.markers
-        .push(Marker::cross(START[0], START[1], "start", Rgb::GREEN));
-    p.markers
-        .push(Marker::cross(env.xg, env.yg, "goal", Rgb::RED));
-    p
-}
-
-fn plot_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
-    let r = &out.result;
-    let shape = out.task.shape();
-    let k = r.held_out_envs.len().min(4);
-    let mut panels = Vec::new();
-    for (m, (name, mapping, metrics, color)) in [
-        ("GPR + PRO", &r.mapping, &r.held_out_gpr_pro, Rgb::BLUE),
-        ("GPR only", &r.baseline, &r.held_out_gpr_only, Rgb::ORANGE),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        for (i, (e, mi)) in r
-            .held_out_envs
-            .iter()
-            .zip(metrics.iter())
-            .take(k)
-            .enumerate()
-        {
-            let env = ParticleEnv::from_slice(e)?;
-            let p = infer(&shape, mapping, e)?;
-            let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
-            let samples = p.sample_trajectories(5, &mut rng)?;
-            let ok = out.task.solved(mi);
-            let mut panel = world_panel(
-                &env,
-                &format!(
-                    "{name}, held-out {}: {} (clearance {})",
-                    i + 1,
-                    if ok { "success" } else { "failure" },
-                    g(mi.clearance)
-                ),
-            );
-            figures::distribution_into(&mut panel, &p, &samples, color, "mean");
-            panels.push(panel);
-        }
-    }
-    plot::render_png(
-        &dir.join("held_out.png"),
-        "Inferred distributions on held-out environments (mean, ±2σ, 5 samples; like Fig. 7)",
-        &panels,
-        k.max(1),
-        (430, 430),
-    )
-}
-
-/// The first environments of the demonstration set with their demonstrations.
-fn plot_demos(dir: &Path, out: &ParticleOutput) -> Result<()> {
-    if out.demos.is_empty() {
-        return Ok(());
-    }
-    let mut panels = Vec::new();
-    for (env, ds) in out.demos.iter().take(8) {
-        let clipped = ds
-            .iter()
-            .filter(|d| proguide::tasks::particle::min_signed_distance_points(env, d) < 0.0)
-            .count();
-        let mut p = world_panel(
-            env,
-            &format!("{} of {} demonstrations clip the wall", clipped, ds.len()),
-        );
-        let curves: Vec<(Vec<f64>, Vec<f64>)> = ds.iter().map(|d| figures::points_xy(d)).collect();
-        p.series.push(Series::many(
-            "demonstrations",
-            &curves,
-            Rgb::BLUE,
-            Style::Line { width: 2 },
-        ));
-        panels.push(p);
-    }
-    plot::render_png(
-        &dir.join("demonstrations.png"),
-        "Simulated demonstrations (the first 8 of 30 environments)",
-        &panels,
-        4,
-        (400, 400),
-    )
 }
 
 fn method_row(name: &str, h: &proguide::selfimprove::HeldOut) -> String {

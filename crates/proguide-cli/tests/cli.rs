@@ -9,8 +9,7 @@ fn bin() -> Command {
 }
 
 fn lasa(shape: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("../../data/lasa/{shape}.csv"));
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../data/lasa/{shape}.csv"));
     assert!(
         p.exists(),
         "missing real data file {} (vendored under data/lasa/; see data/README.md)",

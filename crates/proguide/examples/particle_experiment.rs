@@ -27,7 +27,7 @@ fn main() {
     };
     let t0 = std::time::Instant::now();
     let mut progress = |rec: &EnvRecord, done: usize, total: usize| {
-        if done % 100 == 0 || done == total {
+        if done.is_multiple_of(100) || done == total {
             eprintln!(
                 "{done}/{total}  dataset {}  solved {}  pro iterations {}  jitter {:e}  {:.1} s",
                 rec.dataset_size,

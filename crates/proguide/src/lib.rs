@@ -52,6 +52,7 @@ pub mod demonstrator;
 pub mod error;
 pub mod experiments;
 pub mod gaussian;
+pub mod geometry;
 pub mod io;
 pub mod linalg;
 pub mod mapping;
@@ -60,8 +61,8 @@ pub mod optimizer;
 pub mod promp;
 pub mod relevance;
 pub mod rng;
-pub mod rwpo;
 pub mod selfimprove;
+pub mod task;
 pub mod tasks;
 
 pub use basis::Basis;

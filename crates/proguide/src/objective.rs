@@ -11,7 +11,7 @@
 
 use crate::basis::{phase, Basis};
 use crate::error::{check_finite, Error, Result};
-use crate::tasks::particle::ParticleEnv;
+use crate::geometry::{WallWithHole, HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
 use serde::{Deserialize, Serialize};
 
 /// The closed set of objective kinds (names are a contract, SPEC §2).
@@ -41,10 +41,11 @@ pub enum Kind {
         /// Phase `z*` in `[0, 1]`.
         phase: f64,
     },
-    /// `-min_t sd(tau(t))`: minus the minimum signed distance to the particle task's walls (§8.3).
+    /// `-min_t sd(tau(t))`: minus the minimum signed distance to a wall
+    /// with a hole (the particle task's obstacle, paper §5.2).
     Walls {
-        /// The environment (wall with a hole, goal).
-        env: ParticleEnv,
+        /// The wall.
+        wall: WallWithHole,
     },
     /// `max(-min_t |tau_dofs(t) - p|, -clip)` (paper §5.3 `o_2`).
     Clearance {
@@ -193,10 +194,10 @@ impl Kind {
                 }
                 best.sqrt()
             }
-            Kind::Walls { env } => {
+            Kind::Walls { wall } => {
                 let xs = v.plane(0, full);
                 let ys = v.plane(1, full);
-                -crate::tasks::particle::min_signed_distance(env, xs, ys)
+                -wall.min_signed_distance(xs, ys)
             }
             Kind::Clearance { point, clip, dofs } => {
                 let best = if dofs.len() == 2 {
@@ -747,6 +748,35 @@ pub struct ObjectiveSpec {
 }
 
 impl ObjectiveSpec {
+    /// The wall of a `walls` objective: `env = [x_c, y_c, x_g, y_g]` (the
+    /// particle task's environment; only the hole center is used), with the
+    /// particle task's half sizes [`WALL_HALF_WIDTH`] and
+    /// [`HOLE_HALF_HEIGHT`].
+    fn wall(&self, field: &str) -> Result<WallWithHole> {
+        let env = self.env.as_ref().ok_or_else(|| {
+            Error::invalid(
+                format!("{field}.env"),
+                "objective kind \"walls\" needs `env`",
+            )
+        })?;
+        if env.len() != 4 {
+            return Err(Error::invalid(
+                format!("{field}.env"),
+                format!(
+                    "the walls objective needs 4 values [xc, yc, xg, yg], got {}",
+                    env.len()
+                ),
+            ));
+        }
+        check_finite(&format!("{field}.env"), env)?;
+        Ok(WallWithHole {
+            xc: env[0],
+            yc: env[1],
+            half_width: WALL_HALF_WIDTH,
+            hole_half_height: HOLE_HALF_HEIGHT,
+        })
+    }
+
     /// Turn a spec into a kind; `field` names it in errors.
     pub fn to_kind(&self, field: &str) -> Result<Kind> {
         let need = |v: &Option<Vec<f64>>, what: &str| -> Result<Vec<f64>> {
@@ -771,8 +801,7 @@ impl ObjectiveSpec {
                 })?,
             },
             "walls" => Kind::Walls {
-                env: ParticleEnv::from_slice(&need(&self.env, "env")?)
-                    .map_err(|e| Error::invalid(format!("{field}.env"), e.to_string()))?,
+                wall: self.wall(field)?,
             },
             "clearance" => Kind::Clearance {
                 point: need(&self.point, "point")?,

@@ -66,10 +66,11 @@
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::mapping::{GpConfig, Mapping, PrompShape};
-use crate::objective::{Objective, TrajectoryCost};
-use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig, Stopped};
+use crate::objective::TrajectoryCost;
+use crate::optimizer::{optimize, Algo, NoObserver, Stopped};
 use crate::promp::trajectory_from_design;
-use crate::rng::{stream, Rng};
+use crate::rng::stream;
+pub use crate::task::{HeldOut, Metrics, Task};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
@@ -80,41 +81,6 @@ pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// Environments per inference batch in [`run_loop`] (see its source).
 const INFER_BATCH: usize = 16;
-
-/// A task the self-improvement loop can learn (SPEC §5, §8): it owns the
-/// environment distribution, the PRO objectives, the metrics and the success
-/// test.
-pub trait Task: Sync {
-    /// Short name (e.g. `"particle"`).
-    fn name(&self) -> &str;
-    /// Length `E` of an environment vector.
-    fn env_dim(&self) -> usize;
-    /// Draw one environment (the task's ranges, e.g. SPEC §8.3) from `rng`.
-    fn sample_env(&self, rng: &mut Rng) -> Vec<f64>;
-    /// The PRO objectives for environment `env`, in optimization order.
-    fn objectives(&self, env: &[f64]) -> Result<Vec<Objective>>;
-    /// Metrics of a mean trajectory (`T x D` row-major) in environment `env`
-    /// (SPEC §8.3's pre-optimization metrics).
-    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> Metrics;
-    /// The success test (SPEC §8.3 `solved`).
-    fn solved(&self, m: &Metrics) -> bool;
-    /// PRO settings (beta, samples, iterations, relevance).
-    fn optim_config(&self) -> OptimConfig;
-    /// Shape of the ProMPs (DoFs, basis, steps).
-    fn shape(&self) -> PrompShape;
-}
-
-/// Metrics of one trajectory (SPEC §8.3): start error `|tau(0) - s|`, end
-/// error `|tau(T-1) - g|`, clearance `min_t sd(tau(t))` (negative: collision).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Metrics {
-    /// Distance of the first position from the start.
-    pub start_error: f64,
-    /// Distance of the last position from the goal.
-    pub end_error: f64,
-    /// Minimum signed distance to the obstacles along the trajectory.
-    pub clearance: f64,
-}
 
 /// Settings of [`run_loop`] (SPEC §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -201,40 +167,6 @@ impl LoopObserver for NoLoopObserver {
 impl<F: FnMut(&EnvRecord, usize, usize)> LoopObserver for F {
     fn on_env(&mut self, rec: &EnvRecord, done: usize, total: usize) {
         self(rec, done, total)
-    }
-}
-
-/// Held-out results of one mapping (SPEC §5 step 4): the task's success test
-/// applied to the inferred mean trajectory, no optimization.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct HeldOut {
-    /// Fraction of held-out environments solved.
-    pub success_rate: f64,
-    /// Mean start error.
-    pub start_error: f64,
-    /// Mean end error.
-    pub end_error: f64,
-    /// Mean clearance.
-    pub clearance_mean: f64,
-    /// Minimum clearance.
-    pub clearance_min: f64,
-    /// Fraction with clearance < 0.
-    pub collision_rate: f64,
-}
-
-impl HeldOut {
-    /// Aggregate per-environment metrics with the success test `solved`.
-    pub fn from_metrics(ms: &[Metrics], solved: impl Fn(&Metrics) -> bool) -> HeldOut {
-        let n = ms.len() as f64;
-        let mean = |f: fn(&Metrics) -> f64| ms.iter().map(f).sum::<f64>() / n;
-        HeldOut {
-            success_rate: ms.iter().filter(|m| solved(m)).count() as f64 / n,
-            start_error: mean(|m| m.start_error),
-            end_error: mean(|m| m.end_error),
-            clearance_mean: mean(|m| m.clearance),
-            clearance_min: ms.iter().map(|m| m.clearance).fold(f64::INFINITY, f64::min),
-            collision_rate: ms.iter().filter(|m| m.clearance < 0.0).count() as f64 / n,
-        }
     }
 }
 

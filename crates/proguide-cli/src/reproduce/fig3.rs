@@ -1,6 +1,5 @@
 //! `reproduce fig3` (SPEC §8.2).
 
-use crate::figures;
 use crate::output::{self, f, g};
 use anyhow::Result;
 use proguide::experiments::fig3::{self as exp, Fig3Summary, Moments};
@@ -63,7 +62,7 @@ pub fn run(dir: &Path) -> Result<()> {
         &["line", "variant", "when", "w1", "w2"],
         rows,
     )?;
-    figures::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
+    crate::plot::fig3::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
     write_report(dir, &summary, seconds)?;
     eprintln!(
         "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {} ({:.2} s)",

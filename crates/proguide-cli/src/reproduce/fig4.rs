@@ -1,6 +1,5 @@
 //! `reproduce fig4` (SPEC §8.1).
 
-use crate::figures;
 use crate::output::{self, f, g, secs};
 use anyhow::Result;
 use proguide::experiments::fig4::{self as exp, Fig4Output, MethodSummary};
@@ -15,7 +14,7 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
     let out = exp::run(seed, 200)?;
     output::write_json(&dir.join("summary.json"), &out.summary)?;
     write_csvs(dir, &out, seed)?;
-    figures::fig4_plots(dir, &out, PLOT_SAMPLES, seed)?;
+    crate::plot::fig4::fig4_plots(dir, &out, PLOT_SAMPLES, seed)?;
     write_report(dir, &out)?;
     let s = &out.summary;
     eprintln!(

@@ -8,17 +8,14 @@
 
 use crate::demonstrator::Demonstrator;
 use crate::error::{check_finite, Error, Result};
+use crate::geometry::WallWithHole;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
 /// The fixed start position `s` of every particle trajectory.
 pub const START: [f64; 2] = [0.5, 5.0];
 
-/// Half-width of the wall in x (the wall is `x in [x_c - 1, x_c + 1]`).
-pub const WALL_HALF_WIDTH: f64 = 1.0;
-
-/// Half-height of the hole in y (the hole is `y in (y_c - 1, y_c + 1)`).
-pub const HOLE_HALF_HEIGHT: f64 = 1.0;
+pub use crate::geometry::{HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
 
 /// Size of the square world `[0, WORLD] x [0, WORLD]`.
 pub const WORLD: f64 = 10.0;
@@ -78,38 +75,24 @@ impl ParticleEnv {
         [self.xc, self.yc]
     }
 
-    /// Signed distance of `p` to the wall, as in the authors' implementation
-    /// (SPEC §8.3). Positive is free space, negative is inside the wall.
-    ///
-    /// With `x0 = xc - 1`, `x1 = xc + 1`, `ylo = yc - 1`, `yhi = yc + 1`:
-    /// - left of the wall (`x <= x0`): `x0 - x` if `y` is outside the hole's
-    ///   y-range, else the distance to the nearer hole corner `(x0, yc +- 1)`;
-    /// - right of the wall (`x >= x1`): symmetric, `x - x1` or the distance to
-    ///   the nearer corner `(x1, yc +- 1)`;
-    /// - inside the wall's x-range (`x0 < x < x1`): `yhi - y` above the hole,
-    ///   `y - ylo` below it (both negative: the wall boxes extend to infinity
-    ///   in y, so the way out always points at the hole), and
-    ///   `min(yhi - y, y - ylo)` inside the hole (positive).
-    ///
-    /// Equivalently, with `dx = max(x0 - x, x - x1)` and
-    /// `dy = min(y - ylo, yhi - y)`: `sd = sqrt(dx^2 + max(dy, 0)^2)` if
-    /// `dx >= 0`, else `sd = dy`.
-    ///
-    /// The function is continuous everywhere except across the wall's vertical
-    /// faces outside the hole: at `x = x0` (outside the hole) it is 0, just
-    /// inside it jumps to `-(y - yhi)` or `-(ylo - y)`. That is the authors'
-    /// definition and is kept.
+    /// The wall with its hole ([`WallWithHole`], half sizes
+    /// [`WALL_HALF_WIDTH`] and [`HOLE_HALF_HEIGHT`]).
+    #[inline]
+    pub fn wall(&self) -> WallWithHole {
+        WallWithHole {
+            xc: self.xc,
+            yc: self.yc,
+            half_width: WALL_HALF_WIDTH,
+            hole_half_height: HOLE_HALF_HEIGHT,
+        }
+    }
+
+    /// Signed distance of `p` to the wall ([`WallWithHole::signed_distance`],
+    /// the authors' definition). Positive is free space, negative is inside
+    /// the wall.
     #[inline]
     pub fn signed_distance(&self, p: [f64; 2]) -> f64 {
-        let (x, y) = (p[0], p[1]);
-        let dx = (self.xc - WALL_HALF_WIDTH - x).max(x - (self.xc + WALL_HALF_WIDTH));
-        let dy = (y - (self.yc - HOLE_HALF_HEIGHT)).min(self.yc + HOLE_HALF_HEIGHT - y);
-        if dx >= 0.0 {
-            let dyp = dy.max(0.0);
-            (dx * dx + dyp * dyp).sqrt()
-        } else {
-            dy
-        }
+        self.wall().signed_distance(p)
     }
 
     /// Draw an environment uniformly from the ranges of SPEC §8.3:
@@ -128,144 +111,25 @@ impl ParticleEnv {
     /// `[0, 10]^2`, for plotting: `[lower box, upper box]`. A box may be
     /// degenerate (zero height) when the hole touches the world's border.
     pub fn wall_boxes(&self) -> [[f64; 4]; 2] {
-        let x0 = (self.xc - WALL_HALF_WIDTH).clamp(0.0, WORLD);
-        let x1 = (self.xc + WALL_HALF_WIDTH).clamp(0.0, WORLD);
-        let ylo = (self.yc - HOLE_HALF_HEIGHT).clamp(0.0, WORLD);
-        let yhi = (self.yc + HOLE_HALF_HEIGHT).clamp(0.0, WORLD);
-        [[x0, 0.0, x1, ylo], [x0, yhi, x1, WORLD]]
+        self.wall().boxes_within(0.0, WORLD)
     }
 }
 
-/// `a < b ? a : b` without `f64::min`'s NaN handling, so loops vectorize.
-#[inline(always)]
-fn fast_min(a: f64, b: f64) -> f64 {
-    if a < b {
-        a
-    } else {
-        b
-    }
-}
-
-/// `a > b ? a : b`, see [`fast_min`].
-#[inline(always)]
-fn fast_max(a: f64, b: f64) -> f64 {
-    if a > b {
-        a
-    } else {
-        b
-    }
-}
-
-/// Minimum over `t` of [`ParticleEnv::signed_distance`] along a trajectory
-/// given as separate x and y slices (`min_t sd(tau(t))`, the clearance of
-/// SPEC §8.3).
-///
-/// Allocation-free and branch-free in the loop. Each point gets the
-/// monotone key `sd * |sd|` (`dx^2 + max(dy, 0)^2` outside the wall's
-/// x-range, `dy |dy|` inside it), so the loop needs no `sqrt`. The keys are
-/// minimized eight lanes at a time and converted back with one `sqrt` at the
-/// end. Returns `f64::INFINITY` for an empty trajectory and NaN if any
-/// coordinate is NaN or infinite.
+/// Minimum over `t` of the signed distance to the wall along a trajectory
+/// given as separate x and y slices (the clearance `min_t sd(tau(t))`); see
+/// [`WallWithHole::min_signed_distance`].
 ///
 /// # Panics
 /// If `xs` and `ys` have different lengths.
 #[track_caller]
 pub fn min_signed_distance(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
-    assert_eq!(
-        xs.len(),
-        ys.len(),
-        "min_signed_distance: xs and ys must have the same length"
-    );
-    // The same code compiled for wider vectors, chosen at run time. Only
-    // min/max, +, - and * appear (no fused multiply-add), so every path
-    // gives bit-identical results.
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
-            return unsafe { min_sd_avx512(env, xs, ys) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { min_sd_avx2(env, xs, ys) };
-        }
-    }
-    min_sd_body(env, xs, ys)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn min_sd_avx512(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
-    min_sd_body(env, xs, ys)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn min_sd_avx2(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
-    min_sd_body(env, xs, ys)
-}
-
-/// The body of [`min_signed_distance`] (inlined into each feature-specific copy).
-#[inline(always)]
-fn min_sd_body(env: &ParticleEnv, xs: &[f64], ys: &[f64]) -> f64 {
-    const L: usize = 8;
-    let x0 = env.xc - WALL_HALF_WIDTH;
-    let x1 = env.xc + WALL_HALF_WIDTH;
-    let ylo = env.yc - HOLE_HALF_HEIGHT;
-    let yhi = env.yc + HOLE_HALF_HEIGHT;
-    #[inline(always)]
-    fn key(x: f64, y: f64, x0: f64, x1: f64, ylo: f64, yhi: f64) -> f64 {
-        let dx = fast_max(x0 - x, x - x1);
-        let dy = fast_min(y - ylo, yhi - y);
-        let dyp = fast_max(dy, 0.0);
-        let out = dx * dx + dyp * dyp;
-        let inside = dy * dy.abs();
-        if dx >= 0.0 {
-            out
-        } else {
-            inside
-        }
-    }
-    let mut acc = [f64::INFINITY; L];
-    // 0 * v is 0 for finite v and NaN for NaN or infinite v: the guard sum
-    // makes the result NaN for bad input (the minimum alone would skip NaN).
-    let mut guard = [0.0f64; L];
-    let xc = xs.chunks_exact(L);
-    let yc = ys.chunks_exact(L);
-    let (xr, yr) = (xc.remainder(), yc.remainder());
-    for (cx, cy) in xc.zip(yc) {
-        for k in 0..L {
-            acc[k] = fast_min(key(cx[k], cy[k], x0, x1, ylo, yhi), acc[k]);
-            guard[k] += 0.0 * cx[k] + 0.0 * cy[k];
-        }
-    }
-    for (k, (&x, &y)) in xr.iter().zip(yr).enumerate() {
-        acc[k] = fast_min(key(x, y, x0, x1, ylo, yhi), acc[k]);
-        guard[k] += 0.0 * x + 0.0 * y;
-    }
-    let m = acc.iter().fold(f64::INFINITY, |m, &k| fast_min(k, m)) + guard.iter().sum::<f64>();
-    if m.is_nan() {
-        f64::NAN
-    } else if m >= 0.0 {
-        m.sqrt()
-    } else {
-        -(-m).sqrt()
-    }
+    env.wall().min_signed_distance(xs, ys)
 }
 
 /// [`min_signed_distance`] for a trajectory given as points (e.g. a
 /// demonstration from [`particle_demonstrations`]). Not meant for hot loops.
 pub fn min_signed_distance_points(env: &ParticleEnv, points: &[[f64; 2]]) -> f64 {
-    points
-        .iter()
-        .map(|&p| env.signed_distance(p))
-        .fold(f64::INFINITY, |m, v| {
-            if v.is_nan() || m.is_nan() {
-                f64::NAN
-            } else {
-                m.min(v)
-            }
-        })
+    env.wall().min_signed_distance_points(points)
 }
 
 /// Probability that a simulated demonstration includes the waypoint at the
@@ -338,7 +202,7 @@ impl ParticleObjective {
 }
 
 /// The particle task of SPEC §8.3 for the self-improvement loop
-/// ([`crate::selfimprove::Task`]): objectives `start(s)`, `walls(e)` (or
+/// ([`crate::task::Task`]): objectives `start(s)`, `walls(e)` (or
 /// `via(c)`), `end(g)`; metrics start error, end error and clearance; solved
 /// when both errors are at most [`ParticleTask::tolerance`] and the clearance
 /// is at least [`ParticleTask::min_clearance`].
@@ -401,7 +265,7 @@ impl ParticleTask {
             ));
         }
         crate::basis::Basis::new(self.basis, None)?;
-        use crate::selfimprove::Task;
+        use crate::task::Task;
         self.optim_config().validate()?;
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
             return Err(Error::invalid(
@@ -429,11 +293,7 @@ impl ParticleTask {
     }
 
     /// Metrics of a trajectory given as points (e.g. a raw demonstration).
-    pub fn metrics_points(
-        &self,
-        env: &ParticleEnv,
-        points: &[[f64; 2]],
-    ) -> crate::selfimprove::Metrics {
+    pub fn metrics_points(&self, env: &ParticleEnv, points: &[[f64; 2]]) -> crate::task::Metrics {
         let flat: Vec<f64> = points.iter().flatten().copied().collect();
         particle_metrics(env, &flat)
     }
@@ -441,10 +301,10 @@ impl ParticleTask {
 
 /// Start error, end error and clearance of a trajectory (`T x 2` row-major)
 /// in `env` (SPEC §8.3). An empty trajectory gives NaN errors.
-pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::selfimprove::Metrics {
+pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::task::Metrics {
     let t = traj.len() / 2;
     if t == 0 {
-        return crate::selfimprove::Metrics {
+        return crate::task::Metrics {
             start_error: f64::NAN,
             end_error: f64::NAN,
             clearance: f64::NAN,
@@ -453,14 +313,14 @@ pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::selfimprove::
     let g = env.goal();
     let xs: Vec<f64> = traj.chunks_exact(2).map(|p| p[0]).collect();
     let ys: Vec<f64> = traj.chunks_exact(2).map(|p| p[1]).collect();
-    crate::selfimprove::Metrics {
+    crate::task::Metrics {
         start_error: (xs[0] - START[0]).hypot(ys[0] - START[1]),
         end_error: (xs[t - 1] - g[0]).hypot(ys[t - 1] - g[1]),
         clearance: min_signed_distance(env, &xs, &ys),
     }
 }
 
-impl crate::selfimprove::Task for ParticleTask {
+impl crate::task::Task for ParticleTask {
     fn name(&self) -> &str {
         "particle"
     }
@@ -477,7 +337,7 @@ impl crate::selfimprove::Task for ParticleTask {
         use crate::objective::{Kind, Objective};
         let e = ParticleEnv::from_slice(env)?;
         let o2 = match self.objective {
-            ParticleObjective::Walls => Kind::Walls { env: e },
+            ParticleObjective::Walls => Kind::Walls { wall: e.wall() },
             ParticleObjective::HoleCenter => Kind::Via {
                 point: e.hole_center().to_vec(),
                 dofs: None,
@@ -494,10 +354,10 @@ impl crate::selfimprove::Task for ParticleTask {
         ])
     }
 
-    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> crate::selfimprove::Metrics {
+    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> crate::task::Metrics {
         match ParticleEnv::from_slice(env) {
             Ok(e) => particle_metrics(&e, mean_traj),
-            Err(_) => crate::selfimprove::Metrics {
+            Err(_) => crate::task::Metrics {
                 start_error: f64::NAN,
                 end_error: f64::NAN,
                 clearance: f64::NAN,
@@ -505,7 +365,7 @@ impl crate::selfimprove::Task for ParticleTask {
         }
     }
 
-    fn solved(&self, m: &crate::selfimprove::Metrics) -> bool {
+    fn solved(&self, m: &crate::task::Metrics) -> bool {
         m.start_error <= self.tolerance
             && m.end_error <= self.tolerance
             && m.clearance >= self.min_clearance

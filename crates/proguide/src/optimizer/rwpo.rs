@@ -16,14 +16,15 @@
 //!   exponential weighting does) so `beta` is unit-free; Eq. 4 with the old mean
 //!   updates the theta distribution, variances floored at `1e-8`.
 //! - The relevance is `r` at the final mean of theta, learned once; the outer
-//!   loop is then the PRO loop with that fixed relevance ([`crate::optimizer`]).
+//!   loop is then the PRO loop with that fixed relevance ([`crate::optimizer::optimize`]).
+//!
+//! This module is an update rule beside the loop: it does not import it.
 //!
 //! Each theta sample draws from its own random stream, so the result does not
 //! depend on the number of threads.
 
 use crate::error::Result;
 use crate::objective::CostModel;
-use crate::optimizer::OptimConfig;
 use crate::rng::Rng;
 use rand::RngExt;
 use rayon::prelude::*;
@@ -81,7 +82,6 @@ pub fn learn_relevance(
     model: &dyn CostModel,
     mean: &[f64],
     var: &[f64],
-    _cfg: &OptimConfig,
     rng: &mut Rng,
 ) -> Result<Vec<Vec<f64>>> {
     learn_relevance_with(model, mean, var, &RwpoConfig::default(), rng)

@@ -1,69 +1,10 @@
-//! The figures of `reproduce`: data in, [`crate::plot`] panels out.
+//! Fig. 4: the trajectory through a window (demonstrations, optimized distributions, relevance, convergence).
 
-use crate::plot::{
-    Band, BarGroup, Bars, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style,
-};
+use super::trajectories::{distribution_into, points_xy};
+use super::{BarGroup, Bars, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
 use anyhow::Result;
 use proguide::experiments::fig4::Fig4Output;
-use proguide::ProMp;
 use std::path::Path;
-
-/// Split a row-major `T x 2` trajectory into x and y.
-pub fn xy(traj: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    (
-        traj.iter().step_by(2).copied().collect(),
-        traj.iter().skip(1).step_by(2).copied().collect(),
-    )
-}
-
-/// Split 2-D points into x and y.
-pub fn points_xy(points: &[[f64; 2]]) -> (Vec<f64>, Vec<f64>) {
-    (
-        points.iter().map(|p| p[0]).collect(),
-        points.iter().map(|p| p[1]).collect(),
-    )
-}
-
-/// Fig. 3: scatter of samples before (gray) and after (color) for each line and variant.
-pub fn fig3_scatter(path: &Path, data: &[(&str, &str, Vec<f64>, Vec<f64>)]) -> Result<()> {
-    let mut panels = Vec::new();
-    for (line, variant, before, after) in data {
-        let (bx, by) = xy(before);
-        let (ax, ay) = xy(after);
-        let mut p = Panel {
-            title: format!("{line} line: {variant}"),
-            x_label: "w1".into(),
-            y_label: "w2".into(),
-            x_range: Some((-3.5, 3.5)),
-            y_range: Some((-3.5, 3.5)),
-            equal_aspect: true,
-            legend: Some(LegendPos::LowerLeft),
-            ..Panel::default()
-        };
-        p.series
-            .push(Series::points("before", &bx, &by, Rgb::GRAY, 2).with_alpha(0.5));
-        p.series
-            .push(Series::points("after 50 iterations", &ax, &ay, Rgb::RED, 3).with_alpha(0.8));
-        // The solution set: w1 = 2, or w1 + w2 = 2.
-        if *line == "vertical" {
-            p.ref_lines.push(RefLine::vertical(2.0, "o = 0", Rgb::BLUE));
-        } else {
-            // Endpoints inside the plotted square (w1 + w2 = 2).
-            let xs = [-1.5, 3.5];
-            let ys = [3.5, -1.5];
-            p.series
-                .push(Series::dashed("o = 0", &xs, &ys, Rgb::BLUE, 2));
-        }
-        panels.push(p);
-    }
-    crate::plot::render_png(
-        path,
-        "Fig. 3: samples before and after optimization (seed 0)",
-        &panels,
-        3,
-        (520, 460),
-    )
-}
 
 /// The Fig. 4 wall (two boxes leaving the window open).
 fn fig4_walls(p: &mut Panel) {
@@ -104,24 +45,6 @@ fn unit_panel(title: &str) -> Panel {
     };
     fig4_walls(&mut p);
     p
-}
-
-/// Samples, mean and a ±2σ tube of a 2-D ProMP in a panel.
-pub fn distribution_into(
-    p: &mut Panel,
-    promp: &ProMp,
-    samples: &[Vec<f64>],
-    color: Rgb,
-    label: &str,
-) {
-    let curves: Vec<(Vec<f64>, Vec<f64>)> = samples.iter().map(|s| xy(s)).collect();
-    let (mx, my) = xy(&promp.mean_trajectory());
-    let (sx, sy) = xy(&promp.std_trajectory());
-    p.bands
-        .push(Band::tube("±2σ", &mx, &my, &sx, &sy, 2.0, color));
-    p.series
-        .push(Series::many("samples", &curves, color, Style::Line { width: 1 }).with_alpha(0.35));
-    p.series.push(Series::line(label, &mx, &my, Rgb::BLACK, 3));
 }
 
 /// All Fig. 4 plots: trajectories, relevance, convergence.

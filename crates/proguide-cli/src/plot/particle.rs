@@ -1,0 +1,170 @@
+//! The particle task's figures (like the paper's Figs. 7 and 8): the world
+//! with its wall, held-out inferences, demonstrations, learning curves.
+
+use super::trajectories::{distribution_into, points_xy};
+use super::{LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
+use crate::output::g;
+use anyhow::Result;
+use proguide::experiments::particle::ParticleOutput;
+use proguide::selfimprove::Task;
+use proguide::tasks::particle::{ParticleEnv, START};
+use std::path::Path;
+
+/// A particle-world panel: walls, hole, start, goal.
+pub fn world_panel(env: &ParticleEnv, title: &str) -> Panel {
+    let mut p = Panel {
+        title: title.into(),
+        x_label: "x".into(),
+        y_label: "y".into(),
+        x_range: Some((0.0, 10.0)),
+        y_range: Some((0.0, 10.0)),
+        equal_aspect: true,
+        legend: Some(LegendPos::LowerLeft),
+        ..Panel::default()
+    };
+    for b in env.wall_boxes() {
+        p.rects
+            .push(Rect::new(b[0], b[1], b[2], b[3], Rgb::DARK_GRAY));
+    }
+    p.markers
+        .push(Marker::cross(START[0], START[1], "start", Rgb::GREEN));
+    p.markers
+        .push(Marker::cross(env.xg, env.yg, "goal", Rgb::RED));
+    p
+}
+
+/// Fig. 8-like learning curves: per inference, the pre-optimization metrics
+/// of both methods (`series`: GPR+PRO start/end/clearance, then GPR-only) with
+/// their running means.
+pub fn learning_curves(path: &Path, series: &[(&str, Vec<f64>)], means: &[Vec<f64>]) -> Result<()> {
+    let n = series.first().map_or(0, |s| s.1.len());
+    let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
+    let mut panels = Vec::new();
+    for (k, (title, y_label)) in [
+        ("start error |tau(0) - s|", "start error"),
+        ("end error |tau(T) - g|", "end error"),
+        ("clearance min_t sd(tau(t))", "clearance"),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let mut p = Panel {
+            title: title.to_string(),
+            x_label: "inference (environment of the loop)".into(),
+            y_label: y_label.to_string(),
+            legend: Some(if k == 2 {
+                LegendPos::LowerRight
+            } else {
+                LegendPos::UpperRight
+            }),
+            ..Panel::default()
+        };
+        for (m, (label, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)]
+            .iter()
+            .enumerate()
+        {
+            let idx = m * 3 + k;
+            p.series
+                .push(Series::points("", &xs, &series[idx].1, *color, 1).with_alpha(0.25));
+            p.series.push(Series::line(
+                &format!("{label} (running mean, 50)"),
+                &xs,
+                &means[idx],
+                *color,
+                3,
+            ));
+        }
+        if k == 2 {
+            p.ref_lines
+                .push(RefLine::horizontal(0.0, "collision below", Rgb::GRAY));
+        }
+        panels.push(p);
+    }
+    super::render_png(
+        path,
+        "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8)",
+        &panels,
+        3,
+        (560, 420),
+    )
+}
+
+/// Inferred distributions of both mappings on the first held-out environments (like Fig. 7).
+pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
+    let r = &out.result;
+    let shape = out.task.shape();
+    let k = r.held_out_envs.len().min(4);
+    let mut panels = Vec::new();
+    for (m, (name, mapping, metrics, color)) in [
+        ("GPR + PRO", &r.mapping, &r.held_out_gpr_pro, Rgb::BLUE),
+        ("GPR only", &r.baseline, &r.held_out_gpr_only, Rgb::ORANGE),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        for (i, (e, mi)) in r
+            .held_out_envs
+            .iter()
+            .zip(metrics.iter())
+            .take(k)
+            .enumerate()
+        {
+            let env = ParticleEnv::from_slice(e)?;
+            let p = crate::particle::infer(&shape, mapping, e)?;
+            let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
+            let samples = p.sample_trajectories(5, &mut rng)?;
+            let ok = out.task.solved(mi);
+            let mut panel = world_panel(
+                &env,
+                &format!(
+                    "{name}, held-out {}: {} (clearance {})",
+                    i + 1,
+                    if ok { "success" } else { "failure" },
+                    g(mi.clearance)
+                ),
+            );
+            distribution_into(&mut panel, &p, &samples, color, "mean");
+            panels.push(panel);
+        }
+    }
+    super::render_png(
+        path,
+        "Inferred distributions on held-out environments (mean, ±2σ, 5 samples; like Fig. 7)",
+        &panels,
+        k.max(1),
+        (430, 430),
+    )
+}
+
+/// The first environments of the demonstration set with their demonstrations.
+pub fn demonstrations(path: &Path, out: &ParticleOutput) -> Result<()> {
+    if out.demos.is_empty() {
+        return Ok(());
+    }
+    let mut panels = Vec::new();
+    for (env, ds) in out.demos.iter().take(8) {
+        let clipped = ds
+            .iter()
+            .filter(|d| proguide::tasks::particle::min_signed_distance_points(env, d) < 0.0)
+            .count();
+        let mut p = world_panel(
+            env,
+            &format!("{} of {} demonstrations clip the wall", clipped, ds.len()),
+        );
+        let curves: Vec<(Vec<f64>, Vec<f64>)> = ds.iter().map(|d| points_xy(d)).collect();
+        p.series.push(Series::many(
+            "demonstrations",
+            &curves,
+            Rgb::BLUE,
+            Style::Line { width: 2 },
+        ));
+        panels.push(p);
+    }
+    super::render_png(
+        path,
+        "Simulated demonstrations (the first 8 of 30 environments)",
+        &panels,
+        4,
+        (400, 400),
+    )
+}

@@ -1,0 +1,82 @@
+//! The interface between a task and the self-improvement loop: the
+//! [`Task`] trait, the [`Metrics`] of a trajectory and their held-out
+//! aggregate ([`HeldOut`]).
+//!
+//! Tasks (`crate::tasks`) implement [`Task`]; the loop
+//! (`crate::selfimprove`) uses it. This module imports neither.
+
+use crate::error::Result;
+use crate::mapping::PrompShape;
+use crate::objective::Objective;
+use crate::optimizer::OptimConfig;
+use crate::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// A task the self-improvement loop can learn (SPEC §5, §8): it owns the
+/// environment distribution, the PRO objectives, the metrics and the success
+/// test.
+pub trait Task: Sync {
+    /// Short name (e.g. `"particle"`).
+    fn name(&self) -> &str;
+    /// Length `E` of an environment vector.
+    fn env_dim(&self) -> usize;
+    /// Draw one environment (the task's ranges, e.g. SPEC §8.3) from `rng`.
+    fn sample_env(&self, rng: &mut Rng) -> Vec<f64>;
+    /// The PRO objectives for environment `env`, in optimization order.
+    fn objectives(&self, env: &[f64]) -> Result<Vec<Objective>>;
+    /// Metrics of a mean trajectory (`T x D` row-major) in environment `env`
+    /// (SPEC §8.3's pre-optimization metrics).
+    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> Metrics;
+    /// The success test (SPEC §8.3 `solved`).
+    fn solved(&self, m: &Metrics) -> bool;
+    /// PRO settings (beta, samples, iterations, relevance).
+    fn optim_config(&self) -> OptimConfig;
+    /// Shape of the ProMPs (DoFs, basis, steps).
+    fn shape(&self) -> PrompShape;
+}
+
+/// Metrics of one trajectory (SPEC §8.3): start error `|tau(0) - s|`, end
+/// error `|tau(T-1) - g|`, clearance `min_t sd(tau(t))` (negative: collision).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Distance of the first position from the start.
+    pub start_error: f64,
+    /// Distance of the last position from the goal.
+    pub end_error: f64,
+    /// Minimum signed distance to the obstacles along the trajectory.
+    pub clearance: f64,
+}
+
+/// Held-out results of one mapping (SPEC §5 step 4): the task's success test
+/// applied to the inferred mean trajectory, no optimization.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct HeldOut {
+    /// Fraction of held-out environments solved.
+    pub success_rate: f64,
+    /// Mean start error.
+    pub start_error: f64,
+    /// Mean end error.
+    pub end_error: f64,
+    /// Mean clearance.
+    pub clearance_mean: f64,
+    /// Minimum clearance.
+    pub clearance_min: f64,
+    /// Fraction with clearance < 0.
+    pub collision_rate: f64,
+}
+
+impl HeldOut {
+    /// Aggregate per-environment metrics with the success test `solved`.
+    pub fn from_metrics(ms: &[Metrics], solved: impl Fn(&Metrics) -> bool) -> HeldOut {
+        let n = ms.len() as f64;
+        let mean = |f: fn(&Metrics) -> f64| ms.iter().map(f).sum::<f64>() / n;
+        HeldOut {
+            success_rate: ms.iter().filter(|m| solved(m)).count() as f64 / n,
+            start_error: mean(|m| m.start_error),
+            end_error: mean(|m| m.end_error),
+            clearance_mean: mean(|m| m.clearance),
+            clearance_min: ms.iter().map(|m| m.clearance).fold(f64::INFINITY, f64::min),
+            collision_rate: ms.iter().filter(|m| m.clearance < 0.0).count() as f64 / n,
+        }
+    }
+}

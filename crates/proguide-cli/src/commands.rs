@@ -1,4 +1,4 @@
-//! `fit`, `sample`, `condition`, `relevance`, `optimize` (SPEC §7).
+//! `fit`, `sample`, `condition`, `relevance`, `optimize`.
 
 use crate::output;
 use anyhow::{bail, Context, Result};

@@ -1,4 +1,4 @@
-//! `proguide`: the command line of the proguide library (SPEC §7).
+//! `proguide`: the command line of the proguide library (reference: `docs/cli.md`).
 //!
 //! Every command prints errors as one line on stderr and exits non-zero on bad
 //! input; outputs are written atomically.

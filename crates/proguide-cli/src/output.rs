@@ -67,3 +67,55 @@ pub fn secs(v: f64) -> String {
         format!("{} s", g(v))
     }
 }
+
+/// A name for a sibling of `path` that no other write uses: `.<prefix>-<pid>-<n>`,
+/// with a process-wide counter `n` (short, whatever the length of `path`'s name).
+fn sibling(path: &Path, prefix: &str) -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static N: AtomicU64 = AtomicU64::new(0);
+    let n = N.fetch_add(1, Ordering::Relaxed);
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    dir.join(format!(".pg-{prefix}-{:x}-{n:x}", std::process::id()))
+}
+
+/// Write a results folder as a unit: `fill` writes into a fresh staging
+/// folder beside `dir`; on success the staging folder replaces `dir` (an
+/// existing `dir` is first renamed aside, then removed), on failure it is
+/// removed and `dir` is left as it was. A reader never sees old and new
+/// files mixed; a crash between the two renames leaves the old folder under
+/// a `.pg-old-*` name beside it.
+pub fn write_dir(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        mkdir(parent)?;
+    }
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!("{}: exists and is not a folder", dir.display());
+    }
+    let stage = sibling(dir, "new");
+    std::fs::create_dir(&stage)
+        .with_context(|| format!("{}: cannot create staging folder", stage.display()))?;
+    if let Err(e) = fill(&stage) {
+        let _ = std::fs::remove_dir_all(&stage);
+        return Err(e);
+    }
+    let old = sibling(dir, "old");
+    let had_old = dir.exists();
+    if had_old {
+        std::fs::rename(dir, &old)
+            .with_context(|| format!("{}: cannot replace the folder", dir.display()))?;
+    }
+    if let Err(e) = std::fs::rename(&stage, dir) {
+        if had_old {
+            let _ = std::fs::rename(&old, dir);
+        }
+        let _ = std::fs::remove_dir_all(&stage);
+        return Err(e).with_context(|| format!("{}: cannot write the folder", dir.display()));
+    }
+    if had_old {
+        let _ = std::fs::remove_dir_all(&old);
+    }
+    Ok(())
+}

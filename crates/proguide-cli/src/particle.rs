@@ -1,13 +1,15 @@
-//! `train --task particle`, `query`, and `reproduce particle` (SPEC §5, §8.3).
+//! `train --task particle`, `query`, and `reproduce particle`: the
+//! self-improvement loop on the particle task (paper §5.2).
 
 use crate::output::{self, f, g};
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
+use proguide::mapping::TaskInfo;
 use proguide::mapping::{Mapping, MappingModel};
 use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
-use proguide::tasks::particle::{ParticleObjective, ParticleTask};
+use proguide::tasks::particle::{ParticleObjective, ParticleTask, StartLayout};
 use proguide::{Covariance, Gaussian, ProMp};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -72,6 +74,8 @@ pub fn run_experiment(
             exp::run_with_dataset(
                 task,
                 &set.envs,
+                &path.display().to_string(),
+                0,
                 &exp::loop_config(seed, iterations),
                 &mut progress,
             )
@@ -82,18 +86,30 @@ pub fn run_experiment(
     Ok(out)
 }
 
-/// The mapping model file of a result.
+/// The mapping model file of a result (with the task, its layout and the
+/// environment's names and ranges recorded).
 pub fn model_of(out: &ParticleOutput, mapping: &Mapping) -> Result<MappingModel> {
     let mut shape = out.task.shape();
     if shape.dof_names.is_empty() {
         shape.dof_names = vec!["x".into(), "y".into()];
     }
-    Ok(MappingModel::new(shape, mapping.clone())?)
+    let mut model = MappingModel::new(shape, mapping.clone())?;
+    model.task = Some(TaskInfo {
+        name: "particle".into(),
+        layout: Some(out.task.start.name().into()),
+        env_names: out.task.start.env_names(),
+        env_ranges: out.task.start.env_ranges(),
+    });
+    Ok(model)
 }
 
-/// Write everything of a particle run into `dir`.
+/// Write everything of a particle run into `dir` as a unit: the files go to
+/// a staging folder beside it, which then replaces `dir`.
 pub fn write_outputs(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
-    output::mkdir(dir)?;
+    output::write_dir(dir, |d| write_files(d, out, title))
+}
+
+fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
     let model = model_of(out, &out.result.mapping)?;
     model.save(&dir.join("model.json"))?;
@@ -121,16 +137,10 @@ fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
         .iter()
         .map(|(_, v)| proguide::selfimprove::running_mean(v, 50))
         .collect();
-    let mut header = vec![
-        "inference",
-        "xc",
-        "yc",
-        "xg",
-        "yg",
-        "solved",
-        "pro_iterations",
-        "dataset_size",
-    ];
+    let env_names = out.task.start.env_names();
+    let mut header = vec!["inference"];
+    header.extend(env_names.iter().map(|s| s.as_str()));
+    header.extend(["solved", "pro_iterations", "dataset_size"]);
     let names: Vec<String> = series.iter().map(|(n, _)| n.to_string()).collect();
     let mean_names: Vec<String> = series
         .iter()
@@ -149,7 +159,12 @@ fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
         row
     });
     output::write_csv(&dir.join("learning_curves.csv"), &header, rows)?;
-    plot::particle::learning_curves(&dir.join("learning_curves.png"), &series, &means)
+    plot::particle::learning_curves(
+        &dir.join("learning_curves.png"),
+        &out.summary.data.describe(),
+        &series,
+        &means,
+    )
 }
 
 fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
@@ -171,22 +186,20 @@ fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
         );
         row
     });
-    output::write_csv(
-        &dir.join("held_out.csv"),
-        &[
-            "xc",
-            "yc",
-            "xg",
-            "yg",
+    let mut header: Vec<String> = out.task.start.env_names();
+    header.extend(
+        [
             "gpr_pro_start_error",
             "gpr_pro_end_error",
             "gpr_pro_clearance",
             "gpr_only_start_error",
             "gpr_only_end_error",
             "gpr_only_clearance",
-        ],
-        rows,
-    )
+        ]
+        .map(String::from),
+    );
+    let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+    output::write_csv(&dir.join("held_out.csv"), &header, rows)
 }
 
 /// The ProMP a mapping infers for an environment (mean and diagonal variance).
@@ -221,14 +234,31 @@ fn write_report(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
     let s: &ParticleSummary = &out.summary;
     let mut r = String::new();
     r.push_str(&format!("# {title}\n\n"));
+    let start = match out.task.start {
+        StartLayout::Fixed => "start `(0.5, 5)`, environment `(x_c, y_c, x_g, y_g)`".to_string(),
+        StartLayout::Free => {
+            "a start drawn with the environment (`x_s in [0, x_c - 1.5]`, `y_s in [0, 10]`; \
+environment `(x_s, y_s, x_c, y_c, x_g, y_g)`, the authors' layout)"
+                .to_string()
+        }
+    };
     r.push_str(&format!(
-        "Point particle in `[0,10]^2`, start `(0.5, 5)`, a wall of width 2 with a hole of height 2 \
-at `(x_c, y_c)`, goal `(x_g, y_g)` (SPEC §8.3). The GP mapping (one GP per weight, `alpha = 1e-3`, \
-Eqs. 6-9) starts from 30 environments x 3 simulated demonstrations (demonstration clip fraction \
-{}); the self-improvement loop then ran **{} iterations** (random environments, GP inference, PRO with \
-objectives start / `{}` / end, `beta = 20`, 100 samples, at most 200 iterations, success test: start and \
-end error <= 0.1 and clearance >= 0). Solved environments are added to the dataset: {} solved, {} unsolved.\n\n",
+        "Point particle in `[0,10]^2`, {start}, a wall of width 2 with a hole of height 2 \
+at `(x_c, y_c)`, goal `(x_g, y_g)` (paper §5.2; see `docs/experiments.md`). The GP mapping (one GP per weight, \
+`alpha = 1e-3`, Eqs. 6-9) starts from **{}** (demonstration clip fraction {}; {} demonstrations start farther \
+than {} from their start{}); the self-improvement loop then ran **{} iterations** (random environments, GP \
+inference, PRO with objectives start / `{}` / end, `beta = 20`, 100 samples, at most 200 iterations, success \
+test: start and end error <= 0.1 and clearance >= 0). Solved environments are added to the dataset (their \
+variances capped at the inferred ones): {} solved, {} unsolved.\n\n",
+        s.data.describe(),
         g(s.demo_clip_fraction),
+        s.data.far_from_start,
+        g(out.task.tolerance),
+        if s.data.merged_entries > 0 {
+            format!("; {} dataset entries with a repeated environment were merged", s.data.merged_entries)
+        } else {
+            String::new()
+        },
         s.iterations,
         s.objective,
         s.solved,
@@ -278,12 +308,29 @@ Files: `summary.json`, `model.json` (the GPR+PRO mapping, `proguide.mapping.v1`;
 /// `proguide train`
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// Task: `particle` (the arm task comes with its own issue).
+    /// Task: `particle`.
     #[arg(long)]
     pub task: String,
-    /// Environment-tagged JSON dataset (SPEC §6.1) instead of the simulated demonstrator.
+    /// Environment-tagged JSON dataset (see docs/formats.md) instead of the
+    /// simulated demonstrator.
     #[arg(long)]
     pub demos: Option<PathBuf>,
+    /// Particle task: `fixed` start (environment xc,yc,xg,yg) or `free` start
+    /// (environment xs,ys,xc,yc,xg,yg, the authors' layout).
+    #[arg(long, value_enum, default_value_t = StartArg::Fixed)]
+    pub start: StartArg,
+    /// Basis functions per DoF.
+    #[arg(long)]
+    pub basis: Option<usize>,
+    /// Basis width in phase units (default 0.7 / (basis - 1)).
+    #[arg(long)]
+    pub width: Option<f64>,
+    /// Ridge of the demonstration fit.
+    #[arg(long)]
+    pub ridge: Option<f64>,
+    /// Time steps of a trajectory.
+    #[arg(long)]
+    pub steps: Option<usize>,
     /// Self-improvement iterations.
     #[arg(long, default_value_t = 1000)]
     pub iterations: usize,
@@ -303,17 +350,55 @@ pub struct TrainArgs {
     pub quiet: bool,
 }
 
-/// The particle task with the chosen second objective.
-fn particle_task(objective: &str) -> Result<ParticleTask> {
-    let objective = match objective {
+/// `--start`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum StartArg {
+    /// Start fixed at (0.5, 5); environment xc,yc,xg,yg.
+    Fixed,
+    /// Start drawn with the environment; environment xs,ys,xc,yc,xg,yg.
+    Free,
+}
+
+impl From<StartArg> for StartLayout {
+    fn from(s: StartArg) -> Self {
+        match s {
+            StartArg::Fixed => StartLayout::Fixed,
+            StartArg::Free => StartLayout::Free,
+        }
+    }
+}
+
+/// The particle task with the chosen second objective, layout and fit
+/// settings, validated (errors name the flag).
+fn particle_task(a: &TrainArgs) -> Result<ParticleTask> {
+    let objective = match a.objective.as_str() {
         "walls" => ParticleObjective::Walls,
         "hole_center" | "hole-center" => ParticleObjective::HoleCenter,
         other => bail!("--objective: unknown value {other:?}; use walls or hole_center"),
     };
-    Ok(ParticleTask {
+    let d = ParticleTask::default();
+    let task = ParticleTask {
         objective,
-        ..ParticleTask::default()
-    })
+        start: a.start.into(),
+        basis: a.basis.unwrap_or(d.basis),
+        width: a.width.or(d.width),
+        ridge: a.ridge.unwrap_or(d.ridge),
+        steps: a.steps.unwrap_or(d.steps),
+        ..d
+    };
+    task.validate()
+        .map_err(|e| anyhow::anyhow!("{}", flag_error(e)))?;
+    Ok(task)
+}
+
+/// A task validation error with the field named as its command-line flag.
+fn flag_error(e: proguide::Error) -> String {
+    match e {
+        proguide::Error::Invalid { field, message } => {
+            format!("--{}: {message}", field.replace('_', "-"))
+        }
+        other => other.to_string(),
+    }
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
@@ -327,7 +412,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if a.iterations == 0 {
         bail!("--iterations: must be at least 1");
     }
-    let task = particle_task(&a.objective)?;
+    let task = particle_task(&a)?;
     let out = run_experiment(task, a.seed, a.iterations, a.demos.as_deref(), a.quiet)?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
@@ -364,8 +449,20 @@ pub struct QueryArgs {
 pub fn query(a: QueryArgs) -> Result<()> {
     let model = MappingModel::load(&a.model)?;
     if a.env.len() != model.mapping.env_dim() {
+        let what = match &model.task {
+            Some(t) => format!(
+                " ({}{}: {})",
+                t.name,
+                t.layout
+                    .as_ref()
+                    .map(|l| format!(", {l} start"))
+                    .unwrap_or_default(),
+                t.env_names.join(", ")
+            ),
+            None => String::new(),
+        };
         bail!(
-            "--env: the model {} expects {} values, got {}",
+            "--env: the model {}{what} expects {} values, got {}",
             a.model.display(),
             model.mapping.env_dim(),
             a.env.len()
@@ -384,18 +481,37 @@ pub fn query(a: QueryArgs) -> Result<()> {
 }
 
 /// `reproduce particle`
-pub fn reproduce(dir: &Path, seed: u64, quick: bool, quiet: bool) -> Result<()> {
+pub fn reproduce(
+    dir: &Path,
+    start: StartLayout,
+    seed: u64,
+    quick: bool,
+    quiet: bool,
+) -> Result<()> {
     let iterations = if quick { 200 } else { 1000 };
-    eprintln!("particle: self-improvement loop, {iterations} environments, then 200 held-out ...");
-    let out = run_experiment(ParticleTask::default(), seed, iterations, None, quiet)?;
+    let name = match start {
+        StartLayout::Fixed => "particle",
+        StartLayout::Free => "particle (free start)",
+    };
+    eprintln!("{name}: self-improvement loop, {iterations} environments, then 200 held-out ...");
+    let task = ParticleTask {
+        start,
+        ..ParticleTask::default()
+    };
+    let out = run_experiment(task, seed, iterations, None, quiet)?;
     let title = format!(
-        "Point particle, moving wall with a hole (paper §5.2, Figs. 7-8){}",
+        "Point particle, moving wall with a hole{} (paper §5.2, Figs. 7-8){}",
+        if start == StartLayout::Free {
+            ", free start"
+        } else {
+            ""
+        },
         if quick { " -- quick run" } else { "" }
     );
     write_outputs(dir, &out, &title)?;
     let s = &out.summary;
     eprintln!(
-        "particle: held-out success GPR+PRO {} vs GPR only {} ({} solved / {} unsolved, {:.1} s)",
+        "{name}: held-out success GPR+PRO {} vs GPR only {} ({} solved / {} unsolved, {:.1} s)",
         g(s.gpr_pro.success_rate),
         g(s.gpr_only.success_rate),
         s.solved,

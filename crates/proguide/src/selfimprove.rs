@@ -10,7 +10,8 @@
 //!    `N(mean, diag(var))` with `stream(seed, "pro", i)`, and if the task's
 //!    success test passes on PRO's mean trajectory, add
 //!    `(e, mu, sigma^2)` to the dataset, `sigma^2` being PRO's variance state
-//!    after its last iteration (Eq. 5, not `sigma^2 * f`), floored at
+//!    after its last iteration (Eq. 5, not `sigma^2 * f`) capped at the
+//!    inferred variance ([`StoredVariance`] says why), floored at
 //!    `var_floor`. Unsolved environments are counted, not added.
 //! 3. GPR-only baseline: the same environment sequence, the dataset fixed to
 //!    the demonstrations, no PRO: the pre-optimization metrics per
@@ -96,6 +97,35 @@ pub struct LoopConfig {
     pub held_out_seed: u64,
     /// GP settings (`alpha`, `var_floor`).
     pub gp: GpConfig,
+    /// Which variances a solved environment stores in the dataset.
+    pub stored_variance: StoredVariance,
+}
+
+/// The variances stored for a solved environment (the `sigma^2_{w,m}` of
+/// the GP, Eqs. 6–7: its noise and, averaged, its prior variance).
+///
+/// PRO's variance state can end far above anything demonstrated: Eq. 4
+/// estimates `C_nn = sum R_i (w_i,n - mu^k_n)^2 / sum R_i` around the
+/// **old** mean, which is the reward-weighted variance plus the squared
+/// step of the mean, `(mu^{k+1}_n - mu^k_n)^2`. While an objective drags a
+/// weight a long way (a start or goal far from where the inference put it),
+/// every iteration adds its step to the variance, and Eq. 5 only mixes it in
+/// by the relevance, so the variance grows with the distance travelled and
+/// is not shrunk back once the mean settles (the convergence test looks at
+/// the sampled objective values, which a well-placed mean keeps small).
+/// Stored as GP noise, such a variance makes the environment's mean count
+/// for little, and averaged into the prior it widens every inference.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StoredVariance {
+    /// `min(sigma^2_PRO, sigma^2_inferred)` per weight, floored at
+    /// `var_floor`: never more uncertain than the GP was before PRO started
+    /// (the default).
+    #[default]
+    CapAtInferred,
+    /// PRO's variance state after its last iteration (Eq. 5), floored at
+    /// `var_floor`.
+    Pro,
 }
 
 impl Default for LoopConfig {
@@ -106,6 +136,7 @@ impl Default for LoopConfig {
             held_out: 200,
             held_out_seed: 12345,
             gp: GpConfig::default(),
+            stored_variance: StoredVariance::CapAtInferred,
         }
     }
 }
@@ -146,6 +177,9 @@ pub struct EnvRecord {
     pub pro_stopped: Stopped,
     /// PRO's error, if it failed numerically (the environment is then unsolved).
     pub pro_error: Option<String>,
+    /// Weights whose stored variance was capped at the inferred one
+    /// ([`StoredVariance::CapAtInferred`]; 0 when unsolved).
+    pub capped_weights: usize,
     /// Jitter on the GP diagonals after this environment (0 normally).
     pub jitter: f64,
     /// Number of environments in the GPR+PRO dataset after this environment.
@@ -382,6 +416,7 @@ pub fn run_loop(
         );
         timing.pro += t.elapsed().as_secs_f64();
 
+        let mut capped_weights = 0;
         let (optimized, solved, pro_iterations, pro_stopped, pro_error) = match outcome {
             Ok(res) => {
                 let post = task.metrics(env, &traj.of(&res.distribution.mean));
@@ -393,6 +428,14 @@ pub fn run_loop(
                         .distribution
                         .variances()
                         .into_iter()
+                        .zip(&inference.var)
+                        .map(|(v, &vi)| match cfg.stored_variance {
+                            StoredVariance::CapAtInferred if v > vi => {
+                                capped_weights += 1;
+                                vi
+                            }
+                            _ => v,
+                        })
                         .map(|v| v.max(cfg.gp.var_floor))
                         .collect();
                     mapping.add_inferred(inference, res.distribution.mean, var)?;
@@ -406,12 +449,7 @@ pub fn run_loop(
             // A numerical failure of PRO (every reward weight 0, ...) leaves
             // the environment unsolved; anything else is a real error.
             Err(Error::Numerical(msg)) => {
-                let nan = Metrics {
-                    start_error: f64::NAN,
-                    end_error: f64::NAN,
-                    clearance: f64::NAN,
-                };
-                (nan, false, 0, Stopped::MaxIterations, Some(msg))
+                (Metrics::nan(), false, 0, Stopped::MaxIterations, Some(msg))
             }
             Err(e) => return Err(e),
         };
@@ -426,6 +464,7 @@ pub fn run_loop(
             pro_iterations,
             pro_stopped,
             pro_error,
+            capped_weights,
             jitter: mapping.jitter(),
             dataset_size: mapping.len(),
         };

@@ -47,6 +47,18 @@ pub struct Metrics {
     pub clearance: f64,
 }
 
+impl Metrics {
+    /// All three values NaN (an environment PRO failed on, an empty
+    /// trajectory).
+    pub fn nan() -> Self {
+        Metrics {
+            start_error: f64::NAN,
+            end_error: f64::NAN,
+            clearance: f64::NAN,
+        }
+    }
+}
+
 /// Held-out results of one mapping (SPEC §5 step 4): the task's success test
 /// applied to the inferred mean trajectory, no optimization.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -472,6 +472,12 @@ mod mapping {
                 },
                 &d,
             ),
+            task: Some(proguide::mapping::TaskInfo {
+                name: "particle".into(),
+                layout: Some("fixed".into()),
+                env_names: ["xc", "yc", "xg", "yg"].map(String::from).to_vec(),
+                env_ranges: vec![[2.0, 8.0], [1.0, 9.0], [3.5, 10.0], [0.0, 10.0]],
+            }),
         };
         assert!(MappingModel::new(shape(4), model.mapping.clone()).is_err());
         assert!(MappingModel::new(shape(6), model.mapping.clone()).is_ok());
@@ -483,6 +489,7 @@ mod mapping {
         let b1 = std::fs::read(&p1).unwrap();
         assert_eq!(b1, std::fs::read(&p2).unwrap());
         assert_eq!(loaded.shape, model.shape);
+        assert_eq!(loaded.task, model.task);
         assert_eq!(loaded.mapping.config(), model.mapping.config());
         assert_eq!(loaded.mapping.envs(), model.mapping.envs());
         assert_eq!(loaded.mapping.vars(), model.mapping.vars());
@@ -523,6 +530,7 @@ mod mapping {
         let good = MappingModel {
             shape: shape(4),
             mapping: fit(GpConfig::default(), &d),
+            task: None,
         }
         .to_json();
         let v: serde_json::Value = serde_json::from_str(&good).unwrap();

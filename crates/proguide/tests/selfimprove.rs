@@ -9,7 +9,7 @@ use proguide::selfimprove::{
     run_loop, running_mean, EnvRecord, LoopConfig, Metrics, NoLoopObserver, Task,
 };
 use proguide::tasks::particle::{
-    particle_initial_dataset, particle_metrics, ParticleEnv, ParticleTask, START,
+    particle_initial_dataset, particle_metrics, ParticleEnv, ParticleTask, StartLayout, START,
 };
 
 fn small(seed: u64, iterations: usize) -> LoopConfig {
@@ -179,12 +179,7 @@ fn gpr_only_baseline_keeps_the_demonstrations() {
 #[test]
 fn metrics_by_hand() {
     // Wall x in [4, 6], hole y in (4, 6), goal (8, 2).
-    let env = ParticleEnv {
-        xc: 5.0,
-        yc: 5.0,
-        xg: 8.0,
-        yg: 2.0,
-    };
+    let env = ParticleEnv::fixed(5.0, 5.0, 8.0, 2.0);
     let traj = [START[0], START[1], 5.0, 5.0, 8.0, 2.0];
     let m = particle_metrics(&env, &traj);
     assert_eq!(m.start_error, 0.0);
@@ -259,10 +254,12 @@ fn user_set() -> Vec<(Vec<f64>, Vec<Demo>)> {
 fn user_dataset_with_wrong_environment_length_is_a_clear_error() {
     let fit = ParticleTask::default().fit_config();
     let mut set = user_set();
-    let (envs, means, vars) = dataset_statistics(&set, &fit).unwrap();
+    let (envs, means, vars) = dataset_statistics(&set, &fit, StartLayout::Fixed).unwrap();
     assert_eq!((envs.len(), means[0].len(), vars[0].len()), (4, 20, 20));
     set[2].0.pop();
-    let e = dataset_statistics(&set, &fit).unwrap_err().to_string();
+    let e = dataset_statistics(&set, &fit, StartLayout::Fixed)
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("environments[2].env") && e.contains("4 values") && e.contains("got 3"),
         "{e}"
@@ -270,6 +267,8 @@ fn user_dataset_with_wrong_environment_length_is_a_clear_error() {
     let e = run_with_dataset(
         ParticleTask::default(),
         &set,
+        "user.json",
+        0,
         &small(0, 1),
         &mut NoLoopObserver,
     )
@@ -279,13 +278,16 @@ fn user_dataset_with_wrong_environment_length_is_a_clear_error() {
     // A 3-DoF demonstration.
     let mut set = user_set();
     set[1].1[0] = Demo::from_rows(&[vec![0.0; 3], vec![1.0; 3]]).unwrap();
-    let e = dataset_statistics(&set, &fit).unwrap_err().to_string();
+    let e = dataset_statistics(&set, &fit, StartLayout::Fixed)
+        .unwrap_err()
+        .to_string();
     assert!(
         e.contains("environments[1].demos[0]") && e.contains("2 DoFs"),
         "{e}"
     );
     // run_loop itself checks the initial dataset against the task.
-    let (mut envs, means, vars) = dataset_statistics(&user_set(), &fit).unwrap();
+    let (mut envs, means, vars) =
+        dataset_statistics(&user_set(), &fit, StartLayout::Fixed).unwrap();
     envs[0].push(1.0);
     let e = run_loop(
         &ParticleTask::default(),
@@ -333,6 +335,8 @@ fn user_dataset_runs() {
     let out = run_with_dataset(
         ParticleTask::default(),
         &user_set(),
+        "user.json",
+        0,
         &small(0, 3),
         &mut NoLoopObserver,
     )
@@ -340,4 +344,203 @@ fn user_dataset_runs() {
     assert_eq!(out.summary.solved + out.summary.unsolved, 3);
     assert_eq!(out.result.baseline.len(), 4);
     assert_eq!(out.demos.len(), 4);
+    assert_eq!(out.summary.data.source, "user.json");
+    assert_eq!(out.summary.data.environments, 4);
+    assert_eq!(out.summary.data.demonstrations, 8);
+}
+
+/// A free-start user dataset: the same demonstrations with the start
+/// prepended to each environment vector.
+fn user_set_free() -> Vec<(Vec<f64>, Vec<Demo>)> {
+    user_set()
+        .into_iter()
+        .map(|(e, ds)| {
+            let mut v = START.to_vec();
+            v.extend(e);
+            (v, ds)
+        })
+        .collect()
+}
+
+#[test]
+fn free_start_datasets_have_six_values_and_fixed_ones_four() {
+    let fixed = ParticleTask::default();
+    let free = ParticleTask {
+        start: StartLayout::Free,
+        ..ParticleTask::default()
+    };
+    let fit = fixed.fit_config();
+    // Six values with a free start: accepted, and the mapping has E = 6.
+    let out = run_with_dataset(
+        free.clone(),
+        &user_set_free(),
+        "free.json",
+        0,
+        &small(0, 2),
+        &mut NoLoopObserver,
+    )
+    .unwrap();
+    assert_eq!(out.result.baseline.env_dim(), 6);
+    assert_eq!(out.summary.start, "free");
+    assert_eq!(out.summary.env_names, ["xs", "ys", "xc", "yc", "xg", "yg"]);
+    assert!(out.result.held_out_envs.iter().all(|e| e.len() == 6));
+    // Six values with the fixed layout: an error that names the other layout.
+    let e = dataset_statistics(&user_set_free(), &fit, StartLayout::Fixed)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("environments[0].env") && e.contains("got 6") && e.contains("free start"),
+        "{e}"
+    );
+    // Four values with a free start: an error listing the six names.
+    let e = dataset_statistics(&user_set(), &fit, StartLayout::Free)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("xs, ys, xc, yc, xg, yg") && e.contains("got 4"),
+        "{e}"
+    );
+}
+
+#[test]
+fn free_start_environments_follow_the_authors_ranges() {
+    let task = ParticleTask {
+        start: StartLayout::Free,
+        ..ParticleTask::default()
+    };
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    for i in 0..5000 {
+        let e = task.sample_env(&mut proguide::rng::stream(3, "env", i));
+        assert_eq!(e.len(), 6);
+        let (xs, ys, xc, yc, xg, yg) = (e[0], e[1], e[2], e[3], e[4], e[5]);
+        assert!((0.0..=xc - 1.5).contains(&xs), "{e:?}");
+        assert!((0.0..=10.0).contains(&ys), "{e:?}");
+        assert!(
+            (2.0..=8.0).contains(&xc) && (1.0..=9.0).contains(&yc),
+            "{e:?}"
+        );
+        assert!(
+            xg >= xc + 1.5 && xg <= 10.0 && (0.0..=10.0).contains(&yg),
+            "{e:?}"
+        );
+        // xs is uniform on [0, xc - 1.5]: its relative position spans (0, 1).
+        let u = xs / (xc - 1.5);
+        lo[0] = lo[0].min(u);
+        hi[0] = hi[0].max(u);
+        lo[1] = lo[1].min(ys);
+        hi[1] = hi[1].max(ys);
+    }
+    assert!(lo[0] < 0.01 && hi[0] > 0.99 && lo[1] < 0.01 && hi[1] > 9.99);
+    // The start objective and the success test use the environment's start.
+    let env = [1.0, 8.0, 5.0, 5.0, 8.0, 2.0];
+    let objs = task.objectives(&env).unwrap();
+    assert_eq!(
+        objs[0].kind,
+        proguide::objective::Kind::Start {
+            point: vec![1.0, 8.0]
+        }
+    );
+    let traj = [1.0, 8.0, 5.0, 5.0, 8.0, 2.0];
+    let m = task.metrics(&env, &traj);
+    assert_eq!(m.start_error, 0.0);
+    let traj = [0.5, 5.0, 5.0, 5.0, 8.0, 2.0];
+    let m = task.metrics(&env, &traj);
+    assert!((m.start_error - 0.5f64.hypot(3.0)).abs() < 1e-12);
+    assert!(!task.solved(&m));
+}
+
+#[test]
+fn free_start_demonstrations_start_at_the_environments_start_and_clip() {
+    let set = proguide::tasks::particle::particle_demonstrations_layout(
+        &mut proguide::rng::stream(0, "particle-demos", 0),
+        30,
+        3,
+        StartLayout::Free,
+    );
+    let mut clipped = 0;
+    for (env, ds) in &set {
+        for d in ds {
+            let s = d[0];
+            assert!(
+                (s[0] - env.start[0]).hypot(s[1] - env.start[1]) < 0.5,
+                "{s:?} {env:?}"
+            );
+            clipped += (env.wall().min_signed_distance_points(d) < 0.0) as usize;
+        }
+    }
+    let f = clipped as f64 / 90.0;
+    assert!((0.3..=0.8).contains(&f), "clip fraction {f}");
+}
+
+/// An iteration of the loop whose PRO result inflated some variance, replayed
+/// by hand: the stored variances of the solved environment are PRO's final
+/// variances capped at the GP's inferred ones (and, with
+/// `StoredVariance::Pro`, PRO's own).
+#[test]
+fn stored_variances_are_capped_at_the_inferred_ones() {
+    use proguide::gaussian::{Covariance, Gaussian};
+    use proguide::objective::TrajectoryCost;
+    use proguide::optimizer::{optimize, Algo, NoObserver};
+    use proguide::selfimprove::StoredVariance;
+    let task = ParticleTask::default();
+    let (envs, means, vars, _) = particle_initial_dataset(0, &task.fit_config()).unwrap();
+    let init = || (envs.clone(), means.clone(), vars.clone());
+    let run = |iterations: usize, mode: StoredVariance| {
+        let cfg = LoopConfig {
+            stored_variance: mode,
+            ..small(0, iterations)
+        };
+        run_loop(&task, init(), &cfg, &mut NoLoopObserver).unwrap()
+    };
+    let full = run(60, StoredVariance::CapAtInferred);
+    let rec = full
+        .records
+        .iter()
+        .find(|r| r.capped_weights > 0)
+        .expect("some environment of the first 60 has an inflated variance");
+    let i = rec.index;
+    // The mapping as it was before iteration i, and the iteration replayed.
+    let before = run(i, StoredVariance::CapAtInferred);
+    let inf = before.mapping.infer(&rec.env).unwrap();
+    let shape = task.shape();
+    let cost = TrajectoryCost::new(
+        &shape.basis,
+        shape.steps,
+        shape.dofs,
+        task.objectives(&rec.env).unwrap(),
+    )
+    .unwrap();
+    let start = Gaussian::new(inf.mean.clone(), Covariance::Diag(inf.var.clone())).unwrap();
+    let mut optim = task.optim_config();
+    optim.trace_mean = false;
+    let res = optimize(
+        &cost,
+        &start,
+        Algo::Pro,
+        &optim,
+        &mut proguide::rng::stream(0, "pro", i as u64),
+        &mut NoObserver,
+    )
+    .unwrap();
+    let pro_var = res.distribution.variances();
+    let floor = small(0, 1).gp.var_floor;
+    let inflated = pro_var.iter().zip(&inf.var).filter(|(p, v)| p > v).count();
+    assert_eq!(inflated, rec.capped_weights);
+    let row = before.mapping.len();
+    assert_eq!(full.mapping.means()[row], res.distribution.mean);
+    let want: Vec<f64> = pro_var
+        .iter()
+        .zip(&inf.var)
+        .map(|(p, v)| p.min(*v).max(floor))
+        .collect();
+    assert_eq!(full.mapping.vars()[row], want);
+    // Without the cap the inflated variance is stored as it is.
+    let raw = run(i + 1, StoredVariance::Pro);
+    let want: Vec<f64> = pro_var.iter().map(|p| p.max(floor)).collect();
+    assert_eq!(raw.mapping.vars()[row], want);
+    assert!(raw.mapping.vars()[row]
+        .iter()
+        .zip(&inf.var)
+        .any(|(s, v)| s > v));
 }

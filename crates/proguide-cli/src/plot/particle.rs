@@ -2,12 +2,13 @@
 //! with its wall, held-out inferences, demonstrations, learning curves.
 
 use super::trajectories::{distribution_into, points_xy};
-use super::{LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
+use super::{BandShape, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
 use crate::output::g;
 use anyhow::Result;
 use proguide::experiments::particle::ParticleOutput;
 use proguide::selfimprove::Task;
-use proguide::tasks::particle::{ParticleEnv, START};
+use proguide::tasks::particle::{ParticleEnv, WORLD};
+
 use std::path::Path;
 
 /// A particle-world panel: walls, hole, start, goal.
@@ -16,8 +17,8 @@ pub fn world_panel(env: &ParticleEnv, title: &str) -> Panel {
         title: title.into(),
         x_label: "x".into(),
         y_label: "y".into(),
-        x_range: Some((0.0, 10.0)),
-        y_range: Some((0.0, 10.0)),
+        x_range: Some((0.0, WORLD)),
+        y_range: Some((0.0, WORLD)),
         equal_aspect: true,
         legend: Some(LegendPos::LowerLeft),
         ..Panel::default()
@@ -26,17 +27,73 @@ pub fn world_panel(env: &ParticleEnv, title: &str) -> Panel {
         p.rects
             .push(Rect::new(b[0], b[1], b[2], b[3], Rgb::DARK_GRAY));
     }
-    p.markers
-        .push(Marker::cross(START[0], START[1], "start", Rgb::GREEN));
+    p.markers.push(Marker::cross(
+        env.start[0],
+        env.start[1],
+        "start",
+        Rgb::GREEN,
+    ));
     p.markers
         .push(Marker::cross(env.xg, env.yg, "goal", Rgb::RED));
     p
 }
 
+/// Widen a world panel's ranges to the world and every finite point of its
+/// series and bands (plus a small margin), so user data that leaves the
+/// world `[0, 10]^2` is not cut off at its border.
+pub fn fit_to_data(p: &mut Panel) {
+    let (mut x0, mut x1, mut y0, mut y1) = (0.0f64, WORLD, 0.0f64, WORLD);
+    let mut take = |xs: &[f64], ys: &[f64]| {
+        for (&x, &y) in xs.iter().zip(ys) {
+            if x.is_finite() && y.is_finite() {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    };
+    for s in &p.series {
+        take(&s.xs, &s.ys);
+    }
+    for b in &p.bands {
+        match &b.shape {
+            BandShape::Curve { xs, lo, hi } => {
+                take(xs, lo);
+                take(xs, hi);
+            }
+            BandShape::Strip { upper, lower } => {
+                for &(x, y) in upper.iter().chain(lower) {
+                    take(&[x], &[y]);
+                }
+            }
+            BandShape::Polygon { xs, ys } => take(xs, ys),
+        }
+    }
+    for m in &p.markers {
+        take(&[m.x], &[m.y]);
+    }
+    let pad = |lo: f64, hi: f64| -> (f64, f64) {
+        if lo == 0.0 && hi == WORLD {
+            (lo, hi)
+        } else {
+            let m = 0.03 * (hi - lo);
+            (lo - m, hi + m)
+        }
+    };
+    p.x_range = Some(pad(x0, x1));
+    p.y_range = Some(pad(y0, y1));
+}
+
 /// Fig. 8-like learning curves: per inference, the pre-optimization metrics
 /// of both methods (`series`: GPR+PRO start/end/clearance, then GPR-only) with
 /// their running means.
-pub fn learning_curves(path: &Path, series: &[(&str, Vec<f64>)], means: &[Vec<f64>]) -> Result<()> {
+pub fn learning_curves(
+    path: &Path,
+    data: &str,
+    series: &[(&str, Vec<f64>)],
+    means: &[Vec<f64>],
+) -> Result<()> {
     let n = series.first().map_or(0, |s| s.1.len());
     let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
     let mut panels = Vec::new();
@@ -82,7 +139,9 @@ pub fn learning_curves(path: &Path, series: &[(&str, Vec<f64>)], means: &[Vec<f6
     }
     super::render_png(
         path,
-        "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8)",
+        &format!(
+            "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8); data: {data}"
+        ),
         &panels,
         3,
         (560, 420),
@@ -109,7 +168,7 @@ pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
             .take(k)
             .enumerate()
         {
-            let env = ParticleEnv::from_slice(e)?;
+            let env = out.task.env(e)?;
             let p = crate::particle::infer(&shape, mapping, e)?;
             let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
             let samples = p.sample_trajectories(5, &mut rng)?;
@@ -124,12 +183,16 @@ pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
                 ),
             );
             distribution_into(&mut panel, &p, &samples, color, "mean");
+            fit_to_data(&mut panel);
             panels.push(panel);
         }
     }
     super::render_png(
         path,
-        "Inferred distributions on held-out environments (mean, ±2σ, 5 samples; like Fig. 7)",
+        &format!(
+            "Inferred distributions on held-out environments (mean, ±2σ, 5 samples; like Fig. 7); data: {}",
+            out.summary.data.describe()
+        ),
         &panels,
         k.max(1),
         (430, 430),
@@ -158,11 +221,19 @@ pub fn demonstrations(path: &Path, out: &ParticleOutput) -> Result<()> {
             Rgb::BLUE,
             Style::Line { width: 2 },
         ));
+        fit_to_data(&mut p);
         panels.push(p);
     }
+    let d = &out.summary.data;
     super::render_png(
         path,
-        "Simulated demonstrations (the first 8 of 30 environments)",
+        &format!(
+            "Demonstrations ({}; the first {} of {} environments, {} demonstrations in all)",
+            d.source,
+            out.demos.len().min(8),
+            d.environments,
+            d.demonstrations
+        ),
         &panels,
         4,
         (400, 400),

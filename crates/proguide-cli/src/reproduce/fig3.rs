@@ -1,4 +1,4 @@
-//! `reproduce fig3` (SPEC §8.2).
+//! `reproduce fig3`: preserving irrelevant variance (paper Fig. 3).
 
 use crate::output::{self, f, g};
 use anyhow::Result;
@@ -9,7 +9,10 @@ const SEEDS: u64 = 20;
 const SCATTER_SAMPLES: usize = 300;
 
 pub fn run(dir: &Path) -> Result<()> {
-    output::mkdir(dir)?;
+    output::write_dir(dir, |dir| run_into(dir))
+}
+
+fn run_into(dir: &Path) -> Result<()> {
     eprintln!("fig3: 2 lines x 3 variants x {SEEDS} seeds, 50 iterations each ...");
     let t0 = std::time::Instant::now();
     let (summary, runs) = exp::run(SEEDS)?;
@@ -91,7 +94,7 @@ fn write_report(dir: &Path, s: &Fig3Summary, seconds: f64) -> Result<()> {
         "Parameter space `w in R^2`, initial distribution `N(0, I)`, objective the distance to a line, \
          `beta = 10`, `S = 20` samples per iteration, 100 relevance samples (`sigma_rel^2 = 1e-5`), \
          exactly 50 iterations, seeds 0-19. The table shows the **medians over the 20 seeds** of the final \
-         mean and variances (SPEC §8.2).\n\n",
+         mean and variances (`docs/experiments.md`).\n\n",
     );
     for (title, l) in [
         (
@@ -125,7 +128,7 @@ it relevance exactly 0 and Eq. 5 copies its variance unchanged. This is the beha
 then shrinks its variance by roughly that fraction every iteration: median `var(w_2)` = {} after 50 \
 iterations. The variance the paper promises to preserve is lost slowly, through chance correlations. \
 This is why proguide offers `--z-rel`; the default stays at the paper's rule because the \
-self-improvement loop relies on it (SPEC §3.1).\n\
+self-improvement loop relies on it (`docs/choices.md`).\n\
 - **`rwr`** updates every parameter with relevance 1, so `w_2`'s variance collapses with the rest: \
 median `var(w_2)` = {}.\n\
 - **Rotated line:** all three collapse (median `var(w_1)`, `var(w_2)` between {} and {}). A diagonal \

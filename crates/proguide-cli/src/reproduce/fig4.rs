@@ -1,4 +1,4 @@
-//! `reproduce fig4` (SPEC §8.1).
+//! `reproduce fig4`: a trajectory through a window (paper Fig. 4).
 
 use crate::output::{self, f, g, secs};
 use anyhow::Result;
@@ -9,7 +9,10 @@ use std::path::Path;
 pub const PLOT_SAMPLES: usize = 20;
 
 pub fn run(dir: &Path, seed: u64) -> Result<()> {
-    output::mkdir(dir)?;
+    output::write_dir(dir, |dir| run_into(dir, seed))
+}
+
+fn run_into(dir: &Path, seed: u64) -> Result<()> {
     eprintln!("fig4: PRO, RWR and RWPO on five demonstrations that miss the window ...");
     let out = exp::run(seed, 200)?;
     output::write_json(&dir.join("summary.json"), &out.summary)?;
@@ -135,7 +138,7 @@ fn write_report(dir: &Path, out: &Fig4Output) -> Result<()> {
     r.push_str(
         "Unit square; start `(0.1, 0.1)`, window center `(0.5, 0.5)` in a wall at `x = 0.5` (hole \
 `y in [0.45, 0.55]`), end `(0.9, 0.9)`. Five simulated user demonstrations cross the wall 0.08-0.2 away \
-from the window center (SPEC §9). ProMP with `T = 100`, `N = 10` basis functions per DoF; objectives \
+from the window center (the simulated demonstrator of `docs/choices.md`). ProMP with `T = 100`, `N = 10` basis functions per DoF; objectives \
 `start`, `via(c)`, `end`; `beta = 100`, `S = 100` samples, at most 200 iterations, convergence when \
 the sampled values of the last 5 iterations span at most `1e-3`; PRO uses 200 relevance samples.\n\n",
     );

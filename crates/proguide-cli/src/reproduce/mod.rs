@@ -1,6 +1,6 @@
 //! `proguide reproduce fig3|fig4|all`: the paper's experiments written to
-//! `<out-dir>/<experiment>/` (SPEC §6.4): `summary.json`, CSVs, PNG plots and
-//! `report.md`.
+//! `<out-dir>/<experiment>/`: `summary.json`, CSVs, PNG plots and
+//! `report.md`, each folder written as a unit.
 
 mod fig3;
 mod fig4;
@@ -37,6 +37,11 @@ pub struct ReproduceArgs {
     /// Random seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Particle experiment only: `fixed` start (written to `particle/`) or
+    /// `free` start (the authors' layout, written to `particle_free/`).
+    /// `all` runs both.
+    #[arg(long, value_enum)]
+    pub start: Option<crate::particle::StartArg>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -51,8 +56,21 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     if all || a.experiment == Experiment::Fig4 {
         fig4::run(&a.out_dir.join("fig4"), a.seed)?;
     }
-    if all || a.experiment == Experiment::Particle {
-        crate::particle::reproduce(&a.out_dir.join("particle"), a.seed, a.quick, a.quiet)?;
+    if a.start.is_some() && a.experiment != Experiment::Particle {
+        anyhow::bail!("--start: only for `reproduce particle` (`all` runs both layouts)");
+    }
+    use crate::particle::StartArg;
+    let layouts: Vec<StartArg> = match (all, a.experiment, a.start) {
+        (true, _, _) => vec![StartArg::Fixed, StartArg::Free],
+        (_, Experiment::Particle, s) => vec![s.unwrap_or(StartArg::Fixed)],
+        _ => vec![],
+    };
+    for s in layouts {
+        let sub = match s {
+            StartArg::Fixed => "particle",
+            StartArg::Free => "particle_free",
+        };
+        crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
     }
     eprintln!(
         "done in {:.1} s; results in {}",

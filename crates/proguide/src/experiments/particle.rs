@@ -35,7 +35,8 @@ use crate::error::{Error, Result};
 use crate::promp::{environment_statistics, Demo, FitConfig};
 use crate::selfimprove::{run_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::tasks::particle::{
-    min_signed_distance_points, particle_initial_dataset, ParticleDemoSet, ParticleTask,
+    min_signed_distance_points, particle_initial_dataset_layout, ParticleDemoSet, ParticleTask,
+    StartLayout,
 };
 use serde::{Deserialize, Serialize};
 
@@ -70,6 +71,13 @@ pub struct ParticleSummary {
     pub held_out_seed: u64,
     /// The `o_2` variant that ran: `"walls"` or `"hole_center"`.
     pub objective: String,
+    /// The environment layout: `"fixed"` (`[xc, yc, xg, yg]`) or `"free"`
+    /// (`[xs, ys, xc, yc, xg, yg]`).
+    pub start: String,
+    /// The names of the environment vector's entries.
+    pub env_names: Vec<String>,
+    /// Which demonstrations the mapping started from.
+    pub data: DataInfo,
     /// Fraction of the demonstrations that clip the wall (min signed distance < 0).
     pub demo_clip_fraction: f64,
     /// Times the GP raised its jitter level.
@@ -84,8 +92,67 @@ pub struct ParticleSummary {
     pub pro_converged_fraction: f64,
     /// Environments where PRO failed numerically (counted as unsolved).
     pub pro_errors: usize,
+    /// Solved environments whose stored variances were capped at the
+    /// inferred ones (at least one weight).
+    pub capped_environments: usize,
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
+}
+
+/// Where the initial dataset came from (reported in `summary.json`,
+/// `report.md` and the plot titles).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DataInfo {
+    /// `"simulated demonstrator"` or the dataset file's path.
+    pub source: String,
+    /// Environments of the initial dataset (after merging identical ones).
+    pub environments: usize,
+    /// Demonstrations in all.
+    pub demonstrations: usize,
+    /// Dataset entries merged into an earlier entry with the same environment vector.
+    pub merged_entries: usize,
+    /// Demonstrations whose first point lies farther than the success
+    /// tolerance from the environment's start.
+    pub far_from_start: usize,
+}
+
+impl DataInfo {
+    /// The simulated demonstration set.
+    pub fn simulated(demos: &ParticleDemoSet, tolerance: f64) -> Self {
+        DataInfo {
+            source: "simulated demonstrator".into(),
+            environments: demos.len(),
+            demonstrations: demos.iter().map(|(_, d)| d.len()).sum(),
+            merged_entries: 0,
+            far_from_start: far_from_start(demos, tolerance),
+        }
+    }
+
+    /// One line for titles and reports, e.g. `"simulated demonstrator: 30
+    /// environments, 90 demonstrations"`.
+    pub fn describe(&self) -> String {
+        format!(
+            "{}: {} environments, {} demonstrations",
+            self.source, self.environments, self.demonstrations
+        )
+    }
+}
+
+/// Demonstrations whose first point is farther than `tolerance` from their
+/// environment's start.
+pub fn far_from_start(demos: &ParticleDemoSet, tolerance: f64) -> usize {
+    demos
+        .iter()
+        .map(|(e, ds)| {
+            ds.iter()
+                .filter(|d| {
+                    d.first().is_some_and(|p| {
+                        !((p[0] - e.start[0]).hypot(p[1] - e.start[1]) <= tolerance)
+                    })
+                })
+                .count()
+        })
+        .sum()
 }
 
 /// Everything `reproduce particle` needs for its files and plots.
@@ -135,34 +202,45 @@ pub fn run_config(
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
     task.validate()?;
-    let (envs, means, vars, demos) = particle_initial_dataset(cfg.seed, &task.fit_config())?;
-    finish(task, (envs, means, vars), demos, cfg, observer, t0)
+    let (envs, means, vars, demos) =
+        particle_initial_dataset_layout(cfg.seed, &task.fit_config(), task.start)?;
+    let data = DataInfo::simulated(&demos, task.tolerance);
+    finish(task, (envs, means, vars), demos, data, cfg, observer, t0)
 }
 
-/// Run the loop from a user's environment-tagged dataset (the JSON dataset
-/// of SPEC §6.1, already parsed): per environment `[xc, yc, xg, yg]` and its
+/// Run the loop from a user's environment-tagged dataset (the JSON dataset,
+/// already parsed): per environment its vector in the task's layout
+/// (`[xc, yc, xg, yg]` or `[xs, ys, xc, yc, xg, yg]`) and its
 /// demonstrations (validated by [`dataset_statistics`]).
 /// `demo_clip_fraction` is computed from the demonstrations; `demos` of the
-/// output is converted from them.
+/// output is converted from them. `source` names the data in reports (its
+/// file), `merged_entries` is what the reader merged.
 pub fn run_with_dataset(
     task: ParticleTask,
     set: &[(Vec<f64>, Vec<Demo>)],
+    source: &str,
+    merged_entries: usize,
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
     task.validate()?;
-    let (envs, means, vars) = dataset_statistics(set, &task.fit_config())?;
+    let (envs, means, vars) = dataset_statistics(set, &task.fit_config(), task.start)?;
     let mut demos: ParticleDemoSet = Vec::with_capacity(set.len());
     for (env, ds) in set {
-        let e = crate::tasks::particle::ParticleEnv::from_slice(env)?;
+        let e = task.env(env)?;
         let pts: Vec<Vec<[f64; 2]>> = ds
             .iter()
             .map(|d| d.points.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
             .collect();
         demos.push((e, pts));
     }
-    finish(task, (envs, means, vars), demos, cfg, observer, t0)
+    let data = DataInfo {
+        source: source.to_string(),
+        merged_entries,
+        ..DataInfo::simulated(&demos, task.tolerance)
+    };
+    finish(task, (envs, means, vars), demos, data, cfg, observer, t0)
 }
 
 /// Run the loop from an initial dataset and summarize (shared by the entry points).
@@ -170,13 +248,14 @@ fn finish(
     task: ParticleTask,
     init: Dataset,
     demos: ParticleDemoSet,
+    data: DataInfo,
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
     t0: std::time::Instant,
 ) -> Result<ParticleOutput> {
     let clip = clip_fraction(&demos);
     let result = run_loop(&task, init, cfg, observer)?;
-    let summary = summarize(&task, cfg, &result, clip, t0.elapsed().as_secs_f64());
+    let summary = summarize(&task, cfg, &result, clip, data, t0.elapsed().as_secs_f64());
     Ok(ParticleOutput {
         summary,
         result,
@@ -201,10 +280,15 @@ pub use crate::selfimprove::Dataset;
 
 /// Per-environment weight means and variances (paper §4) of a user's
 /// environment-tagged particle dataset, validated for the particle task:
-/// every environment must have 4 values `[xc, yc, xg, yg]` and every
-/// demonstration 2 DoFs (x, y); errors name the environment
-/// (`environments[i].env`, `environments[i].demos[j]`).
-pub fn dataset_statistics(set: &[(Vec<f64>, Vec<Demo>)], fit: &FitConfig) -> Result<Dataset> {
+/// every environment must have the layout's values (`[xc, yc, xg, yg]`, or
+/// `[xs, ys, xc, yc, xg, yg]` with a free start) and every demonstration
+/// 2 DoFs (x, y); errors name the environment (`environments[i].env`,
+/// `environments[i].demos[j]`).
+pub fn dataset_statistics(
+    set: &[(Vec<f64>, Vec<Demo>)],
+    fit: &FitConfig,
+    layout: StartLayout,
+) -> Result<Dataset> {
     if set.is_empty() {
         return Err(Error::invalid(
             "environments",
@@ -212,12 +296,20 @@ pub fn dataset_statistics(set: &[(Vec<f64>, Vec<Demo>)], fit: &FitConfig) -> Res
         ));
     }
     for (i, (env, demos)) in set.iter().enumerate() {
-        if env.len() != 4 {
+        if env.len() != layout.env_dim() {
             return Err(Error::invalid(
                 format!("environments[{i}].env"),
                 format!(
-                    "the particle task needs 4 values [xc, yc, xg, yg], got {}",
-                    env.len()
+                    "the particle task with a {} start needs {} values [{}], got {}{}",
+                    layout.name(),
+                    layout.env_dim(),
+                    layout.env_names().join(", "),
+                    env.len(),
+                    if layout == StartLayout::Fixed && env.len() == 6 {
+                        " (for [xs, ys, xc, yc, xg, yg] use a free start)"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }
@@ -252,6 +344,7 @@ fn summarize(
     cfg: &LoopConfig,
     r: &LoopResult,
     clip: f64,
+    data: DataInfo,
     seconds: f64,
 ) -> ParticleSummary {
     let n = r.records.len().max(1) as f64;
@@ -266,6 +359,9 @@ fn summarize(
         held_out: cfg.held_out,
         held_out_seed: cfg.held_out_seed,
         objective: task.objective.name().to_string(),
+        start: task.start.name().to_string(),
+        env_names: task.start.env_names(),
+        data,
         demo_clip_fraction: clip,
         jitter_events: r.jitter_events,
         final_jitter: r.mapping.jitter(),
@@ -283,6 +379,7 @@ fn summarize(
             .count() as f64
             / n,
         pro_errors: r.records.iter().filter(|x| x.pro_error.is_some()).count(),
+        capped_environments: r.records.iter().filter(|x| x.capped_weights > 0).count(),
         timing: r.timing,
     }
 }

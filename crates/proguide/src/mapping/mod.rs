@@ -79,7 +79,7 @@ mod model;
 mod packed;
 
 pub use fast::FastPath;
-pub use model::{MappingModel, PrompShape, MAPPING_FORMAT};
+pub use model::{MappingModel, PrompShape, TaskInfo, MAPPING_FORMAT};
 
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};

@@ -55,6 +55,60 @@ impl PrompShape {
     }
 }
 
+/// What a mapping was trained for (the optional `"task"` object of a model
+/// file): the task's name, its environment layout and the names and
+/// sampling ranges of the environment vector's entries. Readers that do
+/// not know it ignore it; `query` uses it in its messages.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TaskInfo {
+    /// Task name, e.g. `"particle"`.
+    pub name: String,
+    /// Layout of the environment vector, e.g. `"fixed"` or `"free"` (start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<String>,
+    /// Names of the environment vector's entries, in order.
+    pub env_names: Vec<String>,
+    /// Sampling range `[lo, hi]` of each entry.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub env_ranges: Vec<[f64; 2]>,
+}
+
+impl TaskInfo {
+    /// Check the names and ranges against the environment dimension `e`.
+    pub fn validate(&self, e: usize) -> Result<()> {
+        if self.env_names.len() != e {
+            return Err(Error::invalid(
+                "task.env_names",
+                format!(
+                    "{} names for environments of {e} values",
+                    self.env_names.len()
+                ),
+            ));
+        }
+        if !self.env_ranges.is_empty() && self.env_ranges.len() != e {
+            return Err(Error::invalid(
+                "task.env_ranges",
+                format!(
+                    "{} ranges for environments of {e} values",
+                    self.env_ranges.len()
+                ),
+            ));
+        }
+        if let Some(i) = self
+            .env_ranges
+            .iter()
+            .position(|r| !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]))
+        {
+            return Err(Error::invalid(
+                format!("task.env_ranges[{i}]"),
+                format!("must be finite with lo <= hi, got {:?}", self.env_ranges[i]),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A mapping together with the shape of the ProMPs it produces: the content
 /// of a `proguide.mapping.v1` file (SPEC §6.3). The GP state is rebuilt from
 /// the data when loaded.
@@ -64,11 +118,15 @@ pub struct MappingModel {
     pub shape: PrompShape,
     /// The GP mapping.
     pub mapping: Mapping,
+    /// What the mapping was trained for, if recorded.
+    pub task: Option<TaskInfo>,
 }
 
 #[derive(Serialize)]
 struct ModelOut<'a> {
     format: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    task: Option<&'a TaskInfo>,
     alpha: f64,
     var_floor: f64,
     promp: &'a PrompShape,
@@ -161,7 +219,11 @@ impl MappingModel {
                 ),
             ));
         }
-        Ok(MappingModel { shape, mapping })
+        Ok(MappingModel {
+            shape,
+            mapping,
+            task: None,
+        })
     }
 
     /// The model as `proguide.mapping.v1` JSON (one line, then a newline).
@@ -170,6 +232,7 @@ impl MappingModel {
         let c = self.mapping.config();
         let out = ModelOut {
             format: MAPPING_FORMAT,
+            task: self.task.as_ref(),
             alpha: c.alpha,
             var_floor: c.var_floor,
             promp: &self.shape,
@@ -253,11 +316,26 @@ impl MappingModel {
                 ));
             }
         }
+        let task: Option<TaskInfo> = match obj.get("task") {
+            Some(t) => Some(
+                serde_json::from_value(t.clone())
+                    .map_err(|e| field_err(path, "task", e.to_string()))?,
+            ),
+            None => None,
+        };
+        if let Some(t) = &task {
+            let e = envs[0].len();
+            t.validate(e).map_err(|e| e.in_file(path))?;
+        }
         let mapping = Mapping::fit(config, envs, means, vars).map_err(|e| match e {
             Error::Numerical(msg) => Error::Numerical(format!("{}: {msg}", path.display())),
             other => other.in_file(path),
         })?;
-        Ok(MappingModel { shape, mapping })
+        Ok(MappingModel {
+            shape,
+            mapping,
+            task,
+        })
     }
 
     /// Write the model JSON atomically (SPEC §11).

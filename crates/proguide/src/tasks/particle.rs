@@ -1,10 +1,15 @@
 //! The point-particle task (SPEC §8.3, paper §5.2): a particle in the world
-//! `[0, 10] x [0, 10]` moves from the fixed [`START`] through the hole of a
-//! vertical wall to a goal.
+//! `[0, 10] x [0, 10]` moves from a start through the hole of a vertical
+//! wall to a goal.
 //!
-//! An environment `e = (x_c, y_c, x_g, y_g)` ([`ParticleEnv`]) places the wall
+//! An environment ([`ParticleEnv`]) places the wall
 //! `x in [x_c - 1, x_c + 1]` over the full height, except the hole
-//! `y in (y_c - 1, y_c + 1)`, and the goal `g = (x_g, y_g)`.
+//! `y in (y_c - 1, y_c + 1)`, and the goal `g = (x_g, y_g)`. Two layouts of
+//! the environment vector ([`StartLayout`]):
+//! - fixed start (the default): `e = (x_c, y_c, x_g, y_g)`, start
+//!   `s = (0.5, 5)` ([`START`]);
+//! - free start (the authors' own layout): `e = (x_s, y_s, x_c, y_c, x_g, y_g)`,
+//!   the start drawn with `x_s in [0, x_c - 1.5]`, `y_s in [0, 10]`.
 
 use crate::demonstrator::Demonstrator;
 use crate::error::{check_finite, Error, Result};
@@ -12,7 +17,7 @@ use crate::geometry::WallWithHole;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
-/// The fixed start position `s` of every particle trajectory.
+/// The fixed start position `s` of the fixed-start layout.
 pub const START: [f64; 2] = [0.5, 5.0];
 
 pub use crate::geometry::{HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
@@ -20,12 +25,72 @@ pub use crate::geometry::{HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
 /// Size of the square world `[0, WORLD] x [0, WORLD]`.
 pub const WORLD: f64 = 10.0;
 
-/// One environment of the particle task: hole center `(xc, yc)` and goal `(xg, yg)`.
+/// Smallest distance between a free start and the hole center in `x`
+/// (`x_s <= x_c - 1.5`, half a unit in front of the wall).
+pub const START_MARGIN: f64 = 1.5;
+
+/// Which environment vector the particle task uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartLayout {
+    /// `e = (x_c, y_c, x_g, y_g)`, start fixed at [`START`].
+    #[default]
+    Fixed,
+    /// `e = (x_s, y_s, x_c, y_c, x_g, y_g)`, start drawn with the environment.
+    Free,
+}
+
+impl StartLayout {
+    /// `"fixed"` or `"free"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            StartLayout::Fixed => "fixed",
+            StartLayout::Free => "free",
+        }
+    }
+
+    /// Length of the environment vector: 4 or 6.
+    pub fn env_dim(&self) -> usize {
+        match self {
+            StartLayout::Fixed => 4,
+            StartLayout::Free => 6,
+        }
+    }
+
+    /// The names of the environment vector's entries, in order.
+    pub fn env_names(&self) -> Vec<String> {
+        let names: &[&str] = match self {
+            StartLayout::Fixed => &["xc", "yc", "xg", "yg"],
+            StartLayout::Free => &["xs", "ys", "xc", "yc", "xg", "yg"],
+        };
+        names.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// The sampling range of each entry (for a free start, `x_s`'s upper
+    /// bound depends on `x_c`: the widest range `[0, 8 - 1.5]` is given).
+    pub fn env_ranges(&self) -> Vec<[f64; 2]> {
+        let base = [[2.0, 8.0], [1.0, 9.0], [3.5, WORLD], [0.0, WORLD]];
+        match self {
+            StartLayout::Fixed => base.to_vec(),
+            StartLayout::Free => {
+                let mut v = vec![[0.0, 8.0 - START_MARGIN], [0.0, WORLD]];
+                v.extend(base);
+                v
+            }
+        }
+    }
+}
+
+/// One environment of the particle task: start, hole center `(xc, yc)` and
+/// goal `(xg, yg)`.
 ///
 /// The environment vector used by the GP mapping (SPEC §4) is
-/// `[xc, yc, xg, yg]`, in that order ([`ParticleEnv::to_vec`]).
+/// `[xc, yc, xg, yg]` (fixed start) or `[xs, ys, xc, yc, xg, yg]` (free
+/// start), see [`ParticleEnv::to_vec`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ParticleEnv {
+    /// The start `s` ([`START`] in the fixed layout).
+    pub start: [f64; 2],
     /// x coordinate of the hole center (the wall's center line).
     pub xc: f64,
     /// y coordinate of the hole center.
@@ -37,32 +102,75 @@ pub struct ParticleEnv {
 }
 
 impl ParticleEnv {
-    /// Build from an environment vector `[xc, yc, xg, yg]`.
+    /// An environment with the fixed start [`START`].
+    pub const fn fixed(xc: f64, yc: f64, xg: f64, yg: f64) -> Self {
+        ParticleEnv {
+            start: START,
+            xc,
+            yc,
+            xg,
+            yg,
+        }
+    }
+
+    /// Build from an environment vector in the given layout:
+    /// `[xc, yc, xg, yg]` or `[xs, ys, xc, yc, xg, yg]`.
     ///
-    /// Errors (field `env`) if the length is not 4 or a value is not finite.
-    /// The values are not required to lie in the sampling ranges of §8.3.
-    pub fn from_slice(e: &[f64]) -> Result<Self> {
-        if e.len() != 4 {
+    /// Errors (field `env`) if the length does not match the layout or a
+    /// value is not finite. The values are not required to lie in the
+    /// sampling ranges.
+    pub fn from_layout(e: &[f64], layout: StartLayout) -> Result<Self> {
+        if e.len() != layout.env_dim() {
             return Err(Error::invalid(
                 "env",
                 format!(
-                    "the particle task needs 4 values [xc, yc, xg, yg], got {}",
+                    "the particle task with a {} start needs {} values [{}], got {}",
+                    layout.name(),
+                    layout.env_dim(),
+                    layout.env_names().join(", "),
                     e.len()
                 ),
             ));
         }
         check_finite("env", e)?;
-        Ok(ParticleEnv {
-            xc: e[0],
-            yc: e[1],
-            xg: e[2],
-            yg: e[3],
+        Ok(match layout {
+            StartLayout::Fixed => ParticleEnv::fixed(e[0], e[1], e[2], e[3]),
+            StartLayout::Free => ParticleEnv {
+                start: [e[0], e[1]],
+                xc: e[2],
+                yc: e[3],
+                xg: e[4],
+                yg: e[5],
+            },
         })
     }
 
-    /// The environment vector `[xc, yc, xg, yg]`.
+    /// Build from an environment vector `[xc, yc, xg, yg]` (fixed start).
+    ///
+    /// Errors (field `env`) if the length is not 4 or a value is not finite.
+    pub fn from_slice(e: &[f64]) -> Result<Self> {
+        Self::from_layout(e, StartLayout::Fixed)
+    }
+
+    /// The environment vector `[xc, yc, xg, yg]` (the fixed layout; the
+    /// start is left out).
     pub fn to_vec(&self) -> Vec<f64> {
         vec![self.xc, self.yc, self.xg, self.yg]
+    }
+
+    /// The environment vector in `layout`.
+    pub fn to_layout(&self, layout: StartLayout) -> Vec<f64> {
+        match layout {
+            StartLayout::Fixed => self.to_vec(),
+            StartLayout::Free => vec![
+                self.start[0],
+                self.start[1],
+                self.xc,
+                self.yc,
+                self.xg,
+                self.yg,
+            ],
+        }
     }
 
     /// The goal `g = (xg, yg)`.
@@ -97,14 +205,27 @@ impl ParticleEnv {
 
     /// Draw an environment uniformly from the ranges of SPEC §8.3:
     /// `2 <= xc <= 8`, `1 <= yc <= 9`, `xc + 1.5 <= xg <= 10`, `0 <= yg <= 10`
-    /// (`xg` uniform given `xc`). Consumes four uniform draws, in the order
-    /// `xc, yc, xg, yg`.
+    /// (`xg` uniform given `xc`), start [`START`]. Consumes four uniform
+    /// draws, in the order `xc, yc, xg, yg`.
     pub fn sample<R: Rng + ?Sized>(rng: &mut R) -> Self {
         let xc = rng.random_range(2.0..=8.0);
         let yc = rng.random_range(1.0..=9.0);
         let xg = rng.random_range((xc + 1.5)..=WORLD);
         let yg = rng.random_range(0.0..=WORLD);
-        ParticleEnv { xc, yc, xg, yg }
+        ParticleEnv::fixed(xc, yc, xg, yg)
+    }
+
+    /// Draw an environment in `layout`: [`ParticleEnv::sample`], then for a
+    /// free start two more uniform draws `xs in [0, xc - 1.5]`,
+    /// `ys in [0, 10]`.
+    pub fn sample_layout<R: Rng + ?Sized>(rng: &mut R, layout: StartLayout) -> Self {
+        let mut e = Self::sample(rng);
+        if layout == StartLayout::Free {
+            let xs = rng.random_range(0.0..=(e.xc - START_MARGIN));
+            let ys = rng.random_range(0.0..=WORLD);
+            e.start = [xs, ys];
+        }
+        e
     }
 
     /// The two wall boxes as `(x0, y0, x1, y1)` clipped to the world
@@ -179,6 +300,54 @@ pub fn particle_demonstrations(
         .collect()
 }
 
+/// Probability that a simulated demonstration from a free start includes a
+/// waypoint in front of the hole, `(xc - 1.5, yc)`, before the hole center
+/// (see [`particle_demonstrations_layout`]).
+pub const ENTRY_WAYPOINT_PROBABILITY: f64 = 0.5;
+
+/// [`particle_demonstrations`] in either layout. The fixed layout gives
+/// exactly [`particle_demonstrations`]' draws. With a free start the
+/// environments come from [`ParticleEnv::sample_layout`] and each
+/// demonstration starts at the environment's start; a start far above or
+/// below the hole makes the straight approach to the hole center cut the
+/// wall's front face, so with probability [`ENTRY_WAYPOINT_PROBABILITY`] the
+/// demonstrator first aims at `(xc - 1.5, yc)` in front of the hole (the
+/// draws per demonstration: the entry coin, the exit coin, then the
+/// demonstrator's).
+pub fn particle_demonstrations_layout(
+    rng: &mut impl Rng,
+    n_envs: usize,
+    per_env: usize,
+    layout: StartLayout,
+) -> Vec<(ParticleEnv, Vec<Vec<[f64; 2]>>)> {
+    if layout == StartLayout::Fixed {
+        return particle_demonstrations(rng, n_envs, per_env);
+    }
+    let demo = Demonstrator::particle();
+    (0..n_envs)
+        .map(|_| {
+            let env = ParticleEnv::sample_layout(rng, layout);
+            let demos = (0..per_env)
+                .map(|_| {
+                    let entry = rng.random_bool(ENTRY_WAYPOINT_PROBABILITY);
+                    let exit = rng.random_bool(EXIT_WAYPOINT_PROBABILITY);
+                    let mut wp = vec![env.start];
+                    if entry {
+                        wp.push([env.xc - START_MARGIN, env.yc]);
+                    }
+                    wp.push(env.hole_center());
+                    if exit {
+                        wp.push([env.xc + WALL_HALF_WIDTH, env.yc]);
+                    }
+                    wp.push(env.goal());
+                    demo.demonstrate(&wp, rng)
+                })
+                .collect();
+            (env, demos)
+        })
+        .collect()
+}
+
 /// Which objective plays the role of the paper's `o_2` (SPEC §8.3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -232,6 +401,13 @@ pub struct ParticleTask {
     pub tolerance: f64,
     /// Minimum clearance for success (0).
     pub min_clearance: f64,
+    /// Fixed start (`e = (xc, yc, xg, yg)`) or free start
+    /// (`e = (xs, ys, xc, yc, xg, yg)`).
+    pub start: StartLayout,
+    /// Width of the basis functions (phase units; default `0.7 / (N - 1)`).
+    pub width: Option<f64>,
+    /// Ridge of the demonstration fit (default `1e-6`).
+    pub ridge: f64,
 }
 
 impl Default for ParticleTask {
@@ -248,6 +424,9 @@ impl Default for ParticleTask {
             objective: ParticleObjective::Walls,
             tolerance: 0.1,
             min_clearance: 0.0,
+            start: StartLayout::Fixed,
+            width: None,
+            ridge: crate::promp::FitConfig::default().ridge,
         }
     }
 }
@@ -264,7 +443,13 @@ impl ParticleTask {
                 format!("need at least 2 time steps, got {}", self.steps),
             ));
         }
-        crate::basis::Basis::new(self.basis, None)?;
+        self.basis_functions()?;
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(Error::invalid(
+                "ridge",
+                format!("must be a non-negative number, got {}", self.ridge),
+            ));
+        }
         use crate::task::Task;
         self.optim_config().validate()?;
         if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
@@ -282,14 +467,26 @@ impl ParticleTask {
         Ok(())
     }
 
-    /// The demonstration fit settings matching this task (`T`, `N`, default
-    /// width and ridge).
+    /// The basis of this task's ProMPs (`N = basis`, `width`).
+    pub fn basis_functions(&self) -> Result<crate::basis::Basis> {
+        crate::basis::Basis::new(self.basis, self.width)
+    }
+
+    /// The demonstration fit settings matching this task (`T`, `N`, width
+    /// and ridge).
     pub fn fit_config(&self) -> crate::promp::FitConfig {
         crate::promp::FitConfig {
             basis: self.basis,
+            width: self.width,
+            ridge: self.ridge,
             steps: self.steps,
             ..Default::default()
         }
+    }
+
+    /// The environment of a vector in this task's layout.
+    pub fn env(&self, e: &[f64]) -> Result<ParticleEnv> {
+        ParticleEnv::from_layout(e, self.start)
     }
 
     /// Metrics of a trajectory given as points (e.g. a raw demonstration).
@@ -299,22 +496,20 @@ impl ParticleTask {
     }
 }
 
-/// Start error, end error and clearance of a trajectory (`T x 2` row-major)
-/// in `env` (SPEC §8.3). An empty trajectory gives NaN errors.
+/// Start error `|tau(0) - s|`, end error `|tau(T-1) - g|` and clearance
+/// `min_t sd(tau(t))` of a trajectory (`T x 2` row-major) in `env`
+/// (SPEC §8.3), `s` being the environment's start. An empty trajectory gives
+/// NaN errors.
 pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::task::Metrics {
     let t = traj.len() / 2;
     if t == 0 {
-        return crate::task::Metrics {
-            start_error: f64::NAN,
-            end_error: f64::NAN,
-            clearance: f64::NAN,
-        };
+        return crate::task::Metrics::nan();
     }
     let g = env.goal();
     let xs: Vec<f64> = traj.chunks_exact(2).map(|p| p[0]).collect();
     let ys: Vec<f64> = traj.chunks_exact(2).map(|p| p[1]).collect();
     crate::task::Metrics {
-        start_error: (xs[0] - START[0]).hypot(ys[0] - START[1]),
+        start_error: (xs[0] - env.start[0]).hypot(ys[0] - env.start[1]),
         end_error: (xs[t - 1] - g[0]).hypot(ys[t - 1] - g[1]),
         clearance: min_signed_distance(env, &xs, &ys),
     }
@@ -326,16 +521,16 @@ impl crate::task::Task for ParticleTask {
     }
 
     fn env_dim(&self) -> usize {
-        4
+        self.start.env_dim()
     }
 
     fn sample_env(&self, rng: &mut crate::rng::Rng) -> Vec<f64> {
-        ParticleEnv::sample(rng).to_vec()
+        ParticleEnv::sample_layout(rng, self.start).to_layout(self.start)
     }
 
     fn objectives(&self, env: &[f64]) -> Result<Vec<crate::objective::Objective>> {
         use crate::objective::{Kind, Objective};
-        let e = ParticleEnv::from_slice(env)?;
+        let e = self.env(env)?;
         let o2 = match self.objective {
             ParticleObjective::Walls => Kind::Walls { wall: e.wall() },
             ParticleObjective::HoleCenter => Kind::Via {
@@ -345,7 +540,7 @@ impl crate::task::Task for ParticleTask {
         };
         Ok(vec![
             Objective::new(Kind::Start {
-                point: START.to_vec(),
+                point: e.start.to_vec(),
             }),
             Objective::new(o2),
             Objective::new(Kind::End {
@@ -355,13 +550,9 @@ impl crate::task::Task for ParticleTask {
     }
 
     fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> crate::task::Metrics {
-        match ParticleEnv::from_slice(env) {
+        match self.env(env) {
             Ok(e) => particle_metrics(&e, mean_traj),
-            Err(_) => crate::task::Metrics {
-                start_error: f64::NAN,
-                end_error: f64::NAN,
-                clearance: f64::NAN,
-            },
+            Err(_) => crate::task::Metrics::nan(),
         }
     }
 
@@ -390,7 +581,8 @@ impl crate::task::Task for ParticleTask {
         crate::mapping::PrompShape {
             dofs: 2,
             dof_names: vec!["x".into(), "y".into()],
-            basis: crate::basis::Basis::new(self.basis, None)
+            basis: self
+                .basis_functions()
                 .unwrap_or_else(|_| crate::basis::Basis::new(2, None).expect("2 basis functions")),
             steps: self.steps,
         }
@@ -412,12 +604,27 @@ pub fn particle_initial_dataset(
     seed: u64,
     fit: &crate::promp::FitConfig,
 ) -> Result<ParticleInitialDataset> {
-    let demos = particle_demonstrations(&mut crate::rng::stream(seed, "particle-demos", 0), 30, 3);
+    particle_initial_dataset_layout(seed, fit, StartLayout::Fixed)
+}
+
+/// [`particle_initial_dataset`] in either layout (the demonstrations of
+/// [`particle_demonstrations_layout`], environment vectors in `layout`).
+pub fn particle_initial_dataset_layout(
+    seed: u64,
+    fit: &crate::promp::FitConfig,
+    layout: StartLayout,
+) -> Result<ParticleInitialDataset> {
+    let demos = particle_demonstrations_layout(
+        &mut crate::rng::stream(seed, "particle-demos", 0),
+        30,
+        3,
+        layout,
+    );
     let tagged: Vec<(Vec<f64>, Vec<crate::promp::Demo>)> = demos
         .iter()
         .map(|(e, ds)| {
             (
-                e.to_vec(),
+                e.to_layout(layout),
                 ds.iter()
                     .map(|d| crate::promp::Demo::from_points2(d))
                     .collect(),
@@ -455,12 +662,7 @@ mod tests {
         clipped as f64 / total as f64
     }
 
-    const E: ParticleEnv = ParticleEnv {
-        xc: 5.0,
-        yc: 5.0,
-        xg: 8.0,
-        yg: 2.0,
-    };
+    const E: ParticleEnv = ParticleEnv::fixed(5.0, 5.0, 8.0, 2.0);
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() < 1e-12
@@ -660,15 +862,7 @@ mod tests {
     #[test]
     fn from_slice_validates_and_round_trips() {
         let e = ParticleEnv::from_slice(&[3.0, 4.0, 7.0, 1.0]).unwrap();
-        assert_eq!(
-            e,
-            ParticleEnv {
-                xc: 3.0,
-                yc: 4.0,
-                xg: 7.0,
-                yg: 1.0
-            }
-        );
+        assert_eq!(e, ParticleEnv::fixed(3.0, 4.0, 7.0, 1.0));
         assert_eq!(e.to_vec(), vec![3.0, 4.0, 7.0, 1.0]);
         assert_eq!(e.goal(), [7.0, 1.0]);
         assert_eq!(e.hole_center(), [3.0, 4.0]);
@@ -694,22 +888,12 @@ mod tests {
             E.wall_boxes(),
             [[4.0, 0.0, 6.0, 4.0], [4.0, 6.0, 6.0, 10.0]]
         );
-        let low = ParticleEnv {
-            xc: 2.0,
-            yc: 1.0,
-            xg: 5.0,
-            yg: 5.0,
-        };
+        let low = ParticleEnv::fixed(2.0, 1.0, 5.0, 5.0);
         assert_eq!(
             low.wall_boxes(),
             [[1.0, 0.0, 3.0, 0.0], [1.0, 2.0, 3.0, 10.0]]
         );
-        let odd = ParticleEnv {
-            xc: 9.5,
-            yc: 9.5,
-            xg: 10.0,
-            yg: 5.0,
-        };
+        let odd = ParticleEnv::fixed(9.5, 9.5, 10.0, 5.0);
         assert_eq!(
             odd.wall_boxes(),
             [[8.5, 0.0, 10.0, 8.5], [8.5, 10.0, 10.0, 10.0]]

@@ -480,7 +480,6 @@ impl ParticleTask {
             width: self.width,
             ridge: self.ridge,
             steps: self.steps,
-            ..Default::default()
         }
     }
 

@@ -9,7 +9,7 @@ const SEEDS: u64 = 20;
 const SCATTER_SAMPLES: usize = 300;
 
 pub fn run(dir: &Path) -> Result<()> {
-    output::write_dir(dir, |dir| run_into(dir))
+    output::write_dir(dir, run_into)
 }
 
 fn run_into(dir: &Path) -> Result<()> {

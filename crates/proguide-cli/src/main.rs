@@ -4,6 +4,7 @@
 //! input; outputs are written atomically.
 
 mod commands;
+mod declared;
 mod output;
 mod particle;
 mod plot;

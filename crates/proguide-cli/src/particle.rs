@@ -111,6 +111,24 @@ pub fn write_outputs(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()
 
 fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
+    // The initial dataset as an environment-tagged JSON dataset, so that it
+    // can be inspected and reused (e.g. with a task file).
+    let set = proguide::io::EnvDemoSet {
+        dof_names: vec!["x".into(), "y".into()],
+        envs: out
+            .demos
+            .iter()
+            .map(|(e, ds)| {
+                (
+                    e.to_layout(out.task.start),
+                    ds.iter()
+                        .map(|d| proguide::promp::Demo::from_points2(d))
+                        .collect(),
+                )
+            })
+            .collect(),
+    };
+    proguide::io::write_env_dataset(&dir.join("demonstrations.json"), &set)?;
     let model = model_of(out, &out.result.mapping)?;
     model.save(&dir.join("model.json"))?;
     model.save_npz(&dir.join("model.npz"))?;
@@ -300,7 +318,8 @@ the same environment sequence, with a running mean over 50 (like the paper's Fig
 ![held-out environments](held_out.png)\n\n\
 ![demonstrations](demonstrations.png)\n\n\
 Files: `summary.json`, `model.json` (the GPR+PRO mapping, `proguide.mapping.v1`; also `model.npz`), \
-`model_gpr_only.json`, `learning_curves.csv`, `held_out.csv`.\n",
+`model_gpr_only.json`, `demonstrations.json` (the initial dataset), `learning_curves.csv`, `held_out.csv`. \
+Formats: `docs/formats.md`.\n",
     );
     output::write(&dir.join("report.md"), r.as_bytes())
 }
@@ -308,9 +327,16 @@ Files: `summary.json`, `model.json` (the GPR+PRO mapping, `proguide.mapping.v1`;
 /// `proguide train`
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// Task: `particle`.
-    #[arg(long)]
-    pub task: String,
+    /// Built-in task: `particle`.
+    #[arg(
+        long,
+        required_unless_present = "task_file",
+        conflicts_with = "task_file"
+    )]
+    pub task: Option<String>,
+    /// A task declared in a TOML file (see docs/formats.md); needs --demos.
+    #[arg(long, requires = "demos")]
+    pub task_file: Option<PathBuf>,
     /// Environment-tagged JSON dataset (see docs/formats.md) instead of the
     /// simulated demonstrator.
     #[arg(long)]
@@ -323,10 +349,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub basis: Option<usize>,
     /// Basis width in phase units (default 0.7 / (basis - 1)).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub width: Option<f64>,
     /// Ridge of the demonstration fit.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub ridge: Option<f64>,
     /// Time steps of a trajectory.
     #[arg(long)]
@@ -402,15 +428,30 @@ fn flag_error(e: proguide::Error) -> String {
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
-    match a.task.as_str() {
-        "particle" => {}
-        "arm" => bail!(
-            "--task arm: the 7-DoF arm task is not available in this version; supported: particle"
-        ),
-        other => bail!("--task: unknown task {other:?}; supported: particle"),
-    }
     if a.iterations == 0 {
         bail!("--iterations: must be at least 1");
+    }
+    if let Some(file) = &a.task_file {
+        if a.start != StartArg::Fixed || a.objective != "walls" {
+            bail!("--start and --objective belong to --task particle; a task file declares its own environment and objectives");
+        }
+        let demos = a.demos.as_deref().context("--task-file needs --demos")?;
+        return crate::declared::train(crate::declared::Run {
+            task_file: file,
+            demos,
+            iterations: a.iterations,
+            seed: a.seed,
+            out_dir: &a.out_dir,
+            quiet: a.quiet,
+            basis: a.basis,
+            width: a.width,
+            ridge: a.ridge,
+            steps: a.steps,
+        });
+    }
+    match a.task.as_deref().unwrap_or_default() {
+        "particle" => {}
+        other => bail!("--task: unknown task {other:?}; supported: particle (or --task-file)"),
     }
     let task = particle_task(&a)?;
     let out = run_experiment(task, a.seed, a.iterations, a.demos.as_deref(), a.quiet)?;

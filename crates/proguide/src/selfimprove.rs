@@ -458,7 +458,7 @@ pub fn run_loop(
             index: i,
             env: env.clone(),
             gpr_pro: pre,
-            gpr_only: gpr_only[i],
+            gpr_only: gpr_only[i].clone(),
             optimized,
             solved,
             pro_iterations,
@@ -536,11 +536,13 @@ mod tests {
                 start_error: 0.0,
                 end_error: 0.1,
                 clearance: 0.5,
+                ..Metrics::default()
             },
             Metrics {
                 start_error: 0.2,
                 end_error: 0.3,
                 clearance: -0.5,
+                ..Metrics::default()
             },
         ];
         let h = HeldOut::from_metrics(&ms, |m| m.clearance >= 0.0);

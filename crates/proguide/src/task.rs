@@ -33,11 +33,19 @@ pub trait Task: Sync {
     fn optim_config(&self) -> OptimConfig;
     /// Shape of the ProMPs (DoFs, basis, steps).
     fn shape(&self) -> PrompShape;
+    /// Names of [`Metrics::values`] (none by default).
+    fn value_names(&self) -> Vec<String> {
+        Vec::new()
+    }
 }
 
-/// Metrics of one trajectory (SPEC §8.3): start error `|tau(0) - s|`, end
-/// error `|tau(T-1) - g|`, clearance `min_t sd(tau(t))` (negative: collision).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// Metrics of one trajectory: start error `|tau(0) - s|`, end error
+/// `|tau(T-1) - g|`, clearance (the smallest distance to the obstacles along
+/// the trajectory; negative: collision), and task-specific `values` named by
+/// [`Task::value_names`] (e.g. the objective values of a task declared in a
+/// file, or the arm's IK and link-collision checks). A task without a start,
+/// goal or obstacle reports NaN for that metric.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Metrics {
     /// Distance of the first position from the start.
     pub start_error: f64,
@@ -45,6 +53,9 @@ pub struct Metrics {
     pub end_error: f64,
     /// Minimum signed distance to the obstacles along the trajectory.
     pub clearance: f64,
+    /// Task-specific values, in the order of [`Task::value_names`].
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub values: Vec<f64>,
 }
 
 impl Metrics {
@@ -55,6 +66,7 @@ impl Metrics {
             start_error: f64::NAN,
             end_error: f64::NAN,
             clearance: f64::NAN,
+            values: Vec::new(),
         }
     }
 }

@@ -200,17 +200,20 @@ fn metrics_by_hand() {
     assert!(task.solved(&Metrics {
         start_error: 0.1,
         end_error: 0.1,
-        clearance: 0.0
+        clearance: 0.0,
+        ..Metrics::default()
     }));
     assert!(!task.solved(&Metrics {
         start_error: 0.05,
         end_error: 0.1000001,
-        clearance: 1.0
+        clearance: 1.0,
+        ..Metrics::default()
     }));
     assert!(!task.solved(&Metrics {
         start_error: f64::NAN,
         end_error: 0.0,
-        clearance: 1.0
+        clearance: 1.0,
+        ..Metrics::default()
     }));
     // Objectives: start, walls, end (or via(hole center)).
     let names: Vec<String> = task

@@ -18,6 +18,7 @@
 #![allow(dead_code)]
 
 mod axes;
+pub mod declared;
 mod elements;
 pub mod fig3;
 pub mod fig4;

@@ -31,8 +31,9 @@
 //! through the hole's center; the straight parts on either side then often
 //! cut the 2-wide wall, hence its lower success.
 
-use crate::error::{Error, Result};
-use crate::promp::{environment_statistics, Demo, FitConfig};
+use super::DataInfo;
+use crate::error::Result;
+use crate::promp::{Demo, FitConfig};
 use crate::selfimprove::{run_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::tasks::particle::{
     min_signed_distance_points, particle_initial_dataset_layout, ParticleDemoSet, ParticleTask,
@@ -99,42 +100,14 @@ pub struct ParticleSummary {
     pub timing: LoopTiming,
 }
 
-/// Where the initial dataset came from (reported in `summary.json`,
-/// `report.md` and the plot titles).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DataInfo {
-    /// `"simulated demonstrator"` or the dataset file's path.
-    pub source: String,
-    /// Environments of the initial dataset (after merging identical ones).
-    pub environments: usize,
-    /// Demonstrations in all.
-    pub demonstrations: usize,
-    /// Dataset entries merged into an earlier entry with the same environment vector.
-    pub merged_entries: usize,
-    /// Demonstrations whose first point lies farther than the success
-    /// tolerance from the environment's start.
-    pub far_from_start: usize,
-}
-
-impl DataInfo {
-    /// The simulated demonstration set.
-    pub fn simulated(demos: &ParticleDemoSet, tolerance: f64) -> Self {
-        DataInfo {
-            source: "simulated demonstrator".into(),
-            environments: demos.len(),
-            demonstrations: demos.iter().map(|(_, d)| d.len()).sum(),
-            merged_entries: 0,
-            far_from_start: far_from_start(demos, tolerance),
-        }
-    }
-
-    /// One line for titles and reports, e.g. `"simulated demonstrator: 30
-    /// environments, 90 demonstrations"`.
-    pub fn describe(&self) -> String {
-        format!(
-            "{}: {} environments, {} demonstrations",
-            self.source, self.environments, self.demonstrations
-        )
+/// The data description of the simulated demonstration set.
+pub fn simulated_data(demos: &ParticleDemoSet, tolerance: f64) -> DataInfo {
+    DataInfo {
+        source: "simulated demonstrator".into(),
+        environments: demos.len(),
+        demonstrations: demos.iter().map(|(_, d)| d.len()).sum(),
+        merged_entries: 0,
+        far_from_start: far_from_start(demos, tolerance),
     }
 }
 
@@ -204,7 +177,7 @@ pub fn run_config(
     task.validate()?;
     let (envs, means, vars, demos) =
         particle_initial_dataset_layout(cfg.seed, &task.fit_config(), task.start)?;
-    let data = DataInfo::simulated(&demos, task.tolerance);
+    let data = simulated_data(&demos, task.tolerance);
     finish(task, (envs, means, vars), demos, data, cfg, observer, t0)
 }
 
@@ -238,7 +211,7 @@ pub fn run_with_dataset(
     let data = DataInfo {
         source: source.to_string(),
         merged_entries,
-        ..DataInfo::simulated(&demos, task.tolerance)
+        ..simulated_data(&demos, task.tolerance)
     };
     finish(task, (envs, means, vars), demos, data, cfg, observer, t0)
 }
@@ -289,54 +262,20 @@ pub fn dataset_statistics(
     fit: &FitConfig,
     layout: StartLayout,
 ) -> Result<Dataset> {
-    if set.is_empty() {
-        return Err(Error::invalid(
-            "environments",
-            "the dataset has no environments",
-        ));
-    }
-    for (i, (env, demos)) in set.iter().enumerate() {
-        if env.len() != layout.env_dim() {
-            return Err(Error::invalid(
-                format!("environments[{i}].env"),
-                format!(
-                    "the particle task with a {} start needs {} values [{}], got {}{}",
-                    layout.name(),
-                    layout.env_dim(),
-                    layout.env_names().join(", "),
-                    env.len(),
-                    if layout == StartLayout::Fixed && env.len() == 6 {
-                        " (for [xs, ys, xc, yc, xg, yg] use a free start)"
-                    } else {
-                        ""
-                    }
-                ),
-            ));
-        }
-        if demos.is_empty() {
-            return Err(Error::invalid(
-                format!("environments[{i}].demos"),
-                "no demonstrations",
-            ));
-        }
-        if let Some(j) = demos.iter().position(|d| d.dofs != 2) {
-            return Err(Error::invalid(
-                format!("environments[{i}].demos[{j}]"),
-                format!(
-                    "the particle task needs 2 DoFs (x, y), got {}",
-                    demos[j].dofs
-                ),
-            ));
-        }
-    }
-    let stats = environment_statistics(set, fit)?;
-    let mut out: Dataset = (Vec::new(), Vec::new(), Vec::new());
-    for (e, m, v) in stats {
-        out.0.push(e);
-        out.1.push(m);
-        out.2.push(v);
-    }
-    Ok(out)
+    let describe = |got: usize| {
+        format!(
+            "the particle task with a {} start needs {} values [{}], got {got}{}",
+            layout.name(),
+            layout.env_dim(),
+            layout.env_names().join(", "),
+            if layout == StartLayout::Fixed && got == 6 {
+                " (for [xs, ys, xc, yc, xg, yg] use a free start)"
+            } else {
+                ""
+            }
+        )
+    };
+    super::task_dataset(set, fit, layout.env_dim(), 2, &describe)
 }
 
 fn summarize(

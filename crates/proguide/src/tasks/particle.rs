@@ -511,6 +511,7 @@ pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::task::Metrics
         start_error: (xs[0] - env.start[0]).hypot(ys[0] - env.start[1]),
         end_error: (xs[t - 1] - g[0]).hypot(ys[t - 1] - g[1]),
         clearance: min_signed_distance(env, &xs, &ys),
+        values: Vec::new(),
     }
 }
 

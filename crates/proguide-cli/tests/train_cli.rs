@@ -1,0 +1,196 @@
+//! `train` end to end: the free-start layout, user datasets, tasks declared
+//! in a file, and result folders written as a unit.
+
+mod common;
+use common::*;
+use std::path::Path;
+
+/// `train --task particle` with a few iterations into `dir`.
+fn train_particle(dir: &Path, extra: &[&str]) -> std::process::Output {
+    run(bin()
+        .args([
+            "train",
+            "--task",
+            "particle",
+            "--iterations",
+            "20",
+            "--quiet",
+        ])
+        .args(extra)
+        .arg("--out-dir")
+        .arg(dir))
+}
+
+#[test]
+fn free_start_trains_from_its_own_demonstrations_and_query_checks_the_layout() {
+    let d = tmp("free");
+    let out = d.join("sim");
+    ok(&train_particle(&out, &["--start", "free"]));
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["start"], "free");
+    assert_eq!(
+        s["env_names"],
+        serde_json::json!(["xs", "ys", "xc", "yc", "xg", "yg"])
+    );
+    assert_eq!(s["data"]["source"], "simulated demonstrator");
+    assert_eq!(s["data"]["environments"], 30);
+    assert_eq!(s["data"]["demonstrations"], 90);
+    let model = json(&out.join("model.json"));
+    assert_eq!(model["task"]["layout"], "free");
+    assert_eq!(model["envs"][0].as_array().unwrap().len(), 6);
+    // The dataset it used has 6 values per environment and trains again.
+    let ds = out.join("demonstrations.json");
+    let v = json(&ds);
+    assert_eq!(v["environments"][0]["env"].as_array().unwrap().len(), 6);
+    let again = d.join("again");
+    ok(&train_particle(
+        &again,
+        &["--start", "free", "--demos", ds.to_str().unwrap()],
+    ));
+    let s2 = json(&again.join("summary.json"));
+    assert_eq!(s2["data"]["source"], ds.display().to_string());
+    // Same demonstrations, same seed: the same mapping.
+    assert_eq!(json(&again.join("model.json"))["means"], model["means"]);
+    // The fixed layout refuses 6-value environments and says why.
+    fails_with(
+        &train_particle(&d.join("bad"), &["--demos", ds.to_str().unwrap()]),
+        "use a free start",
+    );
+    // query checks the environment length against the layout.
+    let q = run(bin()
+        .args(["query"])
+        .arg(out.join("model.json"))
+        .args(["--env", "5,5,8,2"]));
+    fails_with(&q, "xs, ys, xc, yc, xg, yg");
+    let q = run(bin()
+        .args(["query"])
+        .arg(out.join("model.json"))
+        .args(["--env", "0.5,5,5,5,8,2"]));
+    ok(&q);
+    let p: serde_json::Value = serde_json::from_slice(&q.stdout).unwrap();
+    assert_eq!(p["format"], "proguide.promp.v1");
+}
+
+#[test]
+fn train_takes_the_fit_flags() {
+    let d = tmp("fitflags");
+    ok(&train_particle(
+        &d.join("m"),
+        &[
+            "--basis", "8", "--width", "0.09", "--steps", "150", "--ridge", "1e-4",
+        ],
+    ));
+    let m = json(&d.join("m/model.json"));
+    assert_eq!(m["promp"]["basis"]["n"], 8);
+    assert_eq!(m["promp"]["basis"]["width"], 0.09);
+    assert_eq!(m["promp"]["steps"], 150);
+    assert_eq!(m["means"][0].as_array().unwrap().len(), 16);
+    fails_with(&train_particle(&d.join("x"), &["--basis", "1"]), "--basis");
+    fails_with(&train_particle(&d.join("x"), &["--ridge", "-1"]), "--ridge");
+    fails_with(&train_particle(&d.join("x"), &["--steps", "1"]), "--steps");
+    assert!(!d.join("x").exists(), "a refused run wrote its folder");
+}
+
+#[test]
+fn a_task_file_gives_the_built_in_particle_results_on_the_same_data() {
+    let d = tmp("taskfile");
+    ok(&train_particle(&d.join("builtin"), &[]));
+    let ds = d.join("builtin/demonstrations.json");
+    let o = run(bin()
+        .args(["train", "--task-file"])
+        .arg(task_file("particle.toml"))
+        .arg("--demos")
+        .arg(&ds)
+        .args(["--iterations", "20", "--quiet", "--out-dir"])
+        .arg(d.join("file")));
+    ok(&o);
+    let a = json(&d.join("builtin/summary.json"));
+    let b = json(&d.join("file/summary.json"));
+    assert_eq!(a["solved"], b["solved"]);
+    assert_eq!(a["gpr_pro"]["success_rate"], b["gpr_pro"]["success_rate"]);
+    assert_eq!(a["gpr_only"]["success_rate"], b["gpr_only"]["success_rate"]);
+    assert_eq!(
+        b["gpr_pro"]["objectives"]["end"], a["gpr_pro"]["end_error"],
+        "the end objective is the end error"
+    );
+    assert_eq!(b["task"], "particle");
+    assert_eq!(b["success_max"]["walls"], 0.0);
+    assert_eq!(
+        json(&d.join("file/model.json"))["means"],
+        json(&d.join("builtin/model.json"))["means"]
+    );
+    for f in [
+        "learning_curves.png",
+        "learning_curves.csv",
+        "held_out.csv",
+        "held_out.png",
+        "report.md",
+        "model_gpr_only.json",
+        "model.npz",
+    ] {
+        assert!(d.join("file").join(f).is_file(), "{f}");
+    }
+    let report = std::fs::read_to_string(d.join("file/report.md")).unwrap();
+    assert!(
+        report.contains("demonstrations.json: 30 environments, 90 demonstrations"),
+        "{report}"
+    );
+    // A task file needs a dataset.
+    let o = run(bin()
+        .args(["train", "--task-file"])
+        .arg(task_file("particle.toml"))
+        .args(["--iterations", "2", "--out-dir"])
+        .arg(d.join("nodemos")));
+    fails_with(&o, "--demos");
+    // A broken task file is one error naming the file and the field.
+    let bad = d.join("bad.toml");
+    std::fs::write(
+        &bad,
+        std::fs::read_to_string(task_file("particle.toml"))
+            .unwrap()
+            .replace(r#"point = ["xg", "yg"]"#, r#"point = ["xg", "yq"]"#),
+    )
+    .unwrap();
+    let o = run(bin()
+        .args(["train", "--task-file"])
+        .arg(&bad)
+        .arg("--demos")
+        .arg(&ds)
+        .args(["--iterations", "2", "--out-dir"])
+        .arg(d.join("badout")));
+    fails_with(&o, "bad.toml");
+    fails_with(&o, "objective[2].point[1]");
+}
+
+#[test]
+fn result_folders_are_replaced_as_a_unit() {
+    let d = tmp("unit");
+    let out = d.join("m");
+    ok(&train_particle(&out, &[]));
+    let before = std::fs::read(out.join("model.json")).unwrap();
+    std::fs::write(out.join("stale.txt"), "old").unwrap();
+    // A run that fails midway (a dataset with a bad environment) leaves the
+    // old folder exactly as it was, and no staging folder behind.
+    let bad = d.join("bad.json");
+    std::fs::write(
+        &bad,
+        r#"{"dof_names": ["x", "y"], "environments": [{"env": [5, 5, 8], "demos": [[[0.5, 5], [8, 2]], [[0.5, 5], [8, 2]]]}]}"#,
+    )
+    .unwrap();
+    fails_with(
+        &train_particle(&out, &["--demos", bad.to_str().unwrap()]),
+        "environments[0].env",
+    );
+    assert_eq!(std::fs::read(out.join("model.json")).unwrap(), before);
+    assert!(out.join("stale.txt").exists());
+    // A successful run replaces the whole folder: the stale file is gone.
+    ok(&train_particle(&out, &["--seed", "1"]));
+    assert!(!out.join("stale.txt").exists());
+    assert_ne!(std::fs::read(out.join("model.json")).unwrap(), before);
+    let leftovers: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".pg-"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}

@@ -1,0 +1,255 @@
+//! The self-improvement loop on a task declared in a file
+//! ([`crate::tasks::declared`]), from a user's environment-tagged dataset.
+
+use super::{task_dataset, DataInfo};
+use crate::error::Result;
+use crate::promp::Demo;
+use crate::selfimprove::{run_loop, LoopConfig, LoopObserver, LoopResult, LoopTiming};
+use crate::task::{Metrics, Task};
+use crate::tasks::declared::DeclaredTask;
+use serde::ser::SerializeMap;
+use serde::{Serialize, Serializer};
+
+/// Numbers keyed by name, serialized as a JSON object in the given order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Named(pub Vec<(String, f64)>);
+
+impl Serialize for Named {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
+
+/// Held-out results of one mapping on a declared task: the success rate
+/// and, per objective, the mean of its values on the held-out inferred mean
+/// trajectories (no optimization).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeclaredHeldOut {
+    /// Fraction of held-out environments solved.
+    pub success_rate: f64,
+    /// Per objective (by name): the mean value.
+    pub objectives: Named,
+}
+
+impl DeclaredHeldOut {
+    /// Aggregate per-environment metrics.
+    pub fn from_metrics(task: &DeclaredTask, ms: &[Metrics]) -> Self {
+        let n = ms.len().max(1) as f64;
+        let names = task.objective_names();
+        DeclaredHeldOut {
+            success_rate: ms.iter().filter(|m| task.solved(m)).count() as f64 / n,
+            objectives: Named(
+                names
+                    .iter()
+                    .enumerate()
+                    .map(|(k, name)| {
+                        let mean = ms
+                            .iter()
+                            .map(|m| m.values.get(k).copied().unwrap_or(f64::NAN))
+                            .sum::<f64>()
+                            / n;
+                        (name.clone(), mean)
+                    })
+                    .collect(),
+            ),
+        }
+    }
+}
+
+/// `summary.json` of `train --task-file`: the particle task's headline keys
+/// (`iterations`, `seconds`, `solved`, `unsolved`, `gpr_pro`, `gpr_only`)
+/// with per-objective held-out means.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeclaredSummary {
+    /// The task's name.
+    pub task: String,
+    /// Self-improvement iterations.
+    pub iterations: usize,
+    /// Wall-clock seconds of the whole run.
+    pub seconds: f64,
+    /// Environments PRO solved during training (added to the dataset).
+    pub solved: usize,
+    /// Environments PRO did not solve.
+    pub unsolved: usize,
+    /// Held-out results of GPR+PRO.
+    pub gpr_pro: DeclaredHeldOut,
+    /// Held-out results of GPR-only.
+    pub gpr_only: DeclaredHeldOut,
+    /// The success thresholds (objectives that have one).
+    pub success_max: Named,
+    /// Seed of the environment sequence and of the PRO runs.
+    pub seed: u64,
+    /// Number of held-out environments.
+    pub held_out: usize,
+    /// Seed of the held-out set.
+    pub held_out_seed: u64,
+    /// Names of the environment vector's entries.
+    pub env_names: Vec<String>,
+    /// Which demonstrations the mapping started from.
+    pub data: DataInfo,
+    /// Environments in the final GPR+PRO dataset.
+    pub dataset_size: usize,
+    /// Mean number of PRO iterations per environment.
+    pub pro_iterations_mean: f64,
+    /// Fraction of PRO runs that converged before `max_iterations`.
+    pub pro_converged_fraction: f64,
+    /// Environments where PRO failed numerically (counted as unsolved).
+    pub pro_errors: usize,
+    /// Solved environments whose stored variances were capped at the inferred ones.
+    pub capped_environments: usize,
+    /// Times the GP raised its jitter level.
+    pub jitter_events: usize,
+    /// Timing breakdown in seconds (not deterministic).
+    pub timing: LoopTiming,
+}
+
+/// Everything `train --task-file` writes.
+#[derive(Debug, Clone)]
+pub struct DeclaredOutput {
+    /// The headline numbers.
+    pub summary: DeclaredSummary,
+    /// The loop's full result.
+    pub result: LoopResult,
+    /// The task.
+    pub task: DeclaredTask,
+    /// The demonstrations per environment (as given).
+    pub demos: Vec<(Vec<f64>, Vec<Demo>)>,
+}
+
+/// The loop configuration of a declared task: its GP settings, `iterations`,
+/// `seed`, 200 held-out environments from seed 12345.
+pub fn loop_config(task: &DeclaredTask, seed: u64, iterations: usize) -> LoopConfig {
+    LoopConfig {
+        iterations,
+        seed,
+        gp: task.gp,
+        ..LoopConfig::default()
+    }
+}
+
+/// Demonstrations whose first point is farther from the environment's start
+/// (the first `start` objective's point) than that objective's
+/// `success_max`; 0 when the task has no such objective.
+fn far_from_start(task: &DeclaredTask, set: &[(Vec<f64>, Vec<Demo>)]) -> usize {
+    let names = task.success_max();
+    let mut count = 0;
+    for (env, demos) in set {
+        let Ok(objs) = task.objectives(env) else {
+            continue;
+        };
+        let Some((k, point)) = objs.iter().enumerate().find_map(|(k, o)| match &o.kind {
+            crate::objective::Kind::Start { point } => Some((k, point.clone())),
+            _ => None,
+        }) else {
+            return 0;
+        };
+        let Some(tol) = names[k] else {
+            return 0;
+        };
+        for d in demos {
+            let first = &d.points[..d.dofs];
+            let dist = first
+                .iter()
+                .zip(&point)
+                .map(|(a, b)| (a - b) * (a - b))
+                .sum::<f64>()
+                .sqrt();
+            count += !(dist <= tol) as usize;
+        }
+    }
+    count
+}
+
+/// Run the loop on `task` from a user's dataset (per environment its vector
+/// and demonstrations); `source` names the data in reports, `merged_entries`
+/// is what the reader merged.
+pub fn run(
+    task: DeclaredTask,
+    set: Vec<(Vec<f64>, Vec<Demo>)>,
+    source: &str,
+    merged_entries: usize,
+    cfg: &LoopConfig,
+    observer: &mut dyn LoopObserver,
+) -> Result<DeclaredOutput> {
+    let t0 = std::time::Instant::now();
+    let names = task.env_names.join(", ");
+    let describe = |got: usize| {
+        format!(
+            "the {} task needs {} values [{names}], got {got}",
+            task.name,
+            task.env_dim()
+        )
+    };
+    let init = task_dataset(
+        &set,
+        &task.fit_config(),
+        task.env_dim(),
+        task.dofs,
+        &describe,
+    )?;
+    let data = DataInfo {
+        source: source.to_string(),
+        environments: set.len(),
+        demonstrations: set.iter().map(|(_, d)| d.len()).sum(),
+        merged_entries,
+        far_from_start: far_from_start(&task, &set),
+    };
+    let result = run_loop(&task, init, cfg, observer)?;
+    let n = result.records.len().max(1) as f64;
+    let summary = DeclaredSummary {
+        task: task.name.clone(),
+        iterations: cfg.iterations,
+        seconds: t0.elapsed().as_secs_f64(),
+        solved: result.solved,
+        unsolved: result.unsolved,
+        gpr_pro: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_pro),
+        gpr_only: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_only),
+        success_max: Named(
+            task.objective_names()
+                .iter()
+                .zip(task.success_max())
+                .filter_map(|(n, s)| s.map(|v| (n.clone(), v)))
+                .collect(),
+        ),
+        seed: cfg.seed,
+        held_out: cfg.held_out,
+        held_out_seed: cfg.held_out_seed,
+        env_names: task.env_names.clone(),
+        data,
+        dataset_size: result.mapping.len(),
+        pro_iterations_mean: result
+            .records
+            .iter()
+            .map(|x| x.pro_iterations as f64)
+            .sum::<f64>()
+            / n,
+        pro_converged_fraction: result
+            .records
+            .iter()
+            .filter(|x| x.pro_stopped == crate::optimizer::Stopped::Converged)
+            .count() as f64
+            / n,
+        pro_errors: result
+            .records
+            .iter()
+            .filter(|x| x.pro_error.is_some())
+            .count(),
+        capped_environments: result
+            .records
+            .iter()
+            .filter(|x| x.capped_weights > 0)
+            .count(),
+        jitter_events: result.jitter_events,
+        timing: result.timing,
+    };
+    Ok(DeclaredOutput {
+        summary,
+        result,
+        task,
+        demos: set,
+    })
+}

@@ -1,0 +1,79 @@
+//! Virtual guides for assisted teleoperation (paper §1, §5.1, §5.4): a
+//! trajectory distribution turned into force feedback that pulls the operator
+//! towards the mean trajectory, across it only, with a stiffness inversely
+//! proportional to the distribution's standard deviation.
+//!
+//! * [`force`]: the [`Guide`] and its force law ([`GuideConfig`] defaults);
+//! * [`protocol`]: the UDP wire format of the device endpoint;
+//! * [`server`]: the UDP server ([`GuideServer`]) and a latency client
+//!   ([`run_bench`]).
+//!
+//! ```
+//! use proguide::guide::{Guide, GuideConfig, GuideInput};
+//! use proguide::{Demo, FitConfig, ProMp};
+//!
+//! // Three 2-D demonstrations of a straight reach, offset in y.
+//! let demos: Vec<Demo> = [-0.01, 0.0, 0.01]
+//!     .iter()
+//!     .map(|&dy| {
+//!         let rows: Vec<Vec<f64>> = (0..50)
+//!             .map(|i| vec![i as f64 / 49.0, 0.5 + dy])
+//!             .collect();
+//!         Demo::from_rows(&rows).unwrap()
+//!     })
+//!     .collect();
+//! let promp = ProMp::fit(&demos, None, &FitConfig::default())?;
+//! let guide = Guide::new(&promp, None, &GuideConfig::default())?;
+//! // 5 mm above the mean at x = 0.3: pulled down, not along x.
+//! let out = guide.eval(&GuideInput::at(&[0.3, 0.505])?)?;
+//! assert!(out.force()[1] < 0.0 && out.force()[0].abs() < 1e-9);
+//! assert!((out.phase - 0.3).abs() < 1e-3);
+//! # Ok::<(), proguide::Error>(())
+//! ```
+
+pub mod force;
+pub mod protocol;
+pub mod server;
+
+pub use force::{Guide, GuideConfig, GuideInput, GuideOutput};
+pub use protocol::{ErrorCode, Message};
+pub use server::{
+    run_bench, BenchConfig, BenchReport, GuideServer, GuideSource, ServerConfig, ServerHandle,
+    ServerStats,
+};
+
+use crate::error::{Error, Result};
+use crate::gaussian::{Covariance, Gaussian};
+use crate::mapping::MappingModel;
+use crate::promp::{default_dof_names, ProMp};
+
+/// The ProMP a mapping model infers for an environment: the exact GP
+/// posterior mean (paper Eq. 6) and variance (Eq. 7) of every weight, as a
+/// diagonal distribution with the model's basis, steps and DoF names. Errors
+/// when the environment has the wrong length or a non-finite value.
+pub fn infer_promp(model: &MappingModel, env: &[f64]) -> Result<ProMp> {
+    let e = model.mapping.env_dim();
+    if env.len() != e {
+        return Err(Error::invalid(
+            "env",
+            format!(
+                "the mapping expects {e} environment values, got {}",
+                env.len()
+            ),
+        ));
+    }
+    crate::error::check_finite("env", env)?;
+    let (mean, var) = model.mapping.query(env)?;
+    let shape = &model.shape;
+    let names = if shape.dof_names.len() == shape.dofs {
+        shape.dof_names.clone()
+    } else {
+        default_dof_names(shape.dofs)
+    };
+    ProMp::new(
+        shape.basis.clone(),
+        shape.steps,
+        names,
+        Gaussian::new(mean, Covariance::Diag(var))?,
+    )
+}

@@ -363,6 +363,26 @@ pub fn decode(b: &[u8]) -> Result<Message, DecodeError> {
     }
 }
 
+/// Decode a datagram sent to a server: like [`decode`], but only kinds 1
+/// (pose) and 2 (environment) are accepted; the server's own kinds 3–5 get
+/// [`ErrorCode::Kind`] whatever their length.
+pub fn decode_request(b: &[u8]) -> Result<Message, DecodeError> {
+    if b.len() >= 8 && u32_at(b, 0) == MAGIC {
+        let kind = u32_at(b, 4);
+        if matches!(kind, KIND_REPLY | KIND_ERROR | KIND_ENV_ACK) {
+            let seq = if b.len() >= 16 { u64_at(b, 8) } else { 0 };
+            return Err(err(
+                seq,
+                ErrorCode::Kind,
+                format!(
+                    "kind {kind} is a reply; a server accepts kinds 1 (pose) and 2 (environment)"
+                ),
+            ));
+        }
+    }
+    decode(b)
+}
+
 fn header(out: &mut [u8], kind: u32, seq: u64) {
     out[0..4].copy_from_slice(&MAGIC.to_le_bytes());
     out[4..8].copy_from_slice(&kind.to_le_bytes());

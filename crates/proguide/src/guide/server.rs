@@ -28,8 +28,8 @@
 //!   own kinds (3, 4, 5) gets error 3.
 
 use super::protocol::{
-    self, decode, encode_env_ack, encode_error, encode_pose, encode_reply, DecodeError, EnvAckMsg,
-    ErrorCode, Message, PoseMsg, ReplyMsg, MAX_DATAGRAM,
+    self, decode_request, encode_env_ack, encode_error, encode_pose, encode_reply, DecodeError,
+    EnvAckMsg, ErrorCode, Message, PoseMsg, ReplyMsg, MAX_DATAGRAM,
 };
 use super::{infer_promp, Guide, GuideConfig, GuideInput, GuideOutput};
 use crate::error::{Error, Result};
@@ -221,7 +221,7 @@ impl GuideServer {
                 }
                 Err(e) => return Err(Error::io("guide server socket", e)),
             };
-            match decode(&buf[..len]) {
+            match decode_request(&buf[..len]) {
                 Ok(Message::Pose(p)) => match self.answer_pose(&p, addr, &mut clients, &mut out) {
                     Ok(()) => stats.poses += 1,
                     Err(e) => {
@@ -234,13 +234,9 @@ impl GuideServer {
                     }
                 }
                 Ok(_) => {
-                    let seq = if len >= 16 {
-                        u64::from_le_bytes(buf[8..16].try_into().expect("8 bytes"))
-                    } else {
-                        0
-                    };
+                    // decode_request only returns poses and environments.
                     let e = DecodeError {
-                        seq,
+                        seq: 0,
                         code: ErrorCode::Kind,
                         message: "the server accepts kinds 1 (pose) and 2 (environment)".into(),
                     };

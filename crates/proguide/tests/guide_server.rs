@@ -1,0 +1,334 @@
+//! The guide's UDP endpoint (`proguide::guide::server`) on an ephemeral
+//! loopback port: valid and malformed datagrams, environment updates with a
+//! mapping, several clients, and that it keeps answering.
+
+use proguide::guide::protocol::{
+    decode, encode_env, encode_pose, ErrorCode, Message, PoseMsg, ReplyMsg, MAGIC,
+};
+use proguide::guide::{
+    infer_promp, run_bench, BenchConfig, Guide, GuideInput, GuideServer, GuideSource, ServerConfig,
+};
+use proguide::mapping::{GpConfig, Mapping, MappingModel, PrompShape};
+use proguide::{Basis, Demo, FitConfig, ProMp};
+use std::net::{SocketAddr, UdpSocket};
+use std::time::Duration;
+
+fn arc() -> ProMp {
+    let demos: Vec<Demo> = [-0.01, 0.0, 0.01]
+        .iter()
+        .map(|&o| {
+            let rows: Vec<Vec<f64>> = (0..100)
+                .map(|i| {
+                    let a = 2.0 * i as f64 / 99.0;
+                    vec![0.3 * a.cos() + o, 0.3 * a.sin(), 0.1 * a + o]
+                })
+                .collect();
+            Demo::from_rows(&rows).unwrap()
+        })
+        .collect();
+    ProMp::fit(&demos, None, &FitConfig::default()).unwrap()
+}
+
+/// A 2-D mapping: environment `(a)` -> a line from (0, 0) to (1, a).
+fn model() -> MappingModel {
+    let basis = Basis::new(10, None).unwrap();
+    let envs: Vec<Vec<f64>> = (0..5).map(|i| vec![i as f64 * 0.5]).collect();
+    let means: Vec<Vec<f64>> = envs
+        .iter()
+        .map(|e| {
+            let mut w: Vec<f64> = basis.centers.clone();
+            w.extend(basis.centers.iter().map(|c| c * e[0]));
+            w
+        })
+        .collect();
+    let vars = vec![vec![1e-4; 20]; 5];
+    let mapping = Mapping::fit(
+        GpConfig {
+            alpha: 1.0,
+            var_floor: 1e-10,
+        },
+        envs,
+        means,
+        vars,
+    )
+    .unwrap();
+    let shape = PrompShape {
+        dofs: 2,
+        dof_names: vec![],
+        basis,
+        steps: 100,
+    };
+    MappingModel::new(shape, mapping).unwrap()
+}
+
+fn client(server: SocketAddr) -> UdpSocket {
+    let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+    s.connect(server).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    s
+}
+
+fn ask(s: &UdpSocket, bytes: &[u8]) -> Message {
+    s.send(bytes).unwrap();
+    let mut buf = [0u8; 2048];
+    let n = s.recv(&mut buf).expect("a reply");
+    decode(&buf[..n]).expect("a valid reply")
+}
+
+fn pose(seq: u64, p: [f64; 3]) -> [u8; 72] {
+    encode_pose(&PoseMsg {
+        seq,
+        position: p,
+        orientation: [1.0, 0.0, 0.0, 0.0],
+    })
+}
+
+fn reply(m: Message) -> ReplyMsg {
+    match m {
+        Message::Reply(r) => r,
+        other => panic!("expected a force reply, got {other:?}"),
+    }
+}
+
+fn error(m: Message) -> (u64, u32) {
+    match m {
+        Message::Error { seq, code, message } => {
+            assert!(!message.is_empty());
+            (seq, code)
+        }
+        other => panic!("expected an error, got {other:?}"),
+    }
+}
+
+#[test]
+fn serves_poses_and_rejects_malformed_datagrams() {
+    let promp = arc();
+    let cfg = ServerConfig::default();
+    let server = GuideServer::bind(
+        "127.0.0.1:0",
+        GuideSource::Fixed {
+            promp: promp.clone(),
+            frame: None,
+        },
+        cfg,
+    )
+    .unwrap();
+    let h = server.spawn().unwrap();
+    let s = client(h.addr());
+    let local = Guide::new(&promp, None, &cfg.guide).unwrap();
+
+    // A valid pose: the reply is the guide's output.
+    let m = local.mean_position(0.5);
+    let x = [m[0] + 0.004, m[1], m[2]];
+    let r = reply(ask(&s, &pose(1, x)));
+    let want = local.eval(&GuideInput::at(&x).unwrap()).unwrap();
+    assert_eq!(r.seq, 1);
+    assert_eq!(r.force, want.force);
+    assert_eq!(r.phase, want.phase);
+    assert_eq!(r.stiffness, want.min_stiffness);
+    assert_eq!(r.torque, [0.0; 3]);
+
+    // Malformed datagrams: each gets its code; the server keeps answering.
+    let good = pose(2, x);
+    let mut bad_magic = good;
+    bad_magic[0..4].copy_from_slice(&0xdeadbeefu32.to_le_bytes());
+    let mut bad_kind = good;
+    bad_kind[4..8].copy_from_slice(&77u32.to_le_bytes());
+    let mut reply_kind = good;
+    reply_kind[4..8].copy_from_slice(&3u32.to_le_bytes());
+    let mut nan = good;
+    nan[16..24].copy_from_slice(&f64::NAN.to_le_bytes());
+    let mut inf = good;
+    inf[48..56].copy_from_slice(&f64::INFINITY.to_le_bytes());
+    let mut long = good.to_vec();
+    long.extend_from_slice(&[0; 8]);
+    let cases: Vec<(Vec<u8>, ErrorCode, u64)> = vec![
+        (vec![], ErrorCode::Short, 0),
+        (vec![1, 2, 3], ErrorCode::Short, 0),
+        (bad_magic.to_vec(), ErrorCode::Magic, 0),
+        (bad_kind.to_vec(), ErrorCode::Kind, 2),
+        (reply_kind.to_vec(), ErrorCode::Kind, 2),
+        (good[..40].to_vec(), ErrorCode::Length, 2),
+        (long, ErrorCode::Length, 2),
+        (nan.to_vec(), ErrorCode::NonFinite, 2),
+        (inf.to_vec(), ErrorCode::NonFinite, 2),
+        (encode_env(5, &[1.0]), ErrorCode::NoMapping, 5),
+    ];
+    for (i, (bytes, code, seq)) in cases.iter().enumerate() {
+        let (got_seq, got_code) = error(ask(&s, bytes));
+        assert_eq!(got_code, *code as u32, "case {i}");
+        assert_eq!(got_seq, *seq, "case {i}");
+        // Still serving.
+        let r = reply(ask(&s, &pose(100 + i as u64, x)));
+        assert_eq!(r.seq, 100 + i as u64);
+    }
+    let stats = h.stop().unwrap();
+    assert_eq!(stats.errors, 10);
+    assert_eq!(stats.poses, 11);
+}
+
+#[test]
+fn keeps_the_previous_phase_per_client() {
+    // The nodal cubic crosses itself at phases 1/6 and 5/6.
+    let demos: Vec<Demo> = [-0.01, 0.0, 0.01]
+        .iter()
+        .map(|&o| {
+            let rows: Vec<Vec<f64>> = (0..300)
+                .map(|i| {
+                    let t = -1.5 + 3.0 * i as f64 / 299.0;
+                    vec![t * t - 1.0 + o, t * t * t - t - o]
+                })
+                .collect();
+            Demo::from_rows(&rows).unwrap()
+        })
+        .collect();
+    let promp = ProMp::fit(
+        &demos,
+        None,
+        &FitConfig {
+            basis: 20,
+            steps: 200,
+            ..FitConfig::default()
+        },
+    )
+    .unwrap();
+    let cfg = ServerConfig::default();
+    let local = Guide::new(&promp, None, &cfg.guide).unwrap();
+    let h = GuideServer::bind(
+        "127.0.0.1:0",
+        GuideSource::Fixed { promp, frame: None },
+        cfg,
+    )
+    .unwrap()
+    .spawn()
+    .unwrap();
+    let a = client(h.addr());
+    let b = client(h.addr());
+    // Client a walks up to the first passage of the crossing, b to the second.
+    let mut seq = 0;
+    let walk = |s: &UdpSocket, z0: f64, z1: f64, seq: &mut u64| -> f64 {
+        let mut last = 0.0;
+        for i in 0..=50 {
+            let z = z0 + (z1 - z0) * i as f64 / 50.0;
+            let m = local.mean_position(z);
+            *seq += 1;
+            let r = reply(ask(s, &pose(*seq, m)));
+            assert!((r.phase - z).abs() < 0.01, "phase {} at {z}", r.phase);
+            last = r.phase;
+        }
+        last
+    };
+    walk(&a, 0.05, 1.0 / 6.0, &mut seq);
+    walk(&b, 0.70, 5.0 / 6.0, &mut seq);
+    // Both now send the same point (the crossing): each stays on its branch.
+    let x = local.mean_position(1.0 / 6.0);
+    let ra = reply(ask(&a, &pose(1000, x)));
+    let rb = reply(ask(&b, &pose(1001, x)));
+    assert!((ra.phase - 1.0 / 6.0).abs() < 0.02, "{}", ra.phase);
+    assert!((rb.phase - 5.0 / 6.0).abs() < 0.02, "{}", rb.phase);
+    h.stop().unwrap();
+}
+
+#[test]
+fn environment_updates_swap_the_guide() {
+    let model = model();
+    let cfg = ServerConfig::default();
+    let h = GuideServer::bind(
+        "127.0.0.1:0",
+        GuideSource::Mapping {
+            model: Box::new(model.clone()),
+            env: vec![0.0],
+            frame: None,
+        },
+        cfg,
+    )
+    .unwrap()
+    .spawn()
+    .unwrap();
+    let s = client(h.addr());
+    // The initial environment: the line y = 0; a point above it is pulled down.
+    let r = reply(ask(&s, &pose(1, [0.5, 0.2, 0.0])));
+    assert!(r.force[1] < 0.0, "{r:?}");
+    // Wrong environment length, then NaN: errors, the old guide stays.
+    assert_eq!(
+        error(ask(&s, &encode_env(2, &[1.0, 2.0]))),
+        (2, ErrorCode::EnvLength as u32)
+    );
+    let mut nan = encode_env(3, &[1.0]);
+    nan[24..32].copy_from_slice(&f64::NAN.to_le_bytes());
+    assert_eq!(error(ask(&s, &nan)), (3, ErrorCode::NonFinite as u32));
+    let mut reserved = encode_env(4, &[1.0]);
+    reserved[20] = 1;
+    assert_eq!(error(ask(&s, &reserved)), (4, ErrorCode::Reserved as u32));
+    // A valid update (a = 1: the line y = x) is acknowledged once in place.
+    match ask(&s, &encode_env(5, &[1.0])) {
+        Message::EnvAck(a) => {
+            assert_eq!(a.seq, 5);
+            assert_eq!(a.generation, 1);
+            assert!(a.seconds >= 0.0);
+        }
+        other => panic!("expected an ack, got {other:?}"),
+    }
+    // Now the same point is pulled towards y = x (up and to the left), as
+    // the guide of the inferred ProMP says.
+    let g1 = Guide::new(&infer_promp(&model, &[1.0]).unwrap(), None, &cfg.guide).unwrap();
+    let r = reply(ask(&s, &pose(6, [0.5, 0.2, 0.0])));
+    let want = g1
+        .eval(
+            &GuideInput::at(&[0.5, 0.2])
+                .unwrap()
+                .with_prev_phase(Some(r.phase)),
+        )
+        .unwrap();
+    assert!(r.force[1] > 0.0 && r.force[0] < 0.0, "{r:?}");
+    for k in 0..2 {
+        assert!((r.force[k] - want.force[k]).abs() < 1e-6 * (1.0 + want.force[k].abs()));
+    }
+    let stats = h.stop().unwrap();
+    assert_eq!(stats.swaps, 1);
+}
+
+#[test]
+fn bench_client_measures_round_trips() {
+    let h = GuideServer::bind(
+        "127.0.0.1:0",
+        GuideSource::Fixed {
+            promp: arc(),
+            frame: None,
+        },
+        ServerConfig::default(),
+    )
+    .unwrap()
+    .spawn()
+    .unwrap();
+    let rep = run_bench(
+        h.addr(),
+        &BenchConfig {
+            rate: 500.0,
+            seconds: 0.5,
+        },
+        &|t| {
+            (
+                [0.3 * (2.0 * t).cos(), 0.3 * (2.0 * t).sin(), 0.2 * t],
+                [1.0, 0.0, 0.0, 0.0],
+            )
+        },
+    )
+    .unwrap();
+    assert_eq!(rep.sent, 250);
+    assert!(rep.received >= 200, "{rep:?}");
+    assert_eq!(rep.sent, rep.received + rep.lost);
+    assert!(rep.p50_us > 0.0 && rep.p50_us <= rep.p99_us && rep.p99_us <= rep.max_us);
+    assert!(run_bench(
+        h.addr(),
+        &BenchConfig {
+            rate: 0.0,
+            seconds: 1.0
+        },
+        &|_| ([0.0; 3], [1.0, 0.0, 0.0, 0.0])
+    )
+    .is_err());
+    h.stop().unwrap();
+    // The magic is the documented one.
+    assert_eq!(&MAGIC.to_le_bytes(), b"GPD1");
+}

@@ -5,6 +5,7 @@
 
 mod commands;
 mod figures;
+mod guide;
 mod output;
 mod particle;
 mod plot;
@@ -39,6 +40,8 @@ enum Command {
     Train(particle::TrainArgs),
     /// Infer the ProMP of an environment from a mapping model.
     Query(particle::QueryArgs),
+    /// Virtual guide for assisted teleoperation: eval, serve (UDP), bench.
+    Guide(guide::GuideArgs),
     /// Reproduce the paper's experiments into an output folder.
     Reproduce(reproduce::ReproduceArgs),
 }
@@ -68,6 +71,7 @@ fn main() -> ExitCode {
         Command::Optimize(a) => commands::optimize(a),
         Command::Train(a) => particle::train(a),
         Command::Query(a) => particle::query(a),
+        Command::Guide(a) => guide::run(a),
         Command::Reproduce(a) => reproduce::run(a),
     };
     match result {

@@ -14,7 +14,10 @@
 //!    Hermite interpolant of the mean (exact mean and basis derivative at the
 //!    grid nodes, so the curve is accurate to `O(h^4)`), by Newton steps on
 //!    `|x - mu(z)|^2`. A self-crossing path is therefore never left for its
-//!    other branch while the operator moves continuously.
+//!    other branch while the operator moves continuously. The phase moves by
+//!    at most `w` per call: after a jump of the device (re-grip, dropped
+//!    samples) it catches up over a few calls, or the caller passes no
+//!    previous phase to search the whole curve again.
 //! 2. **Across the mean only.** With the unit tangent `t` of the mean at
 //!    `z*` and the error `e = x - mu(z*)`, only the component of `e` normal
 //!    to `t` is pulled back: moving along the mean costs nothing (to first
@@ -682,6 +685,21 @@ impl Guide {
     pub fn mean_position(&self, z: f64) -> [f64; 3] {
         let (j, s) = self.locate(z);
         self.interp(j, s, |n| (n.m, n.dm)).0
+    }
+
+    /// Position covariance `Sigma_p(z)` (`p x p` used, the rest 0) at phase
+    /// `z` (clamped to `[0, 1]`), linear between grid nodes: with
+    /// [`Guide::mean_position`], what a visualization of the guide's tube needs.
+    pub fn position_covariance(&self, z: f64) -> [[f64; 3]; 3] {
+        let (j, s) = self.locate(z);
+        let mut out = [[0.0; 3]; 3];
+        for a in 0..3 {
+            for b in 0..3 {
+                out[a][b] =
+                    (1.0 - s) * self.nodes[j].sp[a * 3 + b] + s * self.nodes[j + 1].sp[a * 3 + b];
+            }
+        }
+        out
     }
 
     /// Mean orientation at phase `z` of a 6-D guide (identity otherwise).

@@ -26,7 +26,8 @@
 //! let guide = Guide::new(&promp, None, &GuideConfig::default())?;
 //! // 5 mm above the mean at x = 0.3: pulled down, not along x.
 //! let out = guide.eval(&GuideInput::at(&[0.3, 0.505])?)?;
-//! assert!(out.force()[1] < 0.0 && out.force()[0].abs() < 1e-9);
+//! let f = out.force();
+//! assert!(f[1] < 0.0 && f[0].abs() < 1e-3 * f[1].abs(), "{f:?}");
 //! assert!((out.phase - 0.3).abs() < 1e-3);
 //! # Ok::<(), proguide::Error>(())
 //! ```

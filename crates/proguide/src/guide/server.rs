@@ -167,7 +167,7 @@ impl GuideServer {
             GuideSource::Mapping { model, env, frame } => {
                 let p = infer_promp(&model, &env)?;
                 let guide = Guide::new(&p, frame, &config.guide)?;
-                (guide, Some(spawn_worker(*model, frame, config)))
+                (guide, Some(spawn_worker(*model, frame, config)?))
             }
         };
         let socket = UdpSocket::bind(addr).map_err(|e| Error::io("guide server socket", e))?;
@@ -402,7 +402,11 @@ fn evict(clients: &mut HashMap<SocketAddr, (f64, Instant)>, now: Instant, idle: 
     }
 }
 
-fn spawn_worker(model: MappingModel, frame: Option<PoseFrame>, config: ServerConfig) -> Worker {
+fn spawn_worker(
+    model: MappingModel,
+    frame: Option<PoseFrame>,
+    config: ServerConfig,
+) -> Result<Worker> {
     let (jobs, jobs_rx) = mpsc::sync_channel::<EnvJob>(config.max_pending);
     let (done_tx, done) = mpsc::channel::<EnvDone>();
     let env_dim = model.mapping.env_dim();
@@ -424,13 +428,13 @@ fn spawn_worker(model: MappingModel, frame: Option<PoseFrame>, config: ServerCon
                 }
             }
         })
-        .expect("spawn the environment worker thread");
-    Worker {
+        .map_err(|e| Error::io("guide environment worker thread", e))?;
+    Ok(Worker {
         jobs,
         done,
         thread,
         env_dim,
-    }
+    })
 }
 
 /// A server running on its own thread.

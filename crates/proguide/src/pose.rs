@@ -22,9 +22,10 @@
 //! [`PoseFrame::from_pose_demos`] uses the demonstrations' **mean start
 //! orientation**: the chordal (Frobenius) mean of their first samples'
 //! rotations, computed as the dominant eigenvector of `sum_i q_i q_i^T`
-//! (Markley et al. 2007). It is the same as normalizing the sum of the
-//! quaternions after aligning their signs to one hemisphere, without having to
-//! choose the hemisphere, so sign-flipped inputs do not change it.
+//! (Markley et al. 2007): the orientation minimizing the sum of squared
+//! chordal distances. For clustered orientations it agrees closely with the
+//! normalized sum of sign-aligned quaternions, but needs no choice of
+//! hemisphere: sign-flipped inputs do not change it.
 //!
 //! # Continuity and what happens past pi
 //! The shortest `log` jumps where a movement crosses a rotation of `pi` away
@@ -208,9 +209,9 @@ pub fn angle_between(a: &Quat, b: &Quat) -> f64 {
 }
 
 /// The chordal mean orientation: the dominant eigenvector of
-/// `sum_i q_i q_i^T` (Markley et al. 2007), which equals the normalized sum of
-/// sign-aligned quaternions and does not depend on their signs. Returned with
-/// `w >= 0`. Errors when `qs` is empty.
+/// `sum_i q_i q_i^T` (Markley et al. 2007), close to the normalized sum of
+/// sign-aligned quaternions for clustered inputs and independent of their
+/// signs. Returned with `w >= 0`. Errors when `qs` is empty.
 pub fn mean_orientation(qs: &[Quat]) -> Result<Quat> {
     if qs.is_empty() {
         return Err(Error::invalid("orientations", "no orientations to average"));

@@ -60,6 +60,7 @@ pub mod optimizer;
 pub mod promp;
 pub mod relevance;
 pub mod rng;
+pub mod robot;
 pub mod rwpo;
 pub mod selfimprove;
 pub mod tasks;

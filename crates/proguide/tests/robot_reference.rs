@@ -2,6 +2,9 @@
 //! Pinocchio's values in `tests/fixtures/robot/*.json` (written by
 //! `tools/robot_reference.py`), compared to 1e-9.
 
+// Tests index several joint arrays in step.
+#![allow(clippy::needless_range_loop)]
+
 use proguide::robot::{BuiltinRobot, Chain};
 use serde_json::Value;
 

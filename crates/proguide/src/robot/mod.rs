@@ -1,8 +1,7 @@
 //! Robot models for the arm experiments (paper §5.3): a serial chain read
 //! from a URDF, forward kinematics and the geometric Jacobian, damped
 //! least-squares inverse kinematics, Featherstone rigid-body dynamics, and a
-//! computed-torque controller that executes joint paths on a simulated plant
-//! (the last two in later commits).
+//! computed-torque controller that executes joint paths on a simulated plant.
 //!
 //! ```
 //! use proguide::robot::Chain;
@@ -44,13 +43,19 @@
 
 mod builtin;
 mod chain;
+mod controller;
 mod dynamics;
+mod ik;
 mod kinematics;
 mod urdf;
 
 pub use builtin::{BuiltinRobot, IIWA14_URDF, PANDA_URDF};
 pub use chain::{Chain, ChainLink, Inertia, Joint, JointKind, Limits};
+pub use controller::{
+    minimum_jerk, Executor, ExecutorConfig, Integrator, JointState, Plan, Trace, Tracking,
+};
 pub use dynamics::{joint_vector, JointVector, MassMatrix};
+pub use ik::{IkConfig, IkPath, IkReport, IkSolution, IkSolver, IkTarget};
 pub use kinematics::{Frames, Jacobian, JointOrigins};
 pub use urdf::{chain_from_robot, chain_from_urdf_file, chain_from_urdf_str};
 
@@ -68,7 +73,8 @@ pub fn tool_offset(length: f64) -> Isometry3<f64> {
 /// The tool length used by the arm task: 0.225 m beyond the iiwa's link 7.
 pub const ARM_TOOL_LENGTH: f64 = 0.225;
 
-/// The base frame's downward direction, `(0, 0, −1)`.
+/// The base frame's downward direction, `(0, 0, −1)`, the tool axis of
+/// [`IkTarget::ToolDown`].
 pub fn down() -> Vector3<f64> {
     Vector3::new(0.0, 0.0, -1.0)
 }

@@ -9,6 +9,7 @@ mod output;
 mod particle;
 mod plot;
 mod reproduce;
+mod robot;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -41,6 +42,8 @@ enum Command {
     Query(particle::QueryArgs),
     /// Reproduce the paper's experiments into an output folder.
     Reproduce(reproduce::ReproduceArgs),
+    /// Robot models (URDF chains): info, FK, Jacobian, RNEA, mass matrix, IK; JSON on stdout.
+    Robot(robot::RobotArgs),
 }
 
 fn main() -> ExitCode {
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
         Command::Train(a) => particle::train(a),
         Command::Query(a) => particle::query(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Robot(a) => robot::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,6 +13,35 @@
 //! assert!(tip.translation.vector.norm() > 0.3 && tau[1].abs() > 1.0);
 //! ```
 //!
+//! The arm task's pipeline: a Cartesian `(x, y)` path at a fixed height with
+//! the tool pointing down, solved by warm-started IK, timed into a [`Plan`],
+//! executed by the [`Executor`] (computed torque on a mismatched plant), and
+//! switched to a new plan mid-way:
+//!
+//! ```
+//! use nalgebra::Vector3;
+//! use proguide::robot::*;
+//! let arm = Chain::iiwa14();
+//! let ik = IkSolver::new(&arm, tool_offset(ARM_TOOL_LENGTH), IkConfig::default())?;
+//! let home = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
+//! let path = |y_end: f64| -> Vec<[f64; 2]> {
+//!     (0..100).map(|k| { let s = k as f64 / 99.0; [0.45 + 0.15 * s, -0.3 + (y_end + 0.3) * s] }).collect()
+//! };
+//! let start = ik.solve(&IkTarget::ToolDown(Vector3::new(0.45, -0.3, 0.25)), &home);
+//! let first = ik.solve_tool_down_path(&path(0.3), 0.25, &start.q);
+//! assert!(first.all_converged() && first.max_position_error() <= 1e-3);
+//! // Link capsules: segments between consecutive joint origins.
+//! let segments = arm.joint_origins(&first.q[50]).segments().count();
+//! assert_eq!(segments, arm.dof() + 1);
+//! let mut ex = Executor::new(&arm, Plan::new(&first.q, 3.0)?, ik.tool(), ExecutorConfig::default())?;
+//! ex.run_for(1.0)?;
+//! let second = ik.solve_tool_down_path(&path(0.2), 0.25, &start.q);
+//! ex.switch_plan(Plan::new(&second.q, 3.0)?, 0.15)?;
+//! let tracking = ex.run_to_end()?.tracking(&arm);
+//! assert!(tracking.rms < 5e-3 && tracking.max < 15e-3);
+//! # Ok::<(), proguide::Error>(())
+//! ```
+//!
 //! # Why not the `k` crate
 //!
 //! The `k` crate (openrr, 0.32) was evaluated first for the kinematics. Its

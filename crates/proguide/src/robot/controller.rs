@@ -30,6 +30,12 @@ use crate::error::{Error, Result};
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// The default duration of a plan (s): the arm task's reaching motions take 3 s.
+pub const DEFAULT_PLAN_DURATION: f64 = 3.0;
+
+/// The default blend when switching plans mid-execution (s).
+pub const DEFAULT_BLEND: f64 = 0.15;
+
 /// The minimum-jerk time scaling `s(τ) = 10τ³ − 15τ⁴ + 6τ⁵` on `τ ∈ [0, 1]`
 /// (clamped outside) and its first two derivatives with respect to `τ`.
 pub fn minimum_jerk(tau: f64) -> (f64, f64, f64) {

@@ -82,6 +82,7 @@ pub use builtin::{BuiltinRobot, IIWA14_URDF, PANDA_URDF};
 pub use chain::{Chain, ChainLink, Inertia, Joint, JointKind, Limits};
 pub use controller::{
     minimum_jerk, Executor, ExecutorConfig, Integrator, JointState, Plan, Trace, Tracking,
+    DEFAULT_BLEND, DEFAULT_PLAN_DURATION,
 };
 pub use dynamics::{joint_vector, JointVector, MassMatrix};
 pub use ik::{IkConfig, IkPath, IkReport, IkSolution, IkSolver, IkTarget};

@@ -10,6 +10,7 @@ mod output;
 mod particle;
 mod plot;
 mod reproduce;
+mod robot;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -44,6 +45,8 @@ enum Command {
     Guide(guide::GuideArgs),
     /// Reproduce the paper's experiments into an output folder.
     Reproduce(reproduce::ReproduceArgs),
+    /// Robot models (URDF chains): info, FK, Jacobian, RNEA, mass matrix, IK; JSON on stdout.
+    Robot(robot::RobotArgs),
 }
 
 fn main() -> ExitCode {
@@ -73,6 +76,7 @@ fn main() -> ExitCode {
         Command::Query(a) => particle::query(a),
         Command::Guide(a) => guide::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Robot(a) => robot::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

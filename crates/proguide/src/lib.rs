@@ -63,6 +63,7 @@ pub mod pose;
 pub mod promp;
 pub mod relevance;
 pub mod rng;
+pub mod robot;
 pub mod selfimprove;
 pub mod task;
 pub mod tasks;

@@ -152,3 +152,58 @@ fn add_one_m1000(b: Bencher) {
     })
     .bench_local_values(|(e, m, v)| SMALL.lock().unwrap().add(e, m, v).unwrap());
 }
+
+/// The arm's loop at its size: `M = 2024` table-top environments (metres,
+/// `alpha = 1`), one inference at a stored environment followed by the
+/// replacement of its entry (a smaller variance, as after PRO), at a random
+/// row each sample.
+const M_ARM: usize = 2024;
+static ARM: LazyLock<Mutex<Mapping>> = LazyLock::new(|| {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let envs: Vec<Vec<f64>> = (0..M_ARM)
+        .map(|_| {
+            vec![
+                rng.random_range(0.4..0.7),
+                rng.random_range(-0.35..0.35),
+                rng.random_range(0.4..0.7),
+                rng.random_range(-0.35..0.35),
+            ]
+        })
+        .collect();
+    let means = envs
+        .iter()
+        .map(|e| {
+            (0..W)
+                .map(|n| e[n % 4] + rng.random_range(-0.01..0.01))
+                .collect()
+        })
+        .collect();
+    let vars = (0..M_ARM)
+        .map(|_| (0..W).map(|_| rng.random_range(1e-5..1e-4)).collect())
+        .collect();
+    let cfg = GpConfig {
+        alpha: 1.0,
+        var_floor: 1e-10,
+    };
+    Mutex::new(Mapping::fit(cfg, envs, means, vars).unwrap())
+});
+
+#[divan::bench(sample_count = 40, sample_size = 1)]
+fn infer_and_replace_m2024(b: Bencher) {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut map = ARM.lock().unwrap();
+    b.bench_local(|| {
+        let q = rng.random_range(0..M_ARM);
+        let inf = map.infer_stored(q).unwrap();
+        let mean = inf.mean.clone();
+        let var: Vec<f64> = inf.var.iter().map(|v| v * 0.01).collect();
+        map.replace_inferred(inf, mean, var).unwrap();
+    });
+}
+
+#[divan::bench(sample_count = 40, sample_size = 1)]
+fn infer_stored_m2024(b: Bencher) {
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let map = ARM.lock().unwrap();
+    b.bench_local(|| map.infer_stored(rng.random_range(0..M_ARM)).unwrap());
+}

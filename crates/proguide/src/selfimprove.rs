@@ -68,7 +68,7 @@ use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::mapping::{GpConfig, Mapping, PrompShape};
 use crate::objective::TrajectoryCost;
-use crate::optimizer::{optimize, Algo, NoObserver, Stopped};
+use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig, Stopped};
 use crate::promp::trajectory_from_design;
 use crate::rng::stream;
 pub use crate::task::{HeldOut, Metrics, Task};
@@ -332,6 +332,202 @@ fn check_init(task: &dyn Task, shape: &PrompShape, init: &Dataset) -> Result<()>
     Ok(())
 }
 
+/// What PRO did with one environment ([`pro_step`]).
+struct ProOutcome {
+    /// Metrics of PRO's optimized mean (NaN when PRO failed numerically).
+    optimized: Metrics,
+    solved: bool,
+    iterations: usize,
+    stopped: Stopped,
+    error: Option<String>,
+    /// PRO's mean and the variances to store (capped and floored), when solved.
+    store: Option<(Vec<f64>, Vec<f64>)>,
+    capped_weights: usize,
+}
+
+/// The fixed parts of a loop run: the PRO settings, the mean-trajectory
+/// computation and the initial (GPR-only) mapping.
+struct Setup {
+    shape: PrompShape,
+    optim: OptimConfig,
+    traj: Trajectories,
+    baseline: Mapping,
+}
+
+fn setup(
+    task: &dyn Task,
+    init: Dataset,
+    cfg: &LoopConfig,
+    timing: &mut LoopTiming,
+) -> Result<Setup> {
+    cfg.validate()?;
+    let shape = task.shape();
+    shape.validate()?;
+    check_init(task, &shape, &init)?;
+    let mut optim = task.optim_config();
+    // The trace is not used here; skipping it changes no result.
+    optim.trace_mean = false;
+    optim.validate()?;
+    let traj = Trajectories::new(&shape);
+    let t = Instant::now();
+    let (envs, means, vars) = init;
+    let baseline = Mapping::fit(cfg.gp, envs, means, vars)?;
+    timing.fit = t.elapsed().as_secs_f64();
+    Ok(Setup {
+        shape,
+        optim,
+        traj,
+        baseline,
+    })
+}
+
+impl Setup {
+    /// The PRO objectives of `env` as a cost model.
+    fn cost(&self, task: &dyn Task, env: &[f64]) -> Result<TrajectoryCost> {
+        TrajectoryCost::new(
+            &self.shape.basis,
+            self.shape.steps,
+            self.shape.dofs,
+            task.objectives(env)?,
+        )
+    }
+
+    /// Judge PRO's result for `env` (`outcome`), started from the inferred
+    /// `inferred_var`: the success test on its mean trajectory and, when
+    /// solved, the entry to store (see [`StoredVariance`]).
+    fn judge(
+        &self,
+        task: &dyn Task,
+        cfg: &LoopConfig,
+        env: &[f64],
+        inferred_var: &[f64],
+        outcome: Result<crate::optimizer::OptimResult>,
+    ) -> Result<ProOutcome> {
+        match outcome {
+            Ok(res) => {
+                let post = task.metrics(env, &self.traj.of(&res.distribution.mean));
+                let solved = task.solved(&post);
+                let mut capped_weights = 0;
+                let store = solved.then(|| {
+                    let var: Vec<f64> = res
+                        .distribution
+                        .variances()
+                        .into_iter()
+                        .zip(inferred_var)
+                        .map(|(v, &vi)| match cfg.stored_variance {
+                            StoredVariance::CapAtInferred if v > vi => {
+                                capped_weights += 1;
+                                vi
+                            }
+                            _ => v,
+                        })
+                        .map(|v| v.max(cfg.gp.var_floor))
+                        .collect();
+                    (res.distribution.mean.clone(), var)
+                });
+                Ok(ProOutcome {
+                    optimized: post,
+                    solved,
+                    iterations: res.iterations,
+                    stopped: res.stopped,
+                    error: None,
+                    store,
+                    capped_weights,
+                })
+            }
+            // A numerical failure of PRO (every reward weight 0, ...) leaves
+            // the environment unsolved; anything else is a real error.
+            Err(Error::Numerical(msg)) => Ok(ProOutcome {
+                optimized: Metrics::nan(),
+                solved: false,
+                iterations: 0,
+                stopped: Stopped::MaxIterations,
+                error: Some(msg),
+                store: None,
+                capped_weights: 0,
+            }),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// GPR-only metrics of `seq` (the initial mapping's mean trajectories).
+    fn baseline_metrics(&self, task: &dyn Task, seq: &[Vec<f64>]) -> Result<Vec<Metrics>> {
+        seq.par_iter()
+            .map(|e| Ok(task.metrics(e, &self.traj.of(&self.baseline.query_mean(e)?))))
+            .collect()
+    }
+
+    /// Evaluate both mappings on the held-out set and assemble the result.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        self,
+        task: &dyn Task,
+        cfg: &LoopConfig,
+        records: Vec<EnvRecord>,
+        mapping: Mapping,
+        mut timing: LoopTiming,
+        jitter_events: usize,
+        t_start: Instant,
+    ) -> Result<LoopResult> {
+        let t = Instant::now();
+        let held_out_envs: Vec<Vec<f64>> = (0..cfg.held_out)
+            .map(|i| task.sample_env(&mut stream(cfg.held_out_seed, "held-out", i as u64)))
+            .collect();
+        let traj = &self.traj;
+        let eval = |map: &Mapping| -> Result<Vec<Metrics>> {
+            held_out_envs
+                .par_iter()
+                .map(|e| Ok(task.metrics(e, &traj.of(&map.query_mean(e)?))))
+                .collect()
+        };
+        let held_out_gpr_pro = eval(&mapping)?;
+        let held_out_gpr_only = eval(&self.baseline)?;
+        timing.held_out = t.elapsed().as_secs_f64();
+        let solved_fn = |m: &Metrics| task.solved(m);
+        let solved = records.iter().filter(|r| r.solved).count();
+        Ok(LoopResult {
+            solved,
+            unsolved: records.len() - solved,
+            records,
+            gpr_pro: HeldOut::from_metrics(&held_out_gpr_pro, solved_fn),
+            gpr_only: HeldOut::from_metrics(&held_out_gpr_only, solved_fn),
+            mapping,
+            baseline: self.baseline,
+            held_out_envs,
+            held_out_gpr_pro,
+            held_out_gpr_only,
+            seconds: t_start.elapsed().as_secs_f64(),
+            timing,
+            jitter_events,
+        })
+    }
+}
+
+/// The record of environment `i` after PRO.
+fn record(
+    i: usize,
+    env: &[f64],
+    pre: Metrics,
+    gpr_only: Metrics,
+    o: ProOutcome,
+    mapping: &Mapping,
+) -> EnvRecord {
+    EnvRecord {
+        index: i,
+        env: env.to_vec(),
+        gpr_pro: pre,
+        gpr_only,
+        optimized: o.optimized,
+        solved: o.solved,
+        pro_iterations: o.iterations,
+        pro_stopped: o.stopped,
+        pro_error: o.error,
+        capped_weights: o.capped_weights,
+        jitter: mapping.jitter(),
+        dataset_size: mapping.len(),
+    }
+}
+
 /// Run the self-improvement loop (SPEC §5) for `task`, starting from the
 /// dataset `init = (envs, means, vars)` (demonstrations plus prior
 /// knowledge; per-environment weight means and variances), and evaluate
@@ -344,21 +540,8 @@ pub fn run_loop(
 ) -> Result<LoopResult> {
     let t_start = Instant::now();
     let mut timing = LoopTiming::default();
-    cfg.validate()?;
-    let shape = task.shape();
-    shape.validate()?;
-    check_init(task, &shape, &init)?;
-    let mut optim = task.optim_config();
-    // The trace is not used here; skipping it changes no result.
-    optim.trace_mean = false;
-    optim.validate()?;
-    let traj = Trajectories::new(&shape);
-
-    let t = Instant::now();
-    let (envs, means, vars) = init;
-    let baseline = Mapping::fit(cfg.gp, envs, means, vars)?;
-    let mut mapping = baseline.clone();
-    timing.fit = t.elapsed().as_secs_f64();
+    let su = setup(task, init, cfg, &mut timing)?;
+    let mut mapping = su.baseline.clone();
 
     // The environment sequence, shared by both methods.
     let seq: Vec<Vec<f64>> = (0..cfg.iterations)
@@ -367,14 +550,10 @@ pub fn run_loop(
 
     // GPR-only baseline: the dataset stays the demonstrations.
     let t = Instant::now();
-    let gpr_only: Vec<Metrics> = seq
-        .par_iter()
-        .map(|e| Ok(task.metrics(e, &traj.of(&baseline.query_mean(e)?))))
-        .collect::<Result<_>>()?;
+    let gpr_only = su.baseline_metrics(task, &seq)?;
     timing.baseline = t.elapsed().as_secs_f64();
 
     let mut records = Vec::with_capacity(cfg.iterations);
-    let mut solved_count = 0;
     let mut jitter_events = 0;
     // Inferences are made in batches of INFER_BATCH environments: the
     // forward solves of the next batch are spread over the PRO runs of the
@@ -395,11 +574,10 @@ pub fn run_loop(
         let mut inference = current.pop_front().expect("one inference per environment");
         mapping.update_inference(&mut inference)?;
         timing.infer += t.elapsed().as_secs_f64();
-        let pre = task.metrics(env, &traj.of(&inference.mean));
+        let pre = task.metrics(env, &su.traj.of(&inference.mean));
 
         let t = Instant::now();
-        let cost =
-            TrajectoryCost::new(&shape.basis, shape.steps, shape.dofs, task.objectives(env)?)?;
+        let cost = su.cost(task, env)?;
         let start = Gaussian::new(
             inference.mean.clone(),
             Covariance::Diag(inference.var.clone()),
@@ -411,63 +589,31 @@ pub fn run_loop(
             .saturating_sub(done)
             .div_ceil(current.len() + 1);
         let (outcome, ()) = rayon::join(
-            || optimize(&cost, &start, Algo::Pro, &optim, &mut rng, &mut NoObserver),
+            || {
+                optimize(
+                    &cost,
+                    &start,
+                    Algo::Pro,
+                    &su.optim,
+                    &mut rng,
+                    &mut NoObserver,
+                )
+            },
             || mapping.advance_inferences(&mut next, rows),
         );
         timing.pro += t.elapsed().as_secs_f64();
 
-        let mut capped_weights = 0;
-        let (optimized, solved, pro_iterations, pro_stopped, pro_error) = match outcome {
-            Ok(res) => {
-                let post = task.metrics(env, &traj.of(&res.distribution.mean));
-                let solved = task.solved(&post);
-                if solved {
-                    let t = Instant::now();
-                    let level = mapping.jitter();
-                    let var: Vec<f64> = res
-                        .distribution
-                        .variances()
-                        .into_iter()
-                        .zip(&inference.var)
-                        .map(|(v, &vi)| match cfg.stored_variance {
-                            StoredVariance::CapAtInferred if v > vi => {
-                                capped_weights += 1;
-                                vi
-                            }
-                            _ => v,
-                        })
-                        .map(|v| v.max(cfg.gp.var_floor))
-                        .collect();
-                    mapping.add_inferred(inference, res.distribution.mean, var)?;
-                    if mapping.jitter() > level {
-                        jitter_events += 1;
-                    }
-                    timing.add += t.elapsed().as_secs_f64();
-                }
-                (post, solved, res.iterations, res.stopped, None)
+        let mut o = su.judge(task, cfg, env, &inference.var, outcome)?;
+        if let Some((mean, var)) = o.store.take() {
+            let t = Instant::now();
+            let level = mapping.jitter();
+            mapping.add_inferred(inference, mean, var)?;
+            if mapping.jitter() > level {
+                jitter_events += 1;
             }
-            // A numerical failure of PRO (every reward weight 0, ...) leaves
-            // the environment unsolved; anything else is a real error.
-            Err(Error::Numerical(msg)) => {
-                (Metrics::nan(), false, 0, Stopped::MaxIterations, Some(msg))
-            }
-            Err(e) => return Err(e),
-        };
-        solved_count += solved as usize;
-        let rec = EnvRecord {
-            index: i,
-            env: env.clone(),
-            gpr_pro: pre,
-            gpr_only: gpr_only[i].clone(),
-            optimized,
-            solved,
-            pro_iterations,
-            pro_stopped,
-            pro_error,
-            capped_weights,
-            jitter: mapping.jitter(),
-            dataset_size: mapping.len(),
-        };
+            timing.add += t.elapsed().as_secs_f64();
+        }
+        let rec = record(i, env, pre, gpr_only[i].clone(), o, &mapping);
         observer.on_env(&rec, i + 1, cfg.iterations);
         records.push(rec);
         if current.is_empty() && next_begin < n_env {
@@ -477,38 +623,96 @@ pub fn run_loop(
                 .start_inferences(&seq[next_begin..(next_begin + INFER_BATCH).min(n_env)])?;
         }
     }
+    su.finish(task, cfg, records, mapping, timing, jitter_events, t_start)
+}
 
-    // Held-out evaluation, shared set for both methods.
+/// The refinement loop of the arm experiment (paper §5.3): one inference per
+/// environment **of the initial dataset**, in a seeded random order
+/// (a permutation from `stream(seed, "refine-order", pass)`, a new one for
+/// every pass over the dataset when `cfg.iterations` exceeds its size), PRO
+/// from each inference (`stream(seed, "pro", i)`), and, when the task's
+/// success test passes, the result **replaces** that environment's entry
+/// (mean, variance capped as [`StoredVariance`] says) without refitting
+/// ([`Mapping::replace_inferred`]). The GPR-only baseline (metrics of the
+/// initial mapping's inference for the same environments) and the held-out
+/// evaluation are those of [`run_loop`]. `EnvRecord::dataset_size` stays
+/// the dataset's size.
+///
+/// Each inference at a stored environment costs a forward substitution over
+/// the factors' trailing rows and each replacement a structured rewrite of
+/// them (see [`crate::mapping::StoredInference`]); deterministic for any number
+/// of threads.
+pub fn run_refine_loop(
+    task: &dyn Task,
+    init: Dataset,
+    cfg: &LoopConfig,
+    observer: &mut dyn LoopObserver,
+) -> Result<LoopResult> {
+    let t_start = Instant::now();
+    let mut timing = LoopTiming::default();
+    let su = setup(task, init, cfg, &mut timing)?;
+    let mut mapping = su.baseline.clone();
+    let m = mapping.len();
+
+    // The order: seeded permutations of the stored environments.
+    let mut order = Vec::with_capacity(cfg.iterations);
+    let mut pass = 0u64;
+    while order.len() < cfg.iterations {
+        let mut perm: Vec<usize> = (0..m).collect();
+        let mut rng = stream(cfg.seed, "refine-order", pass);
+        for i in (1..m).rev() {
+            let j = rand::RngExt::random_range(&mut rng, 0..=i);
+            perm.swap(i, j);
+        }
+        order.extend(perm.into_iter().take(cfg.iterations - order.len()));
+        pass += 1;
+    }
+    let seq: Vec<Vec<f64>> = order.iter().map(|&j| mapping.envs()[j].clone()).collect();
+
     let t = Instant::now();
-    let held_out_envs: Vec<Vec<f64>> = (0..cfg.held_out)
-        .map(|i| task.sample_env(&mut stream(cfg.held_out_seed, "held-out", i as u64)))
-        .collect();
-    let eval = |map: &Mapping| -> Result<Vec<Metrics>> {
-        held_out_envs
-            .par_iter()
-            .map(|e| Ok(task.metrics(e, &traj.of(&map.query_mean(e)?))))
-            .collect()
-    };
-    let held_out_gpr_pro = eval(&mapping)?;
-    let held_out_gpr_only = eval(&baseline)?;
-    timing.held_out = t.elapsed().as_secs_f64();
-    let solved_fn = |m: &Metrics| task.solved(m);
+    let gpr_only = su.baseline_metrics(task, &seq)?;
+    timing.baseline = t.elapsed().as_secs_f64();
 
-    Ok(LoopResult {
-        solved: solved_count,
-        unsolved: cfg.iterations - solved_count,
-        records,
-        gpr_pro: HeldOut::from_metrics(&held_out_gpr_pro, solved_fn),
-        gpr_only: HeldOut::from_metrics(&held_out_gpr_only, solved_fn),
-        mapping,
-        baseline,
-        held_out_envs,
-        held_out_gpr_pro,
-        held_out_gpr_only,
-        seconds: t_start.elapsed().as_secs_f64(),
-        timing,
-        jitter_events,
-    })
+    let mut records = Vec::with_capacity(cfg.iterations);
+    let mut jitter_events = 0;
+    for (i, (&j, env)) in order.iter().zip(&seq).enumerate() {
+        let t = Instant::now();
+        let inference = mapping.infer_stored(j)?;
+        timing.infer += t.elapsed().as_secs_f64();
+        let pre = task.metrics(env, &su.traj.of(&inference.mean));
+
+        let t = Instant::now();
+        let cost = su.cost(task, env)?;
+        let start = Gaussian::new(
+            inference.mean.clone(),
+            Covariance::Diag(inference.var.clone()),
+        )?;
+        let mut rng = stream(cfg.seed, "pro", i as u64);
+        let outcome = optimize(
+            &cost,
+            &start,
+            Algo::Pro,
+            &su.optim,
+            &mut rng,
+            &mut NoObserver,
+        );
+        timing.pro += t.elapsed().as_secs_f64();
+
+        let mut o = su.judge(task, cfg, env, &inference.var, outcome)?;
+        if let Some((mean, var)) = o.store.take() {
+            let t = Instant::now();
+            let level = mapping.jitter();
+            mapping.replace_inferred(inference, mean, var)?;
+            if mapping.jitter() > level {
+                jitter_events += 1;
+            }
+            timing.add += t.elapsed().as_secs_f64();
+        }
+        let rec = record(i, env, pre, gpr_only[i].clone(), o, &mapping);
+        observer.on_env(&rec, i + 1, cfg.iterations);
+        records.push(rec);
+    }
+    su.finish(task, cfg, records, mapping, timing, jitter_events, t_start)
 }
 
 #[cfg(test)]

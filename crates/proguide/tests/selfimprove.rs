@@ -547,3 +547,114 @@ fn stored_variances_are_capped_at_the_inferred_ones() {
         .zip(&inf.var)
         .any(|(s, v)| s > v));
 }
+
+/// The refinement loop (the arm's, paper §5.3) on the particle task's
+/// initial dataset: one inference per stored environment in a seeded order,
+/// solved results replace their entries, the dataset size never changes, and
+/// the first step replayed by hand gives the stored entry.
+#[test]
+fn refine_loop_replaces_entries_in_a_seeded_order() {
+    use proguide::gaussian::{Covariance, Gaussian};
+    use proguide::objective::TrajectoryCost;
+    use proguide::optimizer::{optimize, Algo, NoObserver};
+    use proguide::selfimprove::run_refine_loop;
+    let task = ParticleTask::default();
+    let (envs, means, vars, _) = particle_initial_dataset(0, &task.fit_config()).unwrap();
+    let cfg = small(0, 30);
+    let out = run_refine_loop(
+        &task,
+        (envs.clone(), means.clone(), vars.clone()),
+        &cfg,
+        &mut NoLoopObserver,
+    )
+    .unwrap();
+    assert_eq!(out.records.len(), 30);
+    assert!(out.records.iter().all(|r| r.dataset_size == 30));
+    // One pass visits every stored environment once.
+    let mut seen: Vec<usize> = out
+        .records
+        .iter()
+        .map(|r| envs.iter().position(|e| e == &r.env).unwrap())
+        .collect();
+    let first = seen[0];
+    seen.sort_unstable();
+    assert_eq!(seen, (0..30).collect::<Vec<_>>());
+    assert!(out.solved > 0 && out.solved + out.unsolved == 30);
+    // Unsolved entries keep their data; solved ones changed.
+    for r in &out.records {
+        let j = envs.iter().position(|e| e == &r.env).unwrap();
+        if r.solved {
+            assert_ne!(out.mapping.means()[j], means[j]);
+        } else {
+            assert_eq!(out.mapping.means()[j], means[j]);
+            assert_eq!(out.mapping.vars()[j], vars[j]);
+        }
+    }
+    // Step 0 by hand: inference on the initial mapping, PRO, capped variances.
+    let r0 = &out.records[0];
+    let inf = out.baseline.infer_stored(first).unwrap();
+    let shape = task.shape();
+    let cost = TrajectoryCost::new(
+        &shape.basis,
+        shape.steps,
+        shape.dofs,
+        task.objectives(&r0.env).unwrap(),
+    )
+    .unwrap();
+    let start = Gaussian::new(inf.mean.clone(), Covariance::Diag(inf.var.clone())).unwrap();
+    let mut optim = task.optim_config();
+    optim.trace_mean = false;
+    let res = optimize(
+        &cost,
+        &start,
+        Algo::Pro,
+        &optim,
+        &mut proguide::rng::stream(0, "pro", 0),
+        &mut NoObserver,
+    )
+    .unwrap();
+    assert_eq!(res.iterations, r0.pro_iterations);
+    if r0.solved {
+        // Later steps replace other entries; this one was written at step 0.
+        assert_eq!(out.mapping.means()[first], res.distribution.mean);
+        let want: Vec<f64> = res
+            .distribution
+            .variances()
+            .iter()
+            .zip(&inf.var)
+            .map(|(p, v)| p.min(*v).max(cfg.gp.var_floor))
+            .collect();
+        assert_eq!(out.mapping.vars()[first], want);
+    }
+    // Same seed, one thread: the same result.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let again = pool
+        .install(|| {
+            run_refine_loop(
+                &task,
+                (envs.clone(), means.clone(), vars.clone()),
+                &cfg,
+                &mut NoLoopObserver,
+            )
+        })
+        .unwrap();
+    assert_eq!(again.mapping.means(), out.mapping.means());
+    assert_eq!(again.mapping.vars(), out.mapping.vars());
+    assert_eq!(again.held_out_gpr_pro, out.held_out_gpr_pro);
+    // More iterations than environments: a second, different pass.
+    let two = run_refine_loop(
+        &task,
+        (envs, means, vars),
+        &small(0, 45),
+        &mut NoLoopObserver,
+    )
+    .unwrap();
+    assert_eq!(two.records.len(), 45);
+    assert_eq!(
+        two.records[..30].iter().map(|r| &r.env).collect::<Vec<_>>(),
+        out.records.iter().map(|r| &r.env).collect::<Vec<_>>()
+    );
+}

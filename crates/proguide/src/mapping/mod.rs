@@ -45,6 +45,11 @@
 //!   which never happens; one back substitution of the combined right-hand
 //!   side costs the same memory traffic and avoids the cancellation in
 //!   `A^-1 y - mu A^-1 1`.)
+//! - [`Mapping::infer_stored`] + [`Mapping::replace_inferred`] (the arm's
+//!   loop: inference at a stored environment and replacement of its entry):
+//!   one forward substitution over the trailing rows `q..M` per weight and a
+//!   structured rank-one rewrite of those rows, `O((M - q)^2)` each; see
+//!   `replace.rs`.
 //! - [`Mapping::fast_path`]: a low-rank (Nyström / pivoted Cholesky) snapshot
 //!   whose queries give the exact mean and an approximate variance in
 //!   `O(M E + M W + r E + r^2 W)`; see [`FastPath`].
@@ -77,9 +82,11 @@
 mod fast;
 mod model;
 mod packed;
+mod replace;
 
 pub use fast::FastPath;
 pub use model::{MappingModel, PrompShape, TaskInfo, MAPPING_FORMAT};
+pub use replace::StoredInference;
 
 use crate::error::{Error, Result};
 use faer::dyn_stack::{MemBuffer, MemStack};

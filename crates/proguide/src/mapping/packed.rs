@@ -202,6 +202,91 @@ impl Packed {
     }
 }
 
+/// The Cholesky factor of `I + a u u^T` for a vector `u` that is zero before
+/// row `p`: identity there, and from row `p` on (Gill, Golub, Murray and
+/// Saunders 1974) diagonal `d_j` and strictly lower part `u_i beta_j`
+/// (`i > j`). Applying it or its inverse costs `O(M - p)`.
+#[derive(Clone, Debug)]
+pub(crate) struct Rank1Factor {
+    /// First row where `u` is nonzero.
+    pub(crate) p: usize,
+    /// `u[p..]`.
+    pub(crate) u: Vec<f64>,
+    /// `d[p..]`.
+    pub(crate) d: Vec<f64>,
+    /// `beta[p..]`.
+    pub(crate) beta: Vec<f64>,
+}
+
+impl Rank1Factor {
+    /// The factor of `I + a u u^T` (`u` given from row `p` on), or `None`
+    /// if `I + a u u^T` is not numerically positive definite (a downdate,
+    /// `a < 0`, that removes more than there is).
+    pub(crate) fn new(p: usize, u: Vec<f64>, mut a: f64) -> Option<Rank1Factor> {
+        let mut d = Vec::with_capacity(u.len());
+        let mut beta = Vec::with_capacity(u.len());
+        for &uj in &u {
+            let t = 1.0 + a * uj * uj;
+            if !(t.is_finite() && t > f64::EPSILON) {
+                return None;
+            }
+            let dj = t.sqrt();
+            d.push(dj);
+            beta.push(a * uj / dj);
+            a /= t;
+        }
+        Some(Rank1Factor { p, u, d, beta })
+    }
+
+    /// In place `x <- F^-1 x` (forward substitution with the structured
+    /// factor; rows before `p` are unchanged).
+    pub(crate) fn solve(&self, x: &mut [f64]) {
+        let mut r = 0.0;
+        for (k, xi) in x[self.p..].iter_mut().enumerate() {
+            let y = (*xi - self.u[k] * r) / self.d[k];
+            *xi = y;
+            r += self.beta[k] * y;
+        }
+    }
+}
+
+impl Packed {
+    /// `u = L^-1 e_p` from row `p` on (`u` is zero before `p`): a forward
+    /// substitution over the trailing rows only, `O((n - p)^2)`. Returns
+    /// `u[p..]`.
+    pub(crate) fn forward_unit(&self, p: usize) -> Vec<f64> {
+        let n = self.n;
+        let mut u = Vec::with_capacity(n - p);
+        for i in p..n {
+            let r = self.row(i);
+            let s = dot(&r[p..i], &u);
+            let b = if i == p { 1.0 } else { 0.0 };
+            u.push((b - s) / r[i]);
+        }
+        u
+    }
+
+    /// `L <- L F` for the structured factor `F` of a rank-one change at row
+    /// `f.p` (then `L F (L F)^T = L L^T + a v v^T` for `u = L^-1 v`): rows
+    /// before `p` and columns before `p` are unchanged; for row `i >= p`,
+    /// `L'_ik = d_k L_ik + beta_k sum_{p <= j, k < j <= i} L_ij u_j` for
+    /// `k = p..=i`, one backward sweep per row, `O((n - p)^2)` in all.
+    pub(crate) fn multiply_rank1(&mut self, f: &Rank1Factor) {
+        let p = f.p;
+        for i in p..self.n {
+            let off = row_offset(i);
+            let row = &mut self.data[off + p..off + i + 1];
+            let (u, d, beta) = (&f.u[..row.len()], &f.d[..row.len()], &f.beta[..row.len()]);
+            let mut s = 0.0;
+            for k in (0..row.len()).rev() {
+                let l = row[k];
+                row[k] = d[k] * l + beta[k] * s;
+                s += l * u[k];
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,6 +342,71 @@ mod tests {
         assert_eq!(t.dim(), 2);
         assert_eq!(t.row(1), &[0.5, 1.5]);
         assert_eq!(t.diag(1), 1.5);
+    }
+
+    /// A random SPD matrix's factor, updated at a row by +delta and by
+    /// -delta on the diagonal, equals the factor of the changed matrix.
+    #[test]
+    fn rank_one_diagonal_change_matches_a_fresh_factorization() {
+        let n = 9;
+        // A = B B^T + I, B pseudo-random.
+        let b: Vec<f64> = (0..n * n)
+            .map(|k| ((k * 7919 % 97) as f64 / 97.0) - 0.5)
+            .collect();
+        let a = |i: usize, j: usize| -> f64 {
+            (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>()
+                + if i == j { 1.0 } else { 0.0 }
+        };
+        let chol = |m: &dyn Fn(usize, usize) -> f64| -> Packed {
+            let mut l = vec![vec![0.0; n]; n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let s: f64 = (0..j).map(|k| l[i][k] * l[j][k]).sum();
+                    l[i][j] = if i == j {
+                        (m(i, i) - s).sqrt()
+                    } else {
+                        (m(i, j) - s) / l[j][j]
+                    };
+                }
+            }
+            let mut p = Packed::with_rows_capacity(n);
+            for (i, row) in l.iter().enumerate() {
+                p.push_row(&row[..i], row[i]);
+            }
+            p
+        };
+        for (p_row, delta) in [(0usize, 0.7f64), (4, 0.3), (4, -0.3), (8, -0.5), (2, 2.0)] {
+            let mut l = chol(&a);
+            let u: Vec<f64> = l
+                .forward_unit(p_row)
+                .into_iter()
+                .map(|x| x * delta.abs().sqrt())
+                .collect();
+            let f = Rank1Factor::new(p_row, u, delta.signum()).unwrap();
+            l.multiply_rank1(&f);
+            let changed =
+                |i: usize, j: usize| a(i, j) + if i == j && i == p_row { delta } else { 0.0 };
+            let want = chol(&changed);
+            for (x, y) in l.data.iter().zip(&want.data) {
+                assert!(
+                    (x - y).abs() < 1e-12,
+                    "row {p_row}, delta {delta}: {x} vs {y}"
+                );
+            }
+            // F^-1 L^-1 b == L'^-1 b.
+            let mut x: Vec<f64> = (0..n).map(|i| (i as f64).cos()).collect();
+            let mut y = x.clone();
+            chol(&a).forward(&mut x);
+            f.solve(&mut x);
+            want.forward(&mut y);
+            for (p, q) in x.iter().zip(&y) {
+                assert!((p - q).abs() < 1e-12);
+            }
+        }
+        // A downdate larger than the matrix allows is refused.
+        let l = chol(&a);
+        let u: Vec<f64> = l.forward_unit(3).into_iter().map(|x| x * 10.0).collect();
+        assert!(Rank1Factor::new(3, u, -1.0).is_none());
     }
 
     #[test]

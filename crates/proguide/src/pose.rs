@@ -367,7 +367,7 @@ impl PoseFrame {
     /// Poses from a 6-D trajectory (row-major `T x 6`, e.g. a ProMP's mean
     /// or a sample).
     pub fn poses(&self, trajectory: &[f64]) -> Result<Vec<Pose>> {
-        if trajectory.len() % 6 != 0 {
+        if !trajectory.len().is_multiple_of(6) {
             return Err(Error::invalid(
                 "trajectory",
                 format!(

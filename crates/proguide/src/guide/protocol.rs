@@ -281,7 +281,7 @@ pub fn decode(b: &[u8]) -> Result<Message, DecodeError> {
             }
             let count = u32_at(b, 16) as usize;
             let reserved = u32_at(b, 20);
-            if (n - ENV_HEADER_LEN) % 8 != 0 || (n - ENV_HEADER_LEN) / 8 != count {
+            if !(n - ENV_HEADER_LEN).is_multiple_of(8) || (n - ENV_HEADER_LEN) / 8 != count {
                 return Err(err(
                     seq,
                     ErrorCode::Length,

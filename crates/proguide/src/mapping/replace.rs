@@ -164,9 +164,8 @@ impl Mapping {
                     gp.l.multiply_rank1(&f);
                     f.solve(&mut gp.fy);
                     f.solve(&mut gp.f1);
-                    let n_rows = gp.l.dim();
-                    for i in q..n_rows {
-                        let a = 1.0 + if i == q { var[n] } else { vars[i][n] } + jit;
+                    for (i, row_vars) in vars.iter().enumerate().skip(q) {
+                        let a = 1.0 + if i == q { var[n] } else { row_vars[n] } + jit;
                         let d = gp.l.diag(i);
                         if !pivot_ok(d * d, a) {
                             return false;

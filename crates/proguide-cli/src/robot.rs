@@ -1,5 +1,5 @@
-//! `proguide robot info|fk|jacobian|rnea|mass|ik`: the robot models of the
-//! arm issue, one JSON object on stdout per call.
+//! `proguide robot info|fk|jacobian|rnea|mass|ik`: check a robot model, one
+//! JSON object on stdout per call (reference: `docs/robot.md`).
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand, ValueEnum};

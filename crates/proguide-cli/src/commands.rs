@@ -7,9 +7,64 @@ use proguide::io::{self, DemoSet, TaskFile};
 use proguide::objective::{CostModel, TrajectoryCost};
 use proguide::optimizer::{Algo, Observer, OptimConfig, Stopped};
 use proguide::relevance::Relevance;
-use proguide::{Covariance, FitConfig, Gaussian, ProMp};
+use proguide::{Covariance, FitConfig, Gaussian, PhaseRule, ProMp};
 use serde_json::{json, Map, Value};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+/// Phase rule of `fit`.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum PhaseArg {
+    /// Sample i of n at phase i / (n - 1) (the paper's rule).
+    Index,
+    /// Samples at their normalized time stamps (t_i - t_0) / (t_{n-1} - t_0).
+    Time,
+}
+
+/// Check an output path before any work (its folder exists and accepts files).
+fn check_out(path: &Path) -> Result<()> {
+    io::check_output(path).map_err(anyhow::Error::from)
+}
+
+/// Refuse to write a result with a missing or non-finite number (serde_json
+/// writes NaN and infinity as `null`); names the field.
+fn check_no_null(v: &Value, at: &str) -> Result<()> {
+    match v {
+        Value::Null => bail!("{at}: a value is not finite (it would be written as null)"),
+        Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, x)| check_no_null(x, &format!("{at}[{i}]"))),
+        Value::Object(o) => o.iter().try_for_each(|(k, x)| {
+            check_no_null(
+                x,
+                &if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                },
+            )
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// The flag behind a `FitConfig` field.
+fn fit_flag(e: proguide::Error) -> anyhow::Error {
+    match e {
+        proguide::Error::Invalid { field, message } => {
+            let flag = match field.as_str() {
+                "basis.n" => "--basis",
+                "basis.width" => "--width",
+                "ridge" => "--ridge",
+                "steps" => "--steps",
+                "phase" => "--phase",
+                _ => return anyhow::anyhow!("{field}: {message}"),
+            };
+            anyhow::anyhow!("{flag}: {message}")
+        }
+        other => other.into(),
+    }
+}
 
 /// `proguide fit`
 #[derive(Args, Debug)]
@@ -29,22 +84,57 @@ pub struct FitArgs {
     /// Time steps T of the resampled trajectories.
     #[arg(long, default_value_t = 100)]
     pub steps: usize,
+    /// Phase of the samples: `index` (i / (n - 1), the paper's rule) or `time`
+    /// (normalized time stamps: the CSV `t` column or a dataset's `times`).
+    #[arg(long, value_enum, default_value_t = PhaseArg::Index)]
+    pub phase: PhaseArg,
     /// Output ProMP JSON.
     #[arg(short, long)]
     pub out: PathBuf,
+    /// No summary line.
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 pub fn fit(a: FitArgs) -> Result<()> {
-    let set: DemoSet = io::read_demos(&a.demos)?;
     let cfg = FitConfig {
         basis: a.basis,
         width: a.width,
         ridge: a.ridge,
         steps: a.steps,
+        phase: match a.phase {
+            PhaseArg::Index => PhaseRule::Index,
+            PhaseArg::Time => PhaseRule::Time,
+        },
     };
+    cfg.validate().map_err(fit_flag)?;
+    check_out(&a.out)?;
+    let is_npy = a
+        .demos
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("npy"));
+    if cfg.phase == PhaseRule::Time && is_npy {
+        bail!(
+            "--phase time: {} is an NPY array, which has no time stamps; use a CSV (its `t` column) \
+             or a JSON dataset with \"times\", or --phase index",
+            a.demos.display()
+        );
+    }
+    let set: DemoSet = io::read_demos(&a.demos)?;
+    if cfg.phase == PhaseRule::Time {
+        if let Some(i) = set.demos.iter().position(|d| d.times.is_none()) {
+            bail!(
+                "--phase time: {}: demonstration {i} has no time stamps (a JSON dataset needs \"times\" beside \"demos\")",
+                a.demos.display()
+            );
+        }
+    }
     let p = ProMp::fit(&set.demos, Some(set.dof_names.clone()), &cfg)
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.demos.display()))?;
     io::write_promp(&a.out, &p)?;
+    if a.quiet {
+        return Ok(());
+    }
     eprintln!(
         "fitted {} demonstrations ({} DoFs, {} basis functions, {} steps) -> {}",
         set.demos.len(),
@@ -76,7 +166,15 @@ pub fn sample(a: SampleArgs) -> Result<()> {
     if a.n == 0 {
         bail!("--n: must be at least 1");
     }
+    proguide::limits::check_size("--n", a.n, proguide::limits::MAX_SAMPLES, "MAX_SAMPLES")?;
+    check_out(&a.out)?;
     let p = io::read_promp(&a.promp)?;
+    proguide::limits::checked_product(
+        "--n",
+        &[a.n, p.steps, p.dofs],
+        proguide::limits::MAX_BATCH_VALUES,
+        "MAX_BATCH_VALUES (samples x steps x DoFs)",
+    )?;
     let mut rng = proguide::rng::stream(a.seed, "cli-sample", 0);
     let trajs = p
         .sample_trajectories(a.n, &mut rng)
@@ -86,6 +184,7 @@ pub fn sample(a: SampleArgs) -> Result<()> {
         .map(|t| proguide::Demo {
             dofs: p.dofs,
             points: t,
+            times: None,
         })
         .collect();
     io::write_demos_csv(
@@ -118,9 +217,23 @@ pub struct ConditionArgs {
 }
 
 pub fn condition(a: ConditionArgs) -> Result<()> {
-    if !(a.var.is_finite() && a.var > 0.0) {
-        bail!("--var: must be a positive number, got {}", a.var);
+    if !(a.var.is_finite() && a.var > 0.0 && a.var <= proguide::limits::MAX_ABS_VALUE) {
+        bail!(
+            "--var: must be a positive number of at most 1e100, got {}",
+            a.var
+        );
     }
+    if let Some(v) = a
+        .point
+        .iter()
+        .find(|v| proguide::limits::check_value(**v).is_err())
+    {
+        bail!(
+            "--point: {}",
+            proguide::limits::check_value(*v).unwrap_err()
+        );
+    }
+    check_out(&a.out)?;
     let p = io::read_promp(&a.promp)?;
     let d = p.dofs;
     let sy: Vec<f64> = (0..d * d)
@@ -128,7 +241,10 @@ pub fn condition(a: ConditionArgs) -> Result<()> {
         .collect();
     let c = p
         .condition(a.phase, &a.point, Some(&sy))
-        .map_err(|e| anyhow::anyhow!("--{e}"))?;
+        .map_err(|e| match e {
+            proguide::Error::Invalid { .. } => anyhow::anyhow!("--{e}"),
+            other => anyhow::anyhow!("{}: {other}", a.promp.display()),
+        })?;
     io::write_promp(&a.out, &c)?;
     Ok(())
 }
@@ -145,7 +261,7 @@ fn load_task(task: &std::path::Path, p: &ProMp) -> Result<(TaskFile, TrajectoryC
             t.steps
         );
     }
-    let objs = t.objectives()?;
+    let objs = t.objectives().map_err(|e| e.in_file(task))?;
     let cost = TrajectoryCost::new(&p.basis, p.steps, p.dofs, objs)
         .map_err(|e| anyhow::anyhow!("{}: {e}", task.display()))?;
     Ok((t, cost))
@@ -156,8 +272,25 @@ fn check_positive(name: &str, v: Option<f64>) -> Result<()> {
         if !(v.is_finite() && v > 0.0) {
             bail!("{name}: must be a positive number, got {v}");
         }
+        if v > proguide::limits::MAX_ABS_VALUE {
+            bail!(
+                "{name}: {v:e} is too large (at most {:e}, proguide::limits::MAX_ABS_VALUE)",
+                proguide::limits::MAX_ABS_VALUE
+            );
+        }
     }
     Ok(())
+}
+
+/// An `OptimConfig` error with the flag that set the field, when a flag did.
+fn config_error(e: proguide::Error, flags: &[(&str, &str, bool)]) -> anyhow::Error {
+    if let proguide::Error::Invalid { field, message } = &e {
+        if let Some((_, flag, _)) = flags.iter().find(|(f, _, given)| *given && f == field) {
+            return anyhow::anyhow!("{flag}: {message}");
+        }
+        return anyhow::anyhow!("{field}: {message}");
+    }
+    e.into()
 }
 
 /// `proguide relevance`
@@ -186,9 +319,10 @@ pub struct RelevanceArgs {
 }
 
 pub fn relevance(a: RelevanceArgs) -> Result<()> {
+    check_positive("--sigma2", a.sigma2)?;
+    check_out(&a.out)?;
     let p = io::read_promp(&a.promp)?;
     let (task, cost) = load_task(&a.task, &p)?;
-    check_positive("--sigma2", a.sigma2)?;
     let mut cfg = task.optim_config();
     if let Some(s) = a.samples {
         cfg.relevance.samples = s;
@@ -199,33 +333,43 @@ pub fn relevance(a: RelevanceArgs) -> Result<()> {
     if let Some(z) = a.z_rel {
         cfg.relevance.z_rel = z;
     }
-    cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    cfg.validate().map_err(|e| {
+        config_error(
+            e,
+            &[
+                ("relevance_samples", "--samples", a.samples.is_some()),
+                ("sigma_rel2", "--sigma2", a.sigma2.is_some()),
+                ("z_rel", "--z-rel", a.z_rel.is_some()),
+            ],
+        )
+    })?;
+    proguide::optimizer::check_batch(&cost, &cfg).map_err(|e| {
+        config_error(
+            e,
+            &[("relevance_samples", "--samples", a.samples.is_some())],
+        )
+    })?;
     let mut rng = proguide::rng::stream(a.seed, "cli-relevance", 0);
     let t0 = std::time::Instant::now();
     let rel: Vec<Vec<f64>> = (0..cost.objective_names().len())
         .map(|k| {
-            match proguide::relevance::relevance(
-                &cost,
-                k,
-                &p.weights.mean,
-                &cfg.relevance,
-                &mut rng,
-            ) {
-                Relevance::Weights(f) => f,
-                Relevance::Skipped(_) => vec![0.0; cost.dim()],
-            }
+            proguide::relevance::try_relevance(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng)
+                .map(|r| match r {
+                    Relevance::Weights(f) => f,
+                    Relevance::Skipped(_) => vec![0.0; cost.dim()],
+                })
         })
-        .collect();
+        .collect::<proguide::Result<_>>()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
     let seconds = t0.elapsed().as_secs_f64();
-    output::write_json(
-        &a.out,
-        &json!({
-            "objectives": cost.objective_names(),
-            "relevance": rel,
-            "samples": cfg.relevance.samples,
-            "seconds": seconds,
-        }),
-    )
+    let out = json!({
+        "objectives": cost.objective_names(),
+        "relevance": rel,
+        "samples": cfg.relevance.samples,
+        "seconds": seconds,
+    });
+    check_no_null(&out, "")?;
+    output::write_json(&a.out, &out)
 }
 
 /// Covariance learned by RWR.
@@ -272,7 +416,7 @@ pub struct OptimizeArgs {
     #[arg(long)]
     pub relevance_samples: Option<usize>,
     /// Chance-correlation threshold z_rel (0 = the paper's rule).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub z_rel: Option<f64>,
     /// Start from N(mean, V I) instead of the ProMP's covariance (needed for a single demonstration).
     #[arg(long, allow_hyphen_values = true)]
@@ -308,6 +452,8 @@ impl Observer for Progress {
 }
 
 pub fn optimize(a: OptimizeArgs) -> Result<()> {
+    check_positive("--init-var", a.init_var)?;
+    check_out(&a.out)?;
     let p = io::read_promp(&a.promp)?;
     let (task, cost) = load_task(&a.task, &p)?;
     let mut cfg: OptimConfig = task.optim_config();
@@ -323,8 +469,18 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
     if let Some(z) = a.z_rel {
         cfg.relevance.z_rel = z;
     }
-    check_positive("--init-var", a.init_var)?;
-    cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let flags = [
+        ("max_iterations", "--iterations", a.iterations.is_some()),
+        ("samples", "--samples", a.samples.is_some()),
+        (
+            "relevance_samples",
+            "--relevance-samples",
+            a.relevance_samples.is_some(),
+        ),
+        ("z_rel", "--z-rel", a.z_rel.is_some()),
+    ];
+    cfg.validate().map_err(|e| config_error(e, &flags))?;
+    proguide::optimizer::check_batch(&cost, &cfg).map_err(|e| config_error(e, &flags))?;
     let algo = match a.algo {
         AlgoArg::Pro => Algo::Pro,
         AlgoArg::Rwr => Algo::Rwr,
@@ -379,6 +535,7 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
     if let Some((_, secs)) = &r.rwpo_relevance {
         result["relevance_seconds"] = json!(secs);
     }
+    check_no_null(&result, "")?;
     output::write_json(&a.out, &result).context("writing the result")?;
     if !a.quiet {
         let last = r.trace.last();

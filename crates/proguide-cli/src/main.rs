@@ -52,10 +52,10 @@ fn main() -> ExitCode {
                 let _ = e.print();
                 return ExitCode::SUCCESS;
             }
-            let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("invalid arguments");
-            let first = first.strip_prefix("error: ").unwrap_or(first);
-            eprintln!("error: {first} (see `proguide --help`)");
+            eprintln!(
+                "error: {} (see `proguide --help`)",
+                usage_error_line(&e.render().to_string())
+            );
             return ExitCode::from(2);
         }
     };
@@ -72,11 +72,57 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let msg = format!("{e:#}").replace('\n', " ");
-            eprintln!("error: {msg}");
+            eprintln!("error: {}", error_line(&e));
             ExitCode::FAILURE
         }
     }
+}
+
+/// One line for an error and its causes: each cause is appended once, and
+/// one whose text the line already contains (the library's errors include
+/// their I/O cause) is not repeated.
+fn error_line(e: &anyhow::Error) -> String {
+    let mut line = String::new();
+    for cause in e.chain() {
+        let text = cause.to_string().replace('\n', " ");
+        if text.is_empty() || line.contains(&text) {
+            continue;
+        }
+        if !line.is_empty() {
+            line.push_str(": ");
+        }
+        line.push_str(&text);
+    }
+    line
+}
+
+/// A clap usage error as one line: the message with what it lists (e.g. the
+/// missing flags), without the usage block.
+fn usage_error_line(rendered: &str) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    for l in rendered.lines() {
+        let t = l.trim();
+        if t.starts_with("Usage:") || t.starts_with("For more information") {
+            break;
+        }
+        if t.is_empty() {
+            continue;
+        }
+        parts.push(t.strip_prefix("error: ").unwrap_or(t).to_string());
+    }
+    if parts.is_empty() {
+        return "invalid arguments".into();
+    }
+    let mut line = parts[0].clone();
+    for p in &parts[1..] {
+        if line.ends_with(':') {
+            line.push(' ');
+        } else {
+            line.push_str("; ");
+        }
+        line.push_str(p);
+    }
+    line
 }
 
 /// Default output folder of `reproduce`.

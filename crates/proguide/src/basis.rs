@@ -32,6 +32,7 @@ impl Basis {
                 format!("need at least 2 basis functions, got {n}"),
             ));
         }
+        crate::limits::check_size("basis.n", n, crate::limits::MAX_BASIS, "MAX_BASIS")?;
         let width = width.unwrap_or_else(|| Self::default_width(n));
         let centers = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
         let b = Basis { n, width, centers };
@@ -47,10 +48,24 @@ impl Basis {
                 format!("need at least 2 basis functions, got {}", self.n),
             ));
         }
+        crate::limits::check_size("basis.n", self.n, crate::limits::MAX_BASIS, "MAX_BASIS")?;
         if !(self.width.is_finite() && self.width > 0.0) {
             return Err(Error::invalid(
                 "basis.width",
                 format!("must be a positive finite number, got {}", self.width),
+            ));
+        }
+        // The activations use 1 / (2 b^2) and the derivatives 1 / b^2: both
+        // must be finite (b below about 1e-154 overflows them).
+        let inv = 1.0 / (2.0 * self.width * self.width);
+        if !(inv.is_finite() && (1.0 / (self.width * self.width)).is_finite()) {
+            return Err(Error::invalid(
+                "basis.width",
+                format!(
+                    "{:e} is too small: 1 / (2 width^2) overflows, so the activations are not defined \
+                     (use a width of at least {:e})",
+                    self.width, MIN_WIDTH
+                ),
             ));
         }
         if self.centers.len() != self.n {
@@ -59,7 +74,29 @@ impl Basis {
                 format!("expected {} centers, got {}", self.n, self.centers.len()),
             ));
         }
-        crate::error::check_finite("basis.centers", &self.centers)?;
+        crate::limits::check_values("basis.centers", &self.centers)?;
+        Ok(())
+    }
+
+    /// Check that the activations are finite and sum to 1 at every step
+    /// `z_t = t / (T - 1)` of a `steps`-step trajectory (they always are for a
+    /// valid basis; this guards the design matrices built from it).
+    pub fn check_design(&self, steps: usize) -> Result<()> {
+        let mut row = vec![0.0; self.n];
+        for t in 0..steps {
+            self.activations_into(phase(t, steps), &mut row);
+            let sum: f64 = row.iter().sum();
+            if row.iter().any(|v| !v.is_finite()) || !((sum - 1.0).abs() <= 1e-9) {
+                return Err(Error::invalid(
+                    "basis.width",
+                    format!(
+                        "the activations are not finite at step {t} (phase {}) with width {:e}",
+                        phase(t, steps),
+                        self.width
+                    ),
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -67,6 +104,11 @@ impl Basis {
     ///
     /// Computed with the exponent shifted by its minimum so that phases far from
     /// every center (narrow widths) do not underflow to 0/0.
+    ///
+    /// If a scaled squared distance overflows (a narrow width with a far
+    /// center), the exponent differences are computed as
+    /// `(|z - c_n| - r)(|z - c_n| + r) / (2 b^2)` with `r` the smallest
+    /// `|z - c_k|`, which is finite wherever the result is not exactly 0.
     pub fn activations_into(&self, z: f64, out: &mut [f64]) {
         assert_eq!(out.len(), self.n, "activation buffer has the wrong length");
         let inv = 1.0 / (2.0 * self.width * self.width);
@@ -75,6 +117,19 @@ impl Basis {
             let d = (z - c) * (z - c) * inv;
             *o = d;
             dmin = dmin.min(d);
+        }
+        if !out.iter().all(|d| d.is_finite()) {
+            let rmin = self
+                .centers
+                .iter()
+                .map(|c| (z - c).abs())
+                .fold(f64::INFINITY, f64::min);
+            for (o, c) in out.iter_mut().zip(&self.centers) {
+                let r = (z - c).abs();
+                let e = (r - rmin) * (r + rmin) * inv;
+                *o = if e.is_nan() { f64::INFINITY } else { e };
+            }
+            dmin = 0.0;
         }
         let mut sum = 0.0;
         for o in out.iter_mut() {
@@ -111,11 +166,21 @@ impl Basis {
         let inv_b2 = 1.0 / (self.width * self.width);
         let g: Vec<f64> = self.activations(z); // already normalized: g_n / S
                                                // d/dz of normalized phi: phi_n * (a_n - sum_k phi_k a_k) with a_n = -(z - c_n)/b^2.
-        let a: Vec<f64> = self.centers.iter().map(|c| -(z - c) * inv_b2).collect();
+                                               // Terms whose activation is exactly 0 contribute 0 (their `a_n` may be huge).
+        let a: Vec<f64> = self
+            .centers
+            .iter()
+            .zip(&g)
+            .map(|(c, p)| if *p == 0.0 { 0.0 } else { -(z - c) * inv_b2 })
+            .collect();
         let mean_a: f64 = g.iter().zip(&a).map(|(p, a)| p * a).sum();
         g.iter().zip(&a).map(|(p, a)| p * (a - mean_a)).collect()
     }
 }
+
+/// A basis width that is always accepted (`1e-154`; a little below it
+/// `1 / b^2` overflows, so the activations and their derivatives are not defined).
+pub const MIN_WIDTH: f64 = 1e-154;
 
 /// Phase of step `t` of `steps`: `t / (steps - 1)` (0 for a single step).
 pub fn phase(t: usize, steps: usize) -> f64 {

@@ -530,6 +530,12 @@ pub trait CostModel: Sync {
     fn blocks(&self) -> (usize, usize) {
         (1, self.dim())
     }
+    /// How many `f64` values evaluating one sample needs in the workspace
+    /// (checked against the batch limits before a batch is allocated).
+    /// Default: [`CostModel::dim`].
+    fn values_per_sample(&self) -> usize {
+        self.dim()
+    }
 }
 
 /// Per-objective evaluation plan: the phases at which positions are computed.
@@ -567,6 +573,15 @@ impl TrajectoryCost {
         if objectives.is_empty() {
             return Err(Error::invalid("objective", "no objectives given"));
         }
+        crate::limits::check_promp_shape(dofs, basis.n, steps, false)?;
+        basis.validate()?;
+        if steps < 2 {
+            return Err(Error::invalid(
+                "steps",
+                format!("need at least 2 time steps, got {steps}"),
+            ));
+        }
+        basis.check_design(steps)?;
         let n = basis.n;
         let grid = basis.design(steps);
         let mut plans = Vec::new();
@@ -575,7 +590,10 @@ impl TrajectoryCost {
             o.kind.validate(dofs, &field)?;
             for (j, t) in o.add.iter().enumerate() {
                 t.kind.validate(dofs, &format!("{field}.add[{j}]"))?;
-                if !(t.weight.is_finite() && t.weight > 0.0) {
+                if !(t.weight.is_finite()
+                    && t.weight > 0.0
+                    && t.weight <= crate::limits::MAX_ABS_VALUE)
+                {
                     return Err(Error::invalid(
                         format!("{field}.add[{j}].weight"),
                         format!("must be positive, got {}", t.weight),
@@ -667,6 +685,11 @@ impl CostModel for TrajectoryCost {
 
     fn blocks(&self) -> (usize, usize) {
         (self.dofs, self.basis.n)
+    }
+
+    fn values_per_sample(&self) -> usize {
+        let rows = self.plans.iter().map(|p| p.rows).max().unwrap_or(0);
+        self.dofs.saturating_mul(rows)
     }
 
     fn evaluate(&self, k: usize, samples: &[f64], out: &mut [f64], workspace: &mut Vec<f64>) {

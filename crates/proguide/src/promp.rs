@@ -9,17 +9,46 @@ use crate::error::{check_finite, Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::linalg;
 
-/// One demonstration: `n` samples of `D` DoFs (row-major `n x D`).
+/// One demonstration: `n` samples of `D` DoFs (row-major `n x D`), with
+/// optional time stamps.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Demo {
     /// Number of DoFs.
     pub dofs: usize,
     /// Samples, row-major `n x dofs`, in time order.
     pub points: Vec<f64>,
+    /// Time stamps of the samples (`n` strictly increasing values), when the
+    /// source has them (the CSV `t` column, a dataset's `times`). Used by
+    /// [`PhaseRule::Time`]; [`PhaseRule::Index`] ignores them.
+    pub times: Option<Vec<f64>>,
+}
+
+/// How a demonstration's samples are placed on the phase axis before
+/// resampling (SPEC §1.2).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PhaseRule {
+    /// Sample `i` of `n` is at phase `i / (n - 1)` (the paper's rule; time
+    /// stamps only order the samples).
+    #[default]
+    Index,
+    /// Sample `i` is at phase `(t_i - t_0) / (t_{n-1} - t_0)` of its time
+    /// stamps: right for recordings sampled unevenly. Needs time stamps.
+    Time,
+}
+
+impl PhaseRule {
+    /// The name used on the command line (`index`, `time`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            PhaseRule::Index => "index",
+            PhaseRule::Time => "time",
+        }
+    }
 }
 
 impl Demo {
-    /// A demonstration from rows of `D` values.
+    /// A demonstration from rows of `D` values (no time stamps).
     pub fn from_rows(rows: &[Vec<f64>]) -> Result<Demo> {
         let dofs = rows.first().map(|r| r.len()).unwrap_or(0);
         if let Some(i) = rows.iter().position(|r| r.len() != dofs) {
@@ -31,15 +60,25 @@ impl Demo {
         Ok(Demo {
             dofs,
             points: rows.iter().flatten().copied().collect(),
+            times: None,
         })
     }
 
-    /// A 2-D demonstration from points.
+    /// A 2-D demonstration from points (no time stamps).
     pub fn from_points2(points: &[[f64; 2]]) -> Demo {
         Demo {
             dofs: 2,
             points: points.iter().flatten().copied().collect(),
+            times: None,
         }
+    }
+
+    /// The same demonstration with time stamps: one per sample, finite and
+    /// strictly increasing (errors name the first offending index).
+    pub fn with_times(mut self, times: Vec<f64>) -> Result<Demo> {
+        check_times(&times, self.len())?;
+        self.times = Some(times);
+        Ok(self)
     }
 
     /// Number of samples.
@@ -52,9 +91,50 @@ impl Demo {
         self.len() == 0
     }
 
+    /// The first sample (`D` values), if any.
+    pub fn first_point(&self) -> Option<&[f64]> {
+        self.points.get(..self.dofs).filter(|_| self.dofs > 0)
+    }
+
     /// Resample to `steps` samples by linear interpolation over the sample index
     /// normalized to `i / (n - 1)` (SPEC §1.2). Needs `n >= 2`. Row-major `steps x D`.
     pub fn resample(&self, steps: usize) -> Result<Vec<f64>> {
+        self.resample_with(steps, PhaseRule::Index)
+    }
+
+    /// The phase of every sample under `rule`: `i / (n - 1)`, or
+    /// `(t_i - t_0) / (t_{n-1} - t_0)` of the time stamps.
+    pub fn phases(&self, rule: PhaseRule) -> Result<Vec<f64>> {
+        let n = self.len();
+        if n < 2 {
+            return Err(Error::invalid(
+                "demo",
+                format!("a demonstration needs at least 2 samples, got {n}"),
+            ));
+        }
+        match rule {
+            PhaseRule::Index => Ok((0..n).map(|i| phase(i, n)).collect()),
+            PhaseRule::Time => {
+                let t = self.times.as_ref().ok_or_else(|| {
+                    Error::invalid(
+                        "times",
+                        "the phase rule `time` needs time stamps, and this demonstration has none \
+                         (NPY files and datasets without \"times\" carry none; use the phase rule `index`)",
+                    )
+                })?;
+                check_times(t, n)?;
+                let (t0, span) = (t[0], t[n - 1] - t[0]);
+                Ok(t.iter()
+                    .enumerate()
+                    .map(|(i, &ti)| if i == n - 1 { 1.0 } else { (ti - t0) / span })
+                    .collect())
+            }
+        }
+    }
+
+    /// Resample to `steps` samples by linear interpolation over the phases of
+    /// `rule` ([`Demo::phases`]). Needs `n >= 2`. Row-major `steps x D`.
+    pub fn resample_with(&self, steps: usize, rule: PhaseRule) -> Result<Vec<f64>> {
         let n = self.len();
         let d = self.dofs;
         if n < 2 {
@@ -65,22 +145,81 @@ impl Demo {
         }
         check_finite("demo", &self.points)?;
         let mut out = vec![0.0; steps * d];
-        for t in 0..steps {
-            let u = phase(t, steps) * (n - 1) as f64;
-            let i0 = (u.floor() as usize).min(n - 2);
-            let a = u - i0 as f64;
-            for k in 0..d {
-                let p0 = self.points[i0 * d + k];
-                let p1 = self.points[(i0 + 1) * d + k];
-                out[t * d + k] = p0 + a * (p1 - p0);
+        if rule == PhaseRule::Index {
+            for t in 0..steps {
+                let u = phase(t, steps) * (n - 1) as f64;
+                let i0 = (u.floor() as usize).min(n - 2);
+                let a = u - i0 as f64;
+                for k in 0..d {
+                    let p0 = self.points[i0 * d + k];
+                    let p1 = self.points[(i0 + 1) * d + k];
+                    out[t * d + k] = p0 + a * (p1 - p0);
+                }
             }
+        } else {
+            let s = self.phases(rule)?;
+            let mut i0 = 0;
+            for t in 0..steps {
+                let z = phase(t, steps);
+                while i0 < n - 2 && s[i0 + 1] <= z {
+                    i0 += 1;
+                }
+                let width = s[i0 + 1] - s[i0];
+                let a = if width > 0.0 {
+                    ((z - s[i0]) / width).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                for k in 0..d {
+                    let p0 = self.points[i0 * d + k];
+                    let p1 = self.points[(i0 + 1) * d + k];
+                    out[t * d + k] = p0 + a * (p1 - p0);
+                }
+            }
+        }
+        if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "demo",
+                format!(
+                    "resampling gives a non-finite value at step {} (DoF {}): the values are too large",
+                    i / d.max(1),
+                    i % d.max(1)
+                ),
+            ));
         }
         Ok(out)
     }
 }
 
+/// Check time stamps: `n` of them, finite, strictly increasing.
+fn check_times(times: &[f64], n: usize) -> Result<()> {
+    if times.len() != n {
+        return Err(Error::invalid(
+            "times",
+            format!("has {} time stamps for {n} samples", times.len()),
+        ));
+    }
+    for (i, &t) in times.iter().enumerate() {
+        crate::limits::check_value(t).map_err(|m| Error::invalid(format!("times[{i}]"), m))?;
+        if i > 0 && !(t > times[i - 1]) {
+            return Err(Error::invalid(
+                format!("times[{i}]"),
+                format!(
+                    "time {t} does not increase (the previous sample has {}): time stamps must be strictly increasing",
+                    times[i - 1]
+                ),
+            ));
+        }
+    }
+    if n >= 2 && !(times[n - 1] - times[0]).is_finite() {
+        return Err(Error::invalid("times", "the time span is not finite"));
+    }
+    Ok(())
+}
+
 /// Settings for fitting a ProMP to demonstrations (SPEC §1.2).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FitConfig {
     /// Basis functions per DoF (`N`, default 10).
     pub basis: usize,
@@ -90,6 +229,9 @@ pub struct FitConfig {
     pub ridge: f64,
     /// Time steps `T` (default 100).
     pub steps: usize,
+    /// How samples are placed on the phase axis before resampling (default
+    /// [`PhaseRule::Index`], the paper's rule).
+    pub phase: PhaseRule,
 }
 
 impl Default for FitConfig {
@@ -99,12 +241,15 @@ impl Default for FitConfig {
             width: None,
             ridge: 1e-6,
             steps: 100,
+            phase: PhaseRule::Index,
         }
     }
 }
 
 impl FitConfig {
-    /// Validate the settings.
+    /// Validate the settings (sizes within [`crate::limits`] before anything is
+    /// allocated; a basis whose activations are finite at every step).
+    /// Errors name the field: `basis.n`, `basis.width`, `ridge`, `steps`.
     pub fn validate(&self) -> Result<Basis> {
         if self.steps < 2 {
             return Err(Error::invalid(
@@ -112,13 +257,30 @@ impl FitConfig {
                 format!("need at least 2 time steps, got {}", self.steps),
             ));
         }
-        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+        crate::limits::check_size("steps", self.steps, crate::limits::MAX_STEPS, "MAX_STEPS")?;
+        crate::limits::check_size("basis.n", self.basis, crate::limits::MAX_BASIS, "MAX_BASIS")?;
+        crate::limits::checked_product(
+            "steps",
+            &[self.steps, self.basis],
+            crate::limits::MAX_DESIGN_ENTRIES,
+            "MAX_DESIGN_ENTRIES (steps x basis functions)",
+        )?;
+        if !(self.ridge.is_finite()
+            && self.ridge >= 0.0
+            && self.ridge <= crate::limits::MAX_ABS_VALUE)
+        {
             return Err(Error::invalid(
                 "ridge",
-                format!("must be a finite non-negative number, got {}", self.ridge),
+                format!(
+                    "must be a finite number in [0, {:e}], got {}",
+                    crate::limits::MAX_ABS_VALUE,
+                    self.ridge
+                ),
             ));
         }
-        Basis::new(self.basis, self.width)
+        let basis = Basis::new(self.basis, self.width)?;
+        basis.check_design(self.steps)?;
+        Ok(basis)
     }
 }
 
@@ -129,6 +291,7 @@ impl FitConfig {
 pub struct WeightFitter {
     basis: Basis,
     steps: usize,
+    phase: PhaseRule,
     phi: Vec<f64>,
     /// `(Phi^T Phi + lambda I)^-1 Phi^T`, `N x T`, computed by a Cholesky solve.
     projector: Vec<f64>,
@@ -176,6 +339,7 @@ impl WeightFitter {
         Ok(WeightFitter {
             basis,
             steps,
+            phase: config.phase,
             phi,
             projector,
         })
@@ -193,7 +357,7 @@ impl WeightFitter {
 
     /// Weights (length `D N`, DoF-major) of one demonstration.
     pub fn weights(&self, demo: &Demo) -> Result<Vec<f64>> {
-        let y = demo.resample(self.steps)?;
+        let y = demo.resample_with(self.steps, self.phase)?;
         let d = demo.dofs;
         let n = self.basis.n;
         let mut w = vec![0.0; d * n];
@@ -202,6 +366,12 @@ impl WeightFitter {
                 let row = &self.projector[i * self.steps..(i + 1) * self.steps];
                 w[k * n + i] = (0..self.steps).map(|t| row[t] * y[t * d + k]).sum();
             }
+        }
+        if let Some(i) = w.iter().position(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "weights",
+                format!("the ridge regression gives a non-finite weight {i} (values too large, or increase the ridge)"),
+            ));
         }
         Ok(w)
     }
@@ -298,8 +468,14 @@ impl ProMp {
         Ok(p)
     }
 
-    /// Check shapes and values.
+    /// Check shapes (within [`crate::limits`]) and values.
     pub fn validate(&self) -> Result<()> {
+        crate::limits::check_promp_shape(
+            self.dofs,
+            self.basis.n,
+            self.steps,
+            matches!(self.weights.cov, Covariance::Full(_)),
+        )?;
         self.basis.validate()?;
         if self.dofs == 0 {
             return Err(Error::invalid("dofs", "must be at least 1"));
@@ -316,6 +492,7 @@ impl ProMp {
                 format!("need at least 2 time steps, got {}", self.steps),
             ));
         }
+        self.basis.check_design(self.steps)?;
         let w = self.dofs * self.basis.n;
         if self.weights.dim() != w {
             return Err(Error::invalid(
@@ -336,8 +513,17 @@ impl ProMp {
     /// All demonstrations must have the same number of DoFs and at least 2
     /// samples. One demonstration gives a zero covariance (allowed).
     pub fn fit(demos: &[Demo], dof_names: Option<Vec<String>>, config: &FitConfig) -> Result<Self> {
+        if let Some(d) = demos.first().map(|d| d.dofs) {
+            crate::limits::check_promp_shape(d, config.basis, config.steps, true)?;
+        }
         let (fitter, ws) = fit_weights(demos, config)?;
         let (mean, cov) = mean_and_covariance(&ws);
+        if cov.iter().any(|v| !v.is_finite()) {
+            return Err(Error::invalid(
+                "demos",
+                "the covariance of the fitted weights is not finite (the values are too large)",
+            ));
+        }
         let d = demos[0].dofs;
         let names = dof_names.unwrap_or_else(|| default_dof_names(d));
         ProMp::new(
@@ -449,6 +635,35 @@ impl ProMp {
             }
         }
         out
+    }
+
+    /// Velocity per second (row-major `T x D`): [`ProMp::velocity`] divided by
+    /// the movement's `duration` in seconds (the phase runs from 0 to 1 in
+    /// that time, so `d tau / d t = (d tau / d z) / duration`).
+    pub fn velocity_per_second(&self, w: &[f64], duration: f64) -> Result<Vec<f64>> {
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(Error::invalid(
+                "duration",
+                format!("must be a positive number of seconds, got {duration}"),
+            ));
+        }
+        if w.len() != self.num_weights() {
+            return Err(Error::invalid(
+                "weights",
+                format!("expected {} weights, got {}", self.num_weights(), w.len()),
+            ));
+        }
+        let mut v = self.velocity(w);
+        for x in v.iter_mut() {
+            *x /= duration;
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(Error::invalid(
+                "velocity",
+                format!("value at step {} is not finite", i / self.dofs),
+            ));
+        }
+        Ok(v)
     }
 
     /// Draw `k` weight vectors (row-major `k x D N`).
@@ -594,6 +809,7 @@ pub fn fit_weights(demos: &[Demo], config: &FitConfig) -> Result<(WeightFitter, 
     if d == 0 {
         return Err(Error::invalid("demos", "demonstrations have no DoFs"));
     }
+    crate::limits::check_size("dofs", d, crate::limits::MAX_DOFS, "MAX_DOFS")?;
     for (i, demo) in demos.iter().enumerate() {
         if demo.dofs != d {
             return Err(Error::invalid(
@@ -652,12 +868,37 @@ pub type EnvStatistics = (Vec<f64>, Vec<f64>, Vec<f64>);
 /// Environment-tagged per-environment statistics (paper §4): for each
 /// environment the mean and per-weight variance of its demonstrations' weights
 /// (divisor = number of demonstrations of that environment).
+///
+/// Every environment needs at least two demonstrations (one gives a zero
+/// variance, which tells the GP that this environment's weights are known
+/// exactly); see [`environment_statistics_with_floor`] to accept them.
 pub fn environment_statistics(
     envs: &[(Vec<f64>, Vec<Demo>)],
     config: &FitConfig,
 ) -> Result<Vec<EnvStatistics>> {
+    environment_statistics_with_floor(envs, config, None)
+}
+
+/// [`environment_statistics`] with an optional variance floor `V`: without
+/// it, an environment with fewer than two demonstrations is an error naming
+/// it (its index and environment vector); with it, such an environment is
+/// accepted and its variances are floored at `V` (they are 0 otherwise).
+/// Environments with two or more demonstrations are not changed by the floor.
+pub fn environment_statistics_with_floor(
+    envs: &[(Vec<f64>, Vec<Demo>)],
+    config: &FitConfig,
+    var_floor: Option<f64>,
+) -> Result<Vec<EnvStatistics>> {
     if envs.is_empty() {
         return Err(Error::invalid("environments", "no environments"));
+    }
+    if let Some(v) = var_floor {
+        if !(v.is_finite() && v > 0.0 && v <= crate::limits::MAX_ABS_VALUE) {
+            return Err(Error::invalid(
+                "var_floor",
+                format!("the variance floor must be a positive number, got {v}"),
+            ));
+        }
     }
     let e_len = envs[0].0.len();
     let mut out = Vec::with_capacity(envs.len());
@@ -672,13 +913,35 @@ pub fn environment_statistics(
             ));
         }
         check_finite(&format!("environments[{m}].env"), env)?;
+        if demos.len() < 2 && var_floor.is_none() {
+            return Err(Error::invalid(
+                format!("environments[{m}]"),
+                format!(
+                    "environment {m} (env = {env:?}) has {} demonstration{}: its per-weight variance \
+                     needs at least 2 (give more demonstrations, or set an initial variance with --init-var)",
+                    demos.len(),
+                    if demos.len() == 1 { "" } else { "s" }
+                ),
+            ));
+        }
         let (_, ws) = fit_weights(demos, config).map_err(|e| match e {
             Error::Invalid { field, message } => {
                 Error::invalid(format!("environments[{m}].{field}"), message)
             }
             other => other,
         })?;
-        let (mean, var) = mean_and_variance(&ws);
+        let (mean, mut var) = mean_and_variance(&ws);
+        if demos.len() < 2 {
+            if let Some(v) = var_floor {
+                var.iter_mut().for_each(|x| *x = x.max(v));
+            }
+        }
+        if mean.iter().chain(&var).any(|x| !x.is_finite()) {
+            return Err(Error::invalid(
+                format!("environments[{m}]"),
+                "the weight statistics are not finite (the values are too large)",
+            ));
+        }
         out.push((env.clone(), mean, var));
     }
     let w = out[0].1.len();
@@ -689,6 +952,39 @@ pub fn environment_statistics(
         ));
     }
     Ok(out)
+}
+
+/// Count the demonstrations whose first point lies farther than `tol`
+/// (Euclidean distance) from `start` (one value per DoF).
+pub fn count_far_from_start(demos: &[Demo], start: &[f64], tol: f64) -> Result<usize> {
+    if !(tol.is_finite() && tol >= 0.0) {
+        return Err(Error::invalid(
+            "tolerance",
+            format!("must be a finite number >= 0, got {tol}"),
+        ));
+    }
+    check_finite("start", start)?;
+    let mut far = 0;
+    for (i, d) in demos.iter().enumerate() {
+        let p = d
+            .first_point()
+            .ok_or_else(|| Error::invalid(format!("demos[{i}]"), "has no samples"))?;
+        if p.len() != start.len() {
+            return Err(Error::invalid(
+                "start",
+                format!(
+                    "has {} values, but demonstration {i} has {} DoFs",
+                    start.len(),
+                    p.len()
+                ),
+            ));
+        }
+        let d2: f64 = p.iter().zip(start).map(|(a, b)| (a - b) * (a - b)).sum();
+        if d2.sqrt() > tol {
+            far += 1;
+        }
+    }
+    Ok(far)
 }
 
 #[cfg(test)]

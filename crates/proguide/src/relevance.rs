@@ -1,5 +1,6 @@
 //! Relevance from Pearson correlations (paper Algorithm 1, Eq. 1; SPEC §3.1).
 
+use crate::error::{Error, Result};
 use crate::objective::CostModel;
 use serde::{Deserialize, Serialize};
 
@@ -34,6 +35,9 @@ pub enum SkipReason {
     ZeroSpread,
     /// Every correlation is undefined or below the threshold.
     NoCorrelation,
+    /// Some objective value was not finite ([`relevance_into`] only;
+    /// [`try_relevance_into`] returns an error instead).
+    NonFinite,
 }
 
 /// Result of Algorithm 1 for one objective.
@@ -56,10 +60,17 @@ pub struct RelevanceWorkspace {
 /// Pearson correlation of every column of `w` (row-major `s x dim`) with `o`
 /// (Eq. 1), as `|rho|` into `out`; an undefined `rho` (a column or `o` with zero
 /// spread) is written as 0. Returns false if `o` has zero spread.
+///
+/// Finite values whose sums of squares overflow are handled by rescaling
+/// (the correlation does not depend on the scale); the result is then the
+/// same as with exact arithmetic up to rounding.
 pub fn abs_pearson(w: &[f64], dim: usize, o: &[f64], out: &mut [f64]) -> bool {
     let s = o.len();
     let mo = o.iter().sum::<f64>() / s as f64;
     let so: f64 = o.iter().map(|v| (v - mo) * (v - mo)).sum();
+    if !(so.is_finite() && mo.is_finite()) && o.iter().all(|v| v.is_finite()) {
+        return abs_pearson_scaled(w, dim, o, out);
+    }
     if !so.is_finite() || so <= 0.0 {
         out.iter_mut().for_each(|v| *v = 0.0);
         return false;
@@ -84,6 +95,65 @@ pub fn abs_pearson(w: &[f64], dim: usize, o: &[f64], out: &mut [f64]) -> bool {
     }
     for n in 0..dim {
         let r = swo[n] / (sww[n] * so).sqrt();
+        let overflow = !(sww[n] * so).is_finite() || !swo[n].is_finite();
+        if overflow && w.iter().all(|v| v.is_finite()) {
+            // An overflow in a sum, not an undefined correlation.
+            return abs_pearson_scaled(w, dim, o, out);
+        }
+        out[n] = if r.is_finite() { r.abs().min(1.0) } else { 0.0 };
+    }
+    true
+}
+
+/// [`abs_pearson`] on data scaled to at most 1 in magnitude (per column and
+/// for `o`), for finite inputs whose sums of squares overflow.
+fn abs_pearson_scaled(w: &[f64], dim: usize, o: &[f64], out: &mut [f64]) -> bool {
+    let scale = |v: f64| {
+        if v > 0.0 && v.is_finite() {
+            1.0 / v
+        } else {
+            1.0
+        }
+    };
+    let so = scale(o.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+    let o2: Vec<f64> = o.iter().map(|v| v * so).collect();
+    let mut sw = vec![0.0f64; dim];
+    for row in w.chunks_exact(dim) {
+        for (m, x) in sw.iter_mut().zip(row) {
+            *m = m.max(x.abs());
+        }
+    }
+    sw.iter_mut().for_each(|m| *m = scale(*m));
+    let w2: Vec<f64> = w
+        .chunks_exact(dim)
+        .flat_map(|row| row.iter().zip(&sw).map(|(x, k)| x * k).collect::<Vec<_>>())
+        .collect();
+    let mo = o2.iter().sum::<f64>() / o2.len() as f64;
+    let sso: f64 = o2.iter().map(|v| (v - mo) * (v - mo)).sum();
+    if !sso.is_finite() || sso <= 0.0 {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        return false;
+    }
+    let s = o2.len() as f64;
+    let mut mw = vec![0.0; dim];
+    for row in w2.chunks_exact(dim) {
+        for (m, x) in mw.iter_mut().zip(row) {
+            *m += x;
+        }
+    }
+    mw.iter_mut().for_each(|m| *m /= s);
+    let mut sww = vec![0.0; dim];
+    let mut swo = vec![0.0; dim];
+    for (row, ov) in w2.chunks_exact(dim).zip(&o2) {
+        let dov = ov - mo;
+        for n in 0..dim {
+            let dw = row[n] - mw[n];
+            sww[n] += dw * dw;
+            swo[n] += dw * dov;
+        }
+    }
+    for n in 0..dim {
+        let r = swo[n] / (sww[n] * sso).sqrt();
         out[n] = if r.is_finite() { r.abs().min(1.0) } else { 0.0 };
     }
     true
@@ -92,6 +162,11 @@ pub fn abs_pearson(w: &[f64], dim: usize, o: &[f64], out: &mut [f64]) -> bool {
 /// Algorithm 1: draw `S_rel` samples from `N(mean, sigma_rel^2 I)`, evaluate
 /// objective `k`, compute `f_o(n) = |rho(w_n, o)|` (Eq. 1), zero those below
 /// `z_rel / sqrt(S_rel)`, and normalize by the maximum.
+///
+/// An objective value that is not finite gives
+/// `Skipped(SkipReason::NonFinite)`; [`try_relevance_into`] reports it as an
+/// error naming the objective instead (what the optimizers and the command
+/// line use).
 pub fn relevance_into<R: rand::Rng + ?Sized>(
     model: &dyn CostModel,
     k: usize,
@@ -100,6 +175,51 @@ pub fn relevance_into<R: rand::Rng + ?Sized>(
     rng: &mut R,
     ws: &mut RelevanceWorkspace,
 ) -> Relevance {
+    match relevance_core(model, k, mean, cfg, rng, ws) {
+        Ok(r) => r,
+        Err(_) => Relevance::Skipped(SkipReason::NonFinite),
+    }
+}
+
+/// [`relevance_into`], with a non-finite objective value, sample or
+/// relevance reported as an error naming the objective.
+pub fn try_relevance_into<R: rand::Rng + ?Sized>(
+    model: &dyn CostModel,
+    k: usize,
+    mean: &[f64],
+    cfg: &RelevanceConfig,
+    rng: &mut R,
+    ws: &mut RelevanceWorkspace,
+) -> Result<Relevance> {
+    relevance_core(model, k, mean, cfg, rng, ws).map_err(|msg| {
+        let name = model
+            .objective_names()
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| format!("#{k}"));
+        Error::Numerical(format!("objective {name:?}: relevance: {msg}"))
+    })
+}
+
+/// [`try_relevance_into`] with fresh buffers.
+pub fn try_relevance<R: rand::Rng + ?Sized>(
+    model: &dyn CostModel,
+    k: usize,
+    mean: &[f64],
+    cfg: &RelevanceConfig,
+    rng: &mut R,
+) -> Result<Relevance> {
+    try_relevance_into(model, k, mean, cfg, rng, &mut RelevanceWorkspace::default())
+}
+
+fn relevance_core<R: rand::Rng + ?Sized>(
+    model: &dyn CostModel,
+    k: usize,
+    mean: &[f64],
+    cfg: &RelevanceConfig,
+    rng: &mut R,
+    ws: &mut RelevanceWorkspace,
+) -> std::result::Result<Relevance, String> {
     let dim = mean.len();
     let s = cfg.samples;
     ws.samples.resize(s * dim, 0.0);
@@ -111,10 +231,23 @@ pub fn relevance_into<R: rand::Rng + ?Sized>(
             *x = m + sd * *x;
         }
     }
+    if let Some(i) = ws.samples.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "perturbed weight {} (sample {}) is not finite",
+            ws.samples[i],
+            i / dim.max(1)
+        ));
+    }
     model.evaluate(k, &ws.samples, &mut ws.values, &mut ws.eval);
+    if let Some(i) = ws.values.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "the value {} on sample {i} is not finite: the trajectories or the objective's parameters are too large",
+            ws.values[i]
+        ));
+    }
     let mut f = vec![0.0; dim];
     if !abs_pearson(&ws.samples, dim, &ws.values, &mut f) {
-        return Relevance::Skipped(SkipReason::ZeroSpread);
+        return Ok(Relevance::Skipped(SkipReason::ZeroSpread));
     }
     let thr = cfg.z_rel / (s as f64).sqrt();
     if thr > 0.0 {
@@ -126,10 +259,13 @@ pub fn relevance_into<R: rand::Rng + ?Sized>(
     }
     let max = f.iter().cloned().fold(0.0, f64::max);
     if max <= 0.0 {
-        return Relevance::Skipped(SkipReason::NoCorrelation);
+        return Ok(Relevance::Skipped(SkipReason::NoCorrelation));
     }
     f.iter_mut().for_each(|v| *v /= max);
-    Relevance::Weights(f)
+    if f.iter().any(|v| !v.is_finite()) {
+        return Err("a relevance is not finite".into());
+    }
+    Ok(Relevance::Weights(f))
 }
 
 /// Convenience wrapper of [`relevance_into`] with fresh buffers.

@@ -114,6 +114,12 @@ impl LoopConfig {
     /// Check the GP settings and `held_out >= 1`.
     pub fn validate(&self) -> Result<()> {
         self.gp.validate()?;
+        crate::limits::check_size(
+            "iterations",
+            self.iterations,
+            crate::limits::MAX_LOOP_ITERATIONS,
+            "MAX_LOOP_ITERATIONS",
+        )?;
         if self.held_out == 0 {
             return Err(Error::invalid(
                 "held_out",

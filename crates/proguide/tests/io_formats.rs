@@ -218,6 +218,7 @@ fn random_demos(g: &mut Gen, lens: &[usize], d: usize) -> Vec<Demo> {
         .map(|&n| Demo {
             dofs: d,
             points: (0..n * d).map(|_| g.awkward()).collect(),
+            times: None,
         })
         .collect()
 }
@@ -231,7 +232,7 @@ fn csv_round_trip_is_exact() {
     demos[0].points[1] = std::f64::consts::PI;
     demos[0].points[2] = -0.0;
     demos[1].points[0] = 1e-300;
-    demos[1].points[1] = f64::MAX;
+    demos[1].points[1] = proguide::limits::MAX_ABS_VALUE;
     demos[1].points[2] = f64::MIN_POSITIVE;
     let set = DemoSet {
         dof_names: vec!["a".into(), "b c".into(), "q,uoted".into()],
@@ -261,6 +262,7 @@ fn csv_writer_rejects_bad_data() {
         demos: vec![Demo {
             dofs: 1,
             points: vec![0.0, f64::NAN],
+            times: None,
         }],
     };
     assert_err(
@@ -273,6 +275,7 @@ fn csv_writer_rejects_bad_data() {
         demos: vec![Demo {
             dofs: 2,
             points: vec![0.0, 1.0],
+            times: None,
         }],
     };
     assert_err(write_demos_csv(&p, &set), &p, &["demos[0]", "DoFs"]);
@@ -394,6 +397,7 @@ fn dataset_round_trip_is_exact() {
     let set = EnvDemoSet {
         dof_names: vec!["x".into(), "y".into()],
         envs,
+        merged: 0,
     };
     let p = dir.join("ds.json");
     write_env_dataset(&p, &set).unwrap();
@@ -416,6 +420,7 @@ fn dataset_writer_rejects_mismatched_envs() {
             (vec![1.0], vec![demo.clone()]),
             (vec![1.0, 2.0], vec![demo]),
         ],
+        merged: 0,
     };
     assert_err(write_env_dataset(&p, &set), &p, &["environments[1].env"]);
     assert!(!p.exists());

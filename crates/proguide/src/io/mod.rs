@@ -4,7 +4,8 @@
 //!   JSON dataset, and NPY arrays (SPEC §6.1);
 //! * [`promp_json`]: ProMP JSON (SPEC §6.2);
 //! * [`task`]: task TOML files for `relevance` and `optimize` (SPEC §7);
-//! * [`atomic`]: atomic writes.
+//! * [`atomic`]: atomic writes and the temporary names they use;
+//! * [`text`]: bounded reads, UTF-8 with positions, JSON without duplicate keys.
 //!
 //! Every reader reports malformed input as an [`Error`](crate::Error) naming
 //! the file and the line or field; none panics on user input.
@@ -13,15 +14,17 @@ pub mod atomic;
 pub mod demos;
 pub mod promp_json;
 pub mod task;
+pub mod text;
 
-pub use atomic::write_atomic;
+pub use atomic::{check_output, temp_name, temp_path_for, write_atomic};
 pub use demos::{
-    env_dataset_from_json, env_dataset_to_json, parse_demos_csv, read_demos, read_demos_csv,
-    read_demos_npy, read_env_dataset, write_demos_csv, write_demos_npy, write_env_dataset, DemoSet,
-    EnvDemoSet,
+    env_dataset_from_bytes, env_dataset_from_json, env_dataset_to_json, parse_demos_csv,
+    parse_demos_csv_bytes, parse_demos_npy, read_demos, read_demos_csv, read_demos_npy,
+    read_env_dataset, write_demos_csv, write_demos_npy, write_env_dataset, DemoSet, EnvDemoSet,
 };
 pub use promp_json::{
-    promp_from_json, promp_header_from_json, promp_header_json, promp_to_json, read_promp,
-    write_promp, PrompHeader, PROMP_FORMAT,
+    promp_from_bytes, promp_from_json, promp_header_from_json, promp_header_json, promp_to_json,
+    read_promp, write_promp, PrompHeader, PROMP_FORMAT,
 };
 pub use task::TaskFile;
+pub use text::{parse_json, read_bytes, read_text};

@@ -22,6 +22,8 @@ use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::io::atomic::write_atomic;
 use crate::io::demos::number_array;
+use crate::io::text::{parse_json, read_bytes, sniff, utf8};
+use crate::limits;
 use crate::promp::{default_dof_names, ProMp};
 use serde_json::{json, Value};
 use std::path::Path;
@@ -125,6 +127,7 @@ pub fn promp_header_from_json(v: &Value, path: &Path) -> Result<PrompHeader> {
     if dofs == 0 {
         return Err(Error::parse(path, loc("dofs"), "must be at least 1"));
     }
+    limits::check_size("dofs", dofs, limits::MAX_DOFS, "MAX_DOFS").map_err(|e| e.in_file(path))?;
     let dof_names = match obj.get("dof_names") {
         None | Some(Value::Null) => default_dof_names(dofs),
         Some(Value::Array(a)) => {
@@ -181,6 +184,8 @@ pub fn promp_header_from_json(v: &Value, path: &Path) -> Result<PrompHeader> {
         get(path, bo, "n").map_err(|_| missing(path, "basis.n"))?,
         "basis.n",
     )?;
+    limits::check_size("basis.n", n, limits::MAX_BASIS, "MAX_BASIS")
+        .map_err(|e| e.in_file(path))?;
     let width_v = bo
         .get("width")
         .ok_or_else(|| missing(path, "basis.width"))?;
@@ -191,6 +196,7 @@ pub fn promp_header_from_json(v: &Value, path: &Path) -> Result<PrompHeader> {
             format!("expected a number, got {width_v}"),
         )
     })?;
+    limits::check_value(width).map_err(|m| Error::parse(path, loc("basis.width"), m))?;
     let centers = number_array(
         path,
         bo.get("centers")
@@ -207,6 +213,10 @@ pub fn promp_header_from_json(v: &Value, path: &Path) -> Result<PrompHeader> {
             format!("need at least 2 time steps, got {steps}"),
         ));
     }
+    // Sizes first (nothing of these sizes is allocated before), then the
+    // activations at every step.
+    limits::check_promp_shape(dofs, n, steps, false).map_err(|e| e.in_file(path))?;
+    basis.check_design(steps).map_err(|e| e.in_file(path))?;
     Ok(PrompHeader {
         dofs,
         dof_names,
@@ -272,6 +282,8 @@ pub fn promp_from_json(v: &Value, path: &Path) -> Result<ProMp> {
             Covariance::Diag(var)
         }
         (Some(cov_v), None) => {
+            limits::check_promp_shape(h.dofs, h.basis.n, h.steps, true)
+                .map_err(|e| e.in_file(path))?;
             let rows = cov_v.as_array().ok_or_else(|| {
                 Error::parse(path, loc("cov"), format!("expected an array of {w} rows"))
             })?;
@@ -337,14 +349,21 @@ pub fn promp_from_json(v: &Value, path: &Path) -> Result<ProMp> {
 
 /// Read a ProMP JSON file.
 pub fn read_promp(path: &Path) -> Result<ProMp> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| {
-        Error::parse(
+    promp_from_bytes(&read_bytes(path)?, path)
+}
+
+/// Parse and validate a ProMP from the bytes of a JSON file (UTF-8 checked
+/// with a position, duplicate keys rejected); `path` names the file in errors.
+pub fn promp_from_bytes(bytes: &[u8], path: &Path) -> Result<ProMp> {
+    if let Some(kind) = sniff(bytes) {
+        return Err(Error::parse(
             path,
-            format!("line {}, column {}", e.line(), e.column()),
-            format!("malformed JSON: {e}"),
-        )
-    })?;
+            "file",
+            format!("this is {kind}, but a ProMP JSON file (\"{PROMP_FORMAT}\") is expected"),
+        ));
+    }
+    let text = utf8(bytes, path)?;
+    let v = parse_json(text.trim_start_matches('\u{feff}'), path)?;
     promp_from_json(&v, path)
 }
 

@@ -70,8 +70,21 @@ pub fn line_of_offset(text: &str, offset: usize) -> usize {
 impl TaskFile {
     /// Read, parse and validate a task file.
     pub fn read(path: &Path) -> Result<TaskFile> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        TaskFile::parse(&text, path)
+        TaskFile::from_bytes(&crate::io::text::read_bytes(path)?, path)
+    }
+
+    /// Parse and validate a task file from its bytes (UTF-8 checked with a
+    /// position); `path` names the file in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<TaskFile> {
+        if let Some(kind) = crate::io::text::sniff(bytes) {
+            return Err(Error::parse(
+                path,
+                "file",
+                format!("this is {kind}, but a task TOML file is expected"),
+            ));
+        }
+        let text = crate::io::text::utf8(bytes, path)?;
+        TaskFile::parse(text.trim_start_matches('\u{feff}'), path)
     }
 
     /// Parse and validate task-file text; `path` names the file in errors.
@@ -96,6 +109,7 @@ impl TaskFile {
                 format!("need at least 2 time steps, got {}", self.steps),
             ));
         }
+        crate::limits::check_size("steps", self.steps, crate::limits::MAX_STEPS, "MAX_STEPS")?;
         self.optim_config().validate()?;
         if self.objectives.is_empty() {
             return Err(Error::invalid(
@@ -110,12 +124,21 @@ impl TaskFile {
                 let f = format!("{field}.add[{j}]");
                 check_spec(a, &f)?;
                 if let Some(w) = a.weight {
-                    if !(w.is_finite() && w > 0.0) {
+                    if !(w.is_finite() && w > 0.0 && w <= crate::limits::MAX_ABS_VALUE) {
                         return Err(Error::invalid(
                             format!("{f}.weight"),
-                            format!("must be a positive number, got {w}"),
+                            format!(
+                                "must be a positive number of at most {:e}, got {w}",
+                                crate::limits::MAX_ABS_VALUE
+                            ),
                         ));
                     }
+                }
+                if a.name.is_some() {
+                    return Err(Error::invalid(
+                        format!("{f}.name"),
+                        "an additive term has no name of its own (it is part of its objective)",
+                    ));
                 }
             }
         }
@@ -189,8 +212,44 @@ impl TaskFile {
     }
 }
 
+/// The parameters each objective kind uses (besides `kind`, `name`,
+/// `weight` and `add`).
+fn parameters_of(kind: &str) -> Option<&'static [&'static str]> {
+    Some(match kind {
+        "start" | "end" => &["point"],
+        "via" => &["point", "dofs"],
+        "via_at" => &["point", "phase"],
+        "walls" => &["env"],
+        "clearance" => &["point", "clip", "dofs"],
+        "length" | "jerk" => &["dofs"],
+        "direct_path" => &["from", "to"],
+        _ => return None,
+    })
+}
+
 /// Checks of one objective spec that need no DoF count.
 fn check_spec(s: &ObjectiveSpec, field: &str) -> Result<()> {
+    if let Some(allowed) = parameters_of(&s.kind) {
+        let given = [
+            ("point", s.point.is_some()),
+            ("dofs", s.dofs.is_some()),
+            ("phase", s.phase.is_some()),
+            ("clip", s.clip.is_some()),
+            ("from", s.from.is_some()),
+            ("to", s.to.is_some()),
+            ("env", s.env.is_some()),
+        ];
+        if let Some((p, _)) = given.iter().find(|(p, g)| *g && !allowed.contains(p)) {
+            return Err(Error::invalid(
+                format!("{field}.{p}"),
+                format!(
+                    "objective kind {:?} does not use `{p}` (its parameters: {})",
+                    s.kind,
+                    allowed.join(", ")
+                ),
+            ));
+        }
+    }
     for (what, v) in [
         ("point", &s.point),
         ("from", &s.from),
@@ -204,11 +263,22 @@ fn check_spec(s: &ObjectiveSpec, field: &str) -> Result<()> {
                     "must not be empty",
                 ));
             }
-            crate::error::check_finite(&format!("{field}.{what}"), v)?;
+            crate::limits::check_values(&format!("{field}.{what}"), v)?;
+        }
+    }
+    if let Some(ds) = &s.dofs {
+        if let Some(d) = ds.iter().find(|&&d| d >= crate::limits::MAX_DOFS) {
+            return Err(Error::invalid(
+                format!("{field}.dofs"),
+                format!(
+                    "DoF index {d} is above the limit of {} DoFs (proguide::limits::MAX_DOFS)",
+                    crate::limits::MAX_DOFS
+                ),
+            ));
         }
     }
     if let Some(c) = s.clip {
-        if !(c.is_finite() && c > 0.0) {
+        if !(c.is_finite() && c > 0.0 && c <= crate::limits::MAX_ABS_VALUE) {
             return Err(Error::invalid(
                 format!("{field}.clip"),
                 format!("must be a positive number, got {c}"),

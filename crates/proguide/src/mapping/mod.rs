@@ -320,6 +320,27 @@ fn check_rows(field: &str, rows: &[Vec<f64>], len: usize, what: &str) -> Result<
     Ok(())
 }
 
+/// The GP's sizes against [`crate::limits`]: `M` environments, `E` values
+/// each, `W` weights, and the `W` packed `M x M` factors.
+fn check_gp_size(m: usize, e: usize, w: usize) -> Result<()> {
+    use crate::limits::{check_size, checked_product};
+    check_size(
+        "envs",
+        m,
+        crate::limits::MAX_ENVIRONMENTS,
+        "MAX_ENVIRONMENTS",
+    )?;
+    check_size("envs", e, crate::limits::MAX_ENV_DIM, "MAX_ENV_DIM")?;
+    check_size("means", w, crate::limits::MAX_WEIGHTS, "MAX_WEIGHTS")?;
+    checked_product(
+        "envs",
+        &[m, m, w],
+        crate::limits::MAX_GP_FACTOR_ENTRIES,
+        "MAX_GP_FACTOR_ENTRIES (environments^2 x weights)",
+    )?;
+    Ok(())
+}
+
 fn check_vars(rows: &[Vec<f64>]) -> Result<()> {
     for (i, r) in rows.iter().enumerate() {
         if let Some(j) = r.iter().position(|v| *v < 0.0) {
@@ -407,6 +428,7 @@ impl Mapping {
         }
         check_rows("vars", &vars, w, "one per weight")?;
         check_vars(&vars)?;
+        check_gp_size(m, e, w)?;
         floor_vars(&mut vars, config.var_floor);
         Self::build(config, envs, means, vars, 0)
     }

@@ -32,25 +32,33 @@ impl PrompShape {
         self.dofs * self.basis.n
     }
 
-    /// Check `dofs >= 1`, the names, the basis and `steps >= 1`; field names
-    /// are prefixed with `promp.`.
+    /// Check `dofs >= 1`, the sizes against [`crate::limits`], the names, the
+    /// basis (activations finite at every step) and `steps >= 2`; field
+    /// names are prefixed with `promp.`.
     pub fn validate(&self) -> Result<()> {
         if self.dofs == 0 {
             return Err(Error::invalid("promp.dofs", "need at least one DoF"));
         }
+        if self.steps < 2 {
+            return Err(Error::invalid(
+                "promp.steps",
+                format!("need at least 2 time steps, got {}", self.steps),
+            ));
+        }
+        let prefixed = |e: Error| match e {
+            Error::Invalid { field, message } => Error::invalid(format!("promp.{field}"), message),
+            other => other,
+        };
+        crate::limits::check_promp_shape(self.dofs, self.basis.n, self.steps, false)
+            .map_err(prefixed)?;
         if !self.dof_names.is_empty() && self.dof_names.len() != self.dofs {
             return Err(Error::invalid(
                 "promp.dof_names",
                 format!("{} names for {} DoFs", self.dof_names.len(), self.dofs),
             ));
         }
-        self.basis.validate().map_err(|e| match e {
-            Error::Invalid { field, message } => Error::invalid(format!("promp.{field}"), message),
-            other => other,
-        })?;
-        if self.steps == 0 {
-            return Err(Error::invalid("promp.steps", "need at least one time step"));
-        }
+        self.basis.validate().map_err(prefixed)?;
+        self.basis.check_design(self.steps).map_err(prefixed)?;
         Ok(())
     }
 }
@@ -93,13 +101,15 @@ fn field_err(path: &Path, field: &str, msg: impl Into<String>) -> Error {
 }
 
 fn number(path: &Path, field: &str, v: &Value) -> Result<f64> {
-    v.as_f64().ok_or_else(|| {
+    let x = v.as_f64().ok_or_else(|| {
         field_err(
             path,
             field,
             format!("expected a number, found {}", type_name(v)),
         )
-    })
+    })?;
+    crate::limits::check_value(x).map_err(|m| field_err(path, field, m))?;
+    Ok(x)
 }
 
 fn matrix(path: &Path, field: &str, v: Option<&Value>) -> Result<Vec<Vec<f64>>> {
@@ -130,7 +140,7 @@ fn matrix(path: &Path, field: &str, v: Option<&Value>) -> Result<Vec<Vec<f64>>> 
             row.iter()
                 .enumerate()
                 .map(|(j, x)| {
-                    x.as_f64().ok_or_else(|| {
+                    let v = x.as_f64().ok_or_else(|| {
                         field_err(
                             path,
                             field,
@@ -139,7 +149,10 @@ fn matrix(path: &Path, field: &str, v: Option<&Value>) -> Result<Vec<Vec<f64>>> 
                                 type_name(x)
                             ),
                         )
-                    })
+                    })?;
+                    crate::limits::check_value(v)
+                        .map_err(|m| field_err(path, field, format!("row {i}, column {j}: {m}")))?;
+                    Ok(v)
                 })
                 .collect()
         })
@@ -186,13 +199,7 @@ impl MappingModel {
     /// which name the offending field. `alpha` and `var_floor` default to
     /// [`GpConfig::default`] when absent; everything else is required.
     pub fn from_json(text: &str, path: &Path) -> Result<MappingModel> {
-        let v: Value = serde_json::from_str(text).map_err(|e| {
-            Error::parse(
-                path,
-                format!("line {}, column {}", e.line(), e.column()),
-                e.to_string(),
-            )
-        })?;
+        let v: Value = crate::io::text::parse_json(text.trim_start_matches('\u{feff}'), path)?;
         let obj = v
             .as_object()
             .ok_or_else(|| Error::parse(path, "top level", "expected a JSON object"))?;
@@ -230,6 +237,21 @@ impl MappingModel {
             None => return Err(field_err(path, "promp", "missing")),
         };
         shape.validate().map_err(|e| e.in_file(path))?;
+        for (field, rows) in [
+            ("envs", obj.get("envs")),
+            ("means", obj.get("means")),
+            ("vars", obj.get("vars")),
+        ] {
+            if let Some(n) = rows.and_then(|r| r.as_array()).map(|r| r.len()) {
+                crate::limits::check_size(
+                    field,
+                    n,
+                    crate::limits::MAX_ENVIRONMENTS,
+                    "MAX_ENVIRONMENTS",
+                )
+                .map_err(|e| e.in_file(path))?;
+            }
+        }
         let envs = matrix(path, "envs", obj.get("envs"))?;
         let means = matrix(path, "means", obj.get("means"))?;
         let vars = matrix(path, "vars", obj.get("vars"))?;
@@ -267,8 +289,20 @@ impl MappingModel {
 
     /// Read and validate a model file (see [`MappingModel::from_json`]).
     pub fn load(path: &Path) -> Result<MappingModel> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        Self::from_json(&text, path)
+        Self::from_bytes(&crate::io::text::read_bytes(path)?, path)
+    }
+
+    /// Parse and validate a model from the bytes of a file (UTF-8 checked
+    /// with a position); `path` names the file in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<MappingModel> {
+        if let Some(kind) = crate::io::text::sniff(bytes) {
+            return Err(Error::parse(
+                path,
+                "file",
+                format!("this is {kind}, but a mapping model JSON file (\"{MAPPING_FORMAT}\") is expected"),
+            ));
+        }
+        Self::from_json(crate::io::text::utf8(bytes, path)?, path)
     }
 
     /// Write the arrays `envs` (`M x E`), `means` (`M x W`) and `vars`

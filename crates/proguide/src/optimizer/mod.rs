@@ -13,7 +13,7 @@ use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::objective::CostModel;
 use crate::relevance::{
-    relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace, SkipReason,
+    try_relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace, SkipReason,
 };
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
@@ -96,13 +96,25 @@ impl OptimConfig {
                     format!("must be a positive number, got {v}"),
                 ));
             }
+            if v > crate::limits::MAX_ABS_VALUE {
+                return Err(Error::invalid(
+                    f,
+                    format!(
+                        "{v:e} is too large (at most {:e}, proguide::limits::MAX_ABS_VALUE)",
+                        crate::limits::MAX_ABS_VALUE
+                    ),
+                ));
+            }
             Ok(())
         };
         pos(self.beta, "beta")?;
         pos(self.relevance.sigma2, "sigma_rel2")?;
         pos(self.epsilon, "epsilon")?;
         pos(self.var_floor, "var_floor")?;
-        if !(self.relevance.z_rel.is_finite() && self.relevance.z_rel >= 0.0) {
+        if !(self.relevance.z_rel.is_finite()
+            && self.relevance.z_rel >= 0.0
+            && self.relevance.z_rel <= crate::limits::MAX_ABS_VALUE)
+        {
             return Err(Error::invalid(
                 "z_rel",
                 format!(
@@ -126,6 +138,20 @@ impl OptimConfig {
         if self.max_iterations == 0 {
             return Err(Error::invalid("max_iterations", "must be at least 1"));
         }
+        use crate::limits::{check_size, MAX_ITERATIONS, MAX_SAMPLES};
+        check_size("samples", self.samples, MAX_SAMPLES, "MAX_SAMPLES")?;
+        check_size(
+            "relevance_samples",
+            self.relevance.samples,
+            MAX_SAMPLES,
+            "MAX_SAMPLES",
+        )?;
+        check_size(
+            "max_iterations",
+            self.max_iterations,
+            MAX_ITERATIONS,
+            "MAX_ITERATIONS",
+        )?;
         if self.window == 0 {
             return Err(Error::invalid("window", "must be at least 1"));
         }
@@ -150,7 +176,8 @@ pub struct ObjectiveStep {
     pub name: String,
     /// Set when the relevance was all zero and the objective was skipped.
     pub skipped: Option<SkipReason>,
-    /// Mean of the sampled objective values (NaN-free; the relevance samples' mean when skipped).
+    /// Mean of the sampled objective values; for a skipped objective (no
+    /// samples were drawn), its value on the current mean.
     pub mean_sampled: f64,
     /// Minimum sampled value.
     pub min_sampled: f64,
@@ -288,6 +315,37 @@ impl Window {
     }
 }
 
+/// An error unless every value is finite; names the objective.
+fn check_values(name: &str, what: &str, it: usize, values: &[f64]) -> Result<()> {
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(Error::Numerical(format!(
+            "objective {name:?}: {what} {} (index {i}, iteration {it}) is not finite: the \
+             trajectories or the objective's parameters are too large",
+            values[i]
+        )));
+    }
+    Ok(())
+}
+
+/// Check that batches of `samples` (and of the relevance samples) fit the
+/// limits before they are allocated.
+pub fn check_batch(model: &dyn CostModel, cfg: &OptimConfig) -> Result<()> {
+    use crate::limits::{checked_product, MAX_BATCH_VALUES};
+    let per = model.dim().max(model.values_per_sample());
+    for (field, s) in [
+        ("samples", cfg.samples),
+        ("relevance_samples", cfg.relevance.samples),
+    ] {
+        checked_product(
+            field,
+            &[s, per],
+            MAX_BATCH_VALUES,
+            "MAX_BATCH_VALUES (samples x values per sample)",
+        )?;
+    }
+    Ok(())
+}
+
 /// Run an optimizer from `init` on `model`.
 ///
 /// `init` may be full (then PRO, RWPO and diagonal RWR use its diagonal) or
@@ -303,6 +361,7 @@ pub fn optimize(
 ) -> Result<OptimResult> {
     cfg.validate()?;
     init.validate()?;
+    check_batch(model, cfg)?;
     let dim = model.dim();
     if init.dim() != dim {
         return Err(Error::invalid(
@@ -356,11 +415,12 @@ pub fn optimize(
                 Algo::Rwr => ones.clone(),
                 Algo::Rwpo => rwpo.as_ref().expect("rwpo relevance").0[k].clone(),
                 Algo::Pro => {
-                    match relevance_into(model, k, &mean, &cfg.relevance, rng, &mut rel_ws) {
+                    match try_relevance_into(model, k, &mean, &cfg.relevance, rng, &mut rel_ws)? {
                         Relevance::Weights(f) => f,
                         Relevance::Skipped(reason) => {
-                            // Report the relevance samples' objective values.
+                            // Report the objective's value on the current mean.
                             model.evaluate(k, &mean, &mut one, &mut eval_ws);
+                            check_values(&names[k], "the value on the mean", it, &one)?;
                             steps.push(ObjectiveStep {
                                 name: names[k].clone(),
                                 skipped: Some(reason),
@@ -377,6 +437,7 @@ pub fn optimize(
             };
             if f.iter().all(|&x| x == 0.0) {
                 model.evaluate(k, &mean, &mut one, &mut eval_ws);
+                check_values(&names[k], "the value on the mean", it, &one)?;
                 steps.push(ObjectiveStep {
                     name: names[k].clone(),
                     skipped: Some(SkipReason::NoCorrelation),
@@ -397,6 +458,7 @@ pub fn optimize(
                 }
             }
             model.evaluate(k, &samples, &mut values, &mut eval_ws);
+            check_values(&names[k], "the sampled value", it, &values)?;
             let rsum = reward_weights(&values, cfg.beta, &mut rewards, &names[k])?;
             weighted_update(
                 &samples,
@@ -407,6 +469,8 @@ pub fn optimize(
                 &mut var,
                 cfg.var_floor,
             );
+            check_values(&names[k], "the updated mean", it, &mean)?;
+            check_values(&names[k], "the updated variance", it, &var)?;
             steps.push(sampled_step(
                 &names[k],
                 &values,
@@ -428,7 +492,7 @@ pub fn optimize(
             &mut eval_ws,
             &mut trace,
             observer,
-        );
+        )?;
         if window.converged(cfg.epsilon) {
             stopped = Stopped::Converged;
             break;
@@ -456,14 +520,23 @@ fn record(
     eval_ws: &mut Vec<f64>,
     trace: &mut Vec<TraceRow>,
     observer: &mut dyn Observer,
-) {
+) -> Result<()> {
     mean_vals.clear();
     if cfg.trace_mean {
         let mut one = [0.0];
-        for k in 0..steps.len() {
+        for (k, s) in steps.iter().enumerate() {
             model.evaluate(k, mean, &mut one, eval_ws);
+            check_values(&s.name, "the value on the mean trajectory", it, &one)?;
             mean_vals.push(one[0]);
         }
+    }
+    for s in steps {
+        check_values(
+            &s.name,
+            "the mean sampled value",
+            it,
+            &[s.mean_sampled, s.min_sampled, s.max_sampled],
+        )?;
     }
     trace.push(TraceRow {
         iteration: it,
@@ -489,6 +562,7 @@ fn record(
         mean,
         var,
     });
+    Ok(())
 }
 
 #[allow(clippy::needless_range_loop)]
@@ -532,6 +606,7 @@ fn optimize_rwr_full(
                 sampler.sample_into(rng, &mut z, row);
             }
             model.evaluate(k, &samples, &mut values, &mut eval_ws);
+            check_values(name, "the sampled value", it, &values)?;
             let rsum = reward_weights(&values, cfg.beta, &mut rewards, name)?;
             let old = g.mean.clone();
             let mut mean = vec![0.0; dim];
@@ -555,6 +630,8 @@ fn optimize_rwr_full(
                 }
                 c[i * dim + i] = c[i * dim + i].max(cfg.var_floor);
             }
+            check_values(name, "the updated mean", it, &mean)?;
+            check_values(name, "the updated covariance", it, &c)?;
             g = Gaussian::new(mean, Covariance::Full(c))?;
             steps.push(sampled_step(name, &values, None, k, &mut window));
         }
@@ -571,7 +648,7 @@ fn optimize_rwr_full(
             &mut eval_ws,
             &mut trace,
             observer,
-        );
+        )?;
         if window.converged(cfg.epsilon) {
             stopped = Stopped::Converged;
             break;
@@ -627,7 +704,11 @@ mod tests {
         let s = reward_weights(&[1000.0, 1001.0, 1002.0], 1.0, &mut r, "o").unwrap();
         assert!((r[0] - 1.0).abs() < 1e-15 && (r[1] - (-1.0f64).exp()).abs() < 1e-15);
         assert!((s - (1.0 + (-1.0f64).exp() + (-2.0f64).exp())).abs() < 1e-15);
-        assert!(reward_weights(&[f64::NAN, f64::NAN, 1.0], 1.0, &mut r, "o").is_ok());
+        let e = reward_weights(&[f64::NAN, 2.0, 1.0], 1.0, &mut r, "o").unwrap_err();
+        assert!(
+            e.to_string().contains("\"o\"") && e.to_string().contains("NaN"),
+            "{e}"
+        );
         let e = reward_weights(&[f64::INFINITY; 3], 1.0, &mut r, "via").unwrap_err();
         assert!(e.to_string().contains("via"));
     }

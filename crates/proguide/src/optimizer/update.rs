@@ -4,8 +4,15 @@
 use crate::error::{Error, Result};
 
 /// Reward weights `exp(-beta (o_i - min_j o_j))` (SPEC §2) into `r`; returns
-/// their sum, or an error naming the objective if no weight is positive and finite.
+/// their sum, or an error naming the objective if a value is not finite or
+/// no weight is positive and finite.
 pub fn reward_weights(o: &[f64], beta: f64, r: &mut [f64], name: &str) -> Result<f64> {
+    if let Some(i) = o.iter().position(|v| !v.is_finite()) {
+        return Err(Error::Numerical(format!(
+            "objective {name:?}: sampled value {} (sample {i}) is not finite",
+            o[i]
+        )));
+    }
     let min = o.iter().cloned().fold(f64::INFINITY, f64::min);
     if !min.is_finite() {
         return Err(Error::Numerical(format!(

@@ -55,6 +55,16 @@ impl Basis {
                 format!("must be a positive finite number, got {}", self.width),
             ));
         }
+        if self.width > crate::limits::MAX_ABS_VALUE {
+            return Err(Error::invalid(
+                "basis.width",
+                format!(
+                    "{:e} is too large (at most {:e}, proguide::limits::MAX_ABS_VALUE)",
+                    self.width,
+                    crate::limits::MAX_ABS_VALUE
+                ),
+            ));
+        }
         // The activations use 1 / (2 b^2) and the derivatives 1 / b^2: both
         // must be finite (b below about 1e-154 overflows them).
         let inv = 1.0 / (2.0 * self.width * self.width);

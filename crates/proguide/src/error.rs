@@ -40,15 +40,25 @@ pub enum Error {
     Numerical(String),
 }
 
+/// `s` with line breaks escaped (`\n`, `\r`).
+fn one_line(s: String) -> String {
+    if s.contains(['\n', '\r']) {
+        s.replace('\n', "\\n").replace('\r', "\\r")
+    } else {
+        s
+    }
+}
+
 /// Result alias used throughout the library.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
-    /// Shorthand for [`Error::Invalid`].
+    /// Shorthand for [`Error::Invalid`]. Line breaks (from echoed input) are
+    /// escaped, so the error stays one line.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Invalid {
-            field: field.into(),
-            message: message.into(),
+            field: one_line(field.into()),
+            message: one_line(message.into()),
         }
     }
 
@@ -60,8 +70,8 @@ impl Error {
     ) -> Self {
         Error::Parse {
             path: path.into(),
-            location: location.into(),
-            message: message.into(),
+            location: one_line(location.into()),
+            message: one_line(message.into()),
         }
     }
 

@@ -1056,7 +1056,7 @@ pub fn parse_demos_npy(bytes: &[u8], path: &Path) -> Result<DemoSet> {
         "=f8" => cfg!(target_endian = "little"),
         other => {
             return Err(hdr(format!(
-                "dtype is {other}, expected float64 ('<f8'); convert with arr.astype(np.float64)"
+                "dtype is {other:?}, expected float64 ('<f8'); convert with arr.astype(np.float64)"
             )))
         }
     };

@@ -1006,6 +1006,19 @@ pub(crate) fn check_env(env_dim: usize, env: &[f64]) -> Result<()> {
             format!("value {} at index {j} is not finite", env[j]),
         ));
     }
+    if let Some(j) = env
+        .iter()
+        .position(|v| v.abs() > crate::limits::MAX_ABS_VALUE)
+    {
+        return Err(Error::invalid(
+            "env",
+            format!(
+                "value {:e} at index {j} is too large (at most {:e}, proguide::limits::MAX_ABS_VALUE)",
+                env[j],
+                crate::limits::MAX_ABS_VALUE
+            ),
+        ));
+    }
     Ok(())
 }
 

@@ -47,6 +47,21 @@ impl PhaseRule {
     }
 }
 
+impl std::str::FromStr for PhaseRule {
+    type Err = Error;
+    /// `index` or `time` (as on the command line).
+    fn from_str(s: &str) -> Result<PhaseRule> {
+        match s {
+            "index" => Ok(PhaseRule::Index),
+            "time" => Ok(PhaseRule::Time),
+            other => Err(Error::invalid(
+                "phase",
+                format!("unknown phase rule {other:?} (expected index or time)"),
+            )),
+        }
+    }
+}
+
 impl Demo {
     /// A demonstration from rows of `D` values (no time stamps).
     pub fn from_rows(rows: &[Vec<f64>]) -> Result<Demo> {

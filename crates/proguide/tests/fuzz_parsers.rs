@@ -13,7 +13,7 @@
 //! anything it accepts must hold finite values, as must what is computed
 //! from it (a fit, a mean trajectory, a GP query, objective values).
 //!
-//! `PROGUIDE_FUZZ_CASES` sets the number of cases per parser (default 256,
+//! `PROGUIDE_FUZZ_CASES` sets the number of cases per parser (default 2000,
 //! a few seconds in CI); `PROGUIDE_FUZZ_SEED` the seed (default fixed, so CI
 //! runs are reproducible). For the long run:
 //! `PROGUIDE_FUZZ_CASES=100000 cargo test --release -p proguide --test fuzz_parsers -- --nocapture`.
@@ -752,7 +752,7 @@ fn fuzz(
     let cases: u32 = std::env::var("PROGUIDE_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(256);
+        .unwrap_or(2000);
     let seed: u64 = std::env::var("PROGUIDE_FUZZ_SEED")
         .ok()
         .and_then(|v| v.parse().ok())

@@ -139,16 +139,44 @@ fn outputs_are_checked_before_work() {
 fn special_files_and_long_names_are_written() {
     let d = tmp("special");
     let p = promp(&d);
-    ok(&bin()
-        .arg("sample")
-        .arg(&p)
-        .args(["--n", "2", "-o", "/dev/null"])
-        .output()
-        .unwrap());
+    // Never `-o /dev/null` itself: a regression would replace the machine's
+    // device. A named pipe in the test's folder, read by a thread, takes the
+    // same path (an existing file that is not a regular file).
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileTypeExt;
-        assert!(std::fs::metadata("/dev/null")
+        let fifo = d.join("pipe.csv");
+        let made = Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            let f2 = fifo.clone();
+            let reader = std::thread::spawn(move || std::fs::read_to_string(&f2).unwrap());
+            ok(&bin()
+                .arg("sample")
+                .arg(&p)
+                .args(["--n", "2", "-o"])
+                .arg(&fifo)
+                .output()
+                .unwrap());
+            assert!(std::fs::symlink_metadata(&fifo)
+                .unwrap()
+                .file_type()
+                .is_fifo());
+            assert!(reader.join().unwrap().starts_with("demo,t,x,y\n"));
+        }
+        let dev = d.join("null-link.csv");
+        std::os::unix::fs::symlink("/dev/null", &dev).unwrap();
+        ok(&bin()
+            .arg("sample")
+            .arg(&p)
+            .args(["--n", "2", "-o"])
+            .arg(&dev)
+            .output()
+            .unwrap());
+        assert!(std::fs::symlink_metadata(&dev)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert!(std::fs::metadata(&dev)
             .unwrap()
             .file_type()
             .is_char_device());

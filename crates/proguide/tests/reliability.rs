@@ -629,9 +629,35 @@ fn atomic_writes_keep_special_files_and_long_names() {
     #[cfg(unix)]
     {
         use std::os::unix::fs::FileTypeExt;
-        io::write_atomic(Path::new("/dev/null"), b"x").unwrap();
-        let m = std::fs::metadata("/dev/null").unwrap();
-        assert!(m.file_type().is_char_device());
+        // Never `/dev/null` itself: a regression would replace the machine's
+        // device. A named pipe in the test's folder, read by a thread (a
+        // rename over it would leave the reader waiting, and the checks fail).
+        let fifo = d.join("pipe");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            let f2 = fifo.clone();
+            let reader = std::thread::spawn(move || std::fs::read(&f2).unwrap());
+            io::write_atomic(&fifo, b"through the pipe").unwrap();
+            assert!(std::fs::symlink_metadata(&fifo)
+                .unwrap()
+                .file_type()
+                .is_fifo());
+            assert_eq!(reader.join().unwrap(), b"through the pipe");
+            std::fs::remove_file(&fifo).unwrap();
+        }
+        // A link to a device: the device is written to, the link stays.
+        let dev = d.join("null-link");
+        std::os::unix::fs::symlink("/dev/null", &dev).unwrap();
+        io::write_atomic(&dev, b"x").unwrap();
+        assert!(std::fs::symlink_metadata(&dev)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert!(std::fs::metadata(&dev)
+            .unwrap()
+            .file_type()
+            .is_char_device());
+        std::fs::remove_file(&dev).unwrap();
         // A symbolic link is kept and its target replaced.
         let target = d.join("target.txt");
         std::fs::write(&target, b"old").unwrap();

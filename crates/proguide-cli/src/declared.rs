@@ -33,6 +33,10 @@ pub struct Run<'a> {
     pub ridge: Option<f64>,
     /// Steps override.
     pub steps: Option<usize>,
+    /// Phase rule override.
+    pub phase: Option<proguide::PhaseRule>,
+    /// Variance floor for single-demonstration environments.
+    pub init_var: Option<f64>,
 }
 
 /// Read the task file and apply the command line's fit overrides.
@@ -64,6 +68,9 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
         }
         task.steps = steps;
     }
+    if let Some(phase) = r.phase {
+        task.phase = phase;
+    }
     Ok(task)
 }
 
@@ -73,19 +80,19 @@ pub fn train(r: Run<'_>) -> Result<()> {
     let set = proguide::io::read_env_dataset(r.demos)?;
     let cfg = exp::loop_config(&task, r.seed, r.iterations);
     let mut progress = LoopProgress::new(r.iterations, r.quiet);
-    let out = exp::run(
-        task,
-        set.envs,
-        &r.demos.display().to_string(),
-        0,
-        &cfg,
-        &mut progress,
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", r.demos.display()))?;
+    let source = r.demos.display().to_string();
+    let data = proguide::experiments::UserData {
+        set: &set.envs,
+        source: &source,
+        merged_entries: set.merged,
+        init_var: r.init_var,
+    };
+    let out = exp::run(task, data, &cfg, &mut progress)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", r.demos.display()))?;
     progress.finish();
     output::write_dir(r.out_dir, |d| write_files(d, &out))?;
     let s = &out.summary;
-    eprintln!(
+    crate::output::note(format!(
         "trained {} in {:.1} s: {} solved, {} unsolved; held-out success GPR+PRO {} vs GPR only {}; model {}",
         s.task,
         s.seconds,
@@ -94,7 +101,7 @@ pub fn train(r: Run<'_>) -> Result<()> {
         g(s.gpr_pro.success_rate),
         g(s.gpr_only.success_rate),
         r.out_dir.join("model.json").display()
-    );
+    ));
     Ok(())
 }
 

@@ -68,17 +68,10 @@ pub fn secs(v: f64) -> String {
     }
 }
 
-/// A name for a sibling of `path` that no other write uses: `.<prefix>-<pid>-<n>`,
-/// with a process-wide counter `n` (short, whatever the length of `path`'s name).
-fn sibling(path: &Path, prefix: &str) -> std::path::PathBuf {
-    use std::sync::atomic::{AtomicU64, Ordering};
-    static N: AtomicU64 = AtomicU64::new(0);
-    let n = N.fetch_add(1, Ordering::Relaxed);
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    dir.join(format!(".pg-{prefix}-{:x}-{n:x}", std::process::id()))
+/// A sibling of `path` that no other write uses (short, whatever the length
+/// of `path`'s name).
+fn sibling(path: &Path) -> std::path::PathBuf {
+    proguide::io::atomic::temp_path_for(path)
 }
 
 /// Write a results folder as a unit: `fill` writes into a fresh staging
@@ -86,7 +79,7 @@ fn sibling(path: &Path, prefix: &str) -> std::path::PathBuf {
 /// existing `dir` is first renamed aside, then removed), on failure it is
 /// removed and `dir` is left as it was. A reader never sees old and new
 /// files mixed; a crash between the two renames leaves the old folder under
-/// a `.pg-old-*` name beside it.
+/// a `.pg-*.tmp` name beside it.
 pub fn write_dir(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
         mkdir(parent)?;
@@ -94,14 +87,14 @@ pub fn write_dir(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<(
     if dir.exists() && !dir.is_dir() {
         anyhow::bail!("{}: exists and is not a folder", dir.display());
     }
-    let stage = sibling(dir, "new");
+    let stage = sibling(dir);
     std::fs::create_dir(&stage)
         .with_context(|| format!("{}: cannot create staging folder", stage.display()))?;
     if let Err(e) = fill(&stage) {
         let _ = std::fs::remove_dir_all(&stage);
         return Err(e);
     }
-    let old = sibling(dir, "old");
+    let old = sibling(dir);
     let had_old = dir.exists();
     if had_old {
         std::fs::rename(dir, &old)
@@ -118,4 +111,24 @@ pub fn write_dir(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<(
         let _ = std::fs::remove_dir_all(&old);
     }
     Ok(())
+}
+
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Silence [`note`] for the rest of the run (`--quiet`).
+pub fn set_quiet(quiet: bool) {
+    QUIET.store(quiet, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether `--quiet` was given.
+pub fn quiet() -> bool {
+    QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// A progress or summary line on stderr, unless `--quiet` (errors are
+/// printed by `main` whatever the setting).
+pub fn note(line: impl std::fmt::Display) {
+    if !quiet() {
+        eprintln!("{line}");
+    }
 }

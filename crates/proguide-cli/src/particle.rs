@@ -64,18 +64,29 @@ pub fn run_experiment(
     seed: u64,
     iterations: usize,
     demos: Option<&Path>,
+    init_var: Option<f64>,
     quiet: bool,
 ) -> Result<ParticleOutput> {
     let mut progress = LoopProgress::new(iterations, quiet);
     let out = match demos {
-        None => exp::run_config(task, &exp::loop_config(seed, iterations), &mut progress)?,
+        None => {
+            if task.phase == proguide::PhaseRule::Time {
+                bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
+            }
+            exp::run_config(task, &exp::loop_config(seed, iterations), &mut progress)?
+        }
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
+            let source = path.display().to_string();
+            let data = proguide::experiments::UserData {
+                set: &set.envs,
+                source: &source,
+                merged_entries: set.merged,
+                init_var,
+            };
             exp::run_with_dataset(
                 task,
-                &set.envs,
-                &path.display().to_string(),
-                0,
+                data,
                 &exp::loop_config(seed, iterations),
                 &mut progress,
             )
@@ -115,6 +126,7 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
     // can be inspected and reused (e.g. with a task file).
     let set = proguide::io::EnvDemoSet {
         dof_names: vec!["x".into(), "y".into()],
+        merged: 0,
         envs: out
             .demos
             .iter()
@@ -357,6 +369,15 @@ pub struct TrainArgs {
     /// Time steps of a trajectory.
     #[arg(long)]
     pub steps: Option<usize>,
+    /// Phase of the demonstrations' samples: `index` (the paper's rule) or
+    /// `time` (the dataset's "times").
+    #[arg(long, value_enum)]
+    pub phase: Option<crate::commands::PhaseArg>,
+    /// Variance floor that admits environments with a single demonstration
+    /// (their weight variances are floored at V; without it such an
+    /// environment is an error).
+    #[arg(long, value_name = "V", allow_hyphen_values = true)]
+    pub init_var: Option<f64>,
     /// Self-improvement iterations.
     #[arg(long, default_value_t = 1000)]
     pub iterations: usize,
@@ -410,6 +431,7 @@ fn particle_task(a: &TrainArgs) -> Result<ParticleTask> {
         width: a.width.or(d.width),
         ridge: a.ridge.unwrap_or(d.ridge),
         steps: a.steps.unwrap_or(d.steps),
+        phase: a.phase.map_or(d.phase, Into::into),
         ..d
     };
     task.validate()
@@ -428,8 +450,14 @@ fn flag_error(e: proguide::Error) -> String {
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
+    crate::output::set_quiet(a.quiet);
     if a.iterations == 0 {
         bail!("--iterations: must be at least 1");
+    }
+    if let Some(v) = a.init_var {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("--init-var: must be a positive number, got {v}");
+        }
     }
     if let Some(file) = &a.task_file {
         if a.start != StartArg::Fixed || a.objective != "walls" {
@@ -447,6 +475,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
             width: a.width,
             ridge: a.ridge,
             steps: a.steps,
+            phase: a.phase.map(Into::into),
+            init_var: a.init_var,
         });
     }
     match a.task.as_deref().unwrap_or_default() {
@@ -454,10 +484,17 @@ pub fn train(a: TrainArgs) -> Result<()> {
         other => bail!("--task: unknown task {other:?}; supported: particle (or --task-file)"),
     }
     let task = particle_task(&a)?;
-    let out = run_experiment(task, a.seed, a.iterations, a.demos.as_deref(), a.quiet)?;
+    let out = run_experiment(
+        task,
+        a.seed,
+        a.iterations,
+        a.demos.as_deref(),
+        a.init_var,
+        a.quiet,
+    )?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
-    eprintln!(
+    crate::output::note(format!(
         "trained in {:.1} s: {} solved, {} unsolved; held-out success GPR+PRO {} vs GPR only {}; model {}",
         s.seconds,
         s.solved,
@@ -465,7 +502,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         g(s.gpr_pro.success_rate),
         g(s.gpr_only.success_rate),
         a.out_dir.join("model.json").display()
-    );
+    ));
     Ok(())
 }
 
@@ -534,12 +571,14 @@ pub fn reproduce(
         StartLayout::Fixed => "particle",
         StartLayout::Free => "particle (free start)",
     };
-    eprintln!("{name}: self-improvement loop, {iterations} environments, then 200 held-out ...");
+    crate::output::note(format!(
+        "{name}: self-improvement loop, {iterations} environments, then 200 held-out ..."
+    ));
     let task = ParticleTask {
         start,
         ..ParticleTask::default()
     };
-    let out = run_experiment(task, seed, iterations, None, quiet)?;
+    let out = run_experiment(task, seed, iterations, None, None, quiet)?;
     let title = format!(
         "Point particle, moving wall with a hole{} (paper §5.2, Figs. 7-8){}",
         if start == StartLayout::Free {
@@ -551,13 +590,13 @@ pub fn reproduce(
     );
     write_outputs(dir, &out, &title)?;
     let s = &out.summary;
-    eprintln!(
+    crate::output::note(format!(
         "{name}: held-out success GPR+PRO {} vs GPR only {} ({} solved / {} unsolved, {:.1} s)",
         g(s.gpr_pro.success_rate),
         g(s.gpr_only.success_rate),
         s.solved,
         s.unsolved,
         s.seconds
-    );
+    ));
     Ok(())
 }

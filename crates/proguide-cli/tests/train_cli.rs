@@ -194,3 +194,101 @@ fn result_folders_are_replaced_as_a_unit() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
 }
+
+/// A small user dataset: environments with their demonstrations (straight
+/// paths start -> hole center -> goal, slightly perturbed).
+fn dataset(entries: &[([f64; 4], usize)]) -> String {
+    let envs: Vec<serde_json::Value> = entries
+        .iter()
+        .enumerate()
+        .map(|(k, (e, n))| {
+            let demos: Vec<serde_json::Value> = (0..*n)
+                .map(|d| {
+                    let off = 0.05 * (d as f64 + k as f64);
+                    let pts: Vec<[f64; 2]> = (0..60)
+                        .map(|i| {
+                            let s = i as f64 / 59.0;
+                            if s < 0.5 {
+                                [
+                                    0.5 + 2.0 * s * (e[0] - 0.5),
+                                    5.0 + 2.0 * s * (e[1] - 5.0) + off,
+                                ]
+                            } else {
+                                let u = 2.0 * s - 1.0;
+                                [e[0] + u * (e[2] - e[0]), e[1] + u * (e[3] - e[1]) + off]
+                            }
+                        })
+                        .collect();
+                    serde_json::json!(pts)
+                })
+                .collect();
+            serde_json::json!({"env": e, "demos": demos})
+        })
+        .collect();
+    serde_json::json!({"dof_names": ["x", "y"], "environments": envs}).to_string()
+}
+
+#[test]
+fn user_datasets_merge_repeated_environments_and_single_demonstrations_need_init_var() {
+    let d = tmp("userdata");
+    let ds = d.join("user.json");
+    // Environment (5, 5, 8, 2) appears twice (two sessions): merged into one.
+    std::fs::write(
+        &ds,
+        dataset(&[
+            ([5.0, 5.0, 8.0, 2.0], 2),
+            ([4.0, 6.0, 7.0, 8.0], 2),
+            ([5.0, 5.0, 8.0, 2.0], 1),
+            ([6.0, 3.0, 9.0, 5.0], 2),
+        ]),
+    )
+    .unwrap();
+    let out = d.join("m");
+    ok(&train_particle(&out, &["--demos", ds.to_str().unwrap()]));
+    let s = json(&out.join("summary.json"));
+    assert_eq!(s["data"]["environments"], 3);
+    assert_eq!(s["data"]["demonstrations"], 7);
+    assert_eq!(s["data"]["merged_entries"], 1);
+    assert_eq!(
+        json(&out.join("model_gpr_only.json"))["envs"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    // An environment with one demonstration: refused unless --init-var.
+    let one = d.join("one.json");
+    std::fs::write(
+        &one,
+        dataset(&[([5.0, 5.0, 8.0, 2.0], 2), ([4.0, 6.0, 7.0, 8.0], 1)]),
+    )
+    .unwrap();
+    fails_with(
+        &train_particle(&d.join("x"), &["--demos", one.to_str().unwrap()]),
+        "--init-var",
+    );
+    ok(&train_particle(
+        &d.join("y"),
+        &["--demos", one.to_str().unwrap(), "--init-var", "1e-3"],
+    ));
+    let vars = &json(&d.join("y/model_gpr_only.json"))["vars"][1];
+    assert!(
+        vars.as_array()
+            .unwrap()
+            .iter()
+            .all(|v| v.as_f64().unwrap() >= 1e-3),
+        "{vars}"
+    );
+    fails_with(
+        &train_particle(
+            &d.join("z"),
+            &["--demos", one.to_str().unwrap(), "--init-var", "-1"],
+        ),
+        "init",
+    );
+    // Time-stamp phases need time stamps.
+    fails_with(
+        &train_particle(&d.join("t"), &["--phase", "time"]),
+        "--phase time",
+    );
+}

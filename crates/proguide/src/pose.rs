@@ -344,7 +344,11 @@ impl PoseFrame {
             prev = Some(r);
             points.extend_from_slice(&[p.position.x, p.position.y, p.position.z, r.x, r.y, r.z]);
         }
-        Ok(Demo { dofs: 6, points })
+        Ok(Demo {
+            dofs: 6,
+            points,
+            times: demo.times.clone(),
+        })
     }
 
     /// [`PoseFrame::demo_to_6d`] for several demonstrations; errors name the

@@ -4,6 +4,7 @@
 use proguide::experiments::particle::{
     dataset_statistics, loop_config, run_config, run_with_dataset, ParticleSummary,
 };
+use proguide::experiments::UserData;
 use proguide::promp::Demo;
 use proguide::selfimprove::{
     run_loop, running_mean, EnvRecord, LoopConfig, Metrics, NoLoopObserver, Task,
@@ -11,6 +12,16 @@ use proguide::selfimprove::{
 use proguide::tasks::particle::{
     particle_initial_dataset, particle_metrics, ParticleEnv, ParticleTask, StartLayout, START,
 };
+
+/// A dataset as a user brings it (no merges, no variance floor).
+fn user_data<'a>(set: &'a [(Vec<f64>, Vec<Demo>)], source: &'a str) -> UserData<'a> {
+    UserData {
+        set,
+        source,
+        merged_entries: 0,
+        init_var: None,
+    }
+}
 
 fn small(seed: u64, iterations: usize) -> LoopConfig {
     LoopConfig {
@@ -269,9 +280,7 @@ fn user_dataset_with_wrong_environment_length_is_a_clear_error() {
     );
     let e = run_with_dataset(
         ParticleTask::default(),
-        &set,
-        "user.json",
-        0,
+        user_data(&set, "user.json"),
         &small(0, 1),
         &mut NoLoopObserver,
     )
@@ -337,9 +346,7 @@ fn bad_task_settings_are_clear_errors() {
 fn user_dataset_runs() {
     let out = run_with_dataset(
         ParticleTask::default(),
-        &user_set(),
-        "user.json",
-        0,
+        user_data(&user_set(), "user.json"),
         &small(0, 3),
         &mut NoLoopObserver,
     )
@@ -376,9 +383,7 @@ fn free_start_datasets_have_six_values_and_fixed_ones_four() {
     // Six values with a free start: accepted, and the mapping has E = 6.
     let out = run_with_dataset(
         free.clone(),
-        &user_set_free(),
-        "free.json",
-        0,
+        user_data(&user_set_free(), "free.json"),
         &small(0, 2),
         &mut NoLoopObserver,
     )

@@ -5,7 +5,7 @@ use super::*;
 /// Renders `panels` in a grid of `cols` columns (rows as needed), each panel
 /// `panel_px` = (width, height) pixels, under the figure title `title` (empty:
 /// none), to the PNG file `path`. The file is written atomically (a temporary
-/// `.<stem>.tmp.png` in the same folder, then renamed); missing parent folders
+/// uniquely named `.pg-*.tmp.png` in the same folder, then renamed); missing parent folders
 /// are created.
 pub fn render_png(
     path: &Path,
@@ -103,9 +103,7 @@ pub(crate) fn figure_size(
 }
 
 pub(crate) fn temp_path(path: &Path, ext: &str) -> anyhow::Result<PathBuf> {
-    let stem = path
-        .file_stem()
-        .and_then(|s| s.to_str())
+    path.file_name()
         .filter(|s| !s.is_empty())
         .with_context(|| format!("plot path {} has no file name", path.display()))?;
     let dir = match path.parent() {
@@ -113,7 +111,9 @@ pub(crate) fn temp_path(path: &Path, ext: &str) -> anyhow::Result<PathBuf> {
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating folder {}", dir.display()))?;
-    Ok(dir.join(format!(".{stem}.tmp.{ext}")))
+    // A unique, short name (two runs never collide; long names still fit);
+    // the extension tells the encoder the format.
+    Ok(dir.join(format!("{}.{ext}", proguide::io::atomic::temp_name())))
 }
 
 pub(crate) fn finish_atomic(

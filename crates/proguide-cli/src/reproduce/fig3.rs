@@ -13,7 +13,9 @@ pub fn run(dir: &Path) -> Result<()> {
 }
 
 fn run_into(dir: &Path) -> Result<()> {
-    eprintln!("fig3: 2 lines x 3 variants x {SEEDS} seeds, 50 iterations each ...");
+    crate::output::note(format!(
+        "fig3: 2 lines x 3 variants x {SEEDS} seeds, 50 iterations each ..."
+    ));
     let t0 = std::time::Instant::now();
     let (summary, runs) = exp::run(SEEDS)?;
     let seconds = t0.elapsed().as_secs_f64();
@@ -67,13 +69,13 @@ fn run_into(dir: &Path) -> Result<()> {
     )?;
     crate::plot::fig3::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
     write_report(dir, &summary, seconds)?;
-    eprintln!(
+    crate::output::note(format!(
         "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {} ({:.2} s)",
         g(summary.vertical.pro_threshold.var[1]),
         g(summary.vertical.pro_paper.var[1]),
         g(summary.vertical.rwr.var[1]),
         seconds
-    );
+    ));
     Ok(())
 }
 

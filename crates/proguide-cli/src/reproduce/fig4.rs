@@ -13,14 +13,14 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
 }
 
 fn run_into(dir: &Path, seed: u64) -> Result<()> {
-    eprintln!("fig4: PRO, RWR and RWPO on five demonstrations that miss the window ...");
+    crate::output::note("fig4: PRO, RWR and RWPO on five demonstrations that miss the window ...");
     let out = exp::run(seed, 200)?;
     output::write_json(&dir.join("summary.json"), &out.summary)?;
     write_csvs(dir, &out, seed)?;
     crate::plot::fig4::fig4_plots(dir, &out, PLOT_SAMPLES, seed)?;
     write_report(dir, &out)?;
     let s = &out.summary;
-    eprintln!(
+    crate::output::note(format!(
         "fig4: PRO errors start {} window {} end {} in {} iterations; relevance {} (median of {})",
         g(s.pro.start_error),
         g(s.pro.window_error),
@@ -28,7 +28,7 @@ fn run_into(dir: &Path, seed: u64) -> Result<()> {
         s.pro.iterations,
         secs(s.relevance_seconds_median),
         s.relevance_timing_calls
-    );
+    ));
     Ok(())
 }
 

@@ -48,6 +48,7 @@ pub struct ReproduceArgs {
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
+    crate::output::set_quiet(a.quiet);
     let t0 = std::time::Instant::now();
     let all = a.experiment == Experiment::All;
     if all || a.experiment == Experiment::Fig3 {
@@ -72,10 +73,10 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         };
         crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
     }
-    eprintln!(
+    crate::output::note(format!(
         "done in {:.1} s; results in {}",
         t0.elapsed().as_secs_f64(),
         a.out_dir.display()
-    );
+    ));
     Ok(())
 }

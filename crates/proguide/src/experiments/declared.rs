@@ -1,7 +1,7 @@
 //! The self-improvement loop on a task declared in a file
 //! ([`crate::tasks::declared`]), from a user's environment-tagged dataset.
 
-use super::{task_dataset, DataInfo};
+use super::{task_dataset, DataInfo, UserData};
 use crate::error::Result;
 use crate::promp::Demo;
 use crate::selfimprove::{run_loop, LoopConfig, LoopObserver, LoopResult, LoopTiming};
@@ -134,34 +134,23 @@ pub fn loop_config(task: &DeclaredTask, seed: u64, iterations: usize) -> LoopCon
 /// Demonstrations whose first point is farther from the environment's start
 /// (the first `start` objective's point) than that objective's
 /// `success_max`; 0 when the task has no such objective.
-fn far_from_start(task: &DeclaredTask, set: &[(Vec<f64>, Vec<Demo>)]) -> usize {
-    let names = task.success_max();
+fn far_from_start(task: &DeclaredTask, set: &[(Vec<f64>, Vec<Demo>)]) -> Result<usize> {
+    let tols = task.success_max();
     let mut count = 0;
     for (env, demos) in set {
-        let Ok(objs) = task.objectives(env) else {
-            continue;
-        };
+        let objs = task.objectives(env)?;
         let Some((k, point)) = objs.iter().enumerate().find_map(|(k, o)| match &o.kind {
             crate::objective::Kind::Start { point } => Some((k, point.clone())),
             _ => None,
         }) else {
-            return 0;
+            return Ok(0);
         };
-        let Some(tol) = names[k] else {
-            return 0;
+        let Some(tol) = tols[k] else {
+            return Ok(0);
         };
-        for d in demos {
-            let first = &d.points[..d.dofs];
-            let dist = first
-                .iter()
-                .zip(&point)
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f64>()
-                .sqrt();
-            count += !(dist <= tol) as usize;
-        }
+        count += crate::promp::count_far_from_start(demos, &point, tol)?;
     }
-    count
+    Ok(count)
 }
 
 /// Run the loop on `task` from a user's dataset (per environment its vector
@@ -169,12 +158,11 @@ fn far_from_start(task: &DeclaredTask, set: &[(Vec<f64>, Vec<Demo>)]) -> usize {
 /// is what the reader merged.
 pub fn run(
     task: DeclaredTask,
-    set: Vec<(Vec<f64>, Vec<Demo>)>,
-    source: &str,
-    merged_entries: usize,
+    data: UserData<'_>,
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<DeclaredOutput> {
+    let set = data.set;
     let t0 = std::time::Instant::now();
     let names = task.env_names.join(", ");
     let describe = |got: usize| {
@@ -185,18 +173,19 @@ pub fn run(
         )
     };
     let init = task_dataset(
-        &set,
+        set,
         &task.fit_config(),
+        data.init_var,
         task.env_dim(),
         task.dofs,
         &describe,
     )?;
-    let data = DataInfo {
-        source: source.to_string(),
+    let info = DataInfo {
+        source: data.source.to_string(),
         environments: set.len(),
         demonstrations: set.iter().map(|(_, d)| d.len()).sum(),
-        merged_entries,
-        far_from_start: far_from_start(&task, &set),
+        merged_entries: data.merged_entries,
+        far_from_start: far_from_start(&task, set)?,
     };
     let result = run_loop(&task, init, cfg, observer)?;
     let n = result.records.len().max(1) as f64;
@@ -219,7 +208,7 @@ pub fn run(
         held_out: cfg.held_out,
         held_out_seed: cfg.held_out_seed,
         env_names: task.env_names.clone(),
-        data,
+        data: info,
         dataset_size: result.mapping.len(),
         pro_iterations_mean: result
             .records
@@ -250,6 +239,6 @@ pub fn run(
         summary,
         result,
         task,
-        demos: set,
+        demos: set.to_vec(),
     })
 }

@@ -2,7 +2,7 @@
 //! the command line writes files, plots and reports around them.
 
 use crate::error::{Error, Result};
-use crate::promp::{environment_statistics, Demo, FitConfig};
+use crate::promp::{environment_statistics_with_floor, Demo, FitConfig};
 use crate::selfimprove::Dataset;
 use serde::{Deserialize, Serialize};
 
@@ -39,15 +39,32 @@ impl DataInfo {
     }
 }
 
+/// A user's environment-tagged demonstrations as a run uses them.
+#[derive(Debug, Clone, Copy)]
+pub struct UserData<'a> {
+    /// Per environment: its vector and its demonstrations (identical
+    /// environments already merged by the reader).
+    pub set: &'a [(Vec<f64>, Vec<Demo>)],
+    /// What to call the data in reports (the file's path).
+    pub source: &'a str,
+    /// Entries the reader merged into an earlier one with the same environment.
+    pub merged_entries: usize,
+    /// Variance floor that lets an environment have a single demonstration
+    /// (`train --init-var V`); without it such an environment is an error.
+    pub init_var: Option<f64>,
+}
+
 /// Per-environment weight means and variances (paper §4) of an
 /// environment-tagged dataset, checked against a task: every environment
-/// has `env_dim` values, every demonstration `dofs` DoFs; errors name the
-/// environment (`environments[i].env`, `environments[i].demos[j]`).
-/// `describe_env` says what the task expects (e.g. `"4 values [xc, yc, xg,
-/// yg]"`).
+/// has `env_dim` values, every demonstration `dofs` DoFs, and at least two
+/// demonstrations unless `init_var` floors the variances
+/// ([`environment_statistics_with_floor`]); errors name the environment
+/// (`environments[i].env`, `environments[i].demos[j]`). `describe_env`
+/// says what the task expects (e.g. `"4 values [xc, yc, xg, yg]"`).
 pub fn task_dataset(
     set: &[(Vec<f64>, Vec<Demo>)],
     fit: &FitConfig,
+    init_var: Option<f64>,
     env_dim: usize,
     dofs: usize,
     describe_env: &dyn Fn(usize) -> String,
@@ -78,7 +95,7 @@ pub fn task_dataset(
             ));
         }
     }
-    let stats = environment_statistics(set, fit)?;
+    let stats = environment_statistics_with_floor(set, fit, init_var)?;
     let mut out: Dataset = (Vec::new(), Vec::new(), Vec::new());
     for (e, m, v) in stats {
         out.0.push(e);

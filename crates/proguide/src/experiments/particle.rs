@@ -31,7 +31,7 @@
 //! through the hole's center; the straight parts on either side then often
 //! cut the 2-wide wall, hence its lower success.
 
-use super::DataInfo;
+use super::{DataInfo, UserData};
 use crate::error::Result;
 use crate::promp::{Demo, FitConfig};
 use crate::selfimprove::{run_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
@@ -184,23 +184,22 @@ pub fn run_config(
 /// Run the loop from a user's environment-tagged dataset (the JSON dataset,
 /// already parsed): per environment its vector in the task's layout
 /// (`[xc, yc, xg, yg]` or `[xs, ys, xc, yc, xg, yg]`) and its
-/// demonstrations (validated by [`dataset_statistics`]).
+/// demonstrations (validated by [`dataset_statistics_with`]).
 /// `demo_clip_fraction` is computed from the demonstrations; `demos` of the
-/// output is converted from them. `source` names the data in reports (its
-/// file), `merged_entries` is what the reader merged.
+/// output is converted from them; the data's source and merge count go into
+/// the summary.
 pub fn run_with_dataset(
     task: ParticleTask,
-    set: &[(Vec<f64>, Vec<Demo>)],
-    source: &str,
-    merged_entries: usize,
+    data: UserData<'_>,
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
     let t0 = std::time::Instant::now();
     task.validate()?;
-    let (envs, means, vars) = dataset_statistics(set, &task.fit_config(), task.start)?;
-    let mut demos: ParticleDemoSet = Vec::with_capacity(set.len());
-    for (env, ds) in set {
+    let (envs, means, vars) =
+        dataset_statistics_with(data.set, &task.fit_config(), task.start, data.init_var)?;
+    let mut demos: ParticleDemoSet = Vec::with_capacity(data.set.len());
+    for (env, ds) in data.set {
         let e = task.env(env)?;
         let pts: Vec<Vec<[f64; 2]>> = ds
             .iter()
@@ -208,12 +207,12 @@ pub fn run_with_dataset(
             .collect();
         demos.push((e, pts));
     }
-    let data = DataInfo {
-        source: source.to_string(),
-        merged_entries,
+    let info = DataInfo {
+        source: data.source.to_string(),
+        merged_entries: data.merged_entries,
         ..simulated_data(&demos, task.tolerance)
     };
-    finish(task, (envs, means, vars), demos, data, cfg, observer, t0)
+    finish(task, (envs, means, vars), demos, info, cfg, observer, t0)
 }
 
 /// Run the loop from an initial dataset and summarize (shared by the entry points).
@@ -262,6 +261,17 @@ pub fn dataset_statistics(
     fit: &FitConfig,
     layout: StartLayout,
 ) -> Result<Dataset> {
+    dataset_statistics_with(set, fit, layout, None)
+}
+
+/// [`dataset_statistics`] with a variance floor that admits environments
+/// with a single demonstration (`train --init-var`).
+pub fn dataset_statistics_with(
+    set: &[(Vec<f64>, Vec<Demo>)],
+    fit: &FitConfig,
+    layout: StartLayout,
+    init_var: Option<f64>,
+) -> Result<Dataset> {
     let describe = |got: usize| {
         format!(
             "the particle task with a {} start needs {} values [{}], got {got}{}",
@@ -275,7 +285,7 @@ pub fn dataset_statistics(
             }
         )
     };
-    super::task_dataset(set, fit, layout.env_dim(), 2, &describe)
+    super::task_dataset(set, fit, init_var, layout.env_dim(), 2, &describe)
 }
 
 fn summarize(

@@ -5,7 +5,7 @@
 //! name = "particle"            # optional (default: the file's stem)
 //! dofs = 2
 //! steps = 200
-//! basis = 10                   # optional: width, ridge, dof_names
+//! basis = 10                   # optional: width, ridge, phase, dof_names
 //! beta = 20.0
 //! samples = 100
 //! max_iterations = 200
@@ -76,6 +76,7 @@ struct Raw {
     basis: Option<usize>,
     width: Option<f64>,
     ridge: Option<f64>,
+    phase: Option<crate::promp::PhaseRule>,
     dof_names: Option<Vec<String>>,
     beta: f64,
     samples: Option<usize>,
@@ -174,6 +175,8 @@ pub struct DeclaredTask {
     pub basis: Basis,
     /// Ridge of the demonstration fit.
     pub ridge: f64,
+    /// How demonstrations are resampled (`phase = "index"` or `"time"`).
+    pub phase: crate::promp::PhaseRule,
     /// PRO settings.
     pub optim: OptimConfig,
     /// GP settings (`alpha`, `var_floor`).
@@ -575,6 +578,7 @@ impl DeclaredTask {
             steps: raw.steps,
             basis,
             ridge,
+            phase: raw.phase.unwrap_or_default(),
             optim,
             gp,
             env_names: names,
@@ -615,6 +619,7 @@ impl DeclaredTask {
             width: Some(self.basis.width),
             ridge: self.ridge,
             steps: self.steps,
+            phase: self.phase,
         }
     }
 

@@ -408,6 +408,8 @@ pub struct ParticleTask {
     pub width: Option<f64>,
     /// Ridge of the demonstration fit (default `1e-6`).
     pub ridge: f64,
+    /// How demonstrations are resampled to `steps` (sample index or time stamps).
+    pub phase: crate::promp::PhaseRule,
 }
 
 impl Default for ParticleTask {
@@ -427,6 +429,7 @@ impl Default for ParticleTask {
             start: StartLayout::Fixed,
             width: None,
             ridge: crate::promp::FitConfig::default().ridge,
+            phase: crate::promp::PhaseRule::Index,
         }
     }
 }
@@ -480,6 +483,7 @@ impl ParticleTask {
             width: self.width,
             ridge: self.ridge,
             steps: self.steps,
+            phase: self.phase,
         }
     }
 

@@ -680,6 +680,58 @@ fn task_doc() -> BoxedStrategy<Vec<u8>> {
         .boxed()
 }
 
+/// A task declared in a file (for `train --task-file`): the particle task
+/// with varied bounds, names and objectives.
+fn declared_doc() -> BoxedStrategy<Vec<u8>> {
+    // Entry a has constant bounds; b and c may depend on a (and c on b).
+    let lo = |deps: &'static [&'static str]| {
+        let named: Vec<String> = deps.iter().map(|d| format!("\"{d} - 0.5\"")).collect();
+        prop_oneof![
+            3 => (-5.0f64..5.0).prop_map(|v| format!("{v}")),
+            1 => proptest::sample::select(if named.is_empty() { vec!["0.0".to_string()] } else { named }),
+        ]
+    };
+    let hi = |deps: &'static [&'static str]| {
+        let named: Vec<String> = deps.iter().map(|d| format!("\"{d} + 1.5\"")).collect();
+        prop_oneof![
+            3 => (5.0f64..15.0).prop_map(|v| format!("{v}")),
+            1 => proptest::sample::select(if named.is_empty() { vec!["10.0".to_string()] } else { named }),
+        ]
+    };
+    let objective = prop_oneof![
+        Just("kind = \"start\"\npoint = [0.5, 5.0]\nsuccess_max = 0.1\n".to_string()),
+        Just("kind = \"end\"\npoint = [\"a\", \"b\"]\nsuccess_max = 0.1\n".to_string()),
+        Just("kind = \"walls\"\nenv = [\"a\", \"b\", 0, 0]\nsuccess_max = 0.0\n".to_string()),
+        Just(
+            "kind = \"via\"\npoint = [\"c\", 1.0]\nadd = [{ kind = \"length\", weight = 0.1 }]\n"
+                .to_string()
+        ),
+        Just("kind = \"direct_path\"\nfrom = [0.0, 0.0]\nto = [\"a\", \"c\"]\n".to_string()),
+    ];
+    let low = (lo(&[]), lo(&["a"]), lo(&["a", "b"])).prop_map(|(a, b, c)| vec![a, b, c]);
+    let high = (hi(&[]), hi(&["a"]), hi(&["a", "b"])).prop_map(|(a, b, c)| vec![a, b, c]);
+    (
+        2usize..60,
+        2usize..12,
+        low,
+        high,
+        proptest::collection::vec(objective, 1..4),
+    )
+        .prop_map(|(steps, n, low, high, objs)| {
+            let mut s = format!(
+                "dofs = 2\nsteps = {steps}\nbasis = {n}\nbeta = 20.0\nsamples = 10\nmax_iterations = 3\nalpha = 1e-3\n\n[environment]\nnames = [\"a\", \"b\", \"c\"]\nlow = [{}]\nhigh = [{}]\n",
+                low.join(", "),
+                high.join(", ")
+            );
+            for o in objs {
+                s.push_str("\n[[objective]]\n");
+                s.push_str(&o);
+            }
+            s.into_bytes()
+        })
+        .boxed()
+}
+
 // ---------------------------------------------------------------------------
 // Checks of what a parser accepts
 
@@ -989,4 +1041,40 @@ fn fuzz_task_toml() {
             Err(e) => check_error(&e, "fuzz_task.toml").map(|()| false),
         },
     );
+}
+
+#[test]
+fn fuzz_declared_task_toml() {
+    use proguide::task::Task;
+    let p = Path::new("fuzz_declared.toml");
+    fuzz("declared task", inputs(declared_doc()), |b| {
+        match proguide::tasks::declared::DeclaredTask::from_bytes(b, p) {
+            Ok(task) => {
+                // Every environment it draws satisfies its bounds and builds
+                // objectives whose values on a straight line are finite.
+                for i in 0..5 {
+                    let e = task.sample_env(&mut proguide::rng::stream(0, "fuzz", i));
+                    finite("env", &e)?;
+                    for (k, r) in task.env_ranges().iter().enumerate() {
+                        prop_assert!(e[k] >= r[0] && e[k] <= r[1], "env {e:?} outside {r:?}");
+                    }
+                    let objs = task
+                        .objectives(&e)
+                        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+                    let steps = task.steps.min(200);
+                    let traj: Vec<f64> = (0..steps)
+                        .flat_map(|t| {
+                            let z = t as f64 / (steps - 1) as f64;
+                            [z, 2.0 * z]
+                        })
+                        .collect();
+                    for o in &objs {
+                        finite("objective", &[o.eval_trajectory(&traj, 2)])?;
+                    }
+                }
+                Ok(true)
+            }
+            Err(e) => check_error(&e, "fuzz_declared.toml").map(|()| false),
+        }
+    });
 }

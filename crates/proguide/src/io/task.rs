@@ -117,31 +117,7 @@ impl TaskFile {
                 "no objectives: add at least one [[objective]] table",
             ));
         }
-        for (i, s) in self.objectives.iter().enumerate() {
-            let field = format!("objective[{i}]");
-            check_spec(s, &field)?;
-            for (j, a) in s.add.iter().enumerate() {
-                let f = format!("{field}.add[{j}]");
-                check_spec(a, &f)?;
-                if let Some(w) = a.weight {
-                    if !(w.is_finite() && w > 0.0 && w <= crate::limits::MAX_ABS_VALUE) {
-                        return Err(Error::invalid(
-                            format!("{f}.weight"),
-                            format!(
-                                "must be a positive number of at most {:e}, got {w}",
-                                crate::limits::MAX_ABS_VALUE
-                            ),
-                        ));
-                    }
-                }
-                if a.name.is_some() {
-                    return Err(Error::invalid(
-                        format!("{f}.name"),
-                        "an additive term has no name of its own (it is part of its objective)",
-                    ));
-                }
-            }
-        }
+        check_specs(&self.objectives)?;
         self.objectives()?;
         Ok(())
     }
@@ -228,6 +204,38 @@ fn parameters_of(kind: &str) -> Option<&'static [&'static str]> {
 }
 
 /// Checks of one objective spec that need no DoF count.
+/// The checks of `[[objective]]` tables that need no ProMP: parameters the
+/// kind uses, values within the limits, positive term weights, no names on
+/// additive terms. Errors name `objective[i]` (and `.add[j]`).
+pub(crate) fn check_specs(specs: &[ObjectiveSpec]) -> Result<()> {
+    for (i, s) in specs.iter().enumerate() {
+        let field = format!("objective[{i}]");
+        check_spec(s, &field)?;
+        for (j, a) in s.add.iter().enumerate() {
+            let f = format!("{field}.add[{j}]");
+            check_spec(a, &f)?;
+            if let Some(w) = a.weight {
+                if !(w.is_finite() && w > 0.0 && w <= crate::limits::MAX_ABS_VALUE) {
+                    return Err(Error::invalid(
+                        format!("{f}.weight"),
+                        format!(
+                            "must be a positive number of at most {:e}, got {w}",
+                            crate::limits::MAX_ABS_VALUE
+                        ),
+                    ));
+                }
+            }
+            if a.name.is_some() {
+                return Err(Error::invalid(
+                    format!("{f}.name"),
+                    "an additive term has no name of its own (it is part of its objective)",
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 fn check_spec(s: &ObjectiveSpec, field: &str) -> Result<()> {
     if let Some(allowed) = parameters_of(&s.kind) {
         let given = [

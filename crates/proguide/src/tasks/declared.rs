@@ -213,9 +213,13 @@ fn parse_bound(v: &toml::Value, names: &[String], field: &str) -> Result<Bound> 
             )
         })
     };
+    let number = |x: f64| -> Result<Bound> {
+        crate::limits::check_value(x).map_err(|m| Error::invalid(field, m))?;
+        Ok(Bound::Const(x))
+    };
     match v {
-        toml::Value::Float(x) => Ok(Bound::Const(*x)),
-        toml::Value::Integer(i) => Ok(Bound::Const(*i as f64)),
+        toml::Value::Float(x) => number(*x),
+        toml::Value::Integer(i) => number(*i as f64),
         toml::Value::String(s) => {
             let t = s.trim();
             let split = t
@@ -237,12 +241,8 @@ fn parse_bound(v: &toml::Value, names: &[String], field: &str) -> Result<Bound> 
                     (t[..i].trim(), if &t[i..=i] == "-" { -num } else { num })
                 }
             };
-            if !offset.is_finite() {
-                return Err(Error::invalid(
-                    field,
-                    format!("the offset in {s:?} is not finite"),
-                ));
-            }
+            crate::limits::check_value(offset)
+                .map_err(|m| Error::invalid(field, format!("the offset in {s:?}: {m}")))?;
             Ok(Bound::Entry {
                 index: lookup(name)?,
                 offset,
@@ -335,12 +335,8 @@ fn template(mut table: toml::Table, names: &[String], field: &str) -> Result<Tem
         }
     };
     if let Some(v) = success_max {
-        if !v.is_finite() {
-            return Err(Error::invalid(
-                format!("{field}.success_max"),
-                format!("must be a finite number, got {v}"),
-            ));
-        }
+        crate::limits::check_value(v)
+            .map_err(|m| Error::invalid(format!("{field}.success_max"), m))?;
     }
     let mut subst = Vec::new();
     strip_names(&mut table, names, field, None, &mut subst)?;
@@ -379,8 +375,20 @@ fn set_coord(spec: &mut ObjectiveSpec, slot: Slot, coord: usize, v: f64) {
 impl DeclaredTask {
     /// Read, parse and validate a task file.
     pub fn read(path: &Path) -> Result<DeclaredTask> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        DeclaredTask::parse(&text, path)
+        DeclaredTask::from_bytes(&crate::io::text::read_bytes(path)?, path)
+    }
+
+    /// Parse and validate a task file from its bytes (UTF-8 checked with a
+    /// position; other file kinds named); `path` names the file in errors.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<DeclaredTask> {
+        if let Some(kind) = crate::io::text::sniff(bytes) {
+            return Err(Error::parse(
+                path,
+                "file",
+                format!("this is {kind}, but a task file (TOML) is expected"),
+            ));
+        }
+        DeclaredTask::parse(crate::io::text::utf8(bytes, path)?, path)
     }
 
     /// Parse and validate task-file text; `path` names the file in errors
@@ -406,6 +414,34 @@ impl DeclaredTask {
     fn from_raw(raw: Raw, default_name: &str) -> Result<DeclaredTask> {
         if raw.dofs == 0 {
             return Err(Error::invalid("dofs", "need at least one DoF"));
+        }
+        // Sizes are checked before anything of that size is built.
+        crate::limits::check_promp_shape(raw.dofs, raw.basis.unwrap_or(10), raw.steps, false)?;
+        use crate::limits::{check_size, MAX_ENV_DIM, MAX_ITERATIONS, MAX_SAMPLES};
+        check_size(
+            "environment.names",
+            raw.environment.names.len(),
+            MAX_ENV_DIM,
+            "MAX_ENV_DIM",
+        )?;
+        for (field, v, max, name) in [
+            ("samples", raw.samples, MAX_SAMPLES, "MAX_SAMPLES"),
+            (
+                "relevance_samples",
+                raw.relevance_samples,
+                MAX_SAMPLES,
+                "MAX_SAMPLES",
+            ),
+            (
+                "max_iterations",
+                raw.max_iterations,
+                MAX_ITERATIONS,
+                "MAX_ITERATIONS",
+            ),
+        ] {
+            if let Some(v) = v {
+                check_size(field, v, max, name)?;
+            }
         }
         if raw.steps < 2 {
             return Err(Error::invalid(
@@ -565,6 +601,8 @@ impl DeclaredTask {
             .enumerate()
             .map(|(i, t)| template(t, &names, &format!("objective[{i}]")))
             .collect::<Result<_>>()?;
+        let specs: Vec<ObjectiveSpec> = templates.iter().map(|t| t.spec.clone()).collect();
+        crate::io::task::check_specs(&specs)?;
         if templates.iter().all(|t| t.success_max.is_none()) {
             return Err(Error::invalid(
                 "objective",

@@ -135,15 +135,32 @@ pub fn fit(a: FitArgs) -> Result<()> {
             );
         }
     }
-    let p = ProMp::fit(&set.demos, Some(set.dof_names.clone()), &cfg)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", a.demos.display()))?;
-    io::write_promp(&a.out, &p)?;
+    // Pose demonstrations (x, y, z, qw, qx, qy, qz): a 6-D ProMP over the
+    // position and the rotation vector relative to the demonstrations' mean
+    // start orientation, which the file records.
+    let is_pose = set.dof_names == io::POSE_QUAT_NAMES;
+    let (p, q_ref) = if is_pose {
+        let (frame, p) = proguide::pose::fit_pose_promp(&set.demos, &cfg)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", a.demos.display()))?;
+        let q = frame.q_ref;
+        (p, Some([q.w, q.i, q.j, q.k]))
+    } else {
+        let p = ProMp::fit(&set.demos, Some(set.dof_names.clone()), &cfg)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", a.demos.display()))?;
+        (p, None)
+    };
+    io::write_promp_with_ref(&a.out, &p, q_ref)?;
     if a.quiet {
         return Ok(());
     }
     eprintln!(
-        "fitted {} demonstrations ({} DoFs, {} basis functions, {} steps) -> {}",
+        "fitted {} {}demonstrations ({} DoFs, {} basis functions, {} steps) -> {}",
         set.demos.len(),
+        if is_pose {
+            "pose (orientation as rotation vectors relative to the mean start orientation) "
+        } else {
+            ""
+        },
         p.dofs,
         p.basis.n,
         p.steps,
@@ -163,7 +180,8 @@ pub struct SampleArgs {
     /// Random seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Output CSV (long format: demo,t,<dofs>).
+    /// Output CSV (long format: demo,t,<dofs>; a pose ProMP gives
+    /// demo,t,x,y,z,qw,qx,qy,qz).
     #[arg(short, long)]
     pub out: PathBuf,
 }
@@ -185,21 +203,46 @@ pub fn sample(a: SampleArgs) -> Result<()> {
     let trajs = p
         .sample_trajectories(a.n, &mut rng)
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
-    let demos = trajs
-        .into_iter()
-        .map(|t| proguide::Demo {
-            dofs: p.dofs,
-            points: t,
-            times: None,
-        })
-        .collect();
-    io::write_demos_csv(
-        &a.out,
-        &DemoSet {
-            dof_names: p.dof_names.clone(),
-            demos,
-        },
-    )?;
+    // A pose ProMP (with its reference orientation) gives quaternions back.
+    let frame = match io::read_orientation_ref(&a.promp)? {
+        Some(q) if p.dofs == 6 => Some(proguide::pose::PoseFrame::new(
+            proguide::pose::quat_from_wxyz(q)?,
+        )),
+        Some(_) => bail!(
+            "{}: \"orientation_ref\" needs a 6-DoF ProMP (x, y, z, rx, ry, rz), this one has {} DoFs",
+            a.promp.display(),
+            p.dofs
+        ),
+        None => None,
+    };
+    let (dof_names, demos) = match &frame {
+        Some(f) => {
+            let demos = trajs
+                .iter()
+                .map(|t| {
+                    let rows = f.pose_rows(t)?;
+                    Ok(proguide::Demo {
+                        dofs: 7,
+                        points: rows.iter().flatten().copied().collect(),
+                        times: None,
+                    })
+                })
+                .collect::<proguide::Result<Vec<_>>>()?;
+            (io::POSE_QUAT_NAMES.map(String::from).to_vec(), demos)
+        }
+        None => (
+            p.dof_names.clone(),
+            trajs
+                .into_iter()
+                .map(|t| proguide::Demo {
+                    dofs: p.dofs,
+                    points: t,
+                    times: None,
+                })
+                .collect(),
+        ),
+    };
+    io::write_demos_csv(&a.out, &DemoSet { dof_names, demos })?;
     Ok(())
 }
 

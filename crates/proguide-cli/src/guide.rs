@@ -11,7 +11,7 @@ use proguide::guide::{
 use proguide::mapping::MappingModel;
 use proguide::pose::{quat_from_wxyz, PoseFrame};
 use proguide::{Demo, FitConfig, ProMp};
-use serde_json::{json, Value};
+use serde_json::json;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -198,26 +198,7 @@ fn coords(flag: &str, v: &[f64], lens: &[usize]) -> Result<()> {
 
 /// The optional `"orientation_ref": [w, x, y, z]` of a ProMP file.
 fn file_q_ref(path: &Path) -> Result<Option<Vec<f64>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-    let v: Value = serde_json::from_str(&text)
-        .with_context(|| format!("{}: not valid JSON", path.display()))?;
-    match v.get("orientation_ref") {
-        None | Some(Value::Null) => Ok(None),
-        Some(Value::Array(a)) => {
-            let q: Option<Vec<f64>> = a.iter().map(Value::as_f64).collect();
-            match q {
-                Some(q) if q.len() == 4 => Ok(Some(q)),
-                _ => bail!(
-                    "{}: field \"orientation_ref\": expected 4 numbers w, x, y, z",
-                    path.display()
-                ),
-            }
-        }
-        Some(_) => bail!(
-            "{}: field \"orientation_ref\": expected an array of 4 numbers",
-            path.display()
-        ),
-    }
+    Ok(proguide::io::read_orientation_ref(path)?.map(|q| q.to_vec()))
 }
 
 fn frame(q: Option<Vec<f64>>, what: &str) -> Result<Option<PoseFrame>> {

@@ -23,8 +23,9 @@ pub use demos::{
     read_env_dataset, write_demos_csv, write_demos_npy, write_env_dataset, DemoSet, EnvDemoSet,
 };
 pub use promp_json::{
-    promp_from_bytes, promp_from_json, promp_header_from_json, promp_header_json, promp_to_json,
-    read_promp, write_promp, PrompHeader, PROMP_FORMAT,
+    orientation_ref_from_json, promp_from_bytes, promp_from_json, promp_header_from_json,
+    promp_header_json, promp_to_json, read_orientation_ref, read_promp, write_promp,
+    write_promp_with_ref, PrompHeader, POSE_QUAT_NAMES, PROMP_FORMAT,
 };
 pub use task::TaskFile;
 pub use text::{parse_json, read_bytes, read_text};

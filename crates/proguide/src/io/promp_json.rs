@@ -347,6 +347,39 @@ pub fn promp_from_json(v: &Value, path: &Path) -> Result<ProMp> {
     ProMp::new(h.basis, h.steps, h.dof_names, weights).map_err(|e| e.in_file(path))
 }
 
+/// The optional `"orientation_ref": [w, x, y, z]` of a ProMP file (a unit
+/// quaternion, normalized here; an error names the field if it is not four
+/// finite numbers of nonzero norm).
+pub fn read_orientation_ref(path: &Path) -> Result<Option<[f64; 4]>> {
+    let bytes = read_bytes(path)?;
+    let text = utf8(&bytes, path)?;
+    let v = parse_json(text.trim_start_matches('\u{feff}'), path)?;
+    orientation_ref_from_json(&v, path)
+}
+
+/// [`read_orientation_ref`] from parsed JSON.
+pub fn orientation_ref_from_json(v: &Value, path: &Path) -> Result<Option<[f64; 4]>> {
+    let bad = |m: &str| Error::parse(path, loc("orientation_ref"), m.to_string());
+    match v.get("orientation_ref") {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::Array(a)) if a.len() == 4 => {
+            let mut q = [0.0; 4];
+            for (k, x) in a.iter().enumerate() {
+                q[k] = x
+                    .as_f64()
+                    .filter(|f| f.is_finite())
+                    .ok_or_else(|| bad("expected 4 finite numbers w, x, y, z"))?;
+            }
+            let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if !(n > 1e-9 && n.is_finite()) {
+                return Err(bad("the quaternion has (near) zero norm"));
+            }
+            Ok(Some(q.map(|x| x / n)))
+        }
+        Some(_) => Err(bad("expected an array of 4 numbers w, x, y, z")),
+    }
+}
+
 /// Read a ProMP JSON file.
 pub fn read_promp(path: &Path) -> Result<ProMp> {
     promp_from_bytes(&read_bytes(path)?, path)
@@ -369,8 +402,30 @@ pub fn promp_from_bytes(bytes: &[u8], path: &Path) -> Result<ProMp> {
 
 /// Write a ProMP JSON file (atomically, pretty-printed).
 pub fn write_promp(path: &Path, p: &ProMp) -> Result<()> {
+    write_promp_with_ref(path, p, None)
+}
+
+/// Names of the DoFs of pose demonstrations (position and a unit quaternion
+/// `w, x, y, z` per sample).
+pub const POSE_QUAT_NAMES: [&str; 7] = ["x", "y", "z", "qw", "qx", "qy", "qz"];
+
+/// [`write_promp`] for a 6-D pose ProMP (positions and rotation vectors
+/// relative to a reference orientation): the reference is stored as
+/// `"orientation_ref": [w, x, y, z]` so that samples and guides can give
+/// quaternions back. `None` writes a plain ProMP file.
+pub fn write_promp_with_ref(
+    path: &Path,
+    p: &ProMp,
+    orientation_ref: Option<[f64; 4]>,
+) -> Result<()> {
     p.validate().map_err(|e| e.in_file(path))?;
-    let text = serde_json::to_string_pretty(&promp_to_json(p))
+    let mut v = promp_to_json(p);
+    if let Some(q) = orientation_ref {
+        v.as_object_mut()
+            .expect("a ProMP encodes as an object")
+            .insert("orientation_ref".into(), Value::from(q.to_vec()));
+    }
+    let text = serde_json::to_string_pretty(&v)
         .map_err(|e| Error::parse(path, "writing", e.to_string()))?;
     let mut bytes = text.into_bytes();
     bytes.push(b'\n');

@@ -273,7 +273,40 @@ impl Packed {
     /// `k = p..=i`, one backward sweep per row, `O((n - p)^2)` in all.
     pub(crate) fn multiply_rank1(&mut self, f: &Rank1Factor) {
         let p = f.p;
-        for i in p..self.n {
+        let n = self.n;
+        // The backward sweep of a row is a chain of dependent additions; four
+        // rows at a time keep four independent chains in flight. Each row's
+        // arithmetic is the same, in the same order, as one row alone.
+        let mut i = p;
+        while i + 4 <= n {
+            let (head, rest) = self.data.split_at_mut(row_offset(i + 1));
+            let (r1, rest) = rest.split_at_mut(i + 2);
+            let (r2, rest) = rest.split_at_mut(i + 3);
+            let r3 = &mut rest[..i + 4];
+            let r0 = &mut head[row_offset(i)..];
+            let mut rows: [&mut [f64]; 4] =
+                [&mut r0[p..], &mut r1[p..], &mut r2[p..], &mut r3[p..]];
+            let mut s = [0.0f64; 4];
+            // The leading entries of the longer rows (columns above i).
+            for (r, row) in rows.iter_mut().enumerate().skip(1) {
+                for k in (i + 1 - p..i + 1 + r - p).rev() {
+                    let l = row[k];
+                    row[k] = f.d[k] * l + f.beta[k] * s[r];
+                    s[r] += l * f.u[k];
+                }
+            }
+            // Columns p..=i of all four rows in step.
+            for k in (0..i + 1 - p).rev() {
+                let (d, b, u) = (f.d[k], f.beta[k], f.u[k]);
+                for r in 0..4 {
+                    let l = rows[r][k];
+                    rows[r][k] = d * l + b * s[r];
+                    s[r] += l * u;
+                }
+            }
+            i += 4;
+        }
+        for i in i..n {
             let off = row_offset(i);
             let row = &mut self.data[off + p..off + i + 1];
             let (u, d, beta) = (&f.u[..row.len()], &f.d[..row.len()], &f.beta[..row.len()]);

@@ -529,3 +529,67 @@ fn train_is_deterministic_across_thread_counts_and_query_reads_the_model() {
         "environments[0].env",
     );
 }
+
+#[test]
+fn reproduce_beam_quick_writes_summary_plots_and_report() {
+    let d = tmp("beam");
+    ok(&run(bin()
+        .args(["reproduce", "beam", "--quick", "--out-dir"])
+        .arg(&d)));
+    let s = json(&d.join("beam/summary.json"));
+    assert_eq!(s["trials"], 30);
+    assert_eq!(s["quick"], true);
+    for c in ["unguided", "guided"] {
+        for k in ["collision_rate", "completion_rate", "time_s", "effort"] {
+            assert!(s[c][k].is_number(), "summary.{c}.{k} missing: {s}");
+        }
+    }
+    for k in [
+        "optimized_samples_collision_free",
+        "trials_samples_collision_free",
+        "guide_call_us",
+    ] {
+        assert!(s[k].is_number(), "summary.{k} missing: {s}");
+    }
+    assert!(s["optimized_samples_collision_free"].as_f64().unwrap() >= 0.95);
+    assert!(
+        s["guided"]["collision_rate"].as_f64().unwrap()
+            < s["unguided"]["collision_rate"].as_f64().unwrap()
+    );
+    for f in [
+        "beam_fig6.png",
+        "beam_dofs.png",
+        "beam_study.png",
+        "beam_convergence.png",
+        "report.md",
+        "demos.csv",
+        "study_trials.csv",
+        "study_paths.csv",
+        "promp_dofs.csv",
+        "trace.csv",
+        "promp.json",
+        "trials_promp.json",
+    ] {
+        let p = d.join("beam").join(f);
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 100, "{} missing or empty", p.display());
+    }
+    // The optimized ProMP is a 6-D guide the guide command accepts.
+    let promp = json(&d.join("beam/promp.json"));
+    assert_eq!(promp["dofs"], 6);
+    assert_eq!(
+        promp["orientation_ref"].as_array().map(|a| a.len()),
+        Some(4)
+    );
+    ok(&run(bin()
+        .args(["guide", "eval"])
+        .arg(d.join("beam/promp.json"))
+        .args([
+            "--pos",
+            "0.5,0.01,0.4",
+            "--quat",
+            "0.7071068,0.7071068,0,0",
+        ])));
+    let report = std::fs::read_to_string(d.join("beam/report.md")).unwrap();
+    assert!(report.contains("docs/teleoperation.md") && !report.contains("SPEC"));
+}

@@ -68,6 +68,7 @@ pub mod robot;
 pub mod selfimprove;
 pub mod task;
 pub mod tasks;
+pub mod teleop;
 
 pub use basis::Basis;
 pub use error::{Error, Result};

@@ -18,6 +18,7 @@
 #![allow(dead_code)]
 
 mod axes;
+pub mod beam;
 pub mod declared;
 mod elements;
 pub mod fig3;

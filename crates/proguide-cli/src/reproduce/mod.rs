@@ -1,7 +1,8 @@
-//! `proguide reproduce fig3|fig4|all`: the paper's experiments written to
+//! `proguide reproduce fig3|fig4|particle|beam|all`: the paper's experiments written to
 //! `<out-dir>/<experiment>/`: `summary.json`, CSVs, PNG plots and
 //! `report.md`, each folder written as a unit.
 
+mod beam;
 mod fig3;
 mod fig4;
 
@@ -18,6 +19,8 @@ pub enum Experiment {
     Fig4,
     /// The point particle and the moving wall (Figs. 7-8): GP + PRO self-improvement.
     Particle,
+    /// A beam through a window (§5.1, Fig. 6) and an assisted teleoperation study.
+    Beam,
     /// Every experiment above.
     All,
 }
@@ -31,7 +34,8 @@ pub struct ReproduceArgs {
     /// Output folder (one subfolder per experiment).
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
-    /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations).
+    /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations;
+    /// beam: 30 instead of 100 study trials, no variants).
     #[arg(long)]
     pub quick: bool,
     /// Random seed.
@@ -72,6 +76,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             StartArg::Free => "particle_free",
         };
         crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
+    }
+    if all || a.experiment == Experiment::Beam {
+        beam::run(&a.out_dir.join("beam"), a.seed, a.quick)?;
     }
     crate::output::note(format!(
         "done in {:.1} s; results in {}",

@@ -2,8 +2,10 @@
 //!
 //! - [`fig4`]: the unit-square "trajectory through a window" task (SPEC §8.1).
 //! - [`particle`]: the point particle and the moving wall with a hole (SPEC §8.3).
+//! - [`beam`]: the beam through a window in a wall (paper §5.1).
 //! - [`declared`]: a user's task declared in a TOML file.
 
+pub mod beam;
 pub mod declared;
 pub mod fig4;
 pub mod particle;

@@ -1,4 +1,4 @@
-//! End-to-end tests of the `proguide` binary: the commands of SPEC §7 on real
+//! End-to-end tests of the `proguide` binary: the commands of docs/cli.md on real
 //! LASA data, and one clear error line with a non-zero exit for bad input.
 
 use std::path::{Path, PathBuf};

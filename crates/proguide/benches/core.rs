@@ -1,4 +1,4 @@
-//! Core benchmarks (SPEC §10): relevance with 200 samples in the Fig. 4 setting,
+//! Core benchmarks (BENCHMARKS.md): relevance with 200 samples in the Fig. 4 setting,
 //! one PRO iteration, and a ProMP fit of 100 demonstrations.
 //!
 //! `cargo bench -p proguide --bench core`

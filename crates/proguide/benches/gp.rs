@@ -1,4 +1,4 @@
-//! GP mapping benchmarks (SPEC §10): `M = 4000` particle environments,
+//! GP mapping benchmarks (BENCHMARKS.md): `M = 4000` particle environments,
 //! `E = 4`, `W = 20` weights, `alpha = 1e-3`, variances `U(1e-4, 1e-2)`.
 //!
 //! Run with `cargo bench --bench gp`. The shared model takes a while to fit.

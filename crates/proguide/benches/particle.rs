@@ -1,4 +1,4 @@
-//! Particle-task and relevance benchmarks (SPEC §10).
+//! Particle-task and relevance benchmarks (BENCHMARKS.md).
 //!
 //! - `pro_run_full`: one PRO run of the particle task forced to its full 200
 //!   iterations x 3 objectives x 100 samples, `T = 200` (target <= 50 ms),

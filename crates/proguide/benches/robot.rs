@@ -1,4 +1,4 @@
-//! Robot-model benchmarks (the arm issue's targets, iiwa 14): FK + Jacobian
+//! Robot-model benchmarks (targets in BENCHMARKS.md, iiwa 14): FK + Jacobian
 //! <= 1 µs, one warm-started IK step along a path <= 20 µs, RNEA <= 2 µs;
 //! also CRBA, forward dynamics and one 1 kHz controller tick (computed torque
 //! plus an RK4 step of the mismatched plant).

@@ -1,5 +1,5 @@
 //! Resident memory of a fitted GP mapping at `M = 4000`, `E = 4`, `W = 20`
-//! (SPEC §10), and the fast path's variance error against the exact one.
+//! (BENCHMARKS.md), and the fast path's variance error against the exact one.
 //! Run with `cargo run --release --example gp_scale`.
 
 use proguide::mapping::{GpConfig, Mapping};

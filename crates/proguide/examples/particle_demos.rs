@@ -1,4 +1,4 @@
-//! The simulated demonstrator's imperfection on the particle task (SPEC §8.3, §9).
+//! The simulated demonstrator's imperfection on the particle task (docs/tasks.md).
 //!
 //! Prints, for seed 0 (or the seed given as the first argument), the
 //! fraction of the 30 x 3 demonstrations that clip the wall and their start

@@ -1,4 +1,4 @@
-//! Where the particle experiment fails (SPEC §8.3): runs the default
+//! Where the particle experiment fails (docs/tasks.md): runs the default
 //! experiment for a seed and prints the held-out environments GPR+PRO does
 //! not solve (with the distance to the nearest stored environment and the
 //! GP's largest posterior variance there), the unsolved training

@@ -1,4 +1,4 @@
-//! The full particle experiment (SPEC §8.3, §10): 1000 self-improvement
+//! The full particle experiment (docs/tasks.md, BENCHMARKS.md): 1000 self-improvement
 //! iterations, the GPR-only baseline and 200 held-out environments; prints
 //! `summary.json` and the wall time.
 //!

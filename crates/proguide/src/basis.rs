@@ -1,4 +1,4 @@
-//! Normalized Gaussian radial basis functions over the phase (SPEC §1.1).
+//! Normalized Gaussian radial basis functions over the phase (docs/math.md).
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};

@@ -1,5 +1,5 @@
 //! A seeded simulated demonstrator that produces human-like, suboptimal 2-D
-//! demonstrations (SPEC §9).
+//! demonstrations (docs/tasks.md).
 //!
 //! There are no humans in the test loop, so the tasks use [`Demonstrator`]:
 //! a smooth path through a few waypoints, each missed by a Gaussian offset,
@@ -16,7 +16,7 @@ use std::f64::consts::PI;
 /// into tremor.
 pub const TREMOR_WINDOW: usize = 9;
 
-/// A simulated human demonstrator for 2-D paths (SPEC §9).
+/// A simulated human demonstrator for 2-D paths (docs/tasks.md).
 ///
 /// # Model
 /// [`Demonstrator::demonstrate`] draws, in this order from the RNG:
@@ -75,7 +75,7 @@ fn default_via_speed() -> f64 {
 }
 
 impl Demonstrator {
-    /// Parameters for the unit-square workspace of `fig4` (SPEC §8.1). The
+    /// Parameters for the unit-square workspace of `fig4` (docs/tasks.md). The
     /// workspace is `1 x 1`: `waypoint_sd = 0.04` (4 % of the workspace),
     /// `endpoint_sd = 0.01`, `tremor_sd = 0.002`, `warp = 0.2`,
     /// `via_speed = 0.1`, and 80 to 300 samples.
@@ -91,8 +91,8 @@ impl Demonstrator {
         }
     }
 
-    /// Parameters for the `10 x 10` world of the particle task (SPEC §8.3):
-    /// `waypoint_sd = 0.5` (5 % of the workspace, SPEC §9's upper end),
+    /// Parameters for the `10 x 10` world of the particle task (docs/tasks.md):
+    /// `waypoint_sd = 0.5` (5 % of the workspace, docs/tasks.md's upper end),
     /// `endpoint_sd = 0.1` (the start error is Rayleigh with mean 0.13 and
     /// exceeds 0.3 about 1 % of the time), `tremor_sd = 0.02`, `warp = 0.2`,
     /// `via_speed = 0.1`, and 80 to 300 samples.

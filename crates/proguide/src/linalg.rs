@@ -62,7 +62,7 @@ pub fn sym_eigen(a: &[f64], n: usize) -> Result<(Vec<f64>, Vec<f64>)> {
 /// semi-definite `Sigma` (row-major `n x n`).
 ///
 /// Eigenvalues down to `-1e-12 * trace` are treated as 0 (rank-deficient
-/// covariances from few demonstrations are normal, SPEC §1.2); anything more
+/// covariances from few demonstrations are normal, docs/math.md); anything more
 /// negative is an error naming `what`.
 pub fn psd_sqrt(sigma: &[f64], n: usize, what: &str) -> Result<Vec<f64>> {
     crate::error::check_finite(what, sigma)?;

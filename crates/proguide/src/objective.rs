@@ -1,4 +1,4 @@
-//! Objectives and their batched evaluation (SPEC §2).
+//! Objectives and their batched evaluation (docs/formats.md).
 //!
 //! An objective maps a trajectory (`T x D` positions) to a scalar `o` (lower is
 //! better); PRO turns it into a reward `R = exp(-beta o)` (paper §3.2). Every
@@ -14,7 +14,7 @@ use crate::error::{check_finite, Error, Result};
 use crate::geometry::{WallWithHole, HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
 use serde::{Deserialize, Serialize};
 
-/// The closed set of objective kinds (names are a contract, SPEC §2).
+/// The closed set of objective kinds (names are a contract, docs/formats.md).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Kind {
     /// `|tau(0) - p|`.
@@ -480,7 +480,7 @@ impl Objective {
 }
 
 /// Assign unique names: the kind's name, or `kind_k` when a kind repeats
-/// (SPEC §2). Explicit names are kept and must be unique.
+/// (docs/formats.md). Explicit names are kept and must be unique.
 pub fn assign_names(kinds: Vec<(Option<String>, Kind, Vec<Term>)>) -> Result<Vec<Objective>> {
     let mut counts = std::collections::HashMap::new();
     for (name, kind, _) in &kinds {
@@ -736,7 +736,7 @@ impl CostModel for TrajectoryCost {
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ObjectiveSpec {
-    /// Kind name (SPEC §2 table).
+    /// Kind name (docs/formats.md table).
     pub kind: String,
     /// Optional unique name.
     #[serde(default, skip_serializing_if = "Option::is_none")]

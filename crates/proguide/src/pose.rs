@@ -1,4 +1,4 @@
-//! Poses and orientations for 6-D trajectory distributions (SPEC §12 `pose`;
+//! Poses and orientations for 6-D trajectory distributions (docs/README.md `pose`;
 //! the beam of paper §5.1 and the arm's end effector of §5.4 move in position
 //! *and* orientation).
 //!
@@ -425,7 +425,7 @@ pub fn pose_demos(demos: &[Demo]) -> Result<(PoseFrame, Vec<Demo>)> {
 }
 
 /// Fit a 6-D pose ProMP (DoFs [`POSE_DOF_NAMES`]) to 7-value pose
-/// demonstrations: [`pose_demos`] then [`ProMp::fit`] (SPEC §1.2).
+/// demonstrations: [`pose_demos`] then [`ProMp::fit`] (docs/math.md).
 pub fn fit_pose_promp(demos: &[Demo], config: &FitConfig) -> Result<(PoseFrame, ProMp)> {
     let (frame, d6) = pose_demos(demos)?;
     let names = POSE_DOF_NAMES.iter().map(|s| s.to_string()).collect();

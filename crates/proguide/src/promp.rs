@@ -1,4 +1,4 @@
-//! Probabilistic Movement Primitives (SPEC §1; paper §3.1 and §4).
+//! Probabilistic Movement Primitives (docs/math.md; paper §3.1 and §4).
 //!
 //! A [`ProMp`] is a [`Basis`] plus a Gaussian over the weight vector, in
 //! DoF-major order (all `N` weights of DoF 0, then DoF 1, ...). The trajectory
@@ -24,7 +24,7 @@ pub struct Demo {
 }
 
 /// How a demonstration's samples are placed on the phase axis before
-/// resampling (SPEC §1.2).
+/// resampling (docs/math.md).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PhaseRule {
@@ -112,7 +112,7 @@ impl Demo {
     }
 
     /// Resample to `steps` samples by linear interpolation over the sample index
-    /// normalized to `i / (n - 1)` (SPEC §1.2). Needs `n >= 2`. Row-major `steps x D`.
+    /// normalized to `i / (n - 1)` (docs/math.md). Needs `n >= 2`. Row-major `steps x D`.
     pub fn resample(&self, steps: usize) -> Result<Vec<f64>> {
         self.resample_with(steps, PhaseRule::Index)
     }
@@ -232,7 +232,7 @@ fn check_times(times: &[f64], n: usize) -> Result<()> {
     Ok(())
 }
 
-/// Settings for fitting a ProMP to demonstrations (SPEC §1.2).
+/// Settings for fitting a ProMP to demonstrations (docs/math.md).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FitConfig {
@@ -299,7 +299,7 @@ impl FitConfig {
     }
 }
 
-/// Ridge-regression weights of demonstrations (SPEC §1.2): the solve
+/// Ridge-regression weights of demonstrations (docs/math.md): the solve
 /// `w_d = (Phi^T Phi + lambda I)^-1 Phi^T y_d` is factored once (Cholesky) and
 /// reused for every demonstration and DoF.
 #[derive(Debug, Clone)]
@@ -523,7 +523,7 @@ impl ProMp {
         self.weights.validate()
     }
 
-    /// Fit to demonstrations by ridge regression and MLE (SPEC §1.2, paper §3.1).
+    /// Fit to demonstrations by ridge regression and MLE (docs/math.md, paper §3.1).
     ///
     /// All demonstrations must have the same number of DoFs and at least 2
     /// samples. One demonstration gives a zero covariance (allowed).
@@ -714,7 +714,7 @@ impl ProMp {
         psi
     }
 
-    /// Condition on a via point (Paraschos et al.; SPEC §1.3): the trajectory
+    /// Condition on a via point (Paraschos et al.; docs/math.md): the trajectory
     /// passes through `y` (length `D`) at phase `z` with observation covariance
     /// `sigma_y` (row-major `D x D`; `None` = `1e-6 I`).
     ///

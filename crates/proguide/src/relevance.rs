@@ -1,4 +1,4 @@
-//! Relevance from Pearson correlations (paper Algorithm 1, Eq. 1; SPEC §3.1).
+//! Relevance from Pearson correlations (paper Algorithm 1, Eq. 1; docs/math.md).
 
 use crate::error::{Error, Result};
 use crate::objective::CostModel;

@@ -1,4 +1,4 @@
-//! Seeded random streams (SPEC §3.1).
+//! Seeded random streams (docs/math.md).
 //!
 //! Every random draw in proguide comes from a stream derived from
 //! `(seed, purpose, index)`: a ChaCha8 block keyed by the seed, a hash of the

@@ -1,4 +1,4 @@
-//! The self-improvement loop (SPEC §5, paper §4 and Fig. 5), written once for
+//! The self-improvement loop (docs/math.md, paper §4 and Fig. 5), written once for
 //! any [`Task`].
 //!
 //! 1. The dataset starts with the demonstrated environments (and prior
@@ -24,9 +24,9 @@
 //! 5. Learning curves: [`running_mean`] (window 50, trailing) of the
 //!    per-inference metrics.
 //!
-//! # Choices where SPEC §5 is silent
+//! # Choices where docs/math.md is silent
 //! - A PRO run that fails numerically (every reward weight 0 or not
-//!   finite, SPEC §2) makes its environment unsolved; the message is kept
+//!   finite, docs/formats.md) makes its environment unsolved; the message is kept
 //!   in [`EnvRecord::pro_error`] and the loop goes on. Other errors (bad
 //!   settings, bad data) stop the loop.
 //! - PRO's per-iteration trace (`trace_mean`) is switched off in the loop;
@@ -60,7 +60,7 @@
 //! `O(M)` per row), which makes it bit-identical to inferring on the
 //! current mapping.
 //!
-//! On the particle task (1000 environments, SPEC §8.3) the whole run takes
+//! On the particle task (1000 environments, docs/tasks.md) the whole run takes
 //! about 10 s on the 2-core test machine, almost all of it in PRO; see
 //! [`crate::experiments::particle`] for the measured results.
 
@@ -83,7 +83,7 @@ pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 /// Environments per inference batch in [`run_loop`] (see its source).
 const INFER_BATCH: usize = 16;
 
-/// Settings of [`run_loop`] (SPEC §5).
+/// Settings of [`run_loop`] (docs/math.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct LoopConfig {
@@ -93,7 +93,7 @@ pub struct LoopConfig {
     pub seed: u64,
     /// Number of held-out test environments (default 200).
     pub held_out: usize,
-    /// Seed of the held-out set (default 12345, SPEC §3.1).
+    /// Seed of the held-out set (default 12345, docs/math.md).
     pub held_out_seed: u64,
     /// GP settings (`alpha`, `var_floor`).
     pub gp: GpConfig,
@@ -259,7 +259,7 @@ pub struct LoopResult {
 }
 
 /// Trailing running mean: `out[i]` is the mean of `v[i+1-window ..= i]`
-/// (fewer at the start). Used for the learning curves (SPEC §5.5, window 50).
+/// (fewer at the start). Used for the learning curves (docs/math.md, window 50).
 ///
 /// # Panics
 /// If `window == 0`.
@@ -534,7 +534,7 @@ fn record(
     }
 }
 
-/// Run the self-improvement loop (SPEC §5) for `task`, starting from the
+/// Run the self-improvement loop (docs/math.md) for `task`, starting from the
 /// dataset `init = (envs, means, vars)` (demonstrations plus prior
 /// knowledge; per-environment weight means and variances), and evaluate
 /// both methods on the held-out set. See the [module documentation](self).

@@ -12,7 +12,7 @@ use crate::optimizer::OptimConfig;
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-/// A task the self-improvement loop can learn (SPEC §5, §8): it owns the
+/// A task the self-improvement loop can learn (docs/math.md, docs/tasks.md): it owns the
 /// environment distribution, the PRO objectives, the metrics and the success
 /// test.
 pub trait Task: Sync {
@@ -20,14 +20,14 @@ pub trait Task: Sync {
     fn name(&self) -> &str;
     /// Length `E` of an environment vector.
     fn env_dim(&self) -> usize;
-    /// Draw one environment (the task's ranges, e.g. SPEC §8.3) from `rng`.
+    /// Draw one environment (the task's ranges, e.g. docs/tasks.md) from `rng`.
     fn sample_env(&self, rng: &mut Rng) -> Vec<f64>;
     /// The PRO objectives for environment `env`, in optimization order.
     fn objectives(&self, env: &[f64]) -> Result<Vec<Objective>>;
     /// Metrics of a mean trajectory (`T x D` row-major) in environment `env`
-    /// (SPEC §8.3's pre-optimization metrics).
+    /// (docs/tasks.md's pre-optimization metrics).
     fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> Metrics;
-    /// The success test (SPEC §8.3 `solved`).
+    /// The success test (docs/tasks.md `solved`).
     fn solved(&self, m: &Metrics) -> bool;
     /// PRO settings (beta, samples, iterations, relevance).
     fn optim_config(&self) -> OptimConfig;
@@ -71,7 +71,7 @@ impl Metrics {
     }
 }
 
-/// Held-out results of one mapping (SPEC §5 step 4): the task's success test
+/// Held-out results of one mapping (docs/math.md step 4): the task's success test
 /// applied to the inferred mean trajectory, no optimization.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HeldOut {

@@ -22,7 +22,7 @@ fn fig3_pro_keeps_irrelevant_variance_rwr_collapses_it() {
     ] {
         assert!((m.mean[0] - 2.0).abs() < 0.05, "{name}: m1 = {}", m.mean[0]);
     }
-    // The paper-exact rule loses w2's variance through chance correlations (SPEC §3.1).
+    // The paper-exact rule loses w2's variance through chance correlations (docs/math.md).
     assert!(
         v.pro_paper.var[1] < 0.2,
         "pro_paper var(w2) = {}",
@@ -59,7 +59,7 @@ fn fig4_pro_reaches_start_window_and_end() {
         p.start_error < 0.01 && p.window_error < 0.01 && p.end_error < 0.01,
         "{p:?}"
     );
-    // Every demonstration crosses the wall 0.08-0.2 away from the window center (SPEC §8.1).
+    // Every demonstration crosses the wall 0.08-0.2 away from the window center (docs/tasks.md).
     for d in &out.demos {
         assert!(proguide::tasks::fig4::crosses_in_band(d));
         for y in proguide::tasks::fig4::window_crossings(d) {

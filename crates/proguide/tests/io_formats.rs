@@ -1,4 +1,4 @@
-//! File formats (SPEC §6, §7 task files, §11 reliability): every malformed
+//! File formats (docs/formats.md, docs/cli.md task files, §11 reliability): every malformed
 //! input gives one error naming the file and the line or field, never a
 //! panic; every writer round-trips exactly through its reader.
 

@@ -3,7 +3,7 @@
 //! shape, coordinates in mm-ish units spanning about 50-100).
 //!
 //! Reconstruction error: for each demonstration, its own ridge weights
-//! (SPEC §1.2, `lambda = 1e-6`, default width `0.7 / (N - 1)`) give a
+//! (docs/math.md, `lambda = 1e-6`, default width `0.7 / (N - 1)`) give a
 //! trajectory that is compared with the demonstration resampled to `T = 100`.
 //! The error of a shape is the largest Euclidean distance over all steps and
 //! all 7 demonstrations, divided by the diagonal of the bounding box of all

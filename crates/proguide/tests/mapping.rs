@@ -1,4 +1,4 @@
-//! Tests of the GP mapping (paper §4, Eqs. 6–9; SPEC §4, §6.3, §11).
+//! Tests of the GP mapping (paper §4, Eqs. 6–9; docs/math.md, docs/formats.md, docs/choices.md).
 
 // The dense reference solver is written with indices on purpose.
 #![allow(clippy::needless_range_loop)]
@@ -12,7 +12,7 @@ mod mapping {
     use rand_chacha::ChaCha8Rng;
     use std::path::{Path, PathBuf};
 
-    /// A random environment in the particle task's ranges (SPEC §8.3).
+    /// A random environment in the particle task's ranges (docs/tasks.md).
     fn particle_env(rng: &mut ChaCha8Rng) -> Vec<f64> {
         let xc = rng.random_range(2.0..8.0);
         let yc = rng.random_range(1.0..9.0);

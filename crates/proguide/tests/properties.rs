@@ -1,4 +1,4 @@
-//! Property tests for the invariants of SPEC §11 that concern ProMPs and PRO:
+//! Property tests for the invariants of docs/choices.md that concern ProMPs and PRO:
 //! basis rows sum to 1; conditioning never increases the variance at the
 //! conditioned phase; covariances stay symmetric positive semi-definite; PRO
 //! never changes the mean or variance of a weight whose relevance is 0.

@@ -1,4 +1,4 @@
-//! Bad input refused cleanly (SPEC §11): one test per defect class found by
+//! Bad input refused cleanly (docs/choices.md): one test per defect class found by
 //! fuzzing — sizes taken on trust, non-finite values arising inside, outputs,
 //! messages — plus the time-stamp phase rule and the dataset reader's
 //! merging, checked against independent references.

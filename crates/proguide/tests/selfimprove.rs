@@ -1,4 +1,4 @@
-//! Self-improvement loop (SPEC §5) and the particle experiment (SPEC §8.3):
+//! Self-improvement loop (docs/math.md) and the particle experiment (docs/tasks.md):
 //! small runs only (the dev profile runs these).
 
 use proguide::experiments::particle::{

@@ -1,4 +1,4 @@
-//! Fig. 3: preserving irrelevant variance (SPEC §8.2).
+//! Fig. 3: preserving irrelevant variance (docs/tasks.md).
 //!
 //! Parameter space `w in R^2`, initial `N(0, I)`, objective `o(w) = |w_1 - 2|`
 //! (vertical line) or `|w_1 + w_2 - 2| / sqrt 2` (rotated line), `beta = 10`,
@@ -92,7 +92,7 @@ pub struct LineResults {
     pub rwr: Moments,
 }
 
-/// `summary.json` of `reproduce fig3` (issue contract).
+/// `summary.json` of `reproduce fig3` (keys documented in docs/experiments.md).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Fig3Summary {
     /// Number of seeds (20).

@@ -1,4 +1,4 @@
-//! Fig. 4: a trajectory through a window, PRO vs RWR vs RWPO (SPEC §8.1).
+//! Fig. 4: a trajectory through a window, PRO vs RWR vs RWPO (docs/tasks.md).
 //!
 //! Unit square; start `(0.1, 0.1)`, window center `(0.5, 0.5)` in a wall at
 //! `x = 0.5` (hole `y in [0.45, 0.55]`), end `(0.9, 0.9)`. Five simulated user
@@ -70,7 +70,7 @@ pub struct MethodSummary {
     pub relevance_seconds: Option<f64>,
 }
 
-/// `summary.json` of `reproduce fig4` (issue contract plus extra fields).
+/// `summary.json` of `reproduce fig4` (keys documented in docs/experiments.md).
 #[derive(Debug, Clone, Serialize)]
 pub struct Fig4Summary {
     /// PRO.

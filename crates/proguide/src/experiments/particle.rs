@@ -1,4 +1,4 @@
-//! The point-particle experiment (SPEC §8.3, §5; paper §5.2, Figs. 7–8):
+//! The point-particle experiment (docs/tasks.md, docs/math.md; paper §5.2, Figs. 7–8):
 //! 30 environments x 3 simulated demonstrations, then the self-improvement
 //! loop (GPR+PRO) against the GPR-only baseline, evaluated on 200 held-out
 //! environments.
@@ -41,12 +41,12 @@ use crate::tasks::particle::{
 };
 use serde::{Deserialize, Serialize};
 
-/// Self-improvement iterations of the full experiment (SPEC §8.3).
+/// Self-improvement iterations of the full experiment (docs/tasks.md).
 pub const ITERATIONS: usize = 1000;
 /// Iterations of `reproduce particle --quick`.
 pub const QUICK_ITERATIONS: usize = 200;
 
-/// `summary.json` of `reproduce particle` (issue contract: `iterations`,
+/// `summary.json` of `reproduce particle` (keys documented in docs/experiments.md: `iterations`,
 /// `seconds`, `solved`, `unsolved`, and the held-out blocks `gpr_pro` and
 /// `gpr_only`; the rest are extras).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -151,7 +151,7 @@ pub fn loop_config(seed: u64, iterations: usize) -> LoopConfig {
     }
 }
 
-/// Run the experiment with the default task (SPEC §8.3): demonstrations from
+/// Run the experiment with the default task (docs/tasks.md): demonstrations from
 /// `seed`, `iterations` self-improvement iterations (1000 by default, 200 for
 /// `--quick`), 200 held-out environments from seed 12345.
 pub fn run(

@@ -1,4 +1,4 @@
-//! Atomic file writes (SPEC §11): write to a temporary file in the same
+//! Atomic file writes (docs/choices.md): write to a temporary file in the same
 //! folder, flush and sync it, then rename it over the destination.
 //!
 //! * Temporary names are `.pg-<16 hex digits>.tmp` ([`temp_name`]): unique

@@ -1,4 +1,4 @@
-//! Demonstration files (SPEC §6.1, contract): CSV long format, the
+//! Demonstration files (docs/formats.md, contract): CSV long format, the
 //! environment-tagged JSON dataset, and NPY arrays.
 //!
 //! Every reader validates what it reads and reports problems as
@@ -100,7 +100,7 @@ fn line_loc(line: u64) -> String {
     format!("line {line}")
 }
 
-/// Read the CSV long format (SPEC §6.1): header `demo,t,<dof names...>`.
+/// Read the CSV long format (docs/formats.md): header `demo,t,<dof names...>`.
 pub fn read_demos_csv(path: &Path) -> Result<DemoSet> {
     parse_demos_csv_bytes(&read_bytes(path)?, path)
 }
@@ -452,7 +452,7 @@ pub(crate) fn number_array(path: &Path, v: &Value, field: &str) -> Result<Vec<f6
         .collect()
 }
 
-/// Read the environment-tagged JSON dataset (SPEC §6.1).
+/// Read the environment-tagged JSON dataset (docs/formats.md).
 pub fn read_env_dataset(path: &Path) -> Result<EnvDemoSet> {
     env_dataset_from_bytes(&read_bytes(path)?, path)
 }

@@ -1,9 +1,9 @@
-//! File formats (SPEC §6) and atomic writes (SPEC §11).
+//! File formats (docs/formats.md) and atomic writes (docs/choices.md).
 //!
 //! * [`demos`]: demonstrations as CSV (long format), the environment-tagged
-//!   JSON dataset, and NPY arrays (SPEC §6.1);
-//! * [`promp_json`]: ProMP JSON (SPEC §6.2);
-//! * [`task`]: task TOML files for `relevance` and `optimize` (SPEC §7);
+//!   JSON dataset, and NPY arrays (docs/formats.md);
+//! * [`promp_json`]: ProMP JSON (docs/formats.md);
+//! * [`task`]: task TOML files for `relevance` and `optimize` (docs/cli.md);
 //! * [`atomic`]: atomic writes and the temporary names they use;
 //! * [`text`]: bounded reads, UTF-8 with positions, JSON without duplicate keys.
 //!

@@ -1,4 +1,4 @@
-//! ProMP JSON (SPEC §6.2, contract).
+//! ProMP JSON (docs/formats.md, contract).
 //!
 //! ```json
 //! {"format": "proguide.promp.v1", "dofs": D, "dof_names": ["x0", ...],
@@ -34,7 +34,7 @@ pub const PROMP_FORMAT: &str = "proguide.promp.v1";
 /// Relative tolerance of the symmetry check on `cov`.
 pub const SYMMETRY_TOLERANCE: f64 = 1e-9;
 
-/// Encode a ProMP as JSON (SPEC §6.2): `var` for a diagonal covariance,
+/// Encode a ProMP as JSON (docs/formats.md): `var` for a diagonal covariance,
 /// `cov` (rows) for a full one.
 pub fn promp_to_json(p: &ProMp) -> Value {
     let mut v = promp_header_json(p);
@@ -55,7 +55,7 @@ pub fn promp_to_json(p: &ProMp) -> Value {
 
 /// The ProMP JSON without `mean` and `cov`/`var` (`format`, `dofs`,
 /// `dof_names`, `basis`, `steps`): the `promp` part of the mapping model
-/// (SPEC §6.3).
+/// (docs/formats.md).
 pub fn promp_header_json(p: &ProMp) -> Value {
     json!({
         "format": PROMP_FORMAT,
@@ -229,7 +229,7 @@ fn missing(path: &Path, field: &str) -> Error {
     Error::parse(path, loc(field), "missing")
 }
 
-/// Decode and validate a ProMP from JSON (SPEC §6.2); `path` names the file
+/// Decode and validate a ProMP from JSON (docs/formats.md); `path` names the file
 /// in errors.
 pub fn promp_from_json(v: &Value, path: &Path) -> Result<ProMp> {
     let h = promp_header_from_json(v, path)?;

@@ -1,4 +1,4 @@
-//! Task files for `relevance` and `optimize` (SPEC §7, contract).
+//! Task files for `relevance` and `optimize` (docs/cli.md, contract).
 //!
 //! ```toml
 //! steps = 100
@@ -153,13 +153,13 @@ impl TaskFile {
         c
     }
 
-    /// The named objectives (SPEC §2 naming), without the DoF checks.
+    /// The named objectives (docs/formats.md naming), without the DoF checks.
     pub fn objectives(&self) -> Result<Vec<Objective>> {
         objectives_from_specs(&self.objectives)
     }
 
     /// The objectives checked against a ProMP: `steps` must equal the ProMP's
-    /// (SPEC §7) and every objective's points and DoF indices must fit its
+    /// (docs/cli.md) and every objective's points and DoF indices must fit its
     /// DoFs. Errors name `path` and the field.
     pub fn objectives_for(&self, promp: &ProMp, path: &Path) -> Result<Vec<Objective>> {
         if self.steps != promp.steps {

@@ -1,4 +1,4 @@
-//! Low-rank fast path for high-rate queries (SPEC §10).
+//! Low-rank fast path for high-rate queries (BENCHMARKS.md).
 
 use super::packed::{dot, Packed};
 use super::{kernel, kstar, mean_from, Mapping};

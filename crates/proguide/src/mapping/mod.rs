@@ -1,5 +1,5 @@
 //! Environment-to-ProMP mapping by Gaussian-process regression (paper §4,
-//! Eqs. 6–9; SPEC §4).
+//! Eqs. 6–9; docs/math.md).
 //!
 //! One GP per ProMP weight `w_n` (`W = D * N` of them), all sharing the
 //! squared-exponential kernel `k(e_i, e_j) = exp(-alpha |e_i - e_j|^2)` and the
@@ -34,7 +34,7 @@
 //!   runs at the next [`Mapping::query_mean`] / [`Mapping::query`] (once for
 //!   any number of adds in between).
 //! - [`Mapping::infer`] + [`Mapping::add_inferred`] (the self-improvement
-//!   loop, SPEC §5): `infer` computes the exact mean and variance from one
+//!   loop, docs/math.md): `infer` computes the exact mean and variance from one
 //!   forward solve `v_n = L_n^-1 k_*` per weight (the mean as
 //!   `mu + v_n^T (L^-1 y - mu L^-1 1)`, no `alpha_n` needed) and keeps the
 //!   `v_n`; adding that same environment afterwards reuses them as the
@@ -101,7 +101,7 @@ use std::sync::OnceLock;
 /// Jitter levels tried in order: none, then `1e-10 * 10^k` up to `1e-4`.
 const JITTER_LEVELS: [f64; 8] = [0.0, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4];
 
-/// Settings of the GP mapping (SPEC §4).
+/// Settings of the GP mapping (docs/math.md).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct GpConfig {
@@ -551,7 +551,7 @@ impl Mapping {
     }
 
     /// Add one environment with its weight means and variances without
-    /// refactorizing (SPEC §4): each factor gets one appended row (a forward
+    /// refactorizing (docs/math.md): each factor gets one appended row (a forward
     /// solve, `O(M^2)` per weight), the forward-solved vectors one entry
     /// (`O(M)`), and the prior mean and variance are recomputed. The weights
     /// `alpha_n` of the mean query are not refreshed here: that back
@@ -743,7 +743,7 @@ impl Mapping {
     /// Exact posterior means (Eq. 6) and variances (Eq. 7) at `env` from one
     /// forward substitution per weight, kept for a following
     /// [`Mapping::add_inferred`] of the same environment (the self-improvement
-    /// loop of SPEC §5 queries an environment and then adds it).
+    /// loop of docs/math.md queries an environment and then adds it).
     ///
     /// With `v_n = L_n^-1 k_*`: `var_n = k(e,e) + sigma^2_{w_n} - |v_n|^2`
     /// (clamped at 0) as in [`Mapping::query`], and the mean is

@@ -1,4 +1,4 @@
-//! The mapping model file (SPEC §6.3, a contract) and its `.npz` export.
+//! The mapping model file (docs/formats.md, a contract) and its `.npz` export.
 
 use super::{GpConfig, Mapping};
 use crate::basis::Basis;
@@ -11,7 +11,7 @@ use std::path::Path;
 /// The `format` string of a mapping model file.
 pub const MAPPING_FORMAT: &str = "proguide.mapping.v1";
 
-/// The shape of the ProMPs a mapping produces: the ProMP JSON (SPEC §6.2)
+/// The shape of the ProMPs a mapping produces: the ProMP JSON (docs/formats.md)
 /// without `mean`/`cov`. Weights are DoF-major, `W = dofs * basis.n`.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 pub struct PrompShape {
@@ -118,7 +118,7 @@ impl TaskInfo {
 }
 
 /// A mapping together with the shape of the ProMPs it produces: the content
-/// of a `proguide.mapping.v1` file (SPEC §6.3). The GP state is rebuilt from
+/// of a `proguide.mapping.v1` file (docs/formats.md). The GP state is rebuilt from
 /// the data when loaded.
 #[derive(Clone, Debug)]
 pub struct MappingModel {
@@ -360,7 +360,7 @@ impl MappingModel {
         })
     }
 
-    /// Write the model JSON atomically (SPEC §11).
+    /// Write the model JSON atomically (docs/choices.md).
     pub fn save(&self, path: &Path) -> Result<()> {
         write_atomic(path, self.to_json().as_bytes())
     }

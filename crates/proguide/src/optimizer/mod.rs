@@ -1,4 +1,4 @@
-//! PRO (paper Algorithm 2, Eqs. 2, 4, 5) and the RWR and RWPO baselines (SPEC §3).
+//! PRO (paper Algorithm 2, Eqs. 2, 4, 5) and the RWR and RWPO baselines (docs/math.md).
 //!
 //! The loop lives here; the update rules live beside it and never import
 //! it: [`reward_weights`] and [`weighted_update`] (Eqs. 3–5) in `update`,
@@ -31,7 +31,7 @@ pub enum Algo {
     /// Reward-weighted regression (Peters and Schaal 2007): relevance 1 everywhere.
     Rwr,
     /// RWPO (Ewerton et al. 2018): relevance learned once by an inner RWR over
-    /// sigmoid-basis parameters (SPEC §3.2).
+    /// sigmoid-basis parameters (docs/math.md).
     Rwpo,
 }
 
@@ -46,7 +46,7 @@ impl Algo {
     }
 }
 
-/// Optimizer settings (SPEC §3.1 defaults).
+/// Optimizer settings (docs/math.md defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct OptimConfig {
@@ -163,7 +163,7 @@ impl OptimConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stopped {
-    /// The sampled objective values settled (SPEC §3.1 rule).
+    /// The sampled objective values settled (docs/math.md rule).
     Converged,
     /// `max_iterations` reached.
     MaxIterations,
@@ -220,7 +220,7 @@ impl<F: FnMut(&IterationRecord<'_>)> Observer for F {
     }
 }
 
-/// One row of the trace kept in [`OptimResult`] (SPEC §7 `result.json`).
+/// One row of the trace kept in [`OptimResult`] (docs/cli.md `result.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TraceRow {
     /// Iteration index.

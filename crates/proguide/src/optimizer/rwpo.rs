@@ -1,4 +1,4 @@
-//! RWPO relevance learning (Ewerton et al. 2018, as pinned in SPEC §3.2).
+//! RWPO relevance learning (Ewerton et al. 2018, as pinned in docs/math.md).
 //!
 //! What is implemented, exactly:
 //! - Relevance over the weight index `x = 1..N` of each DoF (shared across DoFs):
@@ -29,7 +29,7 @@ use crate::rng::Rng;
 use rand::RngExt;
 use rayon::prelude::*;
 
-/// Inner-RWR settings of RWPO (SPEC §3.2 values as defaults).
+/// Inner-RWR settings of RWPO (docs/math.md values as defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RwpoConfig {
     /// RWR temperature (on range-normalized rewards).

@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 
-/// Reward weights `exp(-beta (o_i - min_j o_j))` (SPEC §2) into `r`; returns
+/// Reward weights `exp(-beta (o_i - min_j o_j))` (docs/formats.md) into `r`; returns
 /// their sum, or an error naming the objective if a value is not finite or
 /// no weight is positive and finite.
 pub fn reward_weights(o: &[f64], beta: f64, r: &mut [f64], name: &str) -> Result<f64> {

@@ -1,4 +1,4 @@
-//! The `fig4` task (SPEC §8.1, paper Fig. 4): a trajectory through a window.
+//! The `fig4` task (docs/tasks.md, paper Fig. 4): a trajectory through a window.
 //!
 //! Unit square. The path goes from [`FIG4_START`] through the window centered
 //! at [`FIG4_CENTER`] to [`FIG4_END`]. The window is a hole `y in [0.45, 0.55]`
@@ -37,7 +37,7 @@ pub fn window_crossings(demo: &[[f64; 2]]) -> Vec<f64> {
 
 /// Whether `demo` crosses `x = 0.5` at least once and every crossing lies
 /// between [`FIG4_MISS_MIN`] and [`FIG4_MISS_MAX`] away from the window
-/// center (the suboptimal demonstrations of SPEC §8.1).
+/// center (the suboptimal demonstrations of docs/tasks.md).
 pub fn crosses_in_band(demo: &[[f64; 2]]) -> bool {
     let c = window_crossings(demo);
     !c.is_empty()
@@ -47,7 +47,7 @@ pub fn crosses_in_band(demo: &[[f64; 2]]) -> bool {
         })
 }
 
-/// `n` synthetic user demonstrations for `fig4` (SPEC §8.1, §9).
+/// `n` synthetic user demonstrations for `fig4` (docs/tasks.md).
 ///
 /// Each one is a [`Demonstrator::unit_square`] path through the waypoints
 /// start, `(0.5, 0.5 +- m)` and end, where `m ~ U(0.08, 0.2)` and the sign

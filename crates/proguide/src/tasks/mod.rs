@@ -1,7 +1,7 @@
-//! Task geometry and task-specific synthetic demonstration sets (SPEC §8).
+//! Task geometry and task-specific synthetic demonstration sets (docs/tasks.md).
 //!
-//! - [`fig4`]: the unit-square "trajectory through a window" task (SPEC §8.1).
-//! - [`particle`]: the point particle and the moving wall with a hole (SPEC §8.3).
+//! - [`fig4`]: the unit-square "trajectory through a window" task (docs/tasks.md).
+//! - [`particle`]: the point particle and the moving wall with a hole (docs/tasks.md).
 //! - [`beam`]: the beam through a window in a wall (paper §5.1).
 //! - [`declared`]: a user's task declared in a TOML file.
 

@@ -1,4 +1,4 @@
-//! The point-particle task (SPEC §8.3, paper §5.2): a particle in the world
+//! The point-particle task (docs/tasks.md, paper §5.2): a particle in the world
 //! `[0, 10] x [0, 10]` moves from a start through the hole of a vertical
 //! wall to a goal.
 //!
@@ -84,7 +84,7 @@ impl StartLayout {
 /// One environment of the particle task: start, hole center `(xc, yc)` and
 /// goal `(xg, yg)`.
 ///
-/// The environment vector used by the GP mapping (SPEC §4) is
+/// The environment vector used by the GP mapping (docs/math.md) is
 /// `[xc, yc, xg, yg]` (fixed start) or `[xs, ys, xc, yc, xg, yg]` (free
 /// start), see [`ParticleEnv::to_vec`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -203,7 +203,7 @@ impl ParticleEnv {
         self.wall().signed_distance(p)
     }
 
-    /// Draw an environment uniformly from the ranges of SPEC §8.3:
+    /// Draw an environment uniformly from the ranges of docs/tasks.md:
     /// `2 <= xc <= 8`, `1 <= yc <= 9`, `xc + 1.5 <= xg <= 10`, `0 <= yg <= 10`
     /// (`xg` uniform given `xc`), start [`START`]. Consumes four uniform
     /// draws, in the order `xc, yc, xg, yg`.
@@ -257,7 +257,7 @@ pub fn min_signed_distance_points(env: &ParticleEnv, points: &[[f64; 2]]) -> f64
 /// hole's exit `(xc + 1, yc)` (see [`particle_demonstrations`]).
 pub const EXIT_WAYPOINT_PROBABILITY: f64 = 0.3;
 
-/// The synthetic demonstration set of the particle task (SPEC §8.3, §9):
+/// The synthetic demonstration set of the particle task (docs/tasks.md):
 /// `n_envs` environments drawn with [`ParticleEnv::sample`] and, for each,
 /// `per_env` demonstrations by [`Demonstrator::particle`].
 ///
@@ -267,7 +267,7 @@ pub const EXIT_WAYPOINT_PROBABILITY: f64 = 0.3;
 /// that waypoint, the path from the center goes straight to the goal and cuts
 /// the corner of the 2-wide wall when the goal is far above or below the
 /// hole. Humans make that mistake too, so a good part of the demonstrations
-/// clip the wall (min signed distance < 0). SPEC asks for at least 30 %; the
+/// clip the wall (min signed distance < 0). The task asks for at least 30 %; the
 /// measured fraction for 30 x 3 demonstrations is 0.34 to 0.49 for seeds
 /// 0..10 (`examples/particle_demos.rs`; the tests check seeds 0..5).
 ///
@@ -348,7 +348,7 @@ pub fn particle_demonstrations_layout(
         .collect()
 }
 
-/// Which objective plays the role of the paper's `o_2` (SPEC §8.3).
+/// Which objective plays the role of the paper's `o_2` (docs/tasks.md).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ParticleObjective {
@@ -370,7 +370,7 @@ impl ParticleObjective {
     }
 }
 
-/// The particle task of SPEC §8.3 for the self-improvement loop
+/// The particle task of docs/tasks.md for the self-improvement loop
 /// ([`crate::task::Task`]): objectives `start(s)`, `walls(e)` (or
 /// `via(c)`), `end(g)`; metrics start error, end error and clearance; solved
 /// when both errors are at most [`ParticleTask::tolerance`] and the clearance
@@ -388,12 +388,12 @@ pub struct ParticleTask {
     pub samples: usize,
     /// Maximum PRO iterations (200).
     pub max_iterations: usize,
-    /// Relevance samples `S_rel` (100, SPEC §3.1 default).
+    /// Relevance samples `S_rel` (100, docs/math.md default).
     pub relevance_samples: usize,
     /// Relevance perturbation variance `sigma_rel^2` (`1e-5`).
     pub sigma_rel2: f64,
-    /// Chance-correlation threshold `z_rel` (0: the paper's Algorithm 1; SPEC
-    /// §3.1 explains why the loop needs it).
+    /// Chance-correlation threshold `z_rel` (0: the paper's Algorithm 1;
+    /// docs/choices.md explains why the loop needs it).
     pub z_rel: f64,
     /// The `o_2` variant.
     pub objective: ParticleObjective,
@@ -435,7 +435,7 @@ impl Default for ParticleTask {
 }
 
 impl ParticleTask {
-    /// Check every field (SPEC §11: errors name the field): `steps >= 2`,
+    /// Check every field (docs/choices.md: errors name the field): `steps >= 2`,
     /// `basis >= 2`, the PRO settings (`beta > 0`, `samples >= 2`,
     /// `max_iterations >= 1`, `relevance_samples >= 3`, `sigma_rel2 > 0`,
     /// `z_rel >= 0`), `tolerance > 0` and a finite `min_clearance`.
@@ -501,7 +501,7 @@ impl ParticleTask {
 
 /// Start error `|tau(0) - s|`, end error `|tau(T-1) - g|` and clearance
 /// `min_t sd(tau(t))` of a trajectory (`T x 2` row-major) in `env`
-/// (SPEC §8.3), `s` being the environment's start. An empty trajectory gives
+/// (docs/tasks.md), `s` being the environment's start. An empty trajectory gives
 /// NaN errors.
 pub fn particle_metrics(env: &ParticleEnv, traj: &[f64]) -> crate::task::Metrics {
     let t = traj.len() / 2;
@@ -599,7 +599,7 @@ pub type ParticleDemoSet = Vec<(ParticleEnv, Vec<Vec<[f64; 2]>>)>;
 /// `(envs, means, vars, demos)`: the GP's initial dataset and the raw demonstrations.
 pub type ParticleInitialDataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>, ParticleDemoSet);
 
-/// The particle task's initial dataset (SPEC §8.3): 30 environments x 3
+/// The particle task's initial dataset (docs/tasks.md): 30 environments x 3
 /// simulated demonstrations from `particle_demonstrations(&mut
 /// stream(seed, "particle-demos", 0), 30, 3)`, fitted with `fit` and reduced
 /// to per-environment weight means and variances by
@@ -672,7 +672,7 @@ mod tests {
         (a - b).abs() < 1e-12
     }
 
-    /// SPEC §8.3's definition transcribed case by case (independent of the
+    /// docs/tasks.md's definition transcribed case by case (independent of the
     /// branch-free form in `signed_distance`).
     fn reference_sd(e: &ParticleEnv, p: [f64; 2]) -> f64 {
         let (x, y) = (p[0], p[1]);

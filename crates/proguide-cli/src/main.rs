@@ -3,6 +3,7 @@
 //! Every command prints errors as one line on stderr and exits non-zero on bad
 //! input; outputs are written atomically.
 
+mod arm;
 mod commands;
 mod declared;
 mod guide;
@@ -43,6 +44,8 @@ enum Command {
     Query(particle::QueryArgs),
     /// Virtual guide for assisted teleoperation: eval, serve (UDP), bench.
     Guide(guide::GuideArgs),
+    /// Plan a joint trajectory for the arm task from a mapping model (CSV: t, q, qd, qdd).
+    Plan(arm::PlanArgs),
     /// Reproduce the paper's experiments into an output folder.
     Reproduce(reproduce::ReproduceArgs),
     /// Robot models (URDF chains): info, FK, Jacobian, RNEA, mass matrix, IK; JSON on stdout.
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::Train(a) => particle::train(a),
         Command::Query(a) => particle::query(a),
         Command::Guide(a) => guide::run(a),
+        Command::Plan(a) => arm::plan(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Robot(a) => robot::run(a),
     };

@@ -339,7 +339,7 @@ Formats: `docs/formats.md`.\n",
 /// `proguide train`
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// Built-in task: `particle`.
+    /// Built-in task: `particle` or `arm`.
     #[arg(
         long,
         required_unless_present = "task_file",
@@ -378,9 +378,10 @@ pub struct TrainArgs {
     /// environment is an error).
     #[arg(long, value_name = "V", allow_hyphen_values = true)]
     pub init_var: Option<f64>,
-    /// Self-improvement iterations.
-    #[arg(long, default_value_t = 1000)]
-    pub iterations: usize,
+    /// Self-improvement iterations (particle and task files: default 1000;
+    /// arm: inferences, default one per stored environment).
+    #[arg(long)]
+    pub iterations: Option<usize>,
     /// Random seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -451,7 +452,7 @@ fn flag_error(e: proguide::Error) -> String {
 
 pub fn train(a: TrainArgs) -> Result<()> {
     crate::output::set_quiet(a.quiet);
-    if a.iterations == 0 {
+    if a.iterations == Some(0) {
         bail!("--iterations: must be at least 1");
     }
     if let Some(v) = a.init_var {
@@ -467,7 +468,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         return crate::declared::train(crate::declared::Run {
             task_file: file,
             demos,
-            iterations: a.iterations,
+            iterations: a.iterations.unwrap_or(1000),
             seed: a.seed,
             out_dir: &a.out_dir,
             quiet: a.quiet,
@@ -481,13 +482,14 @@ pub fn train(a: TrainArgs) -> Result<()> {
     }
     match a.task.as_deref().unwrap_or_default() {
         "particle" => {}
-        other => bail!("--task: unknown task {other:?}; supported: particle (or --task-file)"),
+        "arm" => return crate::arm::train(&a),
+        other => bail!("--task: unknown task {other:?}; supported: particle, arm (or --task-file)"),
     }
     let task = particle_task(&a)?;
     let out = run_experiment(
         task,
         a.seed,
-        a.iterations,
+        a.iterations.unwrap_or(1000),
         a.demos.as_deref(),
         a.init_var,
         a.quiet,

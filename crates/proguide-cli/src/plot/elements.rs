@@ -215,6 +215,12 @@ impl Band {
         }
     }
 
+    /// Returns the band with fill opacity `alpha`.
+    pub fn with_alpha(mut self, alpha: f64) -> Band {
+        self.alpha = alpha;
+        self
+    }
+
     /// A closed polygon.
     pub fn polygon(label: &str, xs: &[f64], ys: &[f64], color: Rgb) -> Band {
         Band {

@@ -17,6 +17,7 @@
 // Not every item is used by every command build; keep the API whole.
 #![allow(dead_code)]
 
+pub mod arm;
 mod axes;
 pub mod beam;
 pub mod declared;

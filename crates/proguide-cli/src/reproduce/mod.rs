@@ -1,4 +1,4 @@
-//! `proguide reproduce fig3|fig4|particle|beam|all`: the paper's experiments written to
+//! `proguide reproduce fig3|fig4|particle|arm|beam|all`: the paper's experiments written to
 //! `<out-dir>/<experiment>/`: `summary.json`, CSVs, PNG plots and
 //! `report.md`, each folder written as a unit.
 
@@ -21,6 +21,8 @@ pub enum Experiment {
     Particle,
     /// A beam through a window (§5.1, Fig. 6) and an assisted teleoperation study.
     Beam,
+    /// The 7-DoF arm around a cylinder (§5.3, Figs. 9-10): refinement loop, execution, switching.
+    Arm,
     /// Every experiment above.
     All,
 }
@@ -34,7 +36,7 @@ pub struct ReproduceArgs {
     /// Output folder (one subfolder per experiment).
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
-    /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations;
+    /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations; arm: 400 inferences, 20 switching trials;
     /// beam: 30 instead of 100 study trials, no variants).
     #[arg(long)]
     pub quick: bool,
@@ -76,6 +78,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             StartArg::Free => "particle_free",
         };
         crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
+    }
+    if all || a.experiment == Experiment::Arm {
+        crate::arm::reproduce(&a.out_dir.join("arm"), a.seed, a.quick, a.quiet)?;
     }
     if all || a.experiment == Experiment::Beam {
         beam::run(&a.out_dir.join("beam"), a.seed, a.quick)?;

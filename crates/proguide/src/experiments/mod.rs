@@ -6,6 +6,7 @@ use crate::promp::{environment_statistics_with_floor, Demo, FitConfig};
 use crate::selfimprove::Dataset;
 use serde::{Deserialize, Serialize};
 
+pub mod arm;
 pub mod beam;
 pub mod declared;
 pub mod fig3;

@@ -66,6 +66,10 @@ pub const DEMOS_PER_ENVIRONMENT: usize = 3;
 /// (elbow up, the tool roughly down over the table).
 pub const HOME: [f64; 7] = [0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0];
 
+/// A home posture of the Franka Panda from which its start configuration is
+/// solved (the panda offers the task's table too, for `plan --robot panda`).
+pub const PANDA_HOME: [f64; 7] = [0.0, 0.2, 0.0, -2.0, 0.0, 2.2, 0.785];
+
 /// Names of the environment vector's entries.
 pub const ENV_NAMES: [&str; 4] = ["xp", "yp", "xg", "yg"];
 
@@ -319,6 +323,15 @@ impl ArmRobot {
         Self::new(&Chain::iiwa14(), &HOME)
     }
 
+    /// A built-in robot with the task's tool: the iiwa 14 from [`HOME`] or
+    /// the panda (tip `panda_link8`) from [`PANDA_HOME`].
+    pub fn builtin(robot: crate::robot::BuiltinRobot) -> Result<Self> {
+        match robot {
+            crate::robot::BuiltinRobot::Iiwa14 => Self::iiwa14(),
+            crate::robot::BuiltinRobot::Panda => Self::new(&Chain::panda(), &PANDA_HOME),
+        }
+    }
+
     /// Any 7-DoF-or-other chain with the task's tool, the start
     /// configuration solved from `home` (length `dof`). Errors if the start
     /// is not reachable with the tool down.
@@ -449,6 +462,16 @@ impl ArmTask {
         Ok(ArmTask {
             settings,
             robot: ArmRobot::iiwa14()?,
+            always_check_kinematics: false,
+        })
+    }
+
+    /// The task with `settings` on another robot ([`ArmRobot::builtin`]).
+    pub fn with_robot(settings: ArmSettings, robot: ArmRobot) -> Result<Self> {
+        settings.validate()?;
+        Ok(ArmTask {
+            settings,
+            robot,
             always_check_kinematics: false,
         })
     }

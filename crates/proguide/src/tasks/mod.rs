@@ -1,10 +1,12 @@
 //! Task geometry and task-specific synthetic demonstration sets (docs/tasks.md).
 //!
+//! - [`arm`]: the 7-DoF arm reaching around a cylinder (paper §5.3; docs/arm.md).
 //! - [`fig4`]: the unit-square "trajectory through a window" task (docs/tasks.md).
 //! - [`particle`]: the point particle and the moving wall with a hole (docs/tasks.md).
 //! - [`beam`]: the beam through a window in a wall (paper §5.1).
 //! - [`declared`]: a user's task declared in a TOML file.
 
+pub mod arm;
 pub mod beam;
 pub mod declared;
 pub mod fig4;

@@ -159,7 +159,7 @@ pub struct SwitchingSummary {
     pub success_rate: f64,
     /// Trials where the target moved (the rest moved the cylinder).
     pub target_moves: usize,
-    /// Mean final tool-tip distance to the new target (m).
+    /// Mean final tool-tip distance to the new target over the executed trials (m).
     pub end_error_mean: f64,
     /// Smallest tool-tip distance to the (current) cylinder's axis over all trials (m).
     pub axis_distance_min: f64,
@@ -596,7 +596,14 @@ fn run_from(
         trials: switches.len(),
         success_rate: switches.iter().filter(|s| s.success).count() as f64 / n_sw,
         target_moves: switches.iter().filter(|s| s.target_moved).count(),
-        end_error_mean: switches.iter().map(|s| s.end_error).sum::<f64>() / n_sw,
+        end_error_mean: {
+            let e: Vec<f64> = switches
+                .iter()
+                .map(|s| s.end_error)
+                .filter(|v| v.is_finite())
+                .collect();
+            e.iter().sum::<f64>() / e.len().max(1) as f64
+        },
         axis_distance_min: switches
             .iter()
             .map(|s| s.axis_distance)

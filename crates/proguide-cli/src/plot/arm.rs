@@ -30,7 +30,7 @@ pub fn table_panel(env: &ArmEnv, title: &str) -> Panel {
         x_range: Some((0.30, 0.80)),
         y_range: Some((-0.45, 0.45)),
         equal_aspect: true,
-        legend: Some(LegendPos::LowerRight),
+        legend: Some(LegendPos::UpperLeft),
         ..Panel::default()
     };
     let [[x0, x1], [y0, y1]] = TABLE;
@@ -365,10 +365,10 @@ pub fn switching(path: &Path, out: &ArmOutput) -> Result<()> {
             panels.push(switch_panel(
                 s,
                 &format!(
-                    "trial {i}: {} moves at phase {:.2}: {}",
+                    "#{i}: {} moves at {:.2}: {}",
                     if moved_target { "target" } else { "cylinder" },
                     s.phase,
-                    if s.success { "success" } else { "failure" },
+                    if s.success { "ok" } else { "fails" },
                 ),
             ));
         }

@@ -175,6 +175,33 @@ pub struct Perception {
     pub noise_tau: f64,
 }
 
+impl Perception {
+    /// Draw the perception error of one landmark with scale `s` (module
+    /// docs, item 1): six normal draws, depth, two lateral offsets, three
+    /// rotation components.
+    pub fn landmark_error(&self, s: f64, rng: &mut Rng) -> LandmarkError {
+        let view = Vector3::from(self.view_dir).normalize();
+        let helper = if view.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let u1 = view.cross(&helper).normalize();
+        let u2 = view.cross(&u1);
+        let mut z = [0.0; 6];
+        fill_normal(rng, &mut z);
+        let depth = s * self.depth_sd * z[0];
+        let shift =
+            view * depth + u1 * (s * self.lateral_sd * z[1]) + u2 * (s * self.lateral_sd * z[2]);
+        let k = s * self.orientation_sd;
+        LandmarkError {
+            shift: shift.into(),
+            depth,
+            rotation: [k * z[3], k * z[4], k * z[5]],
+        }
+    }
+}
+
 impl Default for Perception {
     fn default() -> Self {
         Perception {
@@ -583,6 +610,86 @@ impl Intent {
             .fold(0.0, f64::max)
     }
 
+    /// Change the plan at time `t` (an obstacle or the target moved and
+    /// the operator has noticed): the submovements that have not started by
+    /// `t` are dropped; those under way run to their end (the operator does
+    /// not abort a movement, it superposes a new one on it: Flash and Henis
+    /// 1991, "Arm trajectory modifications during reaching towards visual
+    /// targets"); new submovements go from where the started ones lead
+    /// through `waypoints`, the first starting at `t` and each next one
+    /// overlapping its predecessor as in the original plan (one overlap
+    /// drawn from `rng` per transition), with the trial's pace. Errors: no
+    /// waypoints, a non-finite pose or time.
+    pub fn replan(
+        &mut self,
+        t: f64,
+        waypoints: &[Pose],
+        timing: &Timing,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        if waypoints.is_empty() {
+            return Err(Error::invalid("replan.waypoints", "no waypoints"));
+        }
+        if !t.is_finite()
+            || waypoints
+                .iter()
+                .any(|w| !w.position.iter().all(|v| v.is_finite()))
+        {
+            return Err(Error::invalid(
+                "replan",
+                "the time and the waypoints must be finite",
+            ));
+        }
+        let started = self.submovements.iter().take_while(|s| s.t0 <= t).count();
+        self.submovements.truncate(started);
+        self.waypoints.truncate(started);
+        let mut prev_p = self.start.position;
+        let mut prev_r = Vector3::zeros();
+        for s in &self.submovements {
+            prev_p += s.dp;
+            prev_r += s.dr;
+        }
+        let mut t0 = t;
+        for (k, w) in waypoints.iter().enumerate() {
+            let r = pose::rotvec_near(&(self.start.orientation.inverse() * w.orientation), &prev_r);
+            let dp = w.position - prev_p;
+            let dr = r - prev_r;
+            let duration = self.pace
+                * timing
+                    .min_duration
+                    .max(dp.norm() / timing.speed)
+                    .max(dr.norm() / timing.turn_rate);
+            if k > 0 {
+                let prev: &Submovement = self.submovements.last().expect("a previous submovement");
+                let o = if timing.overlap_max > timing.overlap_min {
+                    rng.random_range(timing.overlap_min..timing.overlap_max)
+                } else {
+                    timing.overlap_min
+                };
+                t0 = prev.t0 + prev.duration * (1.0 - o);
+            }
+            self.submovements.push(Submovement {
+                t0,
+                duration: duration.max(1e-3),
+                dp,
+                dr,
+            });
+            self.waypoints.push(*w);
+            prev_p = w.position;
+            prev_r = r;
+        }
+        Ok(())
+    }
+
+    /// Where the started submovements lead by time `t` (the end of the
+    /// motion the operator has committed to).
+    pub fn committed_end(&self, t: f64) -> Vector3<f64> {
+        self.submovements
+            .iter()
+            .filter(|s| s.t0 <= t)
+            .fold(self.start.position, |p, s| p + s.dp)
+    }
+
     /// The intended pose at time `t`.
     pub fn pose_at(&self, t: f64) -> Pose {
         let pp = self.at(t);
@@ -770,31 +877,10 @@ impl OperatorModel {
         for (i, &s) in plan.landmark_scales.iter().enumerate() {
             non_negative(&format!("plan.landmark_scales[{i}]"), s)?;
         }
-        let p = &self.perception;
-        let view = Vector3::from(p.view_dir).normalize();
-        let helper = if view.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let u1 = view.cross(&helper).normalize();
-        let u2 = view.cross(&u1);
-        let mut z = [0.0; 6];
         let landmarks: Vec<LandmarkError> = plan
             .landmark_scales
             .iter()
-            .map(|&s| {
-                fill_normal(rng, &mut z);
-                let depth = s * p.depth_sd * z[0];
-                let shift =
-                    view * depth + u1 * (s * p.lateral_sd * z[1]) + u2 * (s * p.lateral_sd * z[2]);
-                let k = s * p.orientation_sd;
-                LandmarkError {
-                    shift: shift.into(),
-                    depth,
-                    rotation: [k * z[3], k * z[4], k * z[5]],
-                }
-            })
+            .map(|&s| self.perception.landmark_error(s, rng))
             .collect();
         let mut z2 = [0.0; 2];
         fill_normal(rng, &mut z2);
@@ -865,56 +951,12 @@ impl OperatorModel {
         cfg: &TrialConfig,
         rng: &mut Rng,
     ) -> Result<Trial> {
-        for (n, x) in [
-            ("device.mass", device.mass),
-            ("device.inertia", device.inertia),
-            ("dt", cfg.dt),
-            ("time_limit", cfg.time_limit),
-        ] {
-            positive(n, x)?;
-        }
-        non_negative("device.damping", device.damping)?;
-        non_negative("device.rot_damping", device.rot_damping)?;
+        positive("time_limit", cfg.time_limit)?;
         if cfg.record_every == 0 {
             return Err(Error::invalid("record_every", "must be at least 1"));
         }
-        let intent = self.intent(plan, rng)?;
-        let arm = &self.arm;
-        let mn = &self.motor;
-        let pc = &self.perception;
+        let mut session = self.session(plan, device, cfg.dt, rng)?;
         let dt = cfg.dt;
-        // Tremor phases, then the initial states of the noise processes.
-        let mut phases = [0.0; 6];
-        for ph in &mut phases {
-            *ph = rng.random_range(0.0..2.0 * PI);
-        }
-        let mut noise = [0.0f64; 18];
-        fill_normal(rng, &mut noise);
-        let a_perc = (-dt / pc.noise_tau).exp();
-        let b_perc = (1.0 - a_perc * a_perc).sqrt();
-        let tau_m = 1.0 / (2.0 * PI * mn.bandwidth);
-        let a_mot = (-dt / tau_m).exp();
-        let b_mot = (1.0 - a_mot * a_mot).sqrt();
-        let delay_steps = (intent.delay / dt).round() as usize;
-        // Ring buffer of seen states (position, orientation) and of the
-        // yield offsets of the intended path at the same step.
-        let hist_len = delay_steps + 1;
-        let zero = Vector3::zeros();
-        let mut hist: Vec<Seen> =
-            vec![(plan.start.position, plan.start.orientation, zero, zero); hist_len];
-        let mut head = 0usize;
-
-        let mut x = plan.start.position;
-        let mut q = plan.start.orientation;
-        let mut v = Vector3::<f64>::zeros();
-        let mut w = Vector3::<f64>::zeros();
-        let mut c = Vector3::<f64>::zeros();
-        let mut cr = Vector3::<f64>::zeros();
-        // Yield offsets of the intended position and orientation, and the
-        // wrench felt at the previous step.
-        let mut yp = Vector3::<f64>::zeros();
-        let mut yr = Vector3::<f64>::zeros();
-        let mut felt = Wrench::default();
         if let Some(a) = assist.as_deref_mut() {
             a.reset();
         }
@@ -926,105 +968,14 @@ impl OperatorModel {
         let mut contact_time = 0.0;
         let mut completion_time = None;
         let mut duration = cfg.time_limit;
-        let (mut effort, mut torque_effort, mut assist_effort, mut max_assist) =
-            (0.0, 0.0, 0.0, 0.0f64);
         if scene.collides(&plan.start) {
             collided = true;
             first_collision = Some(0.0);
         }
         let mut prev = plan.start;
-        let mut z = [0.0f64; 18];
         for k in 0..steps {
-            let t = k as f64 * dt;
-            // Seen state now (true state plus perception noise) into the history.
-            let seen_p = x + Vector3::new(noise[0], noise[1], noise[2]) * pc.noise_sd;
-            let seen_q =
-                pose::exp(&(Vector3::new(noise[3], noise[4], noise[5]) * pc.noise_orientation_sd))
-                    * q;
-            // Yielding to the felt assist moves the intended path.
-            yp += (felt.force * (arm.yield_rate / arm.stiffness.max(1e-12)) - yp / arm.yield_leak)
-                * dt;
-            yr += (felt.torque * (arm.yield_rate / arm.rot_stiffness.max(1e-12))
-                - yr / arm.yield_leak)
-                * dt;
-            hist[head] = (seen_p, seen_q, yp, yr);
-            head = (head + 1) % hist_len;
-            // The oldest entry is the state seen `delay_steps` steps ago.
-            let (old_p, old_q, old_yp, old_yr) = hist[head];
-            let t_old = (t - delay_steps as f64 * dt).max(0.0);
-            let plan_old = intent.at(t_old);
-            let plan_now = intent.at(t);
-            // Visual correction (leaky integral of the delayed seen error
-            // from the intended path).
-            let e = plan_old.p + old_yp - old_p;
-            let er = pose::log(&(pose::exp(&old_yr) * plan_old.q * old_q.inverse()));
-            c += (e * arm.correction_gain - c / arm.correction_leak) * dt;
-            cr += (er * arm.correction_gain - cr / arm.correction_leak) * dt;
-            let x_eq = plan_now.p + yp + c;
-            let q_eq = pose::exp(&(cr + yr)) * plan_now.q;
-            // Arm impedance plus feed-forward.
-            let mut f = (x_eq - x) * arm.stiffness
-                + (plan_now.v - v) * arm.damping
-                + (plan_now.a * device.mass + plan_now.v * device.damping) * arm.feedforward;
-            let mut tau = pose::log(&(q_eq * q.inverse())) * arm.rot_stiffness
-                + (plan_now.w - w) * arm.rot_damping
-                + (plan_now.alpha * device.inertia + plan_now.w * device.rot_damping)
-                    * arm.feedforward;
-            // Motor noise and tremor.
-            let fm = f.norm();
-            let tm = tau.norm();
-            for i in 0..3 {
-                let tr = (2.0 * PI * mn.tremor_hz * t + phases[i]).sin();
-                let trr = (2.0 * PI * mn.tremor_hz * t + phases[3 + i]).sin();
-                f[i] += mn.signal_dependent * fm * noise[6 + i]
-                    + mn.floor * noise[9 + i]
-                    + mn.tremor * tr;
-                tau[i] += mn.signal_dependent * tm * noise[12 + i]
-                    + mn.rot_floor * noise[15 + i]
-                    + mn.rot_tremor * trr;
-            }
-            // The assist reads the current device state.
-            let state = DeviceState {
-                time: t,
-                pose: Pose {
-                    position: x,
-                    orientation: q,
-                },
-                velocity: v,
-                angular_velocity: w,
-            };
-            let wr = match assist.as_deref_mut() {
-                Some(a) => a.wrench(&state)?,
-                None => Wrench::default(),
-            };
-            felt = wr;
-            // Device dynamics (semi-implicit Euler).
-            v += (f + wr.force - v * device.damping) * (dt / device.mass);
-            x += v * dt;
-            w += (tau + wr.torque - w * device.rot_damping) * (dt / device.inertia);
-            q = pose::exp(&(w * dt)) * q;
-            effort += f.norm() * dt;
-            torque_effort += tau.norm() * dt;
-            let fa = wr.force.norm();
-            assist_effort += fa * dt;
-            max_assist = max_assist.max(fa);
-            // Noise processes.
-            fill_normal(rng, &mut z);
-            for i in 0..6 {
-                noise[i] = a_perc * noise[i] + b_perc * z[i];
-            }
-            for i in 6..18 {
-                noise[i] = a_mot * noise[i] + b_mot * z[i];
-            }
-            if !(x.iter().all(|u| u.is_finite()) && w.iter().all(|u| u.is_finite())) {
-                return Err(Error::Numerical(format!(
-                    "the simulated device state became non-finite at t = {t} s"
-                )));
-            }
-            let now = Pose {
-                position: x,
-                orientation: q,
-            };
+            session.step(None, assist.as_deref_mut(), rng)?;
+            let now = session.pose();
             let t_new = (k + 1) as f64 * dt;
             if scene.collides_between(&prev, &now) {
                 if !collided {
@@ -1034,7 +985,7 @@ impl OperatorModel {
                 contact_time += dt;
             }
             prev = now;
-            let done = completion_time.is_none() && cfg.goal.reached(&now, v.norm());
+            let done = completion_time.is_none() && cfg.goal.reached(&now, session.v.norm());
             if done {
                 completion_time = Some(t_new);
             }
@@ -1048,6 +999,7 @@ impl OperatorModel {
                 break;
             }
         }
+        let e = session.efforts();
         Ok(Trial {
             times,
             poses,
@@ -1057,12 +1009,299 @@ impl OperatorModel {
             completed: completion_time.is_some(),
             completion_time,
             duration,
-            effort,
-            torque_effort,
-            assist_effort,
-            max_assist_force: max_assist,
+            effort: e.effort,
+            torque_effort: e.torque_effort,
+            assist_effort: e.assist_effort,
+            max_assist_force: e.max_assist_force,
+            intent: session.intent,
+        })
+    }
+
+    /// Start a trial that the caller steps ([`Session::step`]): for tasks
+    /// that co-simulate something with the operator (a teleoperated robot,
+    /// a scene that changes and a plan that follows it,
+    /// [`Session::replan`]). Draws, in this order, the plan's intent
+    /// ([`OperatorModel::intent`]), the tremor phases and the initial noise
+    /// states; each step then draws 18 normal numbers.
+    /// [`OperatorModel::simulate`] is this loop with a scene test and a goal.
+    pub fn session(
+        &self,
+        plan: &Plan,
+        device: &Device,
+        dt: f64,
+        rng: &mut Rng,
+    ) -> Result<Session> {
+        for (n, x) in [
+            ("device.mass", device.mass),
+            ("device.inertia", device.inertia),
+            ("dt", dt),
+        ] {
+            positive(n, x)?;
+        }
+        non_negative("device.damping", device.damping)?;
+        non_negative("device.rot_damping", device.rot_damping)?;
+        let intent = self.intent(plan, rng)?;
+        let pc = &self.perception;
+        let mn = &self.motor;
+        let mut phases = [0.0; 6];
+        for ph in &mut phases {
+            *ph = rng.random_range(0.0..2.0 * PI);
+        }
+        let mut noise = [0.0f64; 18];
+        fill_normal(rng, &mut noise);
+        let a_perc = (-dt / pc.noise_tau).exp();
+        let b_perc = (1.0 - a_perc * a_perc).sqrt();
+        let tau_m = 1.0 / (2.0 * PI * mn.bandwidth);
+        let a_mot = (-dt / tau_m).exp();
+        let b_mot = (1.0 - a_mot * a_mot).sqrt();
+        let delay_steps = (intent.delay / dt).round() as usize;
+        let zero = Vector3::zeros();
+        Ok(Session {
+            model: *self,
+            device: *device,
+            dt,
+            phases,
+            noise,
+            a_perc,
+            b_perc,
+            a_mot,
+            b_mot,
+            delay_steps,
+            hist: vec![(plan.start.position, plan.start.orientation, zero, zero); delay_steps + 1],
+            head: 0,
+            k: 0,
+            x: plan.start.position,
+            q: plan.start.orientation,
+            v: zero,
+            w: zero,
+            c: zero,
+            cr: zero,
+            yp: zero,
+            yr: zero,
+            felt: Wrench::default(),
+            last_force: zero,
+            efforts: Efforts::default(),
             intent,
         })
+    }
+}
+
+/// Running totals of a [`Session`]: the operator's effort and the assist's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Efforts {
+    /// `integral |F_op| dt`, N s.
+    pub effort: f64,
+    /// `integral |tau_op| dt`, N m s.
+    pub torque_effort: f64,
+    /// `integral |F_assist| dt`, N s.
+    pub assist_effort: f64,
+    /// Largest assist force, N.
+    pub max_assist_force: f64,
+}
+
+/// One trial of the simulated operator, stepped by the caller (see
+/// [`OperatorModel::session`]): the operator, its plan and the device, at
+/// step `k` (time `k dt`).
+#[derive(Debug, Clone)]
+pub struct Session {
+    model: OperatorModel,
+    device: Device,
+    dt: f64,
+    phases: [f64; 6],
+    noise: [f64; 18],
+    a_perc: f64,
+    b_perc: f64,
+    a_mot: f64,
+    b_mot: f64,
+    delay_steps: usize,
+    /// Ring buffer of seen states and yield offsets (module docs, item 3).
+    hist: Vec<Seen>,
+    head: usize,
+    k: usize,
+    x: Vector3<f64>,
+    q: Quat,
+    v: Vector3<f64>,
+    w: Vector3<f64>,
+    c: Vector3<f64>,
+    cr: Vector3<f64>,
+    yp: Vector3<f64>,
+    yr: Vector3<f64>,
+    felt: Wrench,
+    last_force: Vector3<f64>,
+    efforts: Efforts,
+    intent: Intent,
+}
+
+impl Session {
+    /// Time of the current state, s.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.dt
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.k
+    }
+
+    /// The device's pose.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            position: self.x,
+            orientation: self.q,
+        }
+    }
+
+    /// The device's state (what an [`Assist`] reads).
+    pub fn state(&self) -> DeviceState {
+        DeviceState {
+            time: self.time(),
+            pose: self.pose(),
+            velocity: self.v,
+            angular_velocity: self.w,
+        }
+    }
+
+    /// The operator's plan so far (with any replanned submovements).
+    pub fn intent(&self) -> &Intent {
+        &self.intent
+    }
+
+    /// The operator's force at the last step (after motor noise), N.
+    pub fn operator_force(&self) -> Vector3<f64> {
+        self.last_force
+    }
+
+    /// The wrench the assist applied at the last step.
+    pub fn assist_wrench(&self) -> Wrench {
+        self.felt
+    }
+
+    /// Efforts so far.
+    pub fn efforts(&self) -> Efforts {
+        self.efforts
+    }
+
+    /// The operator changes its plan now (module docs of [`Intent::replan`]):
+    /// from where its started submovements lead, through `waypoints`.
+    /// Draws one overlap per transition between the new submovements from `rng`.
+    pub fn replan(&mut self, waypoints: &[Pose], rng: &mut Rng) -> Result<()> {
+        let t = self.time();
+        self.intent.replan(t, waypoints, &self.model.timing, rng)
+    }
+
+    /// Advance by one step `dt` (module docs, items 3 to 6). `seen` is the
+    /// true pose of what the operator watches (its perception noise is added
+    /// here); `None` = the device itself (the moved object follows it
+    /// exactly). A teleoperated robot passes the pose of its tool, mapped
+    /// into the device's coordinates. The assist reads the device's state
+    /// before the step.
+    pub fn step<'a>(
+        &mut self,
+        seen: Option<Pose>,
+        assist: Option<&mut (dyn Assist + 'a)>,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        let arm = &self.model.arm;
+        let mn = &self.model.motor;
+        let pc = &self.model.perception;
+        let device = &self.device;
+        let dt = self.dt;
+        let t = self.time();
+        let noise = &mut self.noise;
+        let (sp, sq) = match seen {
+            Some(p) => (p.position, p.orientation),
+            None => (self.x, self.q),
+        };
+        // Seen state now (true state plus perception noise) into the history.
+        let seen_p = sp + Vector3::new(noise[0], noise[1], noise[2]) * pc.noise_sd;
+        let seen_q =
+            pose::exp(&(Vector3::new(noise[3], noise[4], noise[5]) * pc.noise_orientation_sd)) * sq;
+        // Yielding to the felt assist moves the intended path.
+        self.yp += (self.felt.force * (arm.yield_rate / arm.stiffness.max(1e-12))
+            - self.yp / arm.yield_leak)
+            * dt;
+        self.yr += (self.felt.torque * (arm.yield_rate / arm.rot_stiffness.max(1e-12))
+            - self.yr / arm.yield_leak)
+            * dt;
+        let hist_len = self.hist.len();
+        self.hist[self.head] = (seen_p, seen_q, self.yp, self.yr);
+        self.head = (self.head + 1) % hist_len;
+        // The oldest entry is the state seen `delay_steps` steps ago.
+        let (old_p, old_q, old_yp, old_yr) = self.hist[self.head];
+        let t_old = (t - self.delay_steps as f64 * dt).max(0.0);
+        let plan_old = self.intent.at(t_old);
+        let plan_now = self.intent.at(t);
+        // Visual correction (leaky integral of the delayed seen error
+        // from the intended path).
+        let e = plan_old.p + old_yp - old_p;
+        let er = pose::log(&(pose::exp(&old_yr) * plan_old.q * old_q.inverse()));
+        self.c += (e * arm.correction_gain - self.c / arm.correction_leak) * dt;
+        self.cr += (er * arm.correction_gain - self.cr / arm.correction_leak) * dt;
+        let x_eq = plan_now.p + self.yp + self.c;
+        let q_eq = pose::exp(&(self.cr + self.yr)) * plan_now.q;
+        let (x, q, v, w) = (self.x, self.q, self.v, self.w);
+        // Arm impedance plus feed-forward.
+        let mut f = (x_eq - x) * arm.stiffness
+            + (plan_now.v - v) * arm.damping
+            + (plan_now.a * device.mass + plan_now.v * device.damping) * arm.feedforward;
+        let mut tau = pose::log(&(q_eq * q.inverse())) * arm.rot_stiffness
+            + (plan_now.w - w) * arm.rot_damping
+            + (plan_now.alpha * device.inertia + plan_now.w * device.rot_damping)
+                * arm.feedforward;
+        // Motor noise and tremor.
+        let fm = f.norm();
+        let tm = tau.norm();
+        for i in 0..3 {
+            let tr = (2.0 * PI * mn.tremor_hz * t + self.phases[i]).sin();
+            let trr = (2.0 * PI * mn.tremor_hz * t + self.phases[3 + i]).sin();
+            f[i] += mn.signal_dependent * fm * noise[6 + i] + mn.floor * noise[9 + i] + mn.tremor * tr;
+            tau[i] += mn.signal_dependent * tm * noise[12 + i]
+                + mn.rot_floor * noise[15 + i]
+                + mn.rot_tremor * trr;
+        }
+        // The assist reads the current device state.
+        let state = DeviceState {
+            time: t,
+            pose: Pose {
+                position: x,
+                orientation: q,
+            },
+            velocity: v,
+            angular_velocity: w,
+        };
+        let wr = match assist {
+            Some(a) => a.wrench(&state)?,
+            None => Wrench::default(),
+        };
+        self.felt = wr;
+        self.last_force = f;
+        // Device dynamics (semi-implicit Euler).
+        self.v += (f + wr.force - v * device.damping) * (dt / device.mass);
+        self.x += self.v * dt;
+        self.w += (tau + wr.torque - w * device.rot_damping) * (dt / device.inertia);
+        self.q = pose::exp(&(self.w * dt)) * q;
+        let ef = &mut self.efforts;
+        ef.effort += f.norm() * dt;
+        ef.torque_effort += tau.norm() * dt;
+        let fa = wr.force.norm();
+        ef.assist_effort += fa * dt;
+        ef.max_assist_force = ef.max_assist_force.max(fa);
+        // Noise processes.
+        let mut z = [0.0f64; 18];
+        fill_normal(rng, &mut z);
+        for i in 0..6 {
+            noise[i] = self.a_perc * noise[i] + self.b_perc * z[i];
+        }
+        for i in 6..18 {
+            noise[i] = self.a_mot * noise[i] + self.b_mot * z[i];
+        }
+        if !(self.x.iter().all(|u| u.is_finite()) && self.w.iter().all(|u| u.is_finite())) {
+            return Err(Error::Numerical(format!(
+                "the simulated device state became non-finite at t = {t} s"
+            )));
+        }
+        self.k += 1;
+        Ok(())
     }
 }
 

@@ -11,6 +11,7 @@ pub mod declared;
 pub mod fig3;
 pub mod fig4;
 pub mod particle;
+pub mod teleop;
 
 /// Where the initial dataset came from (reported in `summary.json`,
 /// `report.md` and the plot titles).

@@ -667,8 +667,17 @@ impl Executor {
     /// One control tick: compute the torque at the current state, record, and
     /// advance the plant by one period.
     pub fn step(&mut self) -> Result<()> {
-        let n = self.model.dof();
         let r = self.reference();
+        self.step_toward(&r)
+    }
+
+    /// One control tick towards a reference given by the caller instead of
+    /// the plan (a streamed reference, e.g. the inverse kinematics of a
+    /// teleoperation device's pose at every tick): the same computed-torque
+    /// law, record and plant step as [`Executor::step`]; the plan's clock
+    /// advances as usual but the plan is not read.
+    pub fn step_toward(&mut self, r: &JointState) -> Result<()> {
+        let n = self.model.dof();
         let q = &self.q.as_slice()[..n];
         let qd = &self.qd.as_slice()[..n];
         let m = self.model.mass_matrix(q);

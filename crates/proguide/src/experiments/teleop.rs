@@ -1,0 +1,1231 @@
+//! The teleoperated arm in a changing scene (paper §5.4, Fig. 11): a
+//! simulated operator drives the tool tip of a simulated 7-DoF arm through a
+//! haptic device around a cylinder to a target, while a scripted second
+//! person moves the cylinder or the target; with the guide, the device
+//! feels a virtual guide re-inferred from the arm task's GP mapping on every
+//! change.
+//!
+//! # One trial
+//! 1. **Scene** (the arm task's numbers): the table region
+//!    `x in [0.40, 0.70]`, `y in [-0.35, 0.35]` m, the tool tip starting at
+//!    `s = (0.45, -0.30)` at the fixed height 0.25 m, a cylinder (radius
+//!    0.04 m, height 0.30 m) at `p`, the target at `g`; the environment of the
+//!    mapping is `e = (x_p, y_p, x_g, y_g)`. The first scene of a trial puts
+//!    the target anywhere on the table at least [`ScriptSettings::min_reach`]
+//!    from the start and the cylinder *in the way*: on the straight line
+//!    from the start to the target (a uniform fraction in
+//!    [`ScriptSettings::in_way`]) with a normal lateral offset (standard
+//!    deviation [`ScriptSettings::lateral_sd`]), kept on the table and at
+//!    least 0.1 m from the start and the target (the arm task's exclusions).
+//! 2. **The second person** ([`Script`]) makes one to three changes
+//!    (uniform), at times drawn uniformly in [`ScriptSettings::window`]
+//!    (sorted, at least [`ScriptSettings::min_gap`] apart). Each change moves
+//!    the cylinder (probability [`ScriptSettings::cylinder_prob`]) back into
+//!    the way of the current target, drawn as in the first scene, or the
+//!    target to a new uniform place on the table. The object is moved at
+//!    once. A person does not drop a cylinder onto a robot: each change has
+//!    a list of candidate positions, drawn in advance, and takes the first
+//!    that keeps the cylinder [`ScriptSettings::place_clearance`] from the
+//!    tool tip and clear of every link capsule by that much (a target at
+//!    least 0.1 m from the cylinder); with none, the change is skipped. Only
+//!    this choice depends on the trial's state.
+//! 3. **The operator** ([`crate::teleop`]'s seeded model: perception
+//!    errors, reaction delay, minimum-jerk submovements, arm impedance,
+//!    motor noise, a mass-damper device) plans from what it *perceives*:
+//!    each object's position is misjudged (a landmark error, scale
+//!    [`TeleopSettings::cylinder_scale`] for the cylinder and
+//!    [`TeleopSettings::target_scale`] for the flat target; depth is judged
+//!    worst, along the line of sight of an operator looking at the table
+//!    from the front, `view_dir`). Its plan goes straight to the target, or,
+//!    when that line passes the cylinder closer than
+//!    [`TeleopSettings::intended_clearance`] (from the axis), through one via
+//!    point that far from the cylinder's axis, square to the line, on the
+//!    shorter side ([`operator_waypoints`]). After a change it takes a
+//!    **notice delay** ([`TeleopSettings::notice_delay`], standard deviation
+//!    [`TeleopSettings::notice_delay_sd`], at least 0.15 s) to see it, misjudges
+//!    the moved object anew, and replans from the seen tool position
+//!    ([`crate::teleop::Intent::replan`]: the movement under way is not
+//!    aborted, a new one is superposed on it). Its visual feedback watches
+//!    the robot's tool tip, not the device.
+//! 4. **Device to robot**: the device position is the commanded tool-tip
+//!    position `(x, y)` (1:1, clamped to [`TeleopSettings::workspace`]); the
+//!    height is fixed at 0.25 m and the tool points down. At every tick
+//!    (1 kHz) the inverse kinematics ([`IkSolver`], tool down, warm-started
+//!    from the previous tick) gives the joint reference, its finite
+//!    difference the reference velocity, and the arm's computed-torque
+//!    controller ([`Executor::step_toward`]) drives the simulated plant (link
+//!    masses +10 %, viscous friction 0.5 N m s/rad: the model mismatch of the
+//!    arm experiments).
+//! 5. **The guide** (guided condition): at the start and after every change
+//!    the environment goes to the mapping ([`GuideSource`]), the inferred
+//!    ProMP becomes a new [`Guide`] (2-D, the default force law), and it
+//!    replaces the old one [`TeleopSettings::reinfer_latency`] after the
+//!    change (the modelled time of tracking the object and re-inferring; the
+//!    measured latency is reported beside it, never used in the simulation,
+//!    so results do not depend on the machine). After a swap the guide's
+//!    phase is searched on the whole new mean. The guided operator sees the
+//!    guide's tube (as in Fig. 11) and takes its side of the cylinder when it
+//!    plans; its via point is still its own misjudged one.
+//! 6. **Outcomes**: a *collision* is any tick at which the tool (capsule
+//!    radius 0.02 m from the link-7 origin to the tip) or a link capsule
+//!    (radius 0.07 m between consecutive joint origins) intersects the
+//!    cylinder where it stands then ([`arm_cylinder_distance`]; the tool moves
+//!    less than 1 mm per tick, far below the radii, so checking each tick
+//!    misses nothing). Contacts are counted, not simulated: the trial goes
+//!    on. *Completed*: the tool tip within [`TeleopSettings::goal_tolerance`]
+//!    of the current target, slower than [`TeleopSettings::goal_speed`],
+//!    before [`TeleopSettings::time_limit`]; *success*: completed without a
+//!    collision. *Time*: the completion time.
+//!
+//! # Determinism
+//! Trial `i` reads four seeded streams (`teleop-script`, `teleop-perception`,
+//! `teleop-replan`, `teleop-operator`, index `i`), the same in both
+//! conditions (a paired comparison: the same scenes, changes, misperceptions,
+//! timing and motor noise). Trials run in parallel; the results do not depend
+//! on the number of threads.
+
+use crate::error::{Error, Result};
+use crate::gaussian::{Covariance, Gaussian};
+use crate::geometry::{Capsule, Cylinder};
+use crate::guide::{Guide, GuideConfig, GuideInput, GuideOutput};
+use crate::mapping::MappingModel;
+use crate::pose::Pose;
+use crate::promp::{default_dof_names, ProMp};
+use crate::rng::Rng;
+use crate::robot::{
+    joint_vector, tool_offset, Chain, Executor, ExecutorConfig, IkConfig, IkSolver, IkTarget,
+    JointState, Plan as JointPlan, ARM_TOOL_LENGTH,
+};
+use crate::teleop::{
+    Assist, Device, DeviceState, LandmarkError, OperatorModel, Plan, Waypoint, Wrench,
+};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::RngExt;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
+
+/// The tool tip's fixed height above the table, m.
+pub const TOOL_HEIGHT: f64 = 0.25;
+/// The tool tip's start `s`.
+pub const START: [f64; 2] = [0.45, -0.30];
+/// The cylinder's radius, m.
+pub const CYLINDER_RADIUS: f64 = 0.04;
+/// The cylinder's height, m (it stands on the table, `z = 0`).
+pub const CYLINDER_HEIGHT: f64 = 0.30;
+/// Radius of the link capsules, m.
+pub const LINK_RADIUS: f64 = 0.07;
+/// Radius of the tool capsule, m.
+pub const TOOL_RADIUS: f64 = 0.02;
+/// The table region `x` range, m.
+pub const TABLE_X: [f64; 2] = [0.40, 0.70];
+/// The table region `y` range, m.
+pub const TABLE_Y: [f64; 2] = [-0.35, 0.35];
+/// Smallest distance between the cylinder and the start or the target (the
+/// arm task's exclusions), m.
+pub const MIN_SEPARATION: f64 = 0.10;
+
+/// Where the cylinder and the target are.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ArmScene {
+    /// Cylinder axis `p = (x_p, y_p)`.
+    pub cylinder: [f64; 2],
+    /// Target `g = (x_g, y_g)`.
+    pub target: [f64; 2],
+}
+
+impl ArmScene {
+    /// The mapping's environment vector `(x_p, y_p, x_g, y_g)`.
+    pub fn env(&self) -> [f64; 4] {
+        [
+            self.cylinder[0],
+            self.cylinder[1],
+            self.target[0],
+            self.target[1],
+        ]
+    }
+
+    /// The cylinder as a solid.
+    pub fn cylinder_solid(&self) -> Cylinder {
+        Cylinder {
+            axis: self.cylinder,
+            base: 0.0,
+            height: CYLINDER_HEIGHT,
+            radius: CYLINDER_RADIUS,
+        }
+    }
+}
+
+/// Where the guide's distribution comes from: the ProMP (2-D, tool-tip
+/// `(x, y)`) for an environment `(x_p, y_p, x_g, y_g)`. The arm task's GP
+/// mapping ([`MappingSource`]) in the experiment; any closure in tests.
+pub trait GuideSource: Sync {
+    /// Infer the distribution for `env`.
+    fn infer(&self, env: &[f64]) -> Result<ProMp>;
+}
+
+impl<F: Fn(&[f64]) -> Result<ProMp> + Sync> GuideSource for F {
+    fn infer(&self, env: &[f64]) -> Result<ProMp> {
+        self(env)
+    }
+}
+
+/// A mapping model as a [`GuideSource`]: the GP's posterior means and
+/// variances of the weights (exact, [`crate::mapping::Mapping::query`]) as a
+/// diagonal ProMP.
+#[derive(Debug, Clone, Copy)]
+pub struct MappingSource<'a> {
+    /// The trained model.
+    pub model: &'a MappingModel,
+}
+
+impl GuideSource for MappingSource<'_> {
+    fn infer(&self, env: &[f64]) -> Result<ProMp> {
+        let (mean, var) = self.model.mapping.query(env)?;
+        let s = &self.model.shape;
+        let names = if s.dof_names.len() == s.dofs {
+            s.dof_names.clone()
+        } else {
+            default_dof_names(s.dofs)
+        };
+        ProMp::new(
+            s.basis.clone(),
+            s.steps,
+            names,
+            Gaussian::new(mean, Covariance::Diag(var))?,
+        )
+    }
+}
+
+/// The second person's script (module docs, items 1 and 2).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(default)]
+pub struct ScriptSettings {
+    /// Fewest changes per trial.
+    pub min_changes: usize,
+    /// Most changes per trial.
+    pub max_changes: usize,
+    /// Times of the changes are uniform in this window, s.
+    pub window: [f64; 2],
+    /// Smallest time between two changes, s.
+    pub min_gap: f64,
+    /// Probability that a change moves the cylinder (else the target).
+    pub cylinder_prob: f64,
+    /// Smallest distance of the target from the start, m.
+    pub min_reach: f64,
+    /// Range of the fraction of the way from the start to the target at
+    /// which the cylinder is put.
+    pub in_way: [f64; 2],
+    /// Standard deviation of the cylinder's offset across that line, m.
+    pub lateral_sd: f64,
+    /// Candidate positions drawn per change.
+    pub candidates: usize,
+    /// The cylinder is put at least this far from the tool tip and from
+    /// every link capsule (beyond the contact distance), m.
+    pub place_clearance: f64,
+}
+
+impl Default for ScriptSettings {
+    fn default() -> Self {
+        ScriptSettings {
+            min_changes: 1,
+            max_changes: 3,
+            window: [0.5, 3.0],
+            min_gap: 0.5,
+            cylinder_prob: 0.5,
+            min_reach: 0.35,
+            in_way: [0.3, 0.75],
+            lateral_sd: 0.03,
+            candidates: 12,
+            place_clearance: 0.12,
+        }
+    }
+}
+
+/// What a change moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Moved {
+    /// The cylinder.
+    Cylinder,
+    /// The target.
+    Target,
+}
+
+/// One scripted change, drawn before the trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Change {
+    /// When the object is moved, s.
+    pub time: f64,
+    /// Which object.
+    pub moved: Moved,
+    /// Where it may go, in order of preference (module docs, item 2).
+    pub candidates: Vec<[f64; 2]>,
+}
+
+/// A trial's scene and changes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Script {
+    /// The scene at the start.
+    pub initial: ArmScene,
+    /// The changes, in time order.
+    pub changes: Vec<Change>,
+}
+
+fn on_table(p: [f64; 2]) -> bool {
+    (TABLE_X[0]..=TABLE_X[1]).contains(&p[0]) && (TABLE_Y[0]..=TABLE_Y[1]).contains(&p[1])
+}
+
+fn dist2(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+fn uniform_table(rng: &mut Rng) -> [f64; 2] {
+    [
+        rng.random_range(TABLE_X[0]..TABLE_X[1]),
+        rng.random_range(TABLE_Y[0]..TABLE_Y[1]),
+    ]
+}
+
+/// A cylinder position in the way from the start to `target` (module docs,
+/// item 1), or `None` after 200 rejected draws.
+fn cylinder_in_way(s: &ScriptSettings, target: [f64; 2], rng: &mut Rng) -> Option<[f64; 2]> {
+    let d = [target[0] - START[0], target[1] - START[1]];
+    let l = d[0].hypot(d[1]);
+    let n = [-d[1] / l, d[0] / l];
+    for _ in 0..200 {
+        let u = rng.random_range(s.in_way[0]..s.in_way[1]);
+        let mut z = [0.0];
+        crate::rng::fill_normal(rng, &mut z);
+        let off = s.lateral_sd * z[0];
+        let p = [
+            START[0] + u * d[0] + off * n[0],
+            START[1] + u * d[1] + off * n[1],
+        ];
+        if on_table(p) && dist2(p, START) >= MIN_SEPARATION && dist2(p, target) >= MIN_SEPARATION
+        {
+            return Some(p);
+        }
+    }
+    None
+}
+
+fn target_far_from_start(s: &ScriptSettings, rng: &mut Rng) -> [f64; 2] {
+    loop {
+        let g = uniform_table(rng);
+        if dist2(g, START) >= s.min_reach {
+            return g;
+        }
+    }
+}
+
+/// Draw trial `index`'s script from the stream `(seed, "teleop-script", index)`.
+pub fn script(s: &ScriptSettings, seed: u64, index: u64) -> Result<Script> {
+    if s.min_changes > s.max_changes
+        || !(s.window[0] >= 0.0 && s.window[1] > s.window[0])
+        || !(0.0..=1.0).contains(&s.cylinder_prob)
+        || s.candidates == 0
+        || !(0.0 < s.in_way[0] && s.in_way[0] < s.in_way[1] && s.in_way[1] < 1.0)
+    {
+        return Err(Error::invalid(
+            "script",
+            "need min_changes <= max_changes, 0 <= window[0] < window[1], cylinder_prob in [0, 1], \
+             candidates >= 1 and 0 < in_way[0] < in_way[1] < 1",
+        ));
+    }
+    let mut rng = crate::rng::stream(seed, "teleop-script", index);
+    let (target, cylinder) = loop {
+        let g = target_far_from_start(s, &mut rng);
+        if let Some(p) = cylinder_in_way(s, g, &mut rng) {
+            break (g, p);
+        }
+    };
+    let initial = ArmScene { cylinder, target };
+    let n = rng.random_range(s.min_changes..=s.max_changes);
+    let mut times: Vec<f64> = (0..n)
+        .map(|_| rng.random_range(s.window[0]..s.window[1]))
+        .collect();
+    times.sort_by(f64::total_cmp);
+    for k in 1..times.len() {
+        times[k] = times[k].max(times[k - 1] + s.min_gap);
+    }
+    // The targets as the script goes (cylinder candidates are in the way of
+    // the target of their time, target candidates anywhere far from the start).
+    let mut cur_target = target;
+    let mut changes = Vec::with_capacity(n);
+    for time in times {
+        let moved = if rng.random_range(0.0..1.0) < s.cylinder_prob {
+            Moved::Cylinder
+        } else {
+            Moved::Target
+        };
+        let mut candidates = Vec::with_capacity(s.candidates);
+        for _ in 0..s.candidates {
+            match moved {
+                Moved::Cylinder => {
+                    if let Some(p) = cylinder_in_way(s, cur_target, &mut rng) {
+                        candidates.push(p);
+                    }
+                }
+                Moved::Target => candidates.push(target_far_from_start(s, &mut rng)),
+            }
+        }
+        if moved == Moved::Target {
+            cur_target = candidates[0];
+        }
+        changes.push(Change {
+            time,
+            moved,
+            candidates,
+        });
+    }
+    Ok(Script { initial, changes })
+}
+
+/// Settings of the teleoperated-arm study (defaults: the documented model).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TeleopSettings {
+    /// Trials per condition.
+    pub trials: usize,
+    /// The scripted second person.
+    pub script: ScriptSettings,
+    /// The simulated operator.
+    pub operator: OperatorModel,
+    /// The device.
+    pub device: Device,
+    /// The virtual guide.
+    pub guide: GuideConfig,
+    /// Perception-error scale of the cylinder (1 = the operator model's full errors).
+    pub cylinder_scale: f64,
+    /// Perception-error scale of the target.
+    pub target_scale: f64,
+    /// How far from the cylinder's axis the operator means to pass, m.
+    pub intended_clearance: f64,
+    /// Mean time the operator takes to notice a change and act on it, s.
+    pub notice_delay: f64,
+    /// Its standard deviation between changes, s.
+    pub notice_delay_sd: f64,
+    /// Modelled time from a change to the new guide being felt, s.
+    pub reinfer_latency: f64,
+    /// Target tolerance of the tool tip, m.
+    pub goal_tolerance: f64,
+    /// Largest tool-tip speed at the target, m/s.
+    pub goal_speed: f64,
+    /// Control and simulation step, s.
+    pub dt: f64,
+    /// Time limit of a trial, s.
+    pub time_limit: f64,
+    /// Record every this many ticks.
+    pub record_every: usize,
+    /// The device's position is clamped to this box before it commands the
+    /// tool: `[x_min, x_max, y_min, y_max]`, m.
+    pub workspace: [f64; 4],
+    /// The arm's controller and simulated plant.
+    pub executor: ExecutorConfig,
+    /// The inverse kinematics at every tick.
+    pub ik: IkConfig,
+    /// The joint configuration the first IK solve starts from.
+    pub home: Vec<f64>,
+}
+
+impl Default for TeleopSettings {
+    fn default() -> Self {
+        let mut operator = OperatorModel::default();
+        // From the front of the table, looking down at it towards the robot.
+        operator.perception.view_dir = [-0.8, 0.0, -0.6];
+        TeleopSettings {
+            trials: 100,
+            script: ScriptSettings::default(),
+            operator,
+            device: Device::default(),
+            guide: GuideConfig::default(),
+            cylinder_scale: 1.0,
+            target_scale: 0.3,
+            intended_clearance: 0.10,
+            notice_delay: 0.4,
+            notice_delay_sd: 0.1,
+            reinfer_latency: 0.05,
+            goal_tolerance: 0.02,
+            goal_speed: 0.05,
+            dt: 0.001,
+            time_limit: 12.0,
+            record_every: 10,
+            workspace: [0.30, 0.80, -0.45, 0.45],
+            executor: ExecutorConfig::default(),
+            ik: IkConfig {
+                position_tolerance: 1e-7,
+                rotation_tolerance: 1e-6,
+                ..IkConfig::default()
+            },
+            home: vec![0.0, 0.6, 0.0, -1.4, 0.0, 1.1, 0.0],
+        }
+    }
+}
+
+/// The operator's waypoints (module docs, item 3) from `from` to `target`
+/// around the cylinder at `cyl` (all as perceived): the target alone when
+/// the straight line passes the cylinder's axis at least `clearance` away
+/// (or the cylinder is behind `from` or beyond the target), else a via
+/// point `clearance` from the axis, square to the line, on the side `side`
+/// (`+1` left of the line from `from` to the target, `-1` right; `None`:
+/// the shorter way round, the side the line already passes on).
+pub fn operator_waypoints(
+    from: [f64; 2],
+    cyl: [f64; 2],
+    target: [f64; 2],
+    clearance: f64,
+    side: Option<f64>,
+) -> Vec<[f64; 2]> {
+    let d = [target[0] - from[0], target[1] - from[1]];
+    let l = d[0].hypot(d[1]);
+    if l < 1e-9 {
+        return vec![target];
+    }
+    let u = [d[0] / l, d[1] / l];
+    let rel = [cyl[0] - from[0], cyl[1] - from[1]];
+    let along = rel[0] * u[0] + rel[1] * u[1];
+    let cross = u[0] * rel[1] - u[1] * rel[0]; // > 0: the cylinder is left of the line
+    if along <= 0.0 || along >= l || cross.abs() >= clearance {
+        return vec![target];
+    }
+    let s = side.unwrap_or(if cross > 0.0 { -1.0 } else { 1.0 });
+    let left = [-u[1], u[0]];
+    let via = [cyl[0] + s * clearance * left[0], cyl[1] + s * clearance * left[1]];
+    vec![via, target]
+}
+
+/// The side (`+1` left, `-1` right of the line from `from` to `target`) on
+/// which a guide's mean passes the cylinder: the side of the mean's point
+/// closest to the cylinder's axis.
+pub fn guide_side(guide: &Guide, from: [f64; 2], cyl: [f64; 2], target: [f64; 2]) -> f64 {
+    let z = guide.closest_phase(&[cyl[0], cyl[1], 0.0], None);
+    let m = guide.mean_position(z);
+    let d = [target[0] - from[0], target[1] - from[1]];
+    let rel = [m[0] - cyl[0], m[1] - cyl[1]];
+    if d[0] * rel[1] - d[1] * rel[0] >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// Signed distance between the arm at `q` (tool capsule and link capsules,
+/// module docs item 6) and the cylinder: negative when they intersect.
+pub fn arm_cylinder_distance(chain: &Chain, q: &[f64], tool_length: f64, c: &Cylinder) -> f64 {
+    let o = chain.joint_origins(q);
+    let mut best = f64::INFINITY;
+    for (a, b) in o.segments() {
+        if (a - b).norm() < 1e-9 {
+            continue;
+        }
+        best = best.min(
+            Capsule {
+                a,
+                b,
+                radius: LINK_RADIUS,
+            }
+            .cylinder_distance(c),
+        );
+    }
+    let tip = chain.tip_pose(q);
+    let a = tip.translation.vector;
+    let b = tip * nalgebra::Point3::new(0.0, 0.0, tool_length);
+    best.min(
+        Capsule {
+            a,
+            b: b.coords,
+            radius: TOOL_RADIUS,
+        }
+        .cylinder_distance(c),
+    )
+}
+
+/// A guide that can be replaced mid-trial (an [`Assist`]).
+struct LiveGuide {
+    guide: Option<Guide>,
+    prev: Option<f64>,
+    out: GuideOutput,
+    active: bool,
+}
+
+impl Assist for LiveGuide {
+    fn reset(&mut self) {
+        self.prev = None;
+    }
+
+    fn wrench(&mut self, s: &DeviceState) -> Result<Wrench> {
+        let Some(g) = &self.guide else {
+            self.active = false;
+            return Ok(Wrench::default());
+        };
+        let p = s.pose.position;
+        let input = GuideInput {
+            position: [p.x, p.y, 0.0],
+            orientation: None,
+            velocity: Some([s.velocity.x, s.velocity.y, 0.0]),
+            angular_velocity: None,
+            prev_phase: self.prev,
+        };
+        g.eval_into(&input, &mut self.out)?;
+        self.prev = Some(self.out.phase);
+        self.active = true;
+        Ok(Wrench {
+            force: Vector3::new(self.out.force[0], self.out.force[1], 0.0),
+            torque: Vector3::zeros(),
+        })
+    }
+}
+
+/// A scene change as it happened in a trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChangeRecord {
+    /// When the object was moved, s.
+    pub time: f64,
+    /// Which object.
+    pub moved: Moved,
+    /// The scene after the change.
+    pub scene: ArmScene,
+    /// When the operator noticed it and replanned, s (`None`: the trial ended first).
+    pub noticed: Option<f64>,
+    /// When the new guide took over, s (guided trials).
+    pub guide_swapped: Option<f64>,
+    /// Whether no candidate position was free and the change was skipped.
+    pub skipped: bool,
+}
+
+/// A guide the trial used, for the figures: its mean and standard deviation
+/// per step (`T x 2`), and when it took over.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GuideRecord {
+    /// When it took over, s.
+    pub from: f64,
+    /// The scene it was inferred for.
+    pub scene: ArmScene,
+    /// Mean `(x, y)` per step.
+    pub mean: Vec<[f64; 2]>,
+    /// Standard deviation `(x, y)` per step.
+    pub sd: Vec<[f64; 2]>,
+}
+
+/// One recorded sample of a trial.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// Device position `(x, y)`.
+    pub device: [f64; 2],
+    /// Tool-tip position of the robot `(x, y, z)`.
+    pub tool: [f64; 3],
+    /// The operator's intended position `(x, y)` (its plan, without corrections).
+    pub intended: [f64; 2],
+    /// Signed distance of the arm to the cylinder, m.
+    pub clearance: f64,
+    /// Guide force `(x, y)`, N (0 unguided).
+    pub guide_force: [f64; 2],
+}
+
+/// The result of one teleoperated trial.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TeleopTrial {
+    /// Trial index.
+    pub index: usize,
+    /// Whether the guide was on.
+    pub guided: bool,
+    /// The scene at the start.
+    pub initial: ArmScene,
+    /// The scene changes.
+    pub changes: Vec<ChangeRecord>,
+    /// The guides used (guided trials), in order.
+    pub guides: Vec<GuideRecord>,
+    /// Samples every [`TeleopSettings::record_every`] ticks.
+    pub samples: Vec<Sample>,
+    /// Whether the arm touched the cylinder.
+    pub collided: bool,
+    /// When it first did, s.
+    pub first_collision: Option<f64>,
+    /// Whether that first contact came after a change of the scene.
+    pub collision_after_change: bool,
+    /// Smallest signed distance of the arm to the cylinder, m.
+    pub min_clearance: f64,
+    /// Whether the target was reached.
+    pub completed: bool,
+    /// Completed without a collision.
+    pub success: bool,
+    /// When the target was reached, s.
+    pub completion_time: Option<f64>,
+    /// Length of the trial, s.
+    pub duration: f64,
+    /// Operator effort `integral |F_op| dt`, N s.
+    pub effort: f64,
+    /// Guide effort `integral |F_guide| dt`, N s.
+    pub guide_effort: f64,
+    /// Largest distance between the commanded and the robot's tool tip, m.
+    pub max_tracking_error: f64,
+    /// RMS of that distance, m.
+    pub rms_tracking_error: f64,
+    /// Largest IK position error of a tick, m.
+    pub max_ik_error: f64,
+    /// Measured wall-clock latency of each re-inference (GP inference plus
+    /// guide rebuild) after a change, ms (guided trials; never used in the
+    /// simulation).
+    pub reinfer_ms: Vec<f64>,
+    /// The operator's misperception of the first scene's cylinder (depth, m).
+    pub cylinder_depth_error: f64,
+}
+
+/// The robot side of a trial: IK, controller and plant.
+struct Slave {
+    chain: Chain,
+    ik: IkSolver,
+    ex: Executor,
+    q_ref: Vec<f64>,
+    qd_ref: Vec<f64>,
+    workspace: [f64; 4],
+    dt: f64,
+}
+
+impl Slave {
+    fn new(settings: &TeleopSettings, chain: &Chain) -> Result<Slave> {
+        let ik = IkSolver::new(chain, tool_offset(ARM_TOOL_LENGTH), settings.ik.clone())?;
+        let target = IkTarget::ToolDown(Vector3::new(START[0], START[1], TOOL_HEIGHT));
+        let mut q = ik.solve(&target, &settings.home).q;
+        // Let the posture term settle at the start.
+        for _ in 0..20 {
+            q = ik.solve(&target, &q).q;
+        }
+        let r = ik.solve(&target, &q);
+        if !r.report.converged {
+            return Err(Error::Numerical(format!(
+                "the start is not reachable with the tool down (error {} m)",
+                r.report.position_error
+            )));
+        }
+        let q = r.q;
+        let plan = JointPlan::new(&[q.clone(), q.clone()], 1.0)?;
+        let ex = Executor::new(chain, plan, ik.tool(), settings.executor.clone())?;
+        Ok(Slave {
+            chain: chain.clone(),
+            ik,
+            ex,
+            qd_ref: vec![0.0; q.len()],
+            q_ref: q,
+            workspace: settings.workspace,
+            dt: 1.0 / settings.executor.rate_hz,
+        })
+    }
+
+    /// Command the tool tip towards the device position; one control tick.
+    /// Returns the commanded position and the IK error.
+    fn tick(&mut self, device: &Vector3<f64>) -> Result<(Vector3<f64>, f64)> {
+        let w = &self.workspace;
+        let cmd = Vector3::new(
+            device.x.clamp(w[0], w[1]),
+            device.y.clamp(w[2], w[3]),
+            TOOL_HEIGHT,
+        );
+        let n = self.q_ref.len();
+        let mut q = [0.0; crate::robot::MAX_DOF];
+        let rep = self
+            .ik
+            .solve_into(&IkTarget::ToolDown(cmd), &self.q_ref, &mut q[..n]);
+        let mut qd = [0.0; crate::robot::MAX_DOF];
+        let mut qdd = [0.0; crate::robot::MAX_DOF];
+        for i in 0..n {
+            qd[i] = (q[i] - self.q_ref[i]) / self.dt;
+            qdd[i] = (qd[i] - self.qd_ref[i]) / self.dt;
+        }
+        // The finite-difference acceleration is noisy; feed forward only
+        // a bounded share of it.
+        for v in qdd.iter_mut() {
+            *v = v.clamp(-20.0, 20.0);
+        }
+        let r = JointState {
+            q: joint_vector(&q[..n]),
+            qd: joint_vector(&qd[..n]),
+            qdd: joint_vector(&qdd[..n]),
+        };
+        self.ex.step_toward(&r)?;
+        self.q_ref.copy_from_slice(&q[..n]);
+        self.qd_ref.copy_from_slice(&qd[..n]);
+        Ok((cmd, rep.position_error))
+    }
+
+    fn tool(&self) -> Vector3<f64> {
+        self.chain.tool_pose(self.ex.q(), &self.ik.tool()).translation.vector
+    }
+}
+
+fn pose_at(p: [f64; 2]) -> Pose {
+    Pose::new([p[0], p[1], TOOL_HEIGHT], UnitQuaternion::identity())
+}
+
+fn shifted(p: [f64; 2], e: &LandmarkError) -> [f64; 2] {
+    [p[0] + e.shift[0], p[1] + e.shift[1]]
+}
+
+/// The guide record of a ProMP.
+fn guide_record(from: f64, scene: ArmScene, promp: &ProMp) -> GuideRecord {
+    let m = promp.mean_trajectory();
+    let s = promp.std_trajectory();
+    GuideRecord {
+        from,
+        scene,
+        mean: m.chunks(2).map(|r| [r[0], r[1]]).collect(),
+        sd: s.chunks(2).map(|r| [r[0], r[1]]).collect(),
+    }
+}
+
+/// Simulate trial `index` without (`guided = false`) or with the guide
+/// (module docs). `chain` is the robot (the built-in iiwa14 in the study).
+pub fn simulate_trial(
+    settings: &TeleopSettings,
+    chain: &Chain,
+    source: &dyn GuideSource,
+    seed: u64,
+    index: usize,
+    guided: bool,
+) -> Result<TeleopTrial> {
+    let i = index as u64;
+    let script = script(&settings.script, seed, i)?;
+    let mut perc_rng = crate::rng::stream(seed, "teleop-perception", i);
+    let mut replan_rng = crate::rng::stream(seed, "teleop-replan", i);
+    let mut op_rng = crate::rng::stream(seed, "teleop-operator", i);
+    let pc = &settings.operator.perception;
+    // Misperceptions: the first cylinder and target, then one per change,
+    // and the notice delays, all drawn up front (the same in both conditions).
+    let mut cyl_err = pc.landmark_error(settings.cylinder_scale, &mut perc_rng);
+    let mut tgt_err = pc.landmark_error(settings.target_scale, &mut perc_rng);
+    let cylinder_depth_error = cyl_err.depth;
+    let change_errs: Vec<(LandmarkError, f64)> = script
+        .changes
+        .iter()
+        .map(|c| {
+            let s = match c.moved {
+                Moved::Cylinder => settings.cylinder_scale,
+                Moved::Target => settings.target_scale,
+            };
+            let e = pc.landmark_error(s, &mut perc_rng);
+            let mut z = [0.0];
+            crate::rng::fill_normal(&mut perc_rng, &mut z);
+            let d = (settings.notice_delay + settings.notice_delay_sd * z[0]).max(0.15);
+            (e, d)
+        })
+        .collect();
+    let mut scene = script.initial;
+    let clearance = settings.intended_clearance;
+
+    // The guide for the first scene.
+    let mut live = LiveGuide {
+        guide: None,
+        prev: None,
+        out: GuideOutput::default(),
+        active: false,
+    };
+    let mut guides = Vec::new();
+    if guided {
+        let p = source.infer(&scene.env())?;
+        live.guide = Some(Guide::new(&p, None, &settings.guide)?);
+        guides.push(guide_record(0.0, scene, &p));
+    }
+    let side = |live: &LiveGuide, from: [f64; 2], cyl: [f64; 2], tgt: [f64; 2]| -> Option<f64> {
+        live.guide
+            .as_ref()
+            .filter(|_| guided)
+            .map(|g| guide_side(g, from, cyl, tgt))
+    };
+    let pc_cyl = shifted(scene.cylinder, &cyl_err);
+    let pc_tgt = shifted(scene.target, &tgt_err);
+    let wps = operator_waypoints(
+        START,
+        pc_cyl,
+        pc_tgt,
+        clearance,
+        side(&live, START, scene.cylinder, scene.target),
+    );
+    let plan = Plan {
+        start: pose_at(START),
+        waypoints: wps
+            .iter()
+            .map(|&p| Waypoint {
+                pose: pose_at(p),
+                landmark: 0,
+            })
+            .collect(),
+        landmark_scales: vec![0.0],
+    };
+    let mut session = settings
+        .operator
+        .session(&plan, &settings.device, settings.dt, &mut op_rng)?;
+    let mut slave = Slave::new(settings, chain)?;
+
+    let dt = settings.dt;
+    let steps = (settings.time_limit / dt).ceil() as usize;
+    let mut next_change = 0usize;
+    // Pending: (time, change index) of guide swaps and operator notices.
+    let mut pending_swap: Vec<(f64, usize, ProMp, Guide)> = Vec::new();
+    let mut pending_notice: Vec<(f64, usize)> = Vec::new();
+    let mut changes: Vec<ChangeRecord> = Vec::new();
+    let mut reinfer_ms = Vec::new();
+    let mut samples = Vec::new();
+    let mut collided = false;
+    let mut first_collision = None;
+    let mut collision_after_change = false;
+    let mut min_clearance = f64::INFINITY;
+    let mut completion_time = None;
+    let mut duration = settings.time_limit;
+    let (mut max_track, mut sum_track, mut max_ik) = (0.0f64, 0.0f64, 0.0f64);
+    let mut tool_prev = slave.tool();
+    let mut cyl_solid = scene.cylinder_solid();
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        // The second person.
+        while next_change < script.changes.len() && script.changes[next_change].time <= t {
+            let c = &script.changes[next_change];
+            let tool = slave.tool();
+            let q = slave.ex.q().to_vec();
+            let pick = c.candidates.iter().copied().find(|&p| match c.moved {
+                Moved::Cylinder => {
+                    let cy = ArmScene {
+                        cylinder: p,
+                        ..scene
+                    }
+                    .cylinder_solid();
+                    dist2(p, scene.target) >= MIN_SEPARATION
+                        && dist2(p, [tool.x, tool.y]) >= settings.script.place_clearance
+                        && arm_cylinder_distance(chain, &q, ARM_TOOL_LENGTH, &cy)
+                            >= settings.script.place_clearance
+                }
+                Moved::Target => dist2(p, scene.cylinder) >= MIN_SEPARATION,
+            });
+            let skipped = pick.is_none();
+            if let Some(p) = pick {
+                match c.moved {
+                    Moved::Cylinder => scene.cylinder = p,
+                    Moved::Target => scene.target = p,
+                }
+                cyl_solid = scene.cylinder_solid();
+                pending_notice.push((t + change_errs[next_change].1, next_change));
+                if guided {
+                    let t0 = Instant::now();
+                    let p = source.infer(&scene.env())?;
+                    let g = Guide::new(&p, None, &settings.guide)?;
+                    reinfer_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+                    pending_swap.push((t + settings.reinfer_latency, next_change, p, g));
+                }
+            }
+            changes.push(ChangeRecord {
+                time: t,
+                moved: c.moved,
+                scene,
+                noticed: None,
+                guide_swapped: None,
+                skipped,
+            });
+            next_change += 1;
+        }
+        // The new guide takes over.
+        while let Some(pos) = pending_swap.iter().position(|s| s.0 <= t) {
+            let (_, ci, p, g) = pending_swap.remove(pos);
+            let sc = changes[ci].scene;
+            live.guide = Some(g);
+            live.prev = None;
+            changes[ci].guide_swapped = Some(t);
+            guides.push(guide_record(t, sc, &p));
+        }
+        // The operator notices a change and replans.
+        while let Some(pos) = pending_notice.iter().position(|s| s.0 <= t) {
+            let (_, ci) = pending_notice.remove(pos);
+            let e = change_errs[ci].0;
+            match changes[ci].moved {
+                Moved::Cylinder => cyl_err = e,
+                Moved::Target => tgt_err = e,
+            }
+            changes[ci].noticed = Some(t);
+            let tool = slave.tool();
+            let from = [tool.x, tool.y];
+            let pc_cyl = shifted(scene.cylinder, &cyl_err);
+            let pc_tgt = shifted(scene.target, &tgt_err);
+            let wps = operator_waypoints(
+                from,
+                pc_cyl,
+                pc_tgt,
+                clearance,
+                side(&live, from, scene.cylinder, scene.target),
+            );
+            let poses: Vec<Pose> = wps.iter().map(|&p| pose_at(p)).collect();
+            session.replan(&poses, &mut replan_rng)?;
+        }
+        // Operator and device, watching the robot's tool.
+        let tool = slave.tool();
+        let seen = Pose::new([tool.x, tool.y, tool.z], UnitQuaternion::identity());
+        let assist: Option<&mut dyn Assist> = if guided { Some(&mut live) } else { None };
+        session.step(Some(seen), assist, &mut op_rng)?;
+        // The robot follows the device.
+        let dev = session.pose().position;
+        let (cmd, ik_err) = slave.tick(&dev)?;
+        max_ik = max_ik.max(ik_err);
+        let tool = slave.tool();
+        let track = (tool - cmd).norm();
+        max_track = max_track.max(track);
+        sum_track += track * track;
+        let t_new = (k + 1) as f64 * dt;
+        let clear = arm_cylinder_distance(chain, slave.ex.q(), ARM_TOOL_LENGTH, &cyl_solid);
+        min_clearance = min_clearance.min(clear);
+        if clear < 0.0 && !collided {
+            collided = true;
+            first_collision = Some(t_new);
+            collision_after_change = changes.iter().any(|c| !c.skipped);
+        }
+        let speed = (tool - tool_prev).norm() / dt;
+        tool_prev = tool;
+        let reached = (tool.x - scene.target[0]).hypot(tool.y - scene.target[1])
+            <= settings.goal_tolerance
+            && speed <= settings.goal_speed;
+        let last = k + 1 == steps || reached;
+        if (k + 1) % settings.record_every == 0 || last || k == 0 {
+            let intended = session.intent().pose_at(t_new).position;
+            let f = if guided && live.active {
+                [live.out.force[0], live.out.force[1]]
+            } else {
+                [0.0, 0.0]
+            };
+            samples.push(Sample {
+                t: t_new,
+                device: [dev.x, dev.y],
+                tool: [tool.x, tool.y, tool.z],
+                intended: [intended.x, intended.y],
+                clearance: clear,
+                guide_force: f,
+            });
+        }
+        if reached {
+            completion_time = Some(t_new);
+            duration = t_new;
+            break;
+        }
+    }
+    let ticks = (duration / dt).round().max(1.0);
+    let e = session.efforts();
+    Ok(TeleopTrial {
+        index,
+        guided,
+        initial: script.initial,
+        changes,
+        guides,
+        samples,
+        collided,
+        first_collision,
+        collision_after_change,
+        min_clearance,
+        completed: completion_time.is_some(),
+        success: completion_time.is_some() && !collided,
+        completion_time,
+        duration,
+        effort: e.effort,
+        guide_effort: e.assist_effort,
+        max_tracking_error: max_track,
+        rms_tracking_error: (sum_track / ticks).sqrt(),
+        max_ik_error: max_ik,
+        reinfer_ms,
+        cylinder_depth_error,
+    })
+}
+
+/// Trials `0..n` of one condition, in parallel (the result does not depend
+/// on the number of threads).
+pub fn run_trials(
+    settings: &TeleopSettings,
+    chain: &Chain,
+    source: &dyn GuideSource,
+    seed: u64,
+    n: usize,
+    guided: bool,
+) -> Result<Vec<TeleopTrial>> {
+    (0..n)
+        .into_par_iter()
+        .map(|i| simulate_trial(settings, chain, source, seed, i, guided))
+        .collect()
+}
+
+/// Rates and means of one condition.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConditionSummary {
+    /// Fraction of trials in which the arm touched the cylinder.
+    pub collision_rate: f64,
+    /// Fraction that reached the target without touching it.
+    pub success_rate: f64,
+    /// Fraction that reached the target.
+    pub completion_rate: f64,
+    /// Mean completion time of the completed trials, s.
+    pub time_s: f64,
+    /// Mean operator effort `integral |F_op| dt`, N s.
+    pub effort: f64,
+    /// Mean guide effort, N s.
+    pub guide_effort: f64,
+    /// Mean of the trials' smallest signed distance to the cylinder, m.
+    pub min_clearance_mean: f64,
+    /// Of the collisions, the fraction that came after a scene change.
+    pub collisions_after_change: f64,
+    /// Largest commanded-to-actual tool-tip distance over all trials, m.
+    pub max_tracking_error_m: f64,
+    /// Mean of the trials' RMS tracking error, m.
+    pub rms_tracking_error_m: f64,
+    /// Largest IK position error of any tick, m.
+    pub max_ik_error_m: f64,
+}
+
+/// Summarize trials.
+pub fn summarize(trials: &[TeleopTrial]) -> ConditionSummary {
+    let n = trials.len().max(1) as f64;
+    let rate = |f: &dyn Fn(&TeleopTrial) -> bool| trials.iter().filter(|t| f(t)).count() as f64 / n;
+    let mean = |f: &dyn Fn(&TeleopTrial) -> f64| trials.iter().map(f).sum::<f64>() / n;
+    let done: Vec<f64> = trials.iter().filter_map(|t| t.completion_time).collect();
+    let coll = trials.iter().filter(|t| t.collided).count();
+    ConditionSummary {
+        collision_rate: rate(&|t| t.collided),
+        success_rate: rate(&|t| t.success),
+        completion_rate: rate(&|t| t.completed),
+        time_s: if done.is_empty() {
+            f64::NAN
+        } else {
+            done.iter().sum::<f64>() / done.len() as f64
+        },
+        effort: mean(&|t| t.effort),
+        guide_effort: mean(&|t| t.guide_effort),
+        min_clearance_mean: mean(&|t| t.min_clearance),
+        collisions_after_change: if coll == 0 {
+            0.0
+        } else {
+            trials.iter().filter(|t| t.collision_after_change).count() as f64 / coll as f64
+        },
+        max_tracking_error_m: trials.iter().map(|t| t.max_tracking_error).fold(0.0, f64::max),
+        rms_tracking_error_m: mean(&|t| t.rms_tracking_error),
+        max_ik_error_m: trials.iter().map(|t| t.max_ik_error).fold(0.0, f64::max),
+    }
+}
+
+/// Measured re-inference latency (GP inference plus guide rebuild), ms.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Latency {
+    /// Re-inferences timed.
+    pub count: usize,
+    /// Median, ms.
+    pub median: f64,
+    /// Mean, ms.
+    pub mean: f64,
+    /// 95th percentile, ms.
+    pub p95: f64,
+    /// Largest, ms.
+    pub max: f64,
+}
+
+impl Latency {
+    /// Statistics of the timings.
+    pub fn of(v: &[f64]) -> Latency {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        let n = s.len();
+        let at = |q: f64| {
+            if n == 0 {
+                f64::NAN
+            } else {
+                s[((q * (n - 1) as f64).round() as usize).min(n - 1)]
+            }
+        };
+        Latency {
+            count: n,
+            median: super::median(&s),
+            mean: if n == 0 {
+                f64::NAN
+            } else {
+                s.iter().sum::<f64>() / n as f64
+            },
+            p95: at(0.95),
+            max: at(1.0),
+        }
+    }
+}
+
+/// The study's summary (`summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct TeleopSummary {
+    /// Trials per condition.
+    pub trials: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Without the guide.
+    pub unguided: ConditionSummary,
+    /// With the guide.
+    pub guided: ConditionSummary,
+    /// Guided collision rate over unguided (NaN when the unguided rate is 0).
+    pub collision_rate_ratio: f64,
+    /// Measured re-inference latency after each change (guided trials).
+    pub reinfer_ms: Latency,
+    /// Scene changes made (both conditions make the same ones, unless one was skipped).
+    pub changes: usize,
+    /// Of them, cylinder moves.
+    pub cylinder_moves: usize,
+    /// Changes skipped because no candidate position was free.
+    pub skipped_changes: usize,
+    /// Seconds of the whole study.
+    pub seconds: f64,
+    /// The settings.
+    pub settings: TeleopSettings,
+}
+
+/// The study: both conditions' trials and the summary.
+#[derive(Debug, Clone)]
+pub struct TeleopOutput {
+    /// Trials without the guide.
+    pub unguided: Vec<TeleopTrial>,
+    /// Trials with the guide.
+    pub guided: Vec<TeleopTrial>,
+    /// The summary.
+    pub summary: TeleopSummary,
+}
+
+/// Run the study: [`TeleopSettings::trials`] trials without and with the
+/// guide from `source`, on the built-in iiwa14.
+pub fn run(settings: &TeleopSettings, source: &dyn GuideSource, seed: u64) -> Result<TeleopOutput> {
+    let t0 = Instant::now();
+    let chain = Chain::iiwa14();
+    let unguided = run_trials(settings, &chain, source, seed, settings.trials, false)?;
+    let guided = run_trials(settings, &chain, source, seed, settings.trials, true)?;
+    let u = summarize(&unguided);
+    let g = summarize(&guided);
+    let lat: Vec<f64> = guided.iter().flat_map(|t| t.reinfer_ms.clone()).collect();
+    let changes: usize = guided.iter().map(|t| t.changes.len()).sum();
+    let cylinder_moves = guided
+        .iter()
+        .flat_map(|t| &t.changes)
+        .filter(|c| c.moved == Moved::Cylinder)
+        .count();
+    let skipped_changes = guided
+        .iter()
+        .flat_map(|t| &t.changes)
+        .filter(|c| c.skipped)
+        .count();
+    let ratio = if u.collision_rate > 0.0 {
+        g.collision_rate / u.collision_rate
+    } else {
+        f64::NAN
+    };
+    let summary = TeleopSummary {
+        trials: settings.trials,
+        seed,
+        unguided: u,
+        guided: g,
+        collision_rate_ratio: ratio,
+        reinfer_ms: Latency::of(&lat),
+        changes,
+        cylinder_moves,
+        skipped_changes,
+        seconds: t0.elapsed().as_secs_f64(),
+        settings: settings.clone(),
+    };
+    Ok(TeleopOutput {
+        unguided,
+        guided,
+        summary,
+    })
+}

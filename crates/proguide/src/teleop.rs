@@ -236,6 +236,9 @@ pub struct Timing {
     pub overlap_min: f64,
     /// Largest overlap.
     pub overlap_max: f64,
+    /// When the operator replans ([`Intent::replan`]), the movement under
+    /// way is stopped: its velocity decays with this time constant, s.
+    pub brake_tau: f64,
 }
 
 impl Default for Timing {
@@ -249,6 +252,7 @@ impl Default for Timing {
             pace_sd: 0.15,
             overlap_min: 0.1,
             overlap_max: 0.4,
+            brake_tau: 0.1,
         }
     }
 }
@@ -551,6 +555,40 @@ pub struct Submovement {
     pub dp: Vector3<f64>,
     /// Change of the rotation vector (relative to the start orientation).
     pub dr: Vector3<f64>,
+    /// The submovement was stopped at this time (a replan): its progress
+    /// stays where it was then (`f64::INFINITY`: never stopped).
+    pub cut: f64,
+}
+
+/// The decay of the velocity a stopped movement had (see [`Intent::replan`]):
+/// it adds `v0 tau (1 - exp(-(t - t0) / tau))` to the intended position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Brake {
+    /// When the movement was stopped, s.
+    pub t0: f64,
+    /// Its velocity then.
+    pub v0: Vector3<f64>,
+    /// Time constant, s.
+    pub tau: f64,
+    /// Stopped in turn by a later replan at this time (`f64::INFINITY`: never).
+    pub cut: f64,
+}
+
+impl Brake {
+    /// Position offset, velocity and acceleration it adds at `t`.
+    fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        if t <= self.t0 {
+            return (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        }
+        let held = t > self.cut;
+        let e = (-(t.min(self.cut) - self.t0) / self.tau).exp();
+        let p = self.v0 * (self.tau * (1.0 - e));
+        if held {
+            (p, Vector3::zeros(), Vector3::zeros())
+        } else {
+            (p, self.v0 * e, -self.v0 * (e / self.tau))
+        }
+    }
 }
 
 /// The operator's per-trial draws: its misperceived key poses and its plan.
@@ -566,6 +604,8 @@ pub struct Intent {
     pub pace: f64,
     /// Reaction delay, s.
     pub delay: f64,
+    /// Velocity decays of stopped movements (replans).
+    pub brakes: Vec<Brake>,
     start: Pose,
 }
 
@@ -612,14 +652,17 @@ impl Intent {
 
     /// Change the plan at time `t` (an obstacle or the target moved and
     /// the operator has noticed): the submovements that have not started by
-    /// `t` are dropped; those under way run to their end (the operator does
-    /// not abort a movement, it superposes a new one on it: Flash and Henis
-    /// 1991, "Arm trajectory modifications during reaching towards visual
-    /// targets"); new submovements go from where the started ones lead
-    /// through `waypoints`, the first starting at `t` and each next one
+    /// `t` are dropped; those under way are stopped (their progress is held
+    /// where it is and the velocity they had decays with the time constant
+    /// [`Timing::brake_tau`], a [`Brake`]: position and velocity stay
+    /// continuous); new submovements go from where that motion comes to
+    /// rest through `waypoints`, the first starting at `t` and each next one
     /// overlapping its predecessor as in the original plan (one overlap
-    /// drawn from `rng` per transition), with the trial's pace. Errors: no
-    /// waypoints, a non-finite pose or time.
+    /// drawn from `rng` per transition), with the trial's pace. Stopping
+    /// rather than superposing (as Flash and Henis 1991 found for a target
+    /// that jumps) is the choice for an obstacle moved into the way: going
+    /// on towards the old aim could run into it. Errors: no waypoints, a
+    /// non-finite pose or time, a non-positive `brake_tau`.
     pub fn replan(
         &mut self,
         t: f64,
@@ -630,6 +673,7 @@ impl Intent {
         if waypoints.is_empty() {
             return Err(Error::invalid("replan.waypoints", "no waypoints"));
         }
+        positive("timing.brake_tau", timing.brake_tau)?;
         if !t.is_finite()
             || waypoints
                 .iter()
@@ -643,12 +687,31 @@ impl Intent {
         let started = self.submovements.iter().take_while(|s| s.t0 <= t).count();
         self.submovements.truncate(started);
         self.waypoints.truncate(started);
-        let mut prev_p = self.start.position;
-        let mut prev_r = Vector3::zeros();
-        for s in &self.submovements {
-            prev_p += s.dp;
-            prev_r += s.dr;
+        // Stop what is under way; its velocity goes into one new brake.
+        let mut v0 = Vector3::zeros();
+        for s in &mut self.submovements {
+            if t < s.t0 + s.duration && t < s.cut {
+                let (_, dx, _) = min_jerk((t - s.t0) / s.duration);
+                v0 += s.dp * (dx / s.duration);
+                s.cut = t;
+            }
         }
+        for b in &mut self.brakes {
+            if t < b.cut {
+                v0 += b.at(t).1;
+                b.cut = t;
+            }
+        }
+        self.brakes.push(Brake {
+            t0: t,
+            v0,
+            tau: timing.brake_tau,
+            cut: f64::INFINITY,
+        });
+        let mut prev_p = self.rest_position();
+        let mut prev_r = self.submovements.iter().fold(Vector3::zeros(), |r, s| {
+            r + s.dr * min_jerk((s.cut.min(s.t0 + s.duration) - s.t0) / s.duration).0
+        });
         let mut t0 = t;
         for (k, w) in waypoints.iter().enumerate() {
             let r = pose::rotvec_near(&(self.start.orientation.inverse() * w.orientation), &prev_r);
@@ -673,6 +736,7 @@ impl Intent {
                 duration: duration.max(1e-3),
                 dp,
                 dr,
+                cut: f64::INFINITY,
             });
             self.waypoints.push(*w);
             prev_p = w.position;
@@ -681,13 +745,23 @@ impl Intent {
         Ok(())
     }
 
-    /// Where the started submovements lead by time `t` (the end of the
-    /// motion the operator has committed to).
-    pub fn committed_end(&self, t: f64) -> Vector3<f64> {
-        self.submovements
-            .iter()
-            .filter(|s| s.t0 <= t)
-            .fold(self.start.position, |p, s| p + s.dp)
+    /// Where the intended motion comes to rest: the start plus every
+    /// submovement's (held or full) displacement plus every brake's.
+    pub fn rest_position(&self) -> Vector3<f64> {
+        let mut p = self.start.position;
+        for s in &self.submovements {
+            let end = s.cut.min(s.t0 + s.duration);
+            p += s.dp * min_jerk((end - s.t0) / s.duration).0;
+        }
+        for b in &self.brakes {
+            let e = if b.cut.is_finite() {
+                (-(b.cut - b.t0) / b.tau).exp()
+            } else {
+                0.0
+            };
+            p += b.v0 * (b.tau * (1.0 - e));
+        }
+        p
     }
 
     /// The intended pose at time `t`.
@@ -707,13 +781,23 @@ impl Intent {
         let mut dr = Vector3::zeros();
         let mut ddr = Vector3::zeros();
         for s in &self.submovements {
-            let (x, dx, ddx) = min_jerk((t - s.t0) / s.duration);
+            let (x, dx, ddx) = if t > s.cut {
+                (min_jerk((s.cut - s.t0) / s.duration).0, 0.0, 0.0)
+            } else {
+                min_jerk((t - s.t0) / s.duration)
+            };
             p += s.dp * x;
             v += s.dp * (dx / s.duration);
             a += s.dp * (ddx / (s.duration * s.duration));
             r += s.dr * x;
             dr += s.dr * (dx / s.duration);
             ddr += s.dr * (ddx / (s.duration * s.duration));
+        }
+        for b in &self.brakes {
+            let (bp, bv, ba) = b.at(t);
+            p += bp;
+            v += bv;
+            a += ba;
         }
         let q = self.start.orientation * pose::exp(&r);
         let rot = q.to_rotation_matrix();
@@ -828,6 +912,7 @@ impl OperatorModel {
             ("perception.noise_tau", p.noise_tau),
             ("timing.speed", self.timing.speed),
             ("timing.turn_rate", self.timing.turn_rate),
+            ("timing.brake_tau", self.timing.brake_tau),
             ("arm.correction_leak", self.arm.correction_leak),
             ("arm.yield_leak", self.arm.yield_leak),
             ("motor.bandwidth", self.motor.bandwidth),
@@ -925,6 +1010,7 @@ impl OperatorModel {
                 duration: duration.max(1e-3),
                 dp,
                 dr,
+                cut: f64::INFINITY,
             });
             prev_p = w.position;
             prev_r = r;
@@ -935,6 +1021,7 @@ impl OperatorModel {
             submovements: subs,
             pace,
             delay,
+            brakes: Vec::new(),
             start,
         })
     }

@@ -66,3 +66,19 @@ fn explore() {
     }
     let _ = Chain::iiwa14();
 }
+
+#[test]
+fn explore_one() {
+    let Ok(i) = std::env::var("TRIAL").map(|v| v.parse::<usize>().unwrap()) else { return };
+    let s = TeleopSettings::default();
+    let chain = Chain::iiwa14();
+    for guided in [false, true] {
+        let t = simulate_trial(&s, &chain, &hand_source, 0, i, guided).unwrap();
+        println!("guided {guided} init {:?} coll {:?} done {:?}", t.initial, t.first_collision, t.completion_time);
+        for c in &t.changes { println!("  change {:?}", c); }
+        for g in &t.guides { println!("  guide from {:.3} mean start {:?} mid {:?} end {:?}", g.from, g.mean[0], g.mean[50], g.mean[99]); }
+        for sm in t.samples.iter().step_by(10) {
+            println!("  t {:.2} dev {:.3?} tool {:.3?} int {:.3?} clr {:.3} f {:.2?}", sm.t, sm.device, sm.tool, sm.intended, sm.clearance, sm.guide_force);
+        }
+    }
+}

@@ -25,6 +25,7 @@ pub mod fig3;
 pub mod fig4;
 mod panel;
 pub mod particle;
+pub mod teleop;
 mod render;
 #[cfg(test)]
 mod tests;

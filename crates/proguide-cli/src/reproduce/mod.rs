@@ -1,10 +1,11 @@
-//! `proguide reproduce fig3|fig4|particle|beam|all`: the paper's experiments written to
+//! `proguide reproduce fig3|fig4|particle|beam|teleop|all`: the paper's experiments written to
 //! `<out-dir>/<experiment>/`: `summary.json`, CSVs, PNG plots and
 //! `report.md`, each folder written as a unit.
 
 mod beam;
 mod fig3;
 mod fig4;
+mod teleop;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
@@ -21,6 +22,8 @@ pub enum Experiment {
     Particle,
     /// A beam through a window (§5.1, Fig. 6) and an assisted teleoperation study.
     Beam,
+    /// The teleoperated arm in a changing scene (§5.4, Fig. 11): guided vs unguided.
+    Teleop,
     /// Every experiment above.
     All,
 }
@@ -35,7 +38,7 @@ pub struct ReproduceArgs {
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
     /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations;
-    /// beam: 30 instead of 100 study trials, no variants).
+    /// beam: 30 instead of 100 study trials, no variants; teleop: 20 instead of 100 trials).
     #[arg(long)]
     pub quick: bool,
     /// Random seed.
@@ -79,6 +82,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     }
     if all || a.experiment == Experiment::Beam {
         beam::run(&a.out_dir.join("beam"), a.seed, a.quick)?;
+    }
+    if all || a.experiment == Experiment::Teleop {
+        teleop::run(&a.out_dir.join("teleop"), a.seed, a.quick)?;
     }
     crate::output::note(format!(
         "done in {:.1} s; results in {}",

@@ -44,8 +44,9 @@
 //!    **notice delay** ([`TeleopSettings::notice_delay`], standard deviation
 //!    [`TeleopSettings::notice_delay_sd`], at least 0.15 s) to see it, misjudges
 //!    the moved object anew, and replans from the seen tool position
-//!    ([`crate::teleop::Intent::replan`]: the movement under way is not
-//!    aborted, a new one is superposed on it). Its visual feedback watches
+//!    ([`crate::teleop::Intent::replan`]: the movement under way is
+//!    stopped, its velocity decaying over about 0.1 s, and the new plan starts
+//!    where it comes to rest). Its visual feedback watches
 //!    the robot's tool tip, not the device.
 //! 4. **Device to robot**: the device position is the commanded tool-tip
 //!    position `(x, y)` (1:1, clamped to [`TeleopSettings::workspace`]); the
@@ -86,7 +87,7 @@
 
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
-use crate::geometry::{Capsule, Cylinder};
+use crate::geometry::Cylinder;
 use crate::guide::{Guide, GuideConfig, GuideInput, GuideOutput};
 use crate::mapping::MappingModel;
 use crate::pose::Pose;
@@ -105,25 +106,17 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
-/// The tool tip's fixed height above the table, m.
-pub const TOOL_HEIGHT: f64 = 0.25;
-/// The tool tip's start `s`.
-pub const START: [f64; 2] = [0.45, -0.30];
-/// The cylinder's radius, m.
-pub const CYLINDER_RADIUS: f64 = 0.04;
-/// The cylinder's height, m (it stands on the table, `z = 0`).
-pub const CYLINDER_HEIGHT: f64 = 0.30;
-/// Radius of the link capsules, m.
+pub use crate::tasks::arm::{
+    CYLINDER_HEIGHT, CYLINDER_RADIUS, MIN_SEPARATION, START, TIP_HEIGHT as TOOL_HEIGHT,
+};
+use crate::tasks::arm::{capsule_clearance, TABLE};
+
+/// Radius of the link capsules, m (the arm task's).
 pub const LINK_RADIUS: f64 = 0.07;
-/// Radius of the tool capsule, m.
+/// Radius of the tool capsule, m (the arm task's).
 pub const TOOL_RADIUS: f64 = 0.02;
-/// The table region `x` range, m.
-pub const TABLE_X: [f64; 2] = [0.40, 0.70];
-/// The table region `y` range, m.
-pub const TABLE_Y: [f64; 2] = [-0.35, 0.35];
-/// Smallest distance between the cylinder and the start or the target (the
-/// arm task's exclusions), m.
-pub const MIN_SEPARATION: f64 = 0.10;
+const TABLE_X: [f64; 2] = TABLE[0];
+const TABLE_Y: [f64; 2] = TABLE[1];
 
 /// Where the cylinder and the target are.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -230,14 +223,14 @@ impl Default for ScriptSettings {
         ScriptSettings {
             min_changes: 1,
             max_changes: 3,
-            window: [0.5, 3.0],
-            min_gap: 0.5,
+            window: [0.4, 1.6],
+            min_gap: 0.4,
             cylinder_prob: 0.5,
             min_reach: 0.35,
             in_way: [0.3, 0.75],
             lateral_sd: 0.03,
             candidates: 12,
-            place_clearance: 0.12,
+            place_clearance: 0.20,
         }
     }
 }
@@ -407,6 +400,11 @@ pub struct TeleopSettings {
     pub notice_delay_sd: f64,
     /// Modelled time from a change to the new guide being felt, s.
     pub reinfer_latency: f64,
+    /// Condition the re-inferred distribution on the tool's position when it
+    /// takes over (at the phase of its mean closest to the tool), so that the
+    /// new guide starts where the operator is instead of pulling it straight
+    /// across to a mean that may lie on the cylinder's other side.
+    pub condition_on_tool: bool,
     /// Target tolerance of the tool tip, m.
     pub goal_tolerance: f64,
     /// Largest tool-tip speed at the target, m/s.
@@ -445,6 +443,7 @@ impl Default for TeleopSettings {
             notice_delay: 0.4,
             notice_delay_sd: 0.1,
             reinfer_latency: 0.05,
+            condition_on_tool: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
             dt: 0.001,
@@ -509,34 +508,17 @@ pub fn guide_side(guide: &Guide, from: [f64; 2], cyl: [f64; 2], target: [f64; 2]
     }
 }
 
-/// Signed distance between the arm at `q` (tool capsule and link capsules,
-/// module docs item 6) and the cylinder: negative when they intersect.
+/// Signed distance between the arm at `q` and the cylinder, negative when
+/// they intersect: the arm task's capsules (module docs, item 6;
+/// [`crate::tasks::arm::capsule_clearance`]).
 pub fn arm_cylinder_distance(chain: &Chain, q: &[f64], tool_length: f64, c: &Cylinder) -> f64 {
-    let o = chain.joint_origins(q);
-    let mut best = f64::INFINITY;
-    for (a, b) in o.segments() {
-        if (a - b).norm() < 1e-9 {
-            continue;
-        }
-        best = best.min(
-            Capsule {
-                a,
-                b,
-                radius: LINK_RADIUS,
-            }
-            .cylinder_distance(c),
-        );
-    }
-    let tip = chain.tip_pose(q);
-    let a = tip.translation.vector;
-    let b = tip * nalgebra::Point3::new(0.0, 0.0, tool_length);
-    best.min(
-        Capsule {
-            a,
-            b: b.coords,
-            radius: TOOL_RADIUS,
-        }
-        .cylinder_distance(c),
+    capsule_clearance(
+        chain,
+        q,
+        &tool_offset(tool_length),
+        c,
+        LINK_RADIUS,
+        TOOL_RADIUS,
     )
 }
 
@@ -862,7 +844,7 @@ pub fn simulate_trial(
     let steps = (settings.time_limit / dt).ceil() as usize;
     let mut next_change = 0usize;
     // Pending: (time, change index) of guide swaps and operator notices.
-    let mut pending_swap: Vec<(f64, usize, ProMp, Guide)> = Vec::new();
+    let mut pending_swap: Vec<(f64, usize, ProMp, Guide, f64)> = Vec::new();
     let mut pending_notice: Vec<(f64, usize)> = Vec::new();
     let mut changes: Vec<ChangeRecord> = Vec::new();
     let mut reinfer_ms = Vec::new();
@@ -909,8 +891,8 @@ pub fn simulate_trial(
                     let t0 = Instant::now();
                     let p = source.infer(&scene.env())?;
                     let g = Guide::new(&p, None, &settings.guide)?;
-                    reinfer_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-                    pending_swap.push((t + settings.reinfer_latency, next_change, p, g));
+                    let el = t0.elapsed().as_secs_f64() * 1e3;
+                    pending_swap.push((t + settings.reinfer_latency, next_change, p, g, el));
                 }
             }
             changes.push(ChangeRecord {
@@ -925,8 +907,18 @@ pub fn simulate_trial(
         }
         // The new guide takes over.
         while let Some(pos) = pending_swap.iter().position(|s| s.0 <= t) {
-            let (_, ci, p, g) = pending_swap.remove(pos);
+            let (_, ci, mut p, mut g, el) = pending_swap.remove(pos);
             let sc = changes[ci].scene;
+            if settings.condition_on_tool {
+                let t0 = Instant::now();
+                let tool = slave.tool();
+                let z = g.closest_phase(&[tool.x, tool.y, 0.0], None);
+                p = p.condition(z, &[tool.x, tool.y], Some(&[1e-8, 0.0, 0.0, 1e-8]))?;
+                g = Guide::new(&p, None, &settings.guide)?;
+                reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
+            } else {
+                reinfer_ms.push(el);
+            }
             live.guide = Some(g);
             live.prev = None;
             changes[ci].guide_swapped = Some(t);
@@ -1228,4 +1220,26 @@ pub fn run(settings: &TeleopSettings, source: &dyn GuideSource, seed: u64) -> Re
         guided,
         summary,
     })
+}
+
+/// A mapping for the guide when no trained arm model is at hand: the arm
+/// task's initial dataset (20 demonstrated environments and the prior grid,
+/// [`crate::tasks::arm::arm_initial_dataset`]) improved by `iterations`
+/// environments of the self-improvement loop (GP `alpha = 1`, 10 held-out
+/// environments). Returns the model and the loop's held-out success rate.
+pub fn train_mapping(seed: u64, iterations: usize) -> Result<(MappingModel, f64, f64)> {
+    use crate::selfimprove::{run_loop, LoopConfig, NoLoopObserver, Task};
+    use crate::tasks::arm::{arm_initial_dataset, ArmSettings, ArmTask};
+    let task = ArmTask::new(ArmSettings::default())?;
+    let (envs, means, vars, _, _) = arm_initial_dataset(seed, &task.settings.fit_config())?;
+    let mut cfg = LoopConfig {
+        iterations,
+        seed,
+        held_out: 10,
+        ..LoopConfig::default()
+    };
+    cfg.gp.alpha = 1.0;
+    let r = run_loop(&task, (envs, means, vars), &cfg, &mut NoLoopObserver)?;
+    let model = MappingModel::new(task.shape(), r.mapping)?;
+    Ok((model, r.gpr_pro.success_rate, r.seconds))
 }

@@ -27,7 +27,7 @@ fn path(t: &TeleopTrial, from: f64, to: f64) -> (Vec<f64>, Vec<f64>) {
 
 fn guide_panel(g: &GuideRecord, k: usize, next: f64, guided: &TeleopTrial, unguided: &TeleopTrial, prev: Option<&GuideRecord>) -> Panel {
     let title = if k == 0 {
-        format!("trial {}: start (t = 0 s)", guided.index)
+        format!("trial {}: start", guided.index)
     } else {
         let c = guided
             .changes
@@ -36,16 +36,16 @@ fn guide_panel(g: &GuideRecord, k: usize, next: f64, guided: &TeleopTrial, ungui
             .nth(k - 1)
             .map(|c| format!("{:?} moved at {:.2} s", c.moved, c.time).replace("Cylinder", "cylinder").replace("Target", "target"))
             .unwrap_or_default();
-        format!("trial {}: {c}, guide from {:.2} s", guided.index, g.from)
+        format!("{c}")
     };
     let mut p = Panel {
         title,
         x_label: "x (m)".into(),
         y_label: "y (m)".into(),
-        x_range: Some((0.28, 0.82)),
+        x_range: Some((0.28, 0.92)),
         y_range: Some((-0.40, 0.42)),
         equal_aspect: true,
-        legend: if k == 0 { Some(LegendPos::LowerRight) } else { None },
+        legend: if k == 0 { Some(LegendPos::UpperRight) } else { None },
         ..Panel::default()
     };
     let xs: Vec<f64> = g.mean.iter().map(|m| m[0]).collect();
@@ -54,24 +54,24 @@ fn guide_panel(g: &GuideRecord, k: usize, next: f64, guided: &TeleopTrial, ungui
     let sy: Vec<f64> = g.sd.iter().map(|m| m[1]).collect();
     if let Some(pg) = prev {
         let (px, py): (Vec<f64>, Vec<f64>) = pg.mean.iter().map(|m| (m[0], m[1])).unzip();
-        p.series.push(Series::dashed("previous guide's mean", &px, &py, Rgb::GRAY, 1));
+        p.series.push(Series::dashed("", &px, &py, Rgb::GRAY, 1));
         let (cx, cy) = circle(pg.scene.cylinder, CYLINDER_RADIUS);
-        let mut b = Band::polygon("previous cylinder", &cx, &cy, Rgb::GRAY);
+        let mut b = Band::polygon("", &cx, &cy, Rgb::GRAY);
         b.alpha = 0.3;
         p.bands.push(b);
     }
-    p.bands.push(Band::tube("guide (mean ± 2σ)", &xs, &ys, &sx, &sy, 2.0, Rgb::ORANGE));
+    p.bands.push(Band::tube(if k == 0 { "guide ±2σ" } else { "" }, &xs, &ys, &sx, &sy, 2.0, Rgb::ORANGE));
     p.series.push(Series::line("", &xs, &ys, Rgb::ORANGE, 2));
     let (cx, cy) = circle(g.scene.cylinder, CYLINDER_RADIUS);
-    let mut b = Band::polygon("cylinder", &cx, &cy, Rgb::RED);
+    let mut b = Band::polygon(if k == 0 { "cylinder" } else { "" }, &cx, &cy, Rgb::RED);
     b.alpha = 0.8;
     p.bands.push(b);
     let (ux, uy) = path(unguided, 0.0, f64::INFINITY);
-    p.series.push(Series::dashed("unguided path (whole trial)", &ux, &uy, Rgb::PURPLE, 1));
+    p.series.push(Series::dashed(if k == 0 { "unguided" } else { "" }, &ux, &uy, Rgb::PURPLE, 1));
     let (dx, dy) = path(guided, 0.0, g.from);
     p.series.push(Series::line("", &dx, &dy, Rgb::BLUE, 1).with_alpha(0.4));
     let (gx, gy) = path(guided, g.from, next);
-    p.series.push(Series::line("guided path (this guide)", &gx, &gy, Rgb::BLUE, 3));
+    p.series.push(Series::line(if k == 0 { "guided" } else { "" }, &gx, &gy, Rgb::BLUE, 3));
     p.markers.push(Marker::circle(START[0], START[1], "start", Rgb::BLACK));
     p.markers.push(Marker::cross(g.scene.target[0], g.scene.target[1], "target", Rgb::GREEN));
     if let Some(pg) = prev {

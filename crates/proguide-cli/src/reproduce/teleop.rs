@@ -11,7 +11,7 @@ use std::path::Path;
 /// Trials per condition with `--quick`.
 pub const QUICK_TRIALS: usize = 20;
 /// Self-improvement iterations when no arm model is found (full run, `--quick`).
-pub const TRAIN_ITERATIONS: (usize, usize) = (600, 150);
+pub const TRAIN_ITERATIONS: (usize, usize) = (400, 150);
 /// Trials whose paths go to `paths.csv` and whose guides go to `guides.csv`.
 const SHOWN: usize = 6;
 
@@ -72,7 +72,8 @@ fn run_into(dir: &Path, arm_model: Option<&Path>, seed: u64, quick: bool) -> Res
         "teleop: {} trials without and with the guide (mapping: {}, {} environments) ...",
         settings.trials, info.source, info.environments
     ));
-    let out = exp::run(&settings, &MappingSource { model: &model }, seed)?;
+    let source = MappingSource::new(&model)?;
+    let out = exp::run(&settings, &source, seed)?;
     let s = &out.summary;
     let mut summary = serde_json::to_value(s)?;
     summary["reinfer_ms"] = serde_json::json!(s.reinfer_ms.median);

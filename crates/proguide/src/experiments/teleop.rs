@@ -163,19 +163,39 @@ impl<F: Fn(&[f64]) -> Result<ProMp> + Sync> GuideSource for F {
     }
 }
 
-/// A mapping model as a [`GuideSource`]: the GP's posterior means and
-/// variances of the weights (exact, [`crate::mapping::Mapping::query`]) as a
-/// diagonal ProMP.
-#[derive(Debug, Clone, Copy)]
-pub struct MappingSource<'a> {
-    /// The trained model.
-    pub model: &'a MappingModel,
+/// A mapping model as a [`GuideSource`]: the GP's posterior means (exact,
+/// Eq. 6) and variances of the weights as a diagonal ProMP. The variances
+/// come from the low-rank fast path ([`crate::mapping::FastPath`], relative
+/// trace tolerance [`MappingSource::TOL`]), built once: about 0.1 ms per
+/// inference instead of about 100 ms for the exact variances at `M = 2 000`.
+#[derive(Debug, Clone)]
+pub struct MappingSource {
+    shape: crate::mapping::PrompShape,
+    fast: crate::mapping::FastPath,
 }
 
-impl GuideSource for MappingSource<'_> {
+impl MappingSource {
+    /// Relative trace tolerance of the fast path's pivoted Cholesky.
+    pub const TOL: f64 = 1e-8;
+
+    /// Prepare a trained model for inference.
+    pub fn new(model: &MappingModel) -> Result<MappingSource> {
+        Ok(MappingSource {
+            shape: model.shape.clone(),
+            fast: model.mapping.fast_path(Self::TOL)?,
+        })
+    }
+
+    /// Rank of the fast path.
+    pub fn rank(&self) -> usize {
+        self.fast.rank()
+    }
+}
+
+impl GuideSource for MappingSource {
     fn infer(&self, env: &[f64]) -> Result<ProMp> {
-        let (mean, var) = self.model.mapping.query(env)?;
-        let s = &self.model.shape;
+        let (mean, var) = self.fast.query(env)?;
+        let s = &self.shape;
         let names = if s.dof_names.len() == s.dofs {
             s.dof_names.clone()
         } else {

@@ -48,37 +48,150 @@ fn hand_source(env: &[f64]) -> Result<ProMp> {
     )
 }
 
-#[test]
-fn explore() {
-    let mut s = TeleopSettings::default();
-    s.trials = std::env::var("TRIALS").ok().and_then(|v| v.parse().ok()).unwrap_or(10);
-    let t0 = std::time::Instant::now();
-    let out = run(&s, &hand_source, 0).unwrap();
-    println!("{:#?}", out.summary.unguided);
-    println!("{:#?}", out.summary.guided);
-    println!("{:?} {:.1}s", out.summary.reinfer_ms, t0.elapsed().as_secs_f64());
-    for (u, g) in out.unguided.iter().zip(&out.guided) {
-        println!(
-            "{:2} U coll {} {:?} done {:?} minc {:.3} | G coll {} done {:?} minc {:.3} | ch {} depth {:.3}",
-            u.index, u.collided, u.first_collision, u.completion_time, u.min_clearance,
-            g.collided, g.completion_time, g.min_clearance, u.changes.len(), u.cylinder_depth_error
-        );
+fn settings() -> TeleopSettings {
+    TeleopSettings {
+        time_limit: 6.0,
+        ..TeleopSettings::default()
     }
-    let _ = Chain::iiwa14();
+}
+
+fn min_axis_distance(mean: &[[f64; 2]], c: [f64; 2]) -> f64 {
+    mean.iter()
+        .map(|m| (m[0] - c[0]).hypot(m[1] - c[1]))
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[test]
-fn explore_one() {
-    let Ok(i) = std::env::var("TRIAL").map(|v| v.parse::<usize>().unwrap()) else { return };
-    let s = TeleopSettings::default();
+fn reinference_moves_the_guide_clear_of_a_moved_cylinder() {
+    use proguide::guide::{Guide, GuideConfig, GuideInput};
+    let before = [0.62, -0.02, 0.52, 0.30];
+    let p0 = hand_source(&before).unwrap();
+    let m0: Vec<[f64; 2]> = p0.mean_trajectory().chunks(2).map(|r| [r[0], r[1]]).collect();
+    // The second person puts the cylinder onto the old guide's mean.
+    let cyl = m0[45];
+    let after = [cyl[0], cyl[1], 0.52, 0.30];
+    let p1 = hand_source(&after).unwrap();
+    let m1: Vec<[f64; 2]> = p1.mean_trajectory().chunks(2).map(|r| [r[0], r[1]]).collect();
+    let old = min_axis_distance(&m0, cyl);
+    let new = min_axis_distance(&m1, cyl);
+    assert!(old < 0.01, "the old mean runs through the new cylinder: {old}");
+    assert!(new > 0.10, "the new mean passes the cylinder {new} m from its axis");
+    // An operator on the old mean next to the cylinder is pushed away from it.
+    let g = Guide::new(&p1, None, &GuideConfig::default()).unwrap();
+    let x = [cyl[0] + 0.05, cyl[1], 0.0];
+    let out = g.eval(&GuideInput::at(&x[..2]).unwrap()).unwrap();
+    let away = (x[0] - cyl[0]) * out.force[0] + (x[1] - cyl[1]) * out.force[1];
+    let mean = g.mean_position(out.phase);
+    assert!(out.force[0].hypot(out.force[1]) > 1.0, "{:?}", out.force);
+    assert!(
+        away > 0.0 || (mean[0] - cyl[0]).hypot(mean[1] - cyl[1]) > 0.1,
+        "force {:?} at {x:?}, cylinder {cyl:?}",
+        out.force
+    );
+}
+
+#[test]
+fn the_tool_follows_the_device_and_both_conditions_share_the_scene() {
+    let s = settings();
     let chain = Chain::iiwa14();
-    for guided in [false, true] {
-        let t = simulate_trial(&s, &chain, &hand_source, 0, i, guided).unwrap();
-        println!("guided {guided} init {:?} coll {:?} done {:?}", t.initial, t.first_collision, t.completion_time);
-        for c in &t.changes { println!("  change {:?}", c); }
-        for g in &t.guides { println!("  guide from {:.3} mean start {:?} mid {:?} end {:?}", g.from, g.mean[0], g.mean[50], g.mean[99]); }
-        for sm in t.samples.iter().step_by(10) {
-            println!("  t {:.2} dev {:.3?} tool {:.3?} int {:.3?} clr {:.3} f {:.2?}", sm.t, sm.device, sm.tool, sm.intended, sm.clearance, sm.guide_force);
+    let u = simulate_trial(&s, &chain, &hand_source, 0, 2, false).unwrap();
+    let g = simulate_trial(&s, &chain, &hand_source, 0, 2, true).unwrap();
+    for t in [&u, &g] {
+        assert!(t.completed, "trial {} guided {}", t.index, t.guided);
+        assert!(t.rms_tracking_error < 0.005, "{}", t.rms_tracking_error);
+        assert!(t.max_tracking_error < 0.03, "{}", t.max_tracking_error);
+        // The recorded tool stays at the fixed height.
+        assert!(t.samples.iter().all(|s| (s.tool[2] - TOOL_HEIGHT).abs() < 0.005));
+        // The tool is where the device commands it, within the tracking bound.
+        for s in &t.samples {
+            let e = (s.tool[0] - s.device[0]).hypot(s.tool[1] - s.device[1]);
+            assert!(e < 0.03, "t {}: {e}", s.t);
         }
     }
+    assert_eq!(u.initial, g.initial);
+    assert!(!u.changes.is_empty());
+    let times = |t: &TeleopTrial| t.changes.iter().map(|c| c.time).collect::<Vec<_>>();
+    assert_eq!(times(&u), times(&g));
+    // The guided trial re-inferred the guide after every change it made.
+    let made = g.changes.iter().filter(|c| !c.skipped && c.time < g.duration - s.reinfer_latency).count();
+    assert_eq!(g.guides.len(), 1 + made);
+    assert!(u.guides.is_empty() && u.guide_effort == 0.0 && g.guide_effort > 0.0);
+}
+
+#[test]
+fn with_an_ideal_guide_the_operator_keeps_farther_from_the_cylinder() {
+    // Measured (seed 0, 20 trials, the hand-built distribution): unguided 3
+    // collisions, guided 4; mean smallest clearance 0.022 m unguided, 0.033 m
+    // guided. The guide keeps the tool farther from the cylinder on average
+    // but does not lower the collision count on this set (see
+    // docs/teleoperation.md, "Teleoperated arm").
+    let s = settings();
+    let chain = Chain::iiwa14();
+    let n = 20;
+    let u = run_trials(&s, &chain, &hand_source, 0, n, false).unwrap();
+    let g = run_trials(&s, &chain, &hand_source, 0, n, true).unwrap();
+    let cu = u.iter().filter(|t| t.collided).count();
+    let cg = g.iter().filter(|t| t.collided).count();
+    println!("collisions: unguided {cu}, guided {cg} of {n}; clearance {} {}", summarize(&u).min_clearance_mean, summarize(&g).min_clearance_mean);
+    assert!(cu >= 2, "the unguided operator collides sometimes: {cu}");
+    assert!(cg <= n / 2, "guided {cg}");
+    let su = summarize(&u);
+    let sg = summarize(&g);
+    assert!(sg.min_clearance_mean > su.min_clearance_mean);
+}
+
+/// What must not depend on the thread count (the latencies are wall clock).
+fn key(t: &TeleopTrial) -> (bool, Option<f64>, Option<f64>, Vec<Sample>, usize) {
+    (t.collided, t.first_collision, t.completion_time, t.samples.clone(), t.guides.len())
+}
+
+#[test]
+fn same_seed_same_trials_for_any_thread_count() {
+    let s = settings();
+    let chain = Chain::iiwa14();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_trials(&s, &chain, &hand_source, 7, 3, true).unwrap())
+    };
+    let a: Vec<_> = run(1).iter().map(key).collect();
+    let b: Vec<_> = run(2).iter().map(key).collect();
+    assert!(a == b);
+}
+
+#[test]
+fn a_replan_stops_the_movement_and_keeps_the_path_continuous() {
+    use nalgebra::UnitQuaternion;
+    use proguide::pose::Pose;
+    use proguide::teleop::{OperatorModel, Plan, Waypoint};
+    let m = OperatorModel::default();
+    let id = UnitQuaternion::identity();
+    let start = Pose::new([0.45, -0.3, 0.25], id);
+    let plan = Plan {
+        start,
+        waypoints: vec![Waypoint {
+            pose: Pose::new([0.45, 0.3, 0.25], id),
+            landmark: 0,
+        }],
+        landmark_scales: vec![0.0],
+    };
+    let mut rng = proguide::rng::stream(0, "replan-test", 0);
+    let mut it = m.intent(&plan, &mut rng).unwrap();
+    let t = it.delay + 0.5 * it.submovements[0].duration;
+    let before = it.pose_at(t).position;
+    let new = [Pose::new([0.60, 0.0, 0.25], id), Pose::new([0.50, 0.2, 0.25], id)];
+    it.replan(t, &new, &m.timing, &mut rng).unwrap();
+    let after = it.pose_at(t + 1e-6).position;
+    assert!((after - before).norm() < 1e-5, "{before} {after}");
+    // Where the stopped movement comes to rest: on the old line, a little
+    // beyond the replan point (the decaying velocity).
+    let stop = new[0].position - it.submovements[1].dp;
+    assert!(stop.y > before.y && stop.y < before.y + 0.1 && (stop.x - 0.45).abs() < 1e-9);
+    assert_eq!(it.submovements[1].t0, t);
+    // The new plan ends at the last new waypoint.
+    let end = it.pose_at(t + 20.0).position;
+    assert!((end - new[1].position).norm() < 1e-9, "{end}");
+    assert_eq!(it.waypoints.last().unwrap().position, new[1].position);
 }

@@ -1,0 +1,65 @@
+//! Re-inference latency of the teleoperated arm's guide: GP inference for a
+//! new environment plus the guide rebuild (and the conditioning on the tool).
+//! The mapping: the arm task's initial dataset (20 demonstrated environments
+//! and the prior grid, M = 2 010, 20 weights, alpha = 1), which has the size of
+//! a trained one.
+
+use proguide::experiments::teleop::{GuideSource, MappingSource};
+use proguide::guide::{Guide, GuideConfig};
+use proguide::mapping::{GpConfig, Mapping, MappingModel};
+use proguide::selfimprove::Task;
+use proguide::tasks::arm::{arm_initial_dataset, ArmSettings, ArmTask};
+use std::sync::OnceLock;
+
+fn model() -> &'static MappingModel {
+    static M: OnceLock<MappingModel> = OnceLock::new();
+    M.get_or_init(|| {
+        let task = ArmTask::new(ArmSettings::default()).unwrap();
+        let (envs, means, vars, _, _) = arm_initial_dataset(0, &task.settings.fit_config()).unwrap();
+        let gp = GpConfig {
+            alpha: 1.0,
+            ..GpConfig::default()
+        };
+        MappingModel::new(task.shape(), Mapping::fit(gp, envs, means, vars).unwrap()).unwrap()
+    })
+}
+
+fn source() -> &'static MappingSource {
+    static S: OnceLock<MappingSource> = OnceLock::new();
+    S.get_or_init(|| MappingSource::new(model()).unwrap())
+}
+
+const ENV: [f64; 4] = [0.55, 0.02, 0.60, 0.30];
+
+/// Fast-path inference (exact mean, low-rank variances) only.
+#[divan::bench]
+fn infer_fast_path() -> proguide::promp::ProMp {
+    source().infer(divan::black_box(&ENV)).unwrap()
+}
+
+/// Fast-path inference plus the guide rebuild: what a change costs.
+#[divan::bench]
+fn reinfer_and_rebuild_guide() -> Guide {
+    let p = source().infer(divan::black_box(&ENV)).unwrap();
+    Guide::new(&p, None, &GuideConfig::default()).unwrap()
+}
+
+/// ... plus the conditioning on the tool's position when the guide takes over.
+#[divan::bench]
+fn reinfer_condition_and_rebuild_guide() -> Guide {
+    let p = source().infer(divan::black_box(&ENV)).unwrap();
+    let g = Guide::new(&p, None, &GuideConfig::default()).unwrap();
+    let z = g.closest_phase(&[0.5, -0.1, 0.0], None);
+    let p = p.condition(z, &[0.5, -0.1], Some(&[1e-8, 0.0, 0.0, 1e-8])).unwrap();
+    Guide::new(&p, None, &GuideConfig::default()).unwrap()
+}
+
+/// The exact GP query (means and variances, O(M^2 W)) for comparison.
+#[divan::bench(sample_count = 10)]
+fn infer_exact() -> (Vec<f64>, Vec<f64>) {
+    model().mapping.query(divan::black_box(&ENV)).unwrap()
+}
+
+fn main() {
+    divan::main();
+}

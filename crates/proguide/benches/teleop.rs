@@ -15,7 +15,8 @@ fn model() -> &'static MappingModel {
     static M: OnceLock<MappingModel> = OnceLock::new();
     M.get_or_init(|| {
         let task = ArmTask::new(ArmSettings::default()).unwrap();
-        let (envs, means, vars, _, _) = arm_initial_dataset(0, &task.settings.fit_config()).unwrap();
+        let (envs, means, vars, _, _) =
+            arm_initial_dataset(0, &task.settings.fit_config()).unwrap();
         let gp = GpConfig {
             alpha: 1.0,
             ..GpConfig::default()
@@ -50,7 +51,9 @@ fn reinfer_condition_and_rebuild_guide() -> Guide {
     let p = source().infer(divan::black_box(&ENV)).unwrap();
     let g = Guide::new(&p, None, &GuideConfig::default()).unwrap();
     let z = g.closest_phase(&[0.5, -0.1, 0.0], None);
-    let p = p.condition(z, &[0.5, -0.1], Some(&[1e-8, 0.0, 0.0, 1e-8])).unwrap();
+    let p = p
+        .condition(z, &[0.5, -0.1], Some(&[1e-8, 0.0, 0.0, 1e-8]))
+        .unwrap();
     Guide::new(&p, None, &GuideConfig::default()).unwrap()
 }
 

@@ -1111,13 +1111,7 @@ impl OperatorModel {
     /// ([`OperatorModel::intent`]), the tremor phases and the initial noise
     /// states; each step then draws 18 normal numbers.
     /// [`OperatorModel::simulate`] is this loop with a scene test and a goal.
-    pub fn session(
-        &self,
-        plan: &Plan,
-        device: &Device,
-        dt: f64,
-        rng: &mut Rng,
-    ) -> Result<Session> {
+    pub fn session(&self, plan: &Plan, device: &Device, dt: f64, rng: &mut Rng) -> Result<Session> {
         for (n, x) in [
             ("device.mass", device.mass),
             ("device.inertia", device.inertia),
@@ -1333,15 +1327,15 @@ impl Session {
             + (plan_now.a * device.mass + plan_now.v * device.damping) * arm.feedforward;
         let mut tau = pose::log(&(q_eq * q.inverse())) * arm.rot_stiffness
             + (plan_now.w - w) * arm.rot_damping
-            + (plan_now.alpha * device.inertia + plan_now.w * device.rot_damping)
-                * arm.feedforward;
+            + (plan_now.alpha * device.inertia + plan_now.w * device.rot_damping) * arm.feedforward;
         // Motor noise and tremor.
         let fm = f.norm();
         let tm = tau.norm();
         for i in 0..3 {
             let tr = (2.0 * PI * mn.tremor_hz * t + self.phases[i]).sin();
             let trr = (2.0 * PI * mn.tremor_hz * t + self.phases[3 + i]).sin();
-            f[i] += mn.signal_dependent * fm * noise[6 + i] + mn.floor * noise[9 + i] + mn.tremor * tr;
+            f[i] +=
+                mn.signal_dependent * fm * noise[6 + i] + mn.floor * noise[9 + i] + mn.tremor * tr;
             tau[i] += mn.signal_dependent * tm * noise[12 + i]
                 + mn.rot_floor * noise[15 + i]
                 + mn.rot_tremor * trr;

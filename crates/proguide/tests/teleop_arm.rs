@@ -24,7 +24,9 @@ fn hand_source(env: &[f64]) -> Result<ProMp> {
     let traj: Vec<[f64; 2]> = (0..100)
         .map(|k| {
             let s = total * k as f64 / 99.0;
-            let j = (1..lens.len()).find(|&j| lens[j] >= s).unwrap_or(lens.len() - 1);
+            let j = (1..lens.len())
+                .find(|&j| lens[j] >= s)
+                .unwrap_or(lens.len() - 1);
             let u = ((s - lens[j - 1]) / (lens[j] - lens[j - 1]).max(1e-12)).clamp(0.0, 1.0);
             [
                 pts[j - 1][0] + u * (pts[j][0] - pts[j - 1][0]),
@@ -66,16 +68,30 @@ fn reinference_moves_the_guide_clear_of_a_moved_cylinder() {
     use proguide::guide::{Guide, GuideConfig, GuideInput};
     let before = [0.62, -0.02, 0.52, 0.30];
     let p0 = hand_source(&before).unwrap();
-    let m0: Vec<[f64; 2]> = p0.mean_trajectory().chunks(2).map(|r| [r[0], r[1]]).collect();
+    let m0: Vec<[f64; 2]> = p0
+        .mean_trajectory()
+        .chunks(2)
+        .map(|r| [r[0], r[1]])
+        .collect();
     // The second person puts the cylinder onto the old guide's mean.
     let cyl = m0[45];
     let after = [cyl[0], cyl[1], 0.52, 0.30];
     let p1 = hand_source(&after).unwrap();
-    let m1: Vec<[f64; 2]> = p1.mean_trajectory().chunks(2).map(|r| [r[0], r[1]]).collect();
+    let m1: Vec<[f64; 2]> = p1
+        .mean_trajectory()
+        .chunks(2)
+        .map(|r| [r[0], r[1]])
+        .collect();
     let old = min_axis_distance(&m0, cyl);
     let new = min_axis_distance(&m1, cyl);
-    assert!(old < 0.01, "the old mean runs through the new cylinder: {old}");
-    assert!(new > 0.10, "the new mean passes the cylinder {new} m from its axis");
+    assert!(
+        old < 0.01,
+        "the old mean runs through the new cylinder: {old}"
+    );
+    assert!(
+        new > 0.10,
+        "the new mean passes the cylinder {new} m from its axis"
+    );
     // An operator on the old mean next to the cylinder is pushed away from it.
     let g = Guide::new(&p1, None, &GuideConfig::default()).unwrap();
     let x = [cyl[0] + 0.05, cyl[1], 0.0];
@@ -101,7 +117,10 @@ fn the_tool_follows_the_device_and_both_conditions_share_the_scene() {
         assert!(t.rms_tracking_error < 0.005, "{}", t.rms_tracking_error);
         assert!(t.max_tracking_error < 0.03, "{}", t.max_tracking_error);
         // The recorded tool stays at the fixed height.
-        assert!(t.samples.iter().all(|s| (s.tool[2] - TOOL_HEIGHT).abs() < 0.005));
+        assert!(t
+            .samples
+            .iter()
+            .all(|s| (s.tool[2] - TOOL_HEIGHT).abs() < 0.005));
         // The tool is where the device commands it, within the tracking bound.
         for s in &t.samples {
             let e = (s.tool[0] - s.device[0]).hypot(s.tool[1] - s.device[1]);
@@ -113,7 +132,11 @@ fn the_tool_follows_the_device_and_both_conditions_share_the_scene() {
     let times = |t: &TeleopTrial| t.changes.iter().map(|c| c.time).collect::<Vec<_>>();
     assert_eq!(times(&u), times(&g));
     // The guided trial re-inferred the guide after every change it made.
-    let made = g.changes.iter().filter(|c| !c.skipped && c.time < g.duration - s.reinfer_latency).count();
+    let made = g
+        .changes
+        .iter()
+        .filter(|c| !c.skipped && c.time < g.duration - s.reinfer_latency)
+        .count();
     assert_eq!(g.guides.len(), 1 + made);
     assert!(u.guides.is_empty() && u.guide_effort == 0.0 && g.guide_effort > 0.0);
 }
@@ -132,7 +155,11 @@ fn with_an_ideal_guide_the_operator_keeps_farther_from_the_cylinder() {
     let g = run_trials(&s, &chain, &hand_source, 0, n, true).unwrap();
     let cu = u.iter().filter(|t| t.collided).count();
     let cg = g.iter().filter(|t| t.collided).count();
-    println!("collisions: unguided {cu}, guided {cg} of {n}; clearance {} {}", summarize(&u).min_clearance_mean, summarize(&g).min_clearance_mean);
+    println!(
+        "collisions: unguided {cu}, guided {cg} of {n}; clearance {} {}",
+        summarize(&u).min_clearance_mean,
+        summarize(&g).min_clearance_mean
+    );
     assert!(cu >= 2, "the unguided operator collides sometimes: {cu}");
     assert!(cg <= n / 2, "guided {cg}");
     let su = summarize(&u);
@@ -142,7 +169,13 @@ fn with_an_ideal_guide_the_operator_keeps_farther_from_the_cylinder() {
 
 /// What must not depend on the thread count (the latencies are wall clock).
 fn key(t: &TeleopTrial) -> (bool, Option<f64>, Option<f64>, Vec<Sample>, usize) {
-    (t.collided, t.first_collision, t.completion_time, t.samples.clone(), t.guides.len())
+    (
+        t.collided,
+        t.first_collision,
+        t.completion_time,
+        t.samples.clone(),
+        t.guides.len(),
+    )
 }
 
 #[test]
@@ -181,7 +214,10 @@ fn a_replan_stops_the_movement_and_keeps_the_path_continuous() {
     let mut it = m.intent(&plan, &mut rng).unwrap();
     let t = it.delay + 0.5 * it.submovements[0].duration;
     let before = it.pose_at(t).position;
-    let new = [Pose::new([0.60, 0.0, 0.25], id), Pose::new([0.50, 0.2, 0.25], id)];
+    let new = [
+        Pose::new([0.60, 0.0, 0.25], id),
+        Pose::new([0.50, 0.2, 0.25], id),
+    ];
     it.replan(t, &new, &m.timing, &mut rng).unwrap();
     let after = it.pose_at(t + 1e-6).position;
     assert!((after - before).norm() < 1e-5, "{before} {after}");

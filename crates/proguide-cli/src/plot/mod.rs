@@ -25,8 +25,8 @@ pub mod fig3;
 pub mod fig4;
 mod panel;
 pub mod particle;
-pub mod teleop;
 mod render;
+pub mod teleop;
 #[cfg(test)]
 mod tests;
 mod text;

@@ -52,6 +52,9 @@ pub struct ReproduceArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Teleop only: trials per condition (overrides the default and `--quick`; for tests).
+    #[arg(long, hide = true)]
+    pub trials: Option<usize>,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
@@ -84,7 +87,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         beam::run(&a.out_dir.join("beam"), a.seed, a.quick)?;
     }
     if all || a.experiment == Experiment::Teleop {
-        teleop::run(&a.out_dir.join("teleop"), a.seed, a.quick)?;
+        teleop::run(&a.out_dir.join("teleop"), a.seed, a.quick, a.trials)?;
     }
     crate::output::note(format!(
         "done in {:.1} s; results in {}",

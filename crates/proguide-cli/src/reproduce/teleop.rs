@@ -4,7 +4,9 @@
 
 use crate::output::{self, f, g, secs};
 use anyhow::{Context, Result};
-use proguide::experiments::teleop::{self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial};
+use proguide::experiments::teleop::{
+    self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial,
+};
 use proguide::mapping::MappingModel;
 use std::path::Path;
 
@@ -26,12 +28,18 @@ struct MappingInfo {
     seconds: f64,
 }
 
-pub fn run(dir: &Path, seed: u64, quick: bool) -> Result<()> {
+pub fn run(dir: &Path, seed: u64, quick: bool, trials: Option<usize>) -> Result<()> {
     let arm_model = dir.parent().map(|p| p.join("arm").join("model.json"));
-    output::write_dir(dir, |d| run_into(d, arm_model.as_deref(), seed, quick))
+    output::write_dir(dir, |d| {
+        run_into(d, arm_model.as_deref(), seed, quick, trials)
+    })
 }
 
-fn load_or_train(arm_model: Option<&Path>, seed: u64, quick: bool) -> Result<(MappingModel, MappingInfo)> {
+fn load_or_train(
+    arm_model: Option<&Path>,
+    seed: u64,
+    quick: bool,
+) -> Result<(MappingModel, MappingInfo)> {
     if let Some(p) = arm_model.filter(|p| p.exists()) {
         let t0 = std::time::Instant::now();
         let m = MappingModel::load(p).with_context(|| format!("reading {}", p.display()))?;
@@ -45,7 +53,11 @@ fn load_or_train(arm_model: Option<&Path>, seed: u64, quick: bool) -> Result<(Ma
         };
         return Ok((m, info));
     }
-    let it = if quick { TRAIN_ITERATIONS.1 } else { TRAIN_ITERATIONS.0 };
+    let it = if quick {
+        TRAIN_ITERATIONS.1
+    } else {
+        TRAIN_ITERATIONS.0
+    };
     output::note(format!(
         "teleop: no arm model found, training one ({it} self-improvement iterations of the arm task) ..."
     ));
@@ -61,12 +73,22 @@ fn load_or_train(arm_model: Option<&Path>, seed: u64, quick: bool) -> Result<(Ma
     Ok((m, info))
 }
 
-fn run_into(dir: &Path, arm_model: Option<&Path>, seed: u64, quick: bool) -> Result<()> {
+fn run_into(
+    dir: &Path,
+    arm_model: Option<&Path>,
+    seed: u64,
+    quick: bool,
+    trials: Option<usize>,
+) -> Result<()> {
     let t0 = std::time::Instant::now();
     let (model, info) = load_or_train(arm_model, seed, quick)?;
     let mut settings = TeleopSettings::default();
     if quick {
         settings.trials = QUICK_TRIALS;
+    }
+    if let Some(n) = trials {
+        anyhow::ensure!(n >= 1, "--trials: need at least 1");
+        settings.trials = n;
     }
     output::note(format!(
         "teleop: {} trials without and with the guide (mapping: {}, {} environments) ...",
@@ -213,7 +235,16 @@ fn write_csvs(dir: &Path, out: &TeleopOutput) -> Result<()> {
     output::write_csv(
         &dir.join("changes.csv"),
         &[
-            "condition", "trial", "t", "moved", "skipped", "xp", "yp", "xg", "yg", "noticed_s",
+            "condition",
+            "trial",
+            "t",
+            "moved",
+            "skipped",
+            "xp",
+            "yp",
+            "xg",
+            "yg",
+            "noticed_s",
             "guide_swapped_s",
         ],
         changes,
@@ -221,14 +252,27 @@ fn write_csvs(dir: &Path, out: &TeleopOutput) -> Result<()> {
     output::write_csv(
         &dir.join("paths.csv"),
         &[
-            "condition", "trial", "t", "device_x", "device_y", "tool_x", "tool_y", "tool_z",
-            "intended_x", "intended_y", "clearance_m", "guide_fx", "guide_fy",
+            "condition",
+            "trial",
+            "t",
+            "device_x",
+            "device_y",
+            "tool_x",
+            "tool_y",
+            "tool_z",
+            "intended_x",
+            "intended_y",
+            "clearance_m",
+            "guide_fx",
+            "guide_fy",
         ],
         paths,
     )?;
     output::write_csv(
         &dir.join("guides.csv"),
-        &["trial", "guide", "from_s", "step", "mean_x", "mean_y", "sd_x", "sd_y"],
+        &[
+            "trial", "guide", "from_s", "step", "mean_x", "mean_y", "sd_x", "sd_y",
+        ],
         guides,
     )
 }
@@ -255,7 +299,13 @@ fn yes(b: bool) -> &'static str {
     }
 }
 
-fn write_report(dir: &Path, out: &TeleopOutput, info: &MappingInfo, quick: bool, total: f64) -> Result<()> {
+fn write_report(
+    dir: &Path,
+    out: &TeleopOutput,
+    info: &MappingInfo,
+    quick: bool,
+    total: f64,
+) -> Result<()> {
     let s = &out.summary;
     let st = &s.settings;
     let mut r = String::new();

@@ -106,10 +106,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
+use crate::tasks::arm::{capsule_clearance, TABLE};
 pub use crate::tasks::arm::{
     CYLINDER_HEIGHT, CYLINDER_RADIUS, MIN_SEPARATION, START, TIP_HEIGHT as TOOL_HEIGHT,
 };
-use crate::tasks::arm::{capsule_clearance, TABLE};
 
 /// Radius of the link capsules, m (the arm task's).
 pub const LINK_RADIUS: f64 = 0.07;
@@ -315,8 +315,7 @@ fn cylinder_in_way(s: &ScriptSettings, target: [f64; 2], rng: &mut Rng) -> Optio
             START[0] + u * d[0] + off * n[0],
             START[1] + u * d[1] + off * n[1],
         ];
-        if on_table(p) && dist2(p, START) >= MIN_SEPARATION && dist2(p, target) >= MIN_SEPARATION
-        {
+        if on_table(p) && dist2(p, START) >= MIN_SEPARATION && dist2(p, target) >= MIN_SEPARATION {
             return Some(p);
         }
     }
@@ -509,7 +508,10 @@ pub fn operator_waypoints(
     }
     let s = side.unwrap_or(if cross > 0.0 { -1.0 } else { 1.0 });
     let left = [-u[1], u[0]];
-    let via = [cyl[0] + s * clearance * left[0], cyl[1] + s * clearance * left[1]];
+    let via = [
+        cyl[0] + s * clearance * left[0],
+        cyl[1] + s * clearance * left[1],
+    ];
     vec![via, target]
 }
 
@@ -753,7 +755,10 @@ impl Slave {
     }
 
     fn tool(&self) -> Vector3<f64> {
-        self.chain.tool_pose(self.ex.q(), &self.ik.tool()).translation.vector
+        self.chain
+            .tool_pose(self.ex.q(), &self.ik.tool())
+            .translation
+            .vector
     }
 }
 
@@ -855,9 +860,10 @@ pub fn simulate_trial(
             .collect(),
         landmark_scales: vec![0.0],
     };
-    let mut session = settings
-        .operator
-        .session(&plan, &settings.device, settings.dt, &mut op_rng)?;
+    let mut session =
+        settings
+            .operator
+            .session(&plan, &settings.device, settings.dt, &mut op_rng)?;
     let mut slave = Slave::new(settings, chain)?;
 
     let dt = settings.dt;
@@ -1110,7 +1116,10 @@ pub fn summarize(trials: &[TeleopTrial]) -> ConditionSummary {
         } else {
             trials.iter().filter(|t| t.collision_after_change).count() as f64 / coll as f64
         },
-        max_tracking_error_m: trials.iter().map(|t| t.max_tracking_error).fold(0.0, f64::max),
+        max_tracking_error_m: trials
+            .iter()
+            .map(|t| t.max_tracking_error)
+            .fold(0.0, f64::max),
         rms_tracking_error_m: mean(&|t| t.rms_tracking_error),
         max_ik_error_m: trials.iter().map(|t| t.max_ik_error).fold(0.0, f64::max),
     }

@@ -47,7 +47,7 @@ fn guide_panel(
                     .replace("Target", "target")
             })
             .unwrap_or_default();
-        format!("{c}")
+        c
     };
     let mut p = Panel {
         title,

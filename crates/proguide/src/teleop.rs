@@ -175,6 +175,33 @@ pub struct Perception {
     pub noise_tau: f64,
 }
 
+impl Perception {
+    /// Draw the perception error of one landmark with scale `s` (module
+    /// docs, item 1): six normal draws, depth, two lateral offsets, three
+    /// rotation components.
+    pub fn landmark_error(&self, s: f64, rng: &mut Rng) -> LandmarkError {
+        let view = Vector3::from(self.view_dir).normalize();
+        let helper = if view.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
+        let u1 = view.cross(&helper).normalize();
+        let u2 = view.cross(&u1);
+        let mut z = [0.0; 6];
+        fill_normal(rng, &mut z);
+        let depth = s * self.depth_sd * z[0];
+        let shift =
+            view * depth + u1 * (s * self.lateral_sd * z[1]) + u2 * (s * self.lateral_sd * z[2]);
+        let k = s * self.orientation_sd;
+        LandmarkError {
+            shift: shift.into(),
+            depth,
+            rotation: [k * z[3], k * z[4], k * z[5]],
+        }
+    }
+}
+
 impl Default for Perception {
     fn default() -> Self {
         Perception {
@@ -209,6 +236,9 @@ pub struct Timing {
     pub overlap_min: f64,
     /// Largest overlap.
     pub overlap_max: f64,
+    /// When the operator replans ([`Intent::replan`]), the movement under
+    /// way is stopped: its velocity decays with this time constant, s.
+    pub brake_tau: f64,
 }
 
 impl Default for Timing {
@@ -222,6 +252,7 @@ impl Default for Timing {
             pace_sd: 0.15,
             overlap_min: 0.1,
             overlap_max: 0.4,
+            brake_tau: 0.1,
         }
     }
 }
@@ -524,6 +555,40 @@ pub struct Submovement {
     pub dp: Vector3<f64>,
     /// Change of the rotation vector (relative to the start orientation).
     pub dr: Vector3<f64>,
+    /// The submovement was stopped at this time (a replan): its progress
+    /// stays where it was then (`f64::INFINITY`: never stopped).
+    pub cut: f64,
+}
+
+/// The decay of the velocity a stopped movement had (see [`Intent::replan`]):
+/// it adds `v0 tau (1 - exp(-(t - t0) / tau))` to the intended position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Brake {
+    /// When the movement was stopped, s.
+    pub t0: f64,
+    /// Its velocity then.
+    pub v0: Vector3<f64>,
+    /// Time constant, s.
+    pub tau: f64,
+    /// Stopped in turn by a later replan at this time (`f64::INFINITY`: never).
+    pub cut: f64,
+}
+
+impl Brake {
+    /// Position offset, velocity and acceleration it adds at `t`.
+    fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        if t <= self.t0 {
+            return (Vector3::zeros(), Vector3::zeros(), Vector3::zeros());
+        }
+        let held = t > self.cut;
+        let e = (-(t.min(self.cut) - self.t0) / self.tau).exp();
+        let p = self.v0 * (self.tau * (1.0 - e));
+        if held {
+            (p, Vector3::zeros(), Vector3::zeros())
+        } else {
+            (p, self.v0 * e, -self.v0 * (e / self.tau))
+        }
+    }
 }
 
 /// The operator's per-trial draws: its misperceived key poses and its plan.
@@ -539,6 +604,8 @@ pub struct Intent {
     pub pace: f64,
     /// Reaction delay, s.
     pub delay: f64,
+    /// Velocity decays of stopped movements (replans).
+    pub brakes: Vec<Brake>,
     start: Pose,
 }
 
@@ -583,6 +650,120 @@ impl Intent {
             .fold(0.0, f64::max)
     }
 
+    /// Change the plan at time `t` (an obstacle or the target moved and
+    /// the operator has noticed): the submovements that have not started by
+    /// `t` are dropped; those under way are stopped (their progress is held
+    /// where it is and the velocity they had decays with the time constant
+    /// [`Timing::brake_tau`], a [`Brake`]: position and velocity stay
+    /// continuous); new submovements go from where that motion comes to
+    /// rest through `waypoints`, the first starting at `t` and each next one
+    /// overlapping its predecessor as in the original plan (one overlap
+    /// drawn from `rng` per transition), with the trial's pace. Stopping
+    /// rather than superposing (as Flash and Henis 1991 found for a target
+    /// that jumps) is the choice for an obstacle moved into the way: going
+    /// on towards the old aim could run into it. Errors: no waypoints, a
+    /// non-finite pose or time, a non-positive `brake_tau`.
+    pub fn replan(
+        &mut self,
+        t: f64,
+        waypoints: &[Pose],
+        timing: &Timing,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        if waypoints.is_empty() {
+            return Err(Error::invalid("replan.waypoints", "no waypoints"));
+        }
+        positive("timing.brake_tau", timing.brake_tau)?;
+        if !t.is_finite()
+            || waypoints
+                .iter()
+                .any(|w| !w.position.iter().all(|v| v.is_finite()))
+        {
+            return Err(Error::invalid(
+                "replan",
+                "the time and the waypoints must be finite",
+            ));
+        }
+        let started = self.submovements.iter().take_while(|s| s.t0 <= t).count();
+        self.submovements.truncate(started);
+        self.waypoints.truncate(started);
+        // Stop what is under way; its velocity goes into one new brake.
+        let mut v0 = Vector3::zeros();
+        for s in &mut self.submovements {
+            if t < s.t0 + s.duration && t < s.cut {
+                let (_, dx, _) = min_jerk((t - s.t0) / s.duration);
+                v0 += s.dp * (dx / s.duration);
+                s.cut = t;
+            }
+        }
+        for b in &mut self.brakes {
+            if t < b.cut {
+                v0 += b.at(t).1;
+                b.cut = t;
+            }
+        }
+        self.brakes.push(Brake {
+            t0: t,
+            v0,
+            tau: timing.brake_tau,
+            cut: f64::INFINITY,
+        });
+        let mut prev_p = self.rest_position();
+        let mut prev_r = self.submovements.iter().fold(Vector3::zeros(), |r, s| {
+            r + s.dr * min_jerk((s.cut.min(s.t0 + s.duration) - s.t0) / s.duration).0
+        });
+        let mut t0 = t;
+        for (k, w) in waypoints.iter().enumerate() {
+            let r = pose::rotvec_near(&(self.start.orientation.inverse() * w.orientation), &prev_r);
+            let dp = w.position - prev_p;
+            let dr = r - prev_r;
+            let duration = self.pace
+                * timing
+                    .min_duration
+                    .max(dp.norm() / timing.speed)
+                    .max(dr.norm() / timing.turn_rate);
+            if k > 0 {
+                let prev: &Submovement = self.submovements.last().expect("a previous submovement");
+                let o = if timing.overlap_max > timing.overlap_min {
+                    rng.random_range(timing.overlap_min..timing.overlap_max)
+                } else {
+                    timing.overlap_min
+                };
+                t0 = prev.t0 + prev.duration * (1.0 - o);
+            }
+            self.submovements.push(Submovement {
+                t0,
+                duration: duration.max(1e-3),
+                dp,
+                dr,
+                cut: f64::INFINITY,
+            });
+            self.waypoints.push(*w);
+            prev_p = w.position;
+            prev_r = r;
+        }
+        Ok(())
+    }
+
+    /// Where the intended motion comes to rest: the start plus every
+    /// submovement's (held or full) displacement plus every brake's.
+    pub fn rest_position(&self) -> Vector3<f64> {
+        let mut p = self.start.position;
+        for s in &self.submovements {
+            let end = s.cut.min(s.t0 + s.duration);
+            p += s.dp * min_jerk((end - s.t0) / s.duration).0;
+        }
+        for b in &self.brakes {
+            let e = if b.cut.is_finite() {
+                (-(b.cut - b.t0) / b.tau).exp()
+            } else {
+                0.0
+            };
+            p += b.v0 * (b.tau * (1.0 - e));
+        }
+        p
+    }
+
     /// The intended pose at time `t`.
     pub fn pose_at(&self, t: f64) -> Pose {
         let pp = self.at(t);
@@ -600,13 +781,23 @@ impl Intent {
         let mut dr = Vector3::zeros();
         let mut ddr = Vector3::zeros();
         for s in &self.submovements {
-            let (x, dx, ddx) = min_jerk((t - s.t0) / s.duration);
+            let (x, dx, ddx) = if t > s.cut {
+                (min_jerk((s.cut - s.t0) / s.duration).0, 0.0, 0.0)
+            } else {
+                min_jerk((t - s.t0) / s.duration)
+            };
             p += s.dp * x;
             v += s.dp * (dx / s.duration);
             a += s.dp * (ddx / (s.duration * s.duration));
             r += s.dr * x;
             dr += s.dr * (dx / s.duration);
             ddr += s.dr * (ddx / (s.duration * s.duration));
+        }
+        for b in &self.brakes {
+            let (bp, bv, ba) = b.at(t);
+            p += bp;
+            v += bv;
+            a += ba;
         }
         let q = self.start.orientation * pose::exp(&r);
         let rot = q.to_rotation_matrix();
@@ -721,6 +912,7 @@ impl OperatorModel {
             ("perception.noise_tau", p.noise_tau),
             ("timing.speed", self.timing.speed),
             ("timing.turn_rate", self.timing.turn_rate),
+            ("timing.brake_tau", self.timing.brake_tau),
             ("arm.correction_leak", self.arm.correction_leak),
             ("arm.yield_leak", self.arm.yield_leak),
             ("motor.bandwidth", self.motor.bandwidth),
@@ -770,31 +962,10 @@ impl OperatorModel {
         for (i, &s) in plan.landmark_scales.iter().enumerate() {
             non_negative(&format!("plan.landmark_scales[{i}]"), s)?;
         }
-        let p = &self.perception;
-        let view = Vector3::from(p.view_dir).normalize();
-        let helper = if view.x.abs() < 0.9 {
-            Vector3::x()
-        } else {
-            Vector3::y()
-        };
-        let u1 = view.cross(&helper).normalize();
-        let u2 = view.cross(&u1);
-        let mut z = [0.0; 6];
         let landmarks: Vec<LandmarkError> = plan
             .landmark_scales
             .iter()
-            .map(|&s| {
-                fill_normal(rng, &mut z);
-                let depth = s * p.depth_sd * z[0];
-                let shift =
-                    view * depth + u1 * (s * p.lateral_sd * z[1]) + u2 * (s * p.lateral_sd * z[2]);
-                let k = s * p.orientation_sd;
-                LandmarkError {
-                    shift: shift.into(),
-                    depth,
-                    rotation: [k * z[3], k * z[4], k * z[5]],
-                }
-            })
+            .map(|&s| self.perception.landmark_error(s, rng))
             .collect();
         let mut z2 = [0.0; 2];
         fill_normal(rng, &mut z2);
@@ -839,6 +1010,7 @@ impl OperatorModel {
                 duration: duration.max(1e-3),
                 dp,
                 dr,
+                cut: f64::INFINITY,
             });
             prev_p = w.position;
             prev_r = r;
@@ -849,6 +1021,7 @@ impl OperatorModel {
             submovements: subs,
             pace,
             delay,
+            brakes: Vec::new(),
             start,
         })
     }
@@ -865,56 +1038,12 @@ impl OperatorModel {
         cfg: &TrialConfig,
         rng: &mut Rng,
     ) -> Result<Trial> {
-        for (n, x) in [
-            ("device.mass", device.mass),
-            ("device.inertia", device.inertia),
-            ("dt", cfg.dt),
-            ("time_limit", cfg.time_limit),
-        ] {
-            positive(n, x)?;
-        }
-        non_negative("device.damping", device.damping)?;
-        non_negative("device.rot_damping", device.rot_damping)?;
+        positive("time_limit", cfg.time_limit)?;
         if cfg.record_every == 0 {
             return Err(Error::invalid("record_every", "must be at least 1"));
         }
-        let intent = self.intent(plan, rng)?;
-        let arm = &self.arm;
-        let mn = &self.motor;
-        let pc = &self.perception;
+        let mut session = self.session(plan, device, cfg.dt, rng)?;
         let dt = cfg.dt;
-        // Tremor phases, then the initial states of the noise processes.
-        let mut phases = [0.0; 6];
-        for ph in &mut phases {
-            *ph = rng.random_range(0.0..2.0 * PI);
-        }
-        let mut noise = [0.0f64; 18];
-        fill_normal(rng, &mut noise);
-        let a_perc = (-dt / pc.noise_tau).exp();
-        let b_perc = (1.0 - a_perc * a_perc).sqrt();
-        let tau_m = 1.0 / (2.0 * PI * mn.bandwidth);
-        let a_mot = (-dt / tau_m).exp();
-        let b_mot = (1.0 - a_mot * a_mot).sqrt();
-        let delay_steps = (intent.delay / dt).round() as usize;
-        // Ring buffer of seen states (position, orientation) and of the
-        // yield offsets of the intended path at the same step.
-        let hist_len = delay_steps + 1;
-        let zero = Vector3::zeros();
-        let mut hist: Vec<Seen> =
-            vec![(plan.start.position, plan.start.orientation, zero, zero); hist_len];
-        let mut head = 0usize;
-
-        let mut x = plan.start.position;
-        let mut q = plan.start.orientation;
-        let mut v = Vector3::<f64>::zeros();
-        let mut w = Vector3::<f64>::zeros();
-        let mut c = Vector3::<f64>::zeros();
-        let mut cr = Vector3::<f64>::zeros();
-        // Yield offsets of the intended position and orientation, and the
-        // wrench felt at the previous step.
-        let mut yp = Vector3::<f64>::zeros();
-        let mut yr = Vector3::<f64>::zeros();
-        let mut felt = Wrench::default();
         if let Some(a) = assist.as_deref_mut() {
             a.reset();
         }
@@ -926,105 +1055,14 @@ impl OperatorModel {
         let mut contact_time = 0.0;
         let mut completion_time = None;
         let mut duration = cfg.time_limit;
-        let (mut effort, mut torque_effort, mut assist_effort, mut max_assist) =
-            (0.0, 0.0, 0.0, 0.0f64);
         if scene.collides(&plan.start) {
             collided = true;
             first_collision = Some(0.0);
         }
         let mut prev = plan.start;
-        let mut z = [0.0f64; 18];
         for k in 0..steps {
-            let t = k as f64 * dt;
-            // Seen state now (true state plus perception noise) into the history.
-            let seen_p = x + Vector3::new(noise[0], noise[1], noise[2]) * pc.noise_sd;
-            let seen_q =
-                pose::exp(&(Vector3::new(noise[3], noise[4], noise[5]) * pc.noise_orientation_sd))
-                    * q;
-            // Yielding to the felt assist moves the intended path.
-            yp += (felt.force * (arm.yield_rate / arm.stiffness.max(1e-12)) - yp / arm.yield_leak)
-                * dt;
-            yr += (felt.torque * (arm.yield_rate / arm.rot_stiffness.max(1e-12))
-                - yr / arm.yield_leak)
-                * dt;
-            hist[head] = (seen_p, seen_q, yp, yr);
-            head = (head + 1) % hist_len;
-            // The oldest entry is the state seen `delay_steps` steps ago.
-            let (old_p, old_q, old_yp, old_yr) = hist[head];
-            let t_old = (t - delay_steps as f64 * dt).max(0.0);
-            let plan_old = intent.at(t_old);
-            let plan_now = intent.at(t);
-            // Visual correction (leaky integral of the delayed seen error
-            // from the intended path).
-            let e = plan_old.p + old_yp - old_p;
-            let er = pose::log(&(pose::exp(&old_yr) * plan_old.q * old_q.inverse()));
-            c += (e * arm.correction_gain - c / arm.correction_leak) * dt;
-            cr += (er * arm.correction_gain - cr / arm.correction_leak) * dt;
-            let x_eq = plan_now.p + yp + c;
-            let q_eq = pose::exp(&(cr + yr)) * plan_now.q;
-            // Arm impedance plus feed-forward.
-            let mut f = (x_eq - x) * arm.stiffness
-                + (plan_now.v - v) * arm.damping
-                + (plan_now.a * device.mass + plan_now.v * device.damping) * arm.feedforward;
-            let mut tau = pose::log(&(q_eq * q.inverse())) * arm.rot_stiffness
-                + (plan_now.w - w) * arm.rot_damping
-                + (plan_now.alpha * device.inertia + plan_now.w * device.rot_damping)
-                    * arm.feedforward;
-            // Motor noise and tremor.
-            let fm = f.norm();
-            let tm = tau.norm();
-            for i in 0..3 {
-                let tr = (2.0 * PI * mn.tremor_hz * t + phases[i]).sin();
-                let trr = (2.0 * PI * mn.tremor_hz * t + phases[3 + i]).sin();
-                f[i] += mn.signal_dependent * fm * noise[6 + i]
-                    + mn.floor * noise[9 + i]
-                    + mn.tremor * tr;
-                tau[i] += mn.signal_dependent * tm * noise[12 + i]
-                    + mn.rot_floor * noise[15 + i]
-                    + mn.rot_tremor * trr;
-            }
-            // The assist reads the current device state.
-            let state = DeviceState {
-                time: t,
-                pose: Pose {
-                    position: x,
-                    orientation: q,
-                },
-                velocity: v,
-                angular_velocity: w,
-            };
-            let wr = match assist.as_deref_mut() {
-                Some(a) => a.wrench(&state)?,
-                None => Wrench::default(),
-            };
-            felt = wr;
-            // Device dynamics (semi-implicit Euler).
-            v += (f + wr.force - v * device.damping) * (dt / device.mass);
-            x += v * dt;
-            w += (tau + wr.torque - w * device.rot_damping) * (dt / device.inertia);
-            q = pose::exp(&(w * dt)) * q;
-            effort += f.norm() * dt;
-            torque_effort += tau.norm() * dt;
-            let fa = wr.force.norm();
-            assist_effort += fa * dt;
-            max_assist = max_assist.max(fa);
-            // Noise processes.
-            fill_normal(rng, &mut z);
-            for i in 0..6 {
-                noise[i] = a_perc * noise[i] + b_perc * z[i];
-            }
-            for i in 6..18 {
-                noise[i] = a_mot * noise[i] + b_mot * z[i];
-            }
-            if !(x.iter().all(|u| u.is_finite()) && w.iter().all(|u| u.is_finite())) {
-                return Err(Error::Numerical(format!(
-                    "the simulated device state became non-finite at t = {t} s"
-                )));
-            }
-            let now = Pose {
-                position: x,
-                orientation: q,
-            };
+            session.step(None, assist.as_deref_mut(), rng)?;
+            let now = session.pose();
             let t_new = (k + 1) as f64 * dt;
             if scene.collides_between(&prev, &now) {
                 if !collided {
@@ -1034,7 +1072,7 @@ impl OperatorModel {
                 contact_time += dt;
             }
             prev = now;
-            let done = completion_time.is_none() && cfg.goal.reached(&now, v.norm());
+            let done = completion_time.is_none() && cfg.goal.reached(&now, session.v.norm());
             if done {
                 completion_time = Some(t_new);
             }
@@ -1048,6 +1086,7 @@ impl OperatorModel {
                 break;
             }
         }
+        let e = session.efforts();
         Ok(Trial {
             times,
             poses,
@@ -1057,12 +1096,293 @@ impl OperatorModel {
             completed: completion_time.is_some(),
             completion_time,
             duration,
-            effort,
-            torque_effort,
-            assist_effort,
-            max_assist_force: max_assist,
+            effort: e.effort,
+            torque_effort: e.torque_effort,
+            assist_effort: e.assist_effort,
+            max_assist_force: e.max_assist_force,
+            intent: session.intent,
+        })
+    }
+
+    /// Start a trial that the caller steps ([`Session::step`]): for tasks
+    /// that co-simulate something with the operator (a teleoperated robot,
+    /// a scene that changes and a plan that follows it,
+    /// [`Session::replan`]). Draws, in this order, the plan's intent
+    /// ([`OperatorModel::intent`]), the tremor phases and the initial noise
+    /// states; each step then draws 18 normal numbers.
+    /// [`OperatorModel::simulate`] is this loop with a scene test and a goal.
+    pub fn session(&self, plan: &Plan, device: &Device, dt: f64, rng: &mut Rng) -> Result<Session> {
+        for (n, x) in [
+            ("device.mass", device.mass),
+            ("device.inertia", device.inertia),
+            ("dt", dt),
+        ] {
+            positive(n, x)?;
+        }
+        non_negative("device.damping", device.damping)?;
+        non_negative("device.rot_damping", device.rot_damping)?;
+        let intent = self.intent(plan, rng)?;
+        let pc = &self.perception;
+        let mn = &self.motor;
+        let mut phases = [0.0; 6];
+        for ph in &mut phases {
+            *ph = rng.random_range(0.0..2.0 * PI);
+        }
+        let mut noise = [0.0f64; 18];
+        fill_normal(rng, &mut noise);
+        let a_perc = (-dt / pc.noise_tau).exp();
+        let b_perc = (1.0 - a_perc * a_perc).sqrt();
+        let tau_m = 1.0 / (2.0 * PI * mn.bandwidth);
+        let a_mot = (-dt / tau_m).exp();
+        let b_mot = (1.0 - a_mot * a_mot).sqrt();
+        let delay_steps = (intent.delay / dt).round() as usize;
+        let zero = Vector3::zeros();
+        Ok(Session {
+            model: *self,
+            device: *device,
+            dt,
+            phases,
+            noise,
+            a_perc,
+            b_perc,
+            a_mot,
+            b_mot,
+            delay_steps,
+            hist: vec![(plan.start.position, plan.start.orientation, zero, zero); delay_steps + 1],
+            head: 0,
+            k: 0,
+            x: plan.start.position,
+            q: plan.start.orientation,
+            v: zero,
+            w: zero,
+            c: zero,
+            cr: zero,
+            yp: zero,
+            yr: zero,
+            felt: Wrench::default(),
+            last_force: zero,
+            efforts: Efforts::default(),
             intent,
         })
+    }
+}
+
+/// Running totals of a [`Session`]: the operator's effort and the assist's.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Efforts {
+    /// `integral |F_op| dt`, N s.
+    pub effort: f64,
+    /// `integral |tau_op| dt`, N m s.
+    pub torque_effort: f64,
+    /// `integral |F_assist| dt`, N s.
+    pub assist_effort: f64,
+    /// Largest assist force, N.
+    pub max_assist_force: f64,
+}
+
+/// One trial of the simulated operator, stepped by the caller (see
+/// [`OperatorModel::session`]): the operator, its plan and the device, at
+/// step `k` (time `k dt`).
+#[derive(Debug, Clone)]
+pub struct Session {
+    model: OperatorModel,
+    device: Device,
+    dt: f64,
+    phases: [f64; 6],
+    noise: [f64; 18],
+    a_perc: f64,
+    b_perc: f64,
+    a_mot: f64,
+    b_mot: f64,
+    delay_steps: usize,
+    /// Ring buffer of seen states and yield offsets (module docs, item 3).
+    hist: Vec<Seen>,
+    head: usize,
+    k: usize,
+    x: Vector3<f64>,
+    q: Quat,
+    v: Vector3<f64>,
+    w: Vector3<f64>,
+    c: Vector3<f64>,
+    cr: Vector3<f64>,
+    yp: Vector3<f64>,
+    yr: Vector3<f64>,
+    felt: Wrench,
+    last_force: Vector3<f64>,
+    efforts: Efforts,
+    intent: Intent,
+}
+
+impl Session {
+    /// Time of the current state, s.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.dt
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.k
+    }
+
+    /// The device's pose.
+    pub fn pose(&self) -> Pose {
+        Pose {
+            position: self.x,
+            orientation: self.q,
+        }
+    }
+
+    /// The device's state (what an [`Assist`] reads).
+    pub fn state(&self) -> DeviceState {
+        DeviceState {
+            time: self.time(),
+            pose: self.pose(),
+            velocity: self.v,
+            angular_velocity: self.w,
+        }
+    }
+
+    /// The operator's plan so far (with any replanned submovements).
+    pub fn intent(&self) -> &Intent {
+        &self.intent
+    }
+
+    /// The operator's force at the last step (after motor noise), N.
+    pub fn operator_force(&self) -> Vector3<f64> {
+        self.last_force
+    }
+
+    /// The wrench the assist applied at the last step.
+    pub fn assist_wrench(&self) -> Wrench {
+        self.felt
+    }
+
+    /// Efforts so far.
+    pub fn efforts(&self) -> Efforts {
+        self.efforts
+    }
+
+    /// The operator changes its plan now (module docs of [`Intent::replan`]):
+    /// from where its started submovements lead, through `waypoints`.
+    /// Draws one overlap per transition between the new submovements from `rng`.
+    pub fn replan(&mut self, waypoints: &[Pose], rng: &mut Rng) -> Result<()> {
+        let t = self.time();
+        self.intent.replan(t, waypoints, &self.model.timing, rng)
+    }
+
+    /// Advance by one step `dt` (module docs, items 3 to 6). `seen` is the
+    /// true pose of what the operator watches (its perception noise is added
+    /// here); `None` = the device itself (the moved object follows it
+    /// exactly). A teleoperated robot passes the pose of its tool, mapped
+    /// into the device's coordinates. The assist reads the device's state
+    /// before the step.
+    pub fn step<'a>(
+        &mut self,
+        seen: Option<Pose>,
+        assist: Option<&mut (dyn Assist + 'a)>,
+        rng: &mut Rng,
+    ) -> Result<()> {
+        let arm = &self.model.arm;
+        let mn = &self.model.motor;
+        let pc = &self.model.perception;
+        let device = &self.device;
+        let dt = self.dt;
+        let t = self.time();
+        let noise = &mut self.noise;
+        let (sp, sq) = match seen {
+            Some(p) => (p.position, p.orientation),
+            None => (self.x, self.q),
+        };
+        // Seen state now (true state plus perception noise) into the history.
+        let seen_p = sp + Vector3::new(noise[0], noise[1], noise[2]) * pc.noise_sd;
+        let seen_q =
+            pose::exp(&(Vector3::new(noise[3], noise[4], noise[5]) * pc.noise_orientation_sd)) * sq;
+        // Yielding to the felt assist moves the intended path.
+        self.yp += (self.felt.force * (arm.yield_rate / arm.stiffness.max(1e-12))
+            - self.yp / arm.yield_leak)
+            * dt;
+        self.yr += (self.felt.torque * (arm.yield_rate / arm.rot_stiffness.max(1e-12))
+            - self.yr / arm.yield_leak)
+            * dt;
+        let hist_len = self.hist.len();
+        self.hist[self.head] = (seen_p, seen_q, self.yp, self.yr);
+        self.head = (self.head + 1) % hist_len;
+        // The oldest entry is the state seen `delay_steps` steps ago.
+        let (old_p, old_q, old_yp, old_yr) = self.hist[self.head];
+        let t_old = (t - self.delay_steps as f64 * dt).max(0.0);
+        let plan_old = self.intent.at(t_old);
+        let plan_now = self.intent.at(t);
+        // Visual correction (leaky integral of the delayed seen error
+        // from the intended path).
+        let e = plan_old.p + old_yp - old_p;
+        let er = pose::log(&(pose::exp(&old_yr) * plan_old.q * old_q.inverse()));
+        self.c += (e * arm.correction_gain - self.c / arm.correction_leak) * dt;
+        self.cr += (er * arm.correction_gain - self.cr / arm.correction_leak) * dt;
+        let x_eq = plan_now.p + self.yp + self.c;
+        let q_eq = pose::exp(&(self.cr + self.yr)) * plan_now.q;
+        let (x, q, v, w) = (self.x, self.q, self.v, self.w);
+        // Arm impedance plus feed-forward.
+        let mut f = (x_eq - x) * arm.stiffness
+            + (plan_now.v - v) * arm.damping
+            + (plan_now.a * device.mass + plan_now.v * device.damping) * arm.feedforward;
+        let mut tau = pose::log(&(q_eq * q.inverse())) * arm.rot_stiffness
+            + (plan_now.w - w) * arm.rot_damping
+            + (plan_now.alpha * device.inertia + plan_now.w * device.rot_damping) * arm.feedforward;
+        // Motor noise and tremor.
+        let fm = f.norm();
+        let tm = tau.norm();
+        for i in 0..3 {
+            let tr = (2.0 * PI * mn.tremor_hz * t + self.phases[i]).sin();
+            let trr = (2.0 * PI * mn.tremor_hz * t + self.phases[3 + i]).sin();
+            f[i] +=
+                mn.signal_dependent * fm * noise[6 + i] + mn.floor * noise[9 + i] + mn.tremor * tr;
+            tau[i] += mn.signal_dependent * tm * noise[12 + i]
+                + mn.rot_floor * noise[15 + i]
+                + mn.rot_tremor * trr;
+        }
+        // The assist reads the current device state.
+        let state = DeviceState {
+            time: t,
+            pose: Pose {
+                position: x,
+                orientation: q,
+            },
+            velocity: v,
+            angular_velocity: w,
+        };
+        let wr = match assist {
+            Some(a) => a.wrench(&state)?,
+            None => Wrench::default(),
+        };
+        self.felt = wr;
+        self.last_force = f;
+        // Device dynamics (semi-implicit Euler).
+        self.v += (f + wr.force - v * device.damping) * (dt / device.mass);
+        self.x += self.v * dt;
+        self.w += (tau + wr.torque - w * device.rot_damping) * (dt / device.inertia);
+        self.q = pose::exp(&(self.w * dt)) * q;
+        let ef = &mut self.efforts;
+        ef.effort += f.norm() * dt;
+        ef.torque_effort += tau.norm() * dt;
+        let fa = wr.force.norm();
+        ef.assist_effort += fa * dt;
+        ef.max_assist_force = ef.max_assist_force.max(fa);
+        // Noise processes.
+        let mut z = [0.0f64; 18];
+        fill_normal(rng, &mut z);
+        for i in 0..6 {
+            noise[i] = self.a_perc * noise[i] + self.b_perc * z[i];
+        }
+        for i in 6..18 {
+            noise[i] = self.a_mot * noise[i] + self.b_mot * z[i];
+        }
+        if !(self.x.iter().all(|u| u.is_finite()) && self.w.iter().all(|u| u.is_finite())) {
+            return Err(Error::Numerical(format!(
+                "the simulated device state became non-finite at t = {t} s"
+            )));
+        }
+        self.k += 1;
+        Ok(())
     }
 }
 

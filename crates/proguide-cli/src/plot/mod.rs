@@ -27,6 +27,7 @@ pub mod fig4;
 mod panel;
 pub mod particle;
 mod render;
+pub mod teleop;
 #[cfg(test)]
 mod tests;
 mod text;

@@ -1,10 +1,11 @@
-//! `proguide reproduce fig3|fig4|particle|arm|beam|all`: the paper's experiments written to
+//! `proguide reproduce fig3|fig4|particle|arm|beam|teleop|all`: the paper's experiments written to
 //! `<out-dir>/<experiment>/`: `summary.json`, CSVs, PNG plots and
 //! `report.md`, each folder written as a unit.
 
 mod beam;
 mod fig3;
 mod fig4;
+mod teleop;
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
@@ -23,6 +24,8 @@ pub enum Experiment {
     Beam,
     /// The 7-DoF arm around a cylinder (§5.3, Figs. 9-10): refinement loop, execution, switching.
     Arm,
+    /// The teleoperated arm in a changing scene (§5.4, Fig. 11): guided vs unguided.
+    Teleop,
     /// Every experiment above.
     All,
 }
@@ -37,7 +40,7 @@ pub struct ReproduceArgs {
     #[arg(long, default_value = "results")]
     pub out_dir: PathBuf,
     /// Shorter runs where an experiment offers them (particle: 200 instead of 1000 iterations; arm: 400 inferences, 20 switching trials;
-    /// beam: 30 instead of 100 study trials, no variants).
+    /// beam: 30 instead of 100 study trials, no variants; teleop: 20 instead of 100 trials).
     #[arg(long)]
     pub quick: bool,
     /// Random seed.
@@ -51,6 +54,9 @@ pub struct ReproduceArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Teleop only: trials per condition (overrides the default and `--quick`; for tests).
+    #[arg(long, hide = true)]
+    pub trials: Option<usize>,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
@@ -84,6 +90,9 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     }
     if all || a.experiment == Experiment::Beam {
         beam::run(&a.out_dir.join("beam"), a.seed, a.quick)?;
+    }
+    if all || a.experiment == Experiment::Teleop {
+        teleop::run(&a.out_dir.join("teleop"), a.seed, a.quick, a.trials)?;
     }
     crate::output::note(format!(
         "done in {:.1} s; results in {}",

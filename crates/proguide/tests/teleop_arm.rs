@@ -1,0 +1,233 @@
+//! The teleoperated arm in a changing scene: real behaviour with numbers.
+
+use proguide::error::Result;
+use proguide::experiments::teleop::*;
+use proguide::gaussian::{Covariance, Gaussian};
+use proguide::promp::{default_dof_names, Demo, FitConfig, ProMp, WeightFitter};
+use proguide::robot::Chain;
+
+/// A hand-built guide distribution: a smooth path from the start around the
+/// cylinder (0.13 m from its axis, the shorter side) to the target, with a
+/// standard deviation of about 1 cm per weight.
+fn hand_source(env: &[f64]) -> Result<ProMp> {
+    let (p, g) = ([env[0], env[1]], [env[2], env[3]]);
+    let wps = operator_waypoints(START, p, g, 0.13, None);
+    let mut pts = vec![START];
+    pts.extend(wps);
+    // Piecewise-linear through the points, 100 steps, then the ProMP's fit smooths it.
+    let mut lens = vec![0.0];
+    for w in pts.windows(2) {
+        let l = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        lens.push(lens.last().unwrap() + l);
+    }
+    let total = *lens.last().unwrap();
+    let traj: Vec<[f64; 2]> = (0..100)
+        .map(|k| {
+            let s = total * k as f64 / 99.0;
+            let j = (1..lens.len())
+                .find(|&j| lens[j] >= s)
+                .unwrap_or(lens.len() - 1);
+            let u = ((s - lens[j - 1]) / (lens[j] - lens[j - 1]).max(1e-12)).clamp(0.0, 1.0);
+            [
+                pts[j - 1][0] + u * (pts[j][0] - pts[j - 1][0]),
+                pts[j - 1][1] + u * (pts[j][1] - pts[j - 1][1]),
+            ]
+        })
+        .collect();
+    let cfg = FitConfig {
+        basis: 10,
+        steps: 100,
+        ..FitConfig::default()
+    };
+    let fitter = WeightFitter::new(&cfg)?;
+    let w = fitter.weights(&Demo::from_points2(&traj))?;
+    let n = w.len();
+    ProMp::new(
+        fitter.basis().clone(),
+        100,
+        default_dof_names(2),
+        Gaussian::new(w, Covariance::Diag(vec![1e-4; n]))?,
+    )
+}
+
+fn settings() -> TeleopSettings {
+    TeleopSettings {
+        time_limit: 6.0,
+        ..TeleopSettings::default()
+    }
+}
+
+fn min_axis_distance(mean: &[[f64; 2]], c: [f64; 2]) -> f64 {
+    mean.iter()
+        .map(|m| (m[0] - c[0]).hypot(m[1] - c[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn reinference_moves_the_guide_clear_of_a_moved_cylinder() {
+    use proguide::guide::{Guide, GuideConfig, GuideInput};
+    let before = [0.62, -0.02, 0.52, 0.30];
+    let p0 = hand_source(&before).unwrap();
+    let m0: Vec<[f64; 2]> = p0
+        .mean_trajectory()
+        .chunks(2)
+        .map(|r| [r[0], r[1]])
+        .collect();
+    // The second person puts the cylinder onto the old guide's mean.
+    let cyl = m0[45];
+    let after = [cyl[0], cyl[1], 0.52, 0.30];
+    let p1 = hand_source(&after).unwrap();
+    let m1: Vec<[f64; 2]> = p1
+        .mean_trajectory()
+        .chunks(2)
+        .map(|r| [r[0], r[1]])
+        .collect();
+    let old = min_axis_distance(&m0, cyl);
+    let new = min_axis_distance(&m1, cyl);
+    assert!(
+        old < 0.01,
+        "the old mean runs through the new cylinder: {old}"
+    );
+    assert!(
+        new > 0.10,
+        "the new mean passes the cylinder {new} m from its axis"
+    );
+    // An operator on the old mean next to the cylinder is pushed away from it.
+    let g = Guide::new(&p1, None, &GuideConfig::default()).unwrap();
+    let x = [cyl[0] + 0.05, cyl[1], 0.0];
+    let out = g.eval(&GuideInput::at(&x[..2]).unwrap()).unwrap();
+    let away = (x[0] - cyl[0]) * out.force[0] + (x[1] - cyl[1]) * out.force[1];
+    let mean = g.mean_position(out.phase);
+    assert!(out.force[0].hypot(out.force[1]) > 1.0, "{:?}", out.force);
+    assert!(
+        away > 0.0 || (mean[0] - cyl[0]).hypot(mean[1] - cyl[1]) > 0.1,
+        "force {:?} at {x:?}, cylinder {cyl:?}",
+        out.force
+    );
+}
+
+#[test]
+fn the_tool_follows_the_device_and_both_conditions_share_the_scene() {
+    let s = settings();
+    let chain = Chain::iiwa14();
+    let u = simulate_trial(&s, &chain, &hand_source, 0, 2, false).unwrap();
+    let g = simulate_trial(&s, &chain, &hand_source, 0, 2, true).unwrap();
+    for t in [&u, &g] {
+        assert!(t.completed, "trial {} guided {}", t.index, t.guided);
+        assert!(t.rms_tracking_error < 0.005, "{}", t.rms_tracking_error);
+        assert!(t.max_tracking_error < 0.03, "{}", t.max_tracking_error);
+        // The recorded tool stays at the fixed height.
+        assert!(t
+            .samples
+            .iter()
+            .all(|s| (s.tool[2] - TOOL_HEIGHT).abs() < 0.005));
+        // The tool is where the device commands it, within the tracking bound.
+        for s in &t.samples {
+            let e = (s.tool[0] - s.device[0]).hypot(s.tool[1] - s.device[1]);
+            assert!(e < 0.03, "t {}: {e}", s.t);
+        }
+    }
+    assert_eq!(u.initial, g.initial);
+    assert!(!u.changes.is_empty());
+    let times = |t: &TeleopTrial| t.changes.iter().map(|c| c.time).collect::<Vec<_>>();
+    assert_eq!(times(&u), times(&g));
+    // The guided trial re-inferred the guide after every change it made.
+    let made = g
+        .changes
+        .iter()
+        .filter(|c| !c.skipped && c.time < g.duration - s.reinfer_latency)
+        .count();
+    assert_eq!(g.guides.len(), 1 + made);
+    assert!(u.guides.is_empty() && u.guide_effort == 0.0 && g.guide_effort > 0.0);
+}
+
+#[test]
+fn with_an_ideal_guide_the_operator_keeps_farther_from_the_cylinder() {
+    // Measured (seed 0, 20 trials, the hand-built distribution): unguided 3
+    // collisions, guided 4; mean smallest clearance 0.022 m unguided, 0.033 m
+    // guided. The guide keeps the tool farther from the cylinder on average
+    // but does not lower the collision count on this set (see
+    // docs/teleoperation.md, "Teleoperated arm").
+    let s = settings();
+    let chain = Chain::iiwa14();
+    let n = 20;
+    let u = run_trials(&s, &chain, &hand_source, 0, n, false).unwrap();
+    let g = run_trials(&s, &chain, &hand_source, 0, n, true).unwrap();
+    let cu = u.iter().filter(|t| t.collided).count();
+    let cg = g.iter().filter(|t| t.collided).count();
+    println!(
+        "collisions: unguided {cu}, guided {cg} of {n}; clearance {} {}",
+        summarize(&u).min_clearance_mean,
+        summarize(&g).min_clearance_mean
+    );
+    assert!(cu >= 2, "the unguided operator collides sometimes: {cu}");
+    assert!(cg <= n / 2, "guided {cg}");
+    let su = summarize(&u);
+    let sg = summarize(&g);
+    assert!(sg.min_clearance_mean > su.min_clearance_mean);
+}
+
+/// What must not depend on the thread count (the latencies are wall clock).
+fn key(t: &TeleopTrial) -> (bool, Option<f64>, Option<f64>, Vec<Sample>, usize) {
+    (
+        t.collided,
+        t.first_collision,
+        t.completion_time,
+        t.samples.clone(),
+        t.guides.len(),
+    )
+}
+
+#[test]
+fn same_seed_same_trials_for_any_thread_count() {
+    let s = settings();
+    let chain = Chain::iiwa14();
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| run_trials(&s, &chain, &hand_source, 7, 3, true).unwrap())
+    };
+    let a: Vec<_> = run(1).iter().map(key).collect();
+    let b: Vec<_> = run(2).iter().map(key).collect();
+    assert!(a == b);
+}
+
+#[test]
+fn a_replan_stops_the_movement_and_keeps_the_path_continuous() {
+    use nalgebra::UnitQuaternion;
+    use proguide::pose::Pose;
+    use proguide::teleop::{OperatorModel, Plan, Waypoint};
+    let m = OperatorModel::default();
+    let id = UnitQuaternion::identity();
+    let start = Pose::new([0.45, -0.3, 0.25], id);
+    let plan = Plan {
+        start,
+        waypoints: vec![Waypoint {
+            pose: Pose::new([0.45, 0.3, 0.25], id),
+            landmark: 0,
+        }],
+        landmark_scales: vec![0.0],
+    };
+    let mut rng = proguide::rng::stream(0, "replan-test", 0);
+    let mut it = m.intent(&plan, &mut rng).unwrap();
+    let t = it.delay + 0.5 * it.submovements[0].duration;
+    let before = it.pose_at(t).position;
+    let new = [
+        Pose::new([0.60, 0.0, 0.25], id),
+        Pose::new([0.50, 0.2, 0.25], id),
+    ];
+    it.replan(t, &new, &m.timing, &mut rng).unwrap();
+    let after = it.pose_at(t + 1e-6).position;
+    assert!((after - before).norm() < 1e-5, "{before} {after}");
+    // Where the stopped movement comes to rest: on the old line, a little
+    // beyond the replan point (the decaying velocity).
+    let stop = new[0].position - it.submovements[1].dp;
+    assert!(stop.y > before.y && stop.y < before.y + 0.1 && (stop.x - 0.45).abs() < 1e-9);
+    assert_eq!(it.submovements[1].t0, t);
+    // The new plan ends at the last new waypoint.
+    let end = it.pose_at(t + 20.0).position;
+    assert!((end - new[1].position).norm() < 1e-9, "{end}");
+    assert_eq!(it.waypoints.last().unwrap().position, new[1].position);
+}

@@ -11,6 +11,7 @@ mod particle;
 mod plot;
 mod reproduce;
 mod robot;
+mod serve;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -47,6 +48,8 @@ enum Command {
     Reproduce(reproduce::ReproduceArgs),
     /// Robot models (URDF chains): info, FK, Jacobian, RNEA, mass matrix, IK; JSON on stdout.
     Robot(robot::RobotArgs),
+    /// The browser workbench: adapt, demonstrate, train and teleoperate on a local web page.
+    Serve(serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -77,6 +80,7 @@ fn main() -> ExitCode {
         Command::Guide(a) => guide::run(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Robot(a) => robot::run(a),
+        Command::Serve(a) => serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,125 @@
+//! `/api/query` of `proguide serve` at M = 1 000 environments: the HTTP
+//! round trip on loopback (keep-alive, as the page's requests; 0 and 5
+//! samples), and in-process the fast path the server uses and the exact GP
+//! query for comparison. Run with `cargo bench -p proguide-cli --bench workbench`.
+
+#[path = "../tests/serve_support/mod.rs"]
+mod serve_support;
+
+use proguide::mapping::{GpConfig, Mapping, MappingModel, TaskInfo};
+use proguide::selfimprove::Task;
+use proguide::tasks::particle::{
+    particle_initial_dataset_layout, ParticleEnv, ParticleTask, StartLayout,
+};
+use serve_support::{Conn, Server};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+const M: usize = 1000;
+
+/// A particle model with M environments: the task's initial dataset, then
+/// random environments with the current GP mean as their weights (and
+/// small variances), as the self-improvement loop would add them.
+fn model_path() -> PathBuf {
+    let dir = std::env::temp_dir().join("proguide-bench-workbench");
+    let path = dir.join(format!("particle-{M}.json"));
+    if MappingModel::load(&path).is_ok_and(|m| m.mapping.len() == M) {
+        return path;
+    }
+    std::fs::create_dir_all(&dir).unwrap();
+    let task = ParticleTask::default();
+    let (mut envs, mut means, mut vars, _) =
+        particle_initial_dataset_layout(0, &task.fit_config(), StartLayout::Fixed).unwrap();
+    let base = Mapping::fit(
+        GpConfig::default(),
+        envs.clone(),
+        means.clone(),
+        vars.clone(),
+    )
+    .unwrap();
+    let mut rng = proguide::rng::stream(1, "bench-workbench", 0);
+    while envs.len() < M {
+        let e = ParticleEnv::sample(&mut rng).to_vec();
+        let (mu, _) = base.query(&e).unwrap();
+        let var = vec![1e-3; mu.len()];
+        envs.push(e);
+        means.push(mu);
+        vars.push(var);
+    }
+    let mapping = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
+    let mut shape = task.shape();
+    shape.dof_names = vec!["x".into(), "y".into()];
+    let mut model = MappingModel::new(shape, mapping).unwrap();
+    model.task = Some(TaskInfo {
+        name: "particle".into(),
+        layout: Some("fixed".into()),
+        env_names: StartLayout::Fixed.env_names(),
+        env_ranges: StartLayout::Fixed.env_ranges(),
+    });
+    model.save(&path).unwrap();
+    path
+}
+
+fn server() -> &'static Server {
+    static S: OnceLock<Server> = OnceLock::new();
+    S.get_or_init(|| {
+        let path = model_path();
+        let data = std::env::temp_dir().join("proguide-bench-workbench/data");
+        Server::start(&[&path], &data)
+    })
+}
+
+fn body(i: usize, samples: usize) -> Vec<u8> {
+    let x = 3.0 + (i % 40) as f64 * 0.1;
+    format!(r#"{{"model":"particle-{M}","env":[{x},5.0,8.5,2.0],"samples":{samples}}}"#)
+        .into_bytes()
+}
+
+#[divan::bench(args = [0, 5], sample_count = 300)]
+fn http_query(bencher: divan::Bencher, samples: usize) {
+    let mut conn = Conn::new(server().addr);
+    let mut i = 0;
+    bencher.bench_local(|| {
+        i += 1;
+        let r = conn
+            .request("POST", "/api/query", &body(i, samples))
+            .unwrap();
+        assert_eq!(r.status, 200, "{}", r.body);
+        r
+    });
+}
+
+fn loaded() -> &'static MappingModel {
+    static L: OnceLock<MappingModel> = OnceLock::new();
+    L.get_or_init(|| {
+        let m = MappingModel::load(&model_path()).unwrap();
+        m.mapping.prepare_queries();
+        m
+    })
+}
+
+#[divan::bench(sample_count = 300)]
+fn fast_path_query(bencher: divan::Bencher) {
+    let fast = loaded().mapping.fast_path(1e-8).unwrap();
+    let mut i = 0;
+    bencher.bench_local(|| {
+        i += 1;
+        fast.query(&[3.0 + (i % 40) as f64 * 0.1, 5.0, 8.5, 2.0])
+            .unwrap()
+    });
+}
+
+#[divan::bench(sample_count = 30)]
+fn exact_query(bencher: divan::Bencher) {
+    let m = &loaded().mapping;
+    let mut i = 0;
+    bencher.bench_local(|| {
+        i += 1;
+        m.query(&[3.0 + (i % 40) as f64 * 0.1, 5.0, 8.5, 2.0])
+            .unwrap()
+    });
+}
+
+fn main() {
+    divan::main();
+}

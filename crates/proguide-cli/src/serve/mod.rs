@@ -1,0 +1,304 @@
+//! `proguide serve`: the browser workbench (reference: `docs/workbench.md`).
+//!
+//! An axum server on a tokio runtime: the page and its assets (embedded in
+//! the binary), a JSON API over the loaded mapping models ([`api`]), a
+//! WebSocket for live queries and job progress ([`ws`]) and background
+//! training jobs ([`jobs`]). Models are held behind a lock as `Arc`s, so a
+//! finished training job swaps its model in while requests keep being served.
+
+pub mod api;
+pub mod jobs;
+pub mod ws;
+
+use anyhow::{bail, Context, Result};
+use proguide::guide::GuideConfig;
+use proguide::mapping::{FastPath, MappingModel, TaskInfo};
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, RwLock};
+
+/// Largest accepted request body (HTTP) and WebSocket message.
+pub const MAX_BODY: usize = 1 << 20;
+
+/// Trace tolerance of the low-rank fast path used for queries (see
+/// `proguide::mapping::FastPath`): exact means, variances within about
+/// `1e-5` relative.
+pub const FAST_PATH_TOL: f64 = 1e-8;
+
+/// Self-improvement iterations of the default particle model trained at
+/// start-up (the quick setting of the particle experiment).
+pub const DEFAULT_ITERATIONS: usize = proguide::experiments::particle::QUICK_ITERATIONS;
+
+/// `proguide serve`
+#[derive(clap::Args, Debug)]
+pub struct ServeArgs {
+    /// Address to listen on (loopback by default; anything else prints a warning).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub addr: SocketAddr,
+    /// Mapping model files (`proguide.mapping.v1` with task info); repeatable.
+    /// Without any, the particle model is trained at start-up (quick settings)
+    /// and cached in the data folder.
+    #[arg(long)]
+    pub model: Vec<PathBuf>,
+    /// Folder for the cached default model, saved demonstrations and trained
+    /// models; nothing outside it is written.
+    #[arg(long, default_value = "proguide-data")]
+    pub data_dir: PathBuf,
+    /// Worker threads of the server's runtime.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+/// A model being served: the file's content, its fast query path and its
+/// name in the API.
+pub struct Served {
+    /// Name used by the API (`"model"` fields).
+    pub name: String,
+    /// Task info of the file (required for serving).
+    pub task: TaskInfo,
+    /// The model.
+    pub model: MappingModel,
+    /// Low-rank snapshot for fast queries.
+    pub fast: FastPath,
+    /// Guide settings scaled to the task's world.
+    pub guide: GuideConfig,
+    /// Cache of the last guide built (environment bits, guide).
+    pub last_guide: Mutex<Option<(Vec<u64>, Arc<proguide::guide::Guide>)>>,
+}
+
+impl Served {
+    /// Prepare a model for serving under `name`; it needs task info.
+    pub fn new(name: String, model: MappingModel) -> Result<Served> {
+        let task = model
+            .task
+            .clone()
+            .context("the model has no \"task\" object (name, env_names); the workbench needs it to draw the task")?;
+        model.mapping.prepare_queries();
+        let fast = model.mapping.fast_path(FAST_PATH_TOL)?;
+        let guide = guide_config(&task.name);
+        Ok(Served {
+            name,
+            task,
+            model,
+            fast,
+            guide,
+            last_guide: Mutex::new(None),
+        })
+    }
+}
+
+/// Guide settings for a task: the library's defaults are in metres (the
+/// arm); the particle world is 10 units wide, so lengths scale by 50.
+pub fn guide_config(task: &str) -> GuideConfig {
+    let d = GuideConfig::default();
+    match task {
+        "particle" => GuideConfig {
+            k_ref: 20.0,
+            sigma_ref: 0.5,
+            k_min: 2.0,
+            k_max: 60.0,
+            f_max: 200.0,
+            damping: 0.0,
+            ..d
+        },
+        _ => GuideConfig {
+            k_ref: 400.0,
+            sigma_ref: 0.01,
+            k_min: 40.0,
+            k_max: 1600.0,
+            f_max: 100.0,
+            damping: 0.0,
+            ..d
+        },
+    }
+}
+
+/// Shared server state.
+pub struct AppState {
+    /// Models by name.
+    pub models: RwLock<BTreeMap<String, Arc<Served>>>,
+    /// The data folder (absolute).
+    pub data_dir: PathBuf,
+    /// Training jobs and the progress channel.
+    pub jobs: jobs::Jobs,
+}
+
+impl AppState {
+    /// The model called `name`, or a 404 error naming the loaded ones.
+    pub fn model(&self, name: &str) -> std::result::Result<Arc<Served>, api::ApiError> {
+        let models = self.models.read().expect("models lock");
+        models.get(name).cloned().ok_or_else(|| {
+            let names: Vec<&str> = models.keys().map(|s| s.as_str()).collect();
+            api::ApiError::not_found(format!(
+                "unknown model {name:?}; loaded: {}",
+                names.join(", ")
+            ))
+        })
+    }
+}
+
+/// A model name from a file name: its stem, reduced to `[A-Za-z0-9_-]`.
+fn name_of(path: &Path) -> String {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let s: String = stem
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() {
+        "model".into()
+    } else {
+        s
+    }
+}
+
+/// The default particle model: the cached one in `data_dir/models` when it
+/// loads and is a particle model, else trained now (quick settings) and cached.
+fn default_particle(data_dir: &Path) -> Result<MappingModel> {
+    let path = data_dir.join("models").join("particle.json");
+    if path.exists() {
+        match MappingModel::load(&path) {
+            Ok(m) if m.task.as_ref().is_some_and(|t| t.name == "particle") => {
+                eprintln!(
+                    "proguide serve: using the cached particle model {}",
+                    path.display()
+                );
+                return Ok(m);
+            }
+            Ok(_) => eprintln!(
+                "proguide serve: {} is not a particle model; training a new one",
+                path.display()
+            ),
+            Err(e) => {
+                eprintln!("proguide serve: the cached model is unusable ({e}); training a new one")
+            }
+        }
+    }
+    eprintln!(
+        "proguide serve: training the particle model ({DEFAULT_ITERATIONS} self-improvement iterations, seed 0; cached in {})",
+        path.display()
+    );
+    let t0 = std::time::Instant::now();
+    let mut last = 0usize;
+    let mut progress = |_: &proguide::selfimprove::EnvRecord, done: usize, total: usize| {
+        if done * 10 / total.max(1) > last {
+            last = done * 10 / total.max(1);
+            eprintln!("proguide serve: training {done}/{total}");
+        }
+    };
+    let out = proguide::experiments::particle::run_config(
+        proguide::tasks::particle::ParticleTask::default(),
+        &proguide::experiments::particle::loop_config(0, DEFAULT_ITERATIONS),
+        &mut progress,
+    )?;
+    let model = crate::particle::model_of(&out, &out.result.mapping)?;
+    std::fs::create_dir_all(path.parent().expect("has parent"))?;
+    model.save(&path)?;
+    eprintln!(
+        "proguide serve: trained in {:.1} s ({} environments)",
+        t0.elapsed().as_secs_f64(),
+        model.mapping.len()
+    );
+    Ok(model)
+}
+
+/// Load (or train) the models to serve.
+fn load_models(a: &ServeArgs, data_dir: &Path) -> Result<BTreeMap<String, Arc<Served>>> {
+    let mut out = BTreeMap::new();
+    let mut loaded: Vec<(String, MappingModel)> = Vec::new();
+    if a.model.is_empty() {
+        loaded.push(("particle".into(), default_particle(data_dir)?));
+    }
+    for p in &a.model {
+        let m = MappingModel::load(p)?;
+        let mut name = name_of(p);
+        let base = name.clone();
+        let mut i = 2;
+        while loaded.iter().any(|(n, _)| *n == name) {
+            name = format!("{base}-{i}");
+            i += 1;
+        }
+        loaded.push((name, m));
+    }
+    for (name, m) in loaded {
+        let s = Served::new(name.clone(), m).with_context(|| format!("model {name:?}"))?;
+        out.insert(name, Arc::new(s));
+    }
+    Ok(out)
+}
+
+/// The router of the workbench (page, assets, API, WebSocket).
+pub fn router(state: Arc<AppState>) -> axum::Router {
+    use axum::routing::{get, post};
+    axum::Router::new()
+        .route("/", get(api::index))
+        .route("/app.js", get(api::app_js))
+        .route("/style.css", get(api::style_css))
+        .route("/api/models", get(api::models))
+        .route("/api/query", post(api::query))
+        .route("/api/demos", post(api::demos))
+        .route("/api/train", post(api::train))
+        .route("/api/jobs/{id}", get(api::job))
+        .route("/api/guide", post(api::guide))
+        .route("/ws", get(ws::upgrade))
+        .fallback(api::not_found)
+        .method_not_allowed_fallback(api::method_not_allowed)
+        .layer(axum::extract::DefaultBodyLimit::max(MAX_BODY))
+        .with_state(state)
+}
+
+/// `proguide serve`: load the models, bind, serve until killed.
+pub fn run(a: ServeArgs) -> Result<()> {
+    if a.threads == 0 || a.threads > 64 {
+        bail!("--threads: must be between 1 and 64, got {}", a.threads);
+    }
+    std::fs::create_dir_all(&a.data_dir)
+        .with_context(|| format!("creating the data folder {}", a.data_dir.display()))?;
+    let data_dir = std::fs::canonicalize(&a.data_dir)
+        .with_context(|| format!("the data folder {}", a.data_dir.display()))?;
+    let models = load_models(&a, &data_dir)?;
+    let state = Arc::new(AppState {
+        models: RwLock::new(models),
+        data_dir,
+        jobs: jobs::Jobs::new(),
+    });
+    if !a.addr.ip().is_loopback() {
+        eprintln!(
+            "warning: proguide serve is listening on {} — not loopback: anyone who can reach this address can query the models, write demonstrations into the data folder and start training jobs (there is no authentication)",
+            a.addr
+        );
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(a.threads)
+        .enable_all()
+        .build()?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(a.addr)
+            .await
+            .with_context(|| format!("binding {}", a.addr))?;
+        let local = listener.local_addr()?;
+        let names: Vec<String> = state.models.read().expect("lock").keys().cloned().collect();
+        eprintln!(
+            "proguide serve: models {}; data folder {}",
+            names.join(", "),
+            state.data_dir.display()
+        );
+        // The first line on stdout is the address (tests and scripts read it).
+        println!("listening on http://{local}");
+        use std::io::Write;
+        let _ = std::io::stdout().flush();
+        axum::serve(listener, router(state))
+            .await
+            .context("serving")?;
+        Ok::<(), anyhow::Error>(())
+    })
+}

@@ -1,0 +1,379 @@
+//! The workbench in a real headless browser (Debian's `chromium` and
+//! `chromium-driver`, driven over WebDriver with fantoccini): drag the hole
+//! and see the band move, drag the arm's cylinder, teleoperate a scripted
+//! mouse path through the wall with the guide on (no collision) and off
+//! (collisions), draw three demonstrations, save them and train.
+//! Screenshots go to `target/browser-artifacts/`.
+
+mod serve_support;
+
+use fantoccini::actions::{InputSource, MouseActions, PointerAction, MOUSE_BUTTON_LEFT};
+use fantoccini::{Client, ClientBuilder, Locator};
+use serde_json::{json, Value};
+use serve_support::*;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn which(name: &str) -> Option<PathBuf> {
+    std::env::var_os("PATH")?
+        .to_str()?
+        .split(':')
+        .map(|d| PathBuf::from(d).join(name))
+        .find(|p| p.is_file())
+}
+
+struct Driver(Child);
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn artifacts() -> PathBuf {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/browser-artifacts");
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+async fn state(c: &Client) -> Value {
+    let text = c
+        .execute(
+            "return document.getElementById('state').textContent;",
+            vec![],
+        )
+        .await
+        .unwrap();
+    serde_json::from_str(text.as_str().unwrap()).unwrap()
+}
+
+async fn wait_for(c: &Client, what: &str, secs: u64, mut ok: impl FnMut(&Value) -> bool) -> Value {
+    let t0 = Instant::now();
+    loop {
+        let s = state(c).await;
+        if ok(&s) {
+            return s;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(secs),
+            "timed out waiting for {what}; state: {}",
+            &s.to_string()[..s.to_string().len().min(600)]
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+async fn shot(c: &Client, name: &str) {
+    let png = c.screenshot().await.unwrap();
+    std::fs::write(artifacts().join(name), png).unwrap();
+}
+
+/// Viewport coordinates of a world point on the canvas.
+async fn viewport(c: &Client, p: [f64; 2]) -> (f64, f64) {
+    let v = c
+        .execute(
+            "const r = document.getElementById('world').getBoundingClientRect(); const q = window.wb.toPx(arguments[0]); return [r.left + q[0], r.top + q[1]];",
+            vec![json!(p)],
+        )
+        .await
+        .unwrap();
+    (v[0].as_f64().unwrap(), v[1].as_f64().unwrap())
+}
+
+/// A pointer gesture through world points: move to the first, press, move
+/// through the rest (each move `step_ms` long), release.
+async fn gesture(c: &Client, pts: &[[f64; 2]], step_ms: u64, press: bool) {
+    let mut a = MouseActions::new("mouse".into());
+    let (x, y) = viewport(c, pts[0]).await;
+    a = a.then(PointerAction::MoveTo {
+        duration: None,
+        x: x.round(),
+        y: y.round(),
+    });
+    if press {
+        a = a.then(PointerAction::Down {
+            button: MOUSE_BUTTON_LEFT,
+        });
+    }
+    for p in &pts[1..] {
+        let (x, y) = viewport(c, *p).await;
+        a = a.then(PointerAction::MoveTo {
+            duration: Some(Duration::from_millis(step_ms)),
+            x: x.round(),
+            y: y.round(),
+        });
+    }
+    if press {
+        a = a.then(PointerAction::Up {
+            button: MOUSE_BUTTON_LEFT,
+        });
+    }
+    c.perform_actions(a).await.unwrap();
+}
+
+fn line(a: [f64; 2], b: [f64; 2], n: usize) -> Vec<[f64; 2]> {
+    (0..=n)
+        .map(|i| {
+            let u = i as f64 / n as f64;
+            [a[0] + (b[0] - a[0]) * u, a[1] + (b[1] - a[1]) * u]
+        })
+        .collect()
+}
+
+/// The mean path's y where it crosses x = x0 (first crossing).
+fn y_at(mean: &Value, x0: f64) -> f64 {
+    let pts: Vec<(f64, f64)> = mean
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+        .collect();
+    for w in pts.windows(2) {
+        let ((x1, y1), (x2, y2)) = (w[0], w[1]);
+        if (x1 - x0) * (x2 - x0) <= 0.0 && x1 != x2 {
+            return y1 + (y2 - y1) * (x0 - x1) / (x2 - x1);
+        }
+    }
+    panic!("the mean never crosses x = {x0}");
+}
+
+async fn teleoperate(c: &Client, guide: bool) -> Value {
+    let checked = c
+        .execute("return document.getElementById('guideon').checked;", vec![])
+        .await
+        .unwrap();
+    if checked.as_bool().unwrap() != guide {
+        c.find(Locator::Id("guideon"))
+            .await
+            .unwrap()
+            .click()
+            .await
+            .unwrap();
+    }
+    // Put the master at the start, then press Start.
+    gesture(c, &[[0.5, 5.0], [0.5, 5.0]], 10, false).await;
+    c.find(Locator::Id("start"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    wait_for(c, "the run to start", 5, |s| s["tele"]["running"] == true).await;
+    // A straight mouse path from the start to the goal, through the wall
+    // (the hole is far above the line): 3 s.
+    let mut path = line([0.5, 5.0], [9.0, 2.0], 60);
+    path.extend(std::iter::repeat_n([9.0, 2.0], 10));
+    gesture(c, &path, 50, false).await;
+    let s = wait_for(c, "the run to end", 15, |s| {
+        s["tele"]["done"] == true || s["tele"]["time"].as_f64().unwrap_or(0.0) > 8.0
+    })
+    .await;
+    if s["tele"]["done"] != true {
+        c.find(Locator::Id("stop"))
+            .await
+            .unwrap()
+            .click()
+            .await
+            .unwrap();
+    }
+    wait_for(c, "the result", 5, |s| s["tele"]["done"] == true).await
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn workbench_in_headless_chromium() {
+    let t_start = Instant::now();
+    let (Some(chromium), Some(chromedriver)) = (which("chromium"), which("chromedriver")) else {
+        panic!("chromium and chromedriver are needed for the browser tests: install them with `apt-get install -y chromium chromium-driver` (.ci/run does this when they are missing)");
+    };
+    let dir = tmp("browser");
+    let model = particle_model(&dir);
+    let arm = arm_model(&dir);
+    let server = Server::start(&[&model, &arm], &dir.join("data"));
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let _driver = Driver(
+        Command::new(&chromedriver)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start chromedriver"),
+    );
+    let caps: serde_json::Map<String, Value> = serde_json::from_value(json!({
+        "goog:chromeOptions": {
+            "binary": chromium,
+            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1100,760", "--disable-dev-shm-usage"]
+        }
+    }))
+    .unwrap();
+    let t0 = Instant::now();
+    let c = loop {
+        match ClientBuilder::new(hyper_util::client::legacy::connect::HttpConnector::new())
+            .capabilities(caps.clone())
+            .connect(&format!("http://127.0.0.1:{port}"))
+            .await
+        {
+            Ok(c) => break c,
+            Err(e) => {
+                assert!(
+                    t0.elapsed() < Duration::from_secs(20),
+                    "chromedriver did not come up: {e}"
+                );
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        }
+    };
+    let mut report = Vec::new();
+
+    // ---- Adapt: drag the hole up by 2.5; the band follows.
+    c.goto(&server.url("/?model=particle&view=adapt&env=5,4,8.5,2"))
+        .await
+        .unwrap();
+    let before = wait_for(&c, "the first distribution", 10, |s| {
+        s["mean"].as_array().is_some_and(|m| m.len() == 200)
+    })
+    .await;
+    let y_before = y_at(&before["mean"], 5.0);
+    shot(&c, "adapt-before.png").await;
+    gesture(&c, &line([5.0, 4.0], [5.0, 6.5], 25), 16, true).await;
+    let after = wait_for(&c, "the band after the drag", 10, |s| {
+        s["dist_env"]
+            .as_array()
+            .is_some_and(|e| (e[1].as_f64().unwrap() - 6.5).abs() < 0.05)
+    })
+    .await;
+    let y_after = y_at(&after["mean"], 5.0);
+    assert!(
+        (after["env"][1].as_f64().unwrap() - 6.5).abs() < 0.05,
+        "{}",
+        after["env"]
+    );
+    assert!(
+        y_after - y_before > 1.0,
+        "the mean at the wall moved from y = {y_before} to {y_after}"
+    );
+    assert_ne!(before["band"], after["band"]);
+    assert!(
+        after["queries"].as_u64().unwrap() >= 3,
+        "redrawn during the drag: {}",
+        after["queries"]
+    );
+    let lat = after["latency_median_ms"].as_f64().unwrap();
+    report.push(format!("adapt: mean at x=5 moved {y_before:.2} -> {y_after:.2}; {} redraws, round trip median {lat:.2} ms (M = 30)", after["queries"]));
+    shot(&c, "adapt-after.png").await;
+
+    // ---- The arm's table: drag the cylinder.
+    c.goto(&server.url("/?model=arm&view=adapt&env=0.55,0.0,0.6,0.25"))
+        .await
+        .unwrap();
+    let a0 = wait_for(&c, "the arm distribution", 10, |s| {
+        s["task"] == "arm" && s["mean"].as_array().is_some_and(|m| !m.is_empty())
+    })
+    .await;
+    gesture(&c, &line([0.55, 0.0], [0.62, 0.05], 10), 16, true).await;
+    let a1 = wait_for(&c, "the arm band after the drag", 10, |s| {
+        s["dist_env"]
+            .as_array()
+            .is_some_and(|e| (e[0].as_f64().unwrap() - 0.62).abs() < 0.005)
+    })
+    .await;
+    assert_ne!(a0["mean"], a1["mean"]);
+    shot(&c, "arm-adapt.png").await;
+
+    // ---- Teleoperate: guide on (collision-free), guide off (collides).
+    c.goto(&server.url("/?model=particle&view=teleoperate&env=5,7.5,9,2"))
+        .await
+        .unwrap();
+    wait_for(&c, "the distribution", 10, |s| {
+        s["mean"].as_array().is_some_and(|m| m.len() == 200)
+    })
+    .await;
+    let on = teleoperate(&c, true).await;
+    shot(&c, "teleop-guide-on.png").await;
+    let off = teleoperate(&c, false).await;
+    shot(&c, "teleop-guide-off.png").await;
+    report.push(format!(
+        "teleoperate: guide on {} collisions in {} s ({}), guide off {} collisions in {} s ({})",
+        on["tele"]["collisions"],
+        on["tele"]["time"],
+        on["tele"]["result"]["reason"],
+        off["tele"]["collisions"],
+        off["tele"]["time"],
+        off["tele"]["result"]["reason"]
+    ));
+    assert_eq!(
+        on["tele"]["collisions"], 0,
+        "guide on: {}",
+        on["tele"]["result"]
+    );
+    assert!(on["tele"]["path"].as_array().unwrap().len() > 50);
+    assert!(
+        off["tele"]["collisions"].as_u64().unwrap() >= 1,
+        "guide off: {}",
+        off["tele"]["result"]
+    );
+
+    // ---- Demonstrate: three demonstrations through the hole, save, train.
+    c.goto(&server.url("/?model=particle&view=demonstrate&env=5,6,8.5,3"))
+        .await
+        .unwrap();
+    wait_for(&c, "the distribution", 10, |s| {
+        s["mean"].as_array().is_some_and(|m| m.len() == 200)
+    })
+    .await;
+    for dy in [-0.3, 0.0, 0.3] {
+        let mut pts = line([0.5, 5.0], [4.0, 6.0 + dy], 12);
+        pts.extend(line([6.0, 6.0 + dy], [8.5, 3.0], 10));
+        gesture(&c, &pts, 10, true).await;
+    }
+    let s = wait_for(&c, "three demonstrations", 5, |s| s["demos"] == 3).await;
+    assert_eq!(s["demos"], 3);
+    shot(&c, "demonstrate.png").await;
+    c.find(Locator::Id("save"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let s = wait_for(&c, "the save", 10, |s| !s["saved"].is_null()).await;
+    assert_eq!(s["saved"]["demos"], 3);
+    let set =
+        proguide::io::read_env_dataset(&server.data_dir.join("datasets/particle.json")).unwrap();
+    assert_eq!(set.envs.len(), 1);
+    assert_eq!(set.envs[0].0, [5.0, 6.0, 8.5, 3.0]);
+    assert_eq!(set.envs[0].1.len(), 3);
+    assert!(set.envs[0].1.iter().all(|d| d.len() >= 10));
+    // Train a few iterations from the page; progress arrives on the WebSocket.
+    c.execute("document.getElementById('iterations').value = '3';", vec![])
+        .await
+        .unwrap();
+    c.find(Locator::Id("train"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
+    let s = wait_for(&c, "the training job", 90, |s| {
+        s["job"]["state"] == "done" || s["job"]["state"] == "failed"
+    })
+    .await;
+    assert_eq!(s["job"]["state"], "done", "{}", s["job"]);
+    assert!(!s["curve"].as_array().unwrap().is_empty());
+    shot(&c, "train.png").await;
+    report.push(format!(
+        "demonstrate: 3 demonstrations saved, job {} trained",
+        s["job"]["job"]
+    ));
+
+    c.close().await.unwrap();
+    report.push(format!(
+        "browser test total {:.1} s",
+        t_start.elapsed().as_secs_f64()
+    ));
+    std::fs::write(artifacts().join("report.txt"), report.join("\n") + "\n").unwrap();
+    eprintln!("{}", report.join("\n"));
+}

@@ -138,7 +138,7 @@ fn y_at(mean: &Value, x0: f64) -> f64 {
     panic!("the mean never crosses x = {x0}");
 }
 
-async fn teleoperate(c: &Client, guide: bool) -> Value {
+async fn teleoperate(c: &Client, guide: bool, goal: [f64; 2]) -> Value {
     let checked = c
         .execute("return document.getElementById('guideon').checked;", vec![])
         .await
@@ -160,10 +160,9 @@ async fn teleoperate(c: &Client, guide: bool) -> Value {
         .await
         .unwrap();
     wait_for(c, "the run to start", 5, |s| s["tele"]["running"] == true).await;
-    // A straight mouse path from the start to the goal, through the wall
-    // (the hole is far above the line): 3 s.
-    let mut path = line([0.5, 5.0], [9.0, 2.0], 60);
-    path.extend(std::iter::repeat_n([9.0, 2.0], 10));
+    // A straight mouse path from the start to the goal, through the wall: 3 s.
+    let mut path = line([0.5, 5.0], goal, 60);
+    path.extend(std::iter::repeat_n(goal, 10));
     gesture(c, &path, 50, false).await;
     let s = wait_for(c, "the run to end", 15, |s| {
         s["tele"]["done"] == true || s["tele"]["time"].as_f64().unwrap_or(0.0) > 8.0
@@ -285,19 +284,27 @@ async fn workbench_in_headless_chromium() {
     shot(&c, "arm-adapt.png").await;
 
     // ---- Teleoperate: guide on (collision-free), guide off (collides).
-    c.goto(&server.url("/?model=particle&view=teleoperate&env=5,7.5,9,2"))
-        .await
-        .unwrap();
+    // An environment of the model's data where the straight line from the
+    // start to the goal runs through the wall.
+    let env = teleop_env(&model);
+    let goal = [env[2], env[3]];
+    let q: Vec<String> = env.iter().map(|v| v.to_string()).collect();
+    c.goto(&server.url(&format!(
+        "/?model=particle&view=teleoperate&env={}",
+        q.join(",")
+    )))
+    .await
+    .unwrap();
     wait_for(&c, "the distribution", 10, |s| {
         s["mean"].as_array().is_some_and(|m| m.len() == 200)
     })
     .await;
-    let on = teleoperate(&c, true).await;
+    let on = teleoperate(&c, true, goal).await;
     shot(&c, "teleop-guide-on.png").await;
-    let off = teleoperate(&c, false).await;
+    let off = teleoperate(&c, false, goal).await;
     shot(&c, "teleop-guide-off.png").await;
     report.push(format!(
-        "teleoperate: guide on {} collisions in {} s ({}), guide off {} collisions in {} s ({})",
+        "teleoperate (env {env:?}): guide on {} collisions in {} s ({}), guide off {} collisions in {} s ({})",
         on["tele"]["collisions"],
         on["tele"]["time"],
         on["tele"]["result"]["reason"],

@@ -292,3 +292,38 @@ impl Conn {
         })
     }
 }
+
+/// An environment of the model's data for a teleoperation test: the
+/// straight line from the start to the goal runs through the wall (at least
+/// `0.5` deep), and the model's mean trajectory clears it; the one with the
+/// largest clearance of the mean.
+pub fn teleop_env(model: &Path) -> Vec<f64> {
+    use proguide::tasks::particle::{min_signed_distance_points, ParticleEnv};
+    let m = MappingModel::load(model).unwrap();
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for e in m.mapping.envs() {
+        let env = ParticleEnv::from_slice(e).unwrap();
+        let line: Vec<[f64; 2]> = (0..=200)
+            .map(|i| {
+                let u = i as f64 / 200.0;
+                [0.5 + (env.xg - 0.5) * u, 5.0 + (env.yg - 5.0) * u]
+            })
+            .collect();
+        if min_signed_distance_points(&env, &line) > -0.5 {
+            continue;
+        }
+        let p = proguide::guide::infer_promp(&m, e).unwrap();
+        let pts: Vec<[f64; 2]> = p
+            .mean_trajectory()
+            .chunks(2)
+            .map(|c| [c[0], c[1]])
+            .collect();
+        let clearance = min_signed_distance_points(&env, &pts);
+        if best.as_ref().is_none_or(|(c, _)| clearance > *c) {
+            best = Some((clearance, e.clone()));
+        }
+    }
+    let (c, e) = best.expect("an environment whose straight line hits the wall");
+    assert!(c > 0.2, "best mean clearance only {c}");
+    e
+}

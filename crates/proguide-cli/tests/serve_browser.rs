@@ -262,7 +262,7 @@ async fn workbench_in_headless_chromium() {
         after["queries"]
     );
     let lat = after["latency_median_ms"].as_f64().unwrap();
-    report.push(format!("adapt: mean at x=5 moved {y_before:.2} -> {y_after:.2}; {} redraws, round trip median {lat:.2} ms (M = 30)", after["queries"]));
+    report.push(format!("adapt: mean at x=5 moved {y_before:.2} -> {y_after:.2}; {} redraws, round trip median {lat:.2} ms, last redraw {:.2} ms (M = 30)", after["queries"], after["draw_ms"].as_f64().unwrap_or(f64::NAN)));
     shot(&c, "adapt-after.png").await;
 
     // ---- The arm's table: drag the cylinder.

@@ -296,6 +296,11 @@ pub fn run(a: ServeArgs) -> Result<()> {
         println!("listening on http://{local}");
         use std::io::Write;
         let _ = std::io::stdout().flush();
+        // No Nagle delay: the page's small WebSocket answers go out at once.
+        use axum::serve::ListenerExt;
+        let listener = listener.tap_io(|tcp| {
+            let _ = tcp.set_nodelay(true);
+        });
         axum::serve(listener, router(state))
             .await
             .context("serving")?;

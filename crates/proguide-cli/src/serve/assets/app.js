@@ -209,21 +209,32 @@ const median = (a) => { if (!a.length) return NaN; const s = a.slice().sort((x, 
 
 // ------------------------------------------------------------- drawing
 function draw() {
+  const t0 = performance.now();
+  drawAll();
+  S.drawMs = performance.now() - t0;
+}
+function drawAll() {
   ctx.clearRect(0, 0, canvas.width, canvas.height);
   if (!S.model) return;
   V.scene(S.env);
   const d = S.dist;
   const [ix, iy] = dofIndex(S.model);
   if (d) {
-    // The ±2σ band: an ellipse per step (axis-aligned: the variances are per DoF).
-    ctx.fillStyle = "rgba(232,163,61,0.16)";
-    const s = scale();
-    d.mean.forEach((p, t) => {
-      const [x, y] = toPx([p[ix], p[iy]]);
-      ctx.beginPath();
-      ctx.ellipse(x, y, Math.max(1, 2 * d.std[t][ix] * s), Math.max(1, 2 * d.std[t][iy] * s), 0, 0, 2 * Math.PI);
-      ctx.fill();
+    // The ±2σ band as one polygon: at each step the mean ± twice the standard
+    // deviation along the normal of the mean's direction (the variances are per DoF).
+    const m = d.mean.map((p) => [p[ix], p[iy]]), up = [], lo = [];
+    m.forEach((p, t) => {
+      const a = m[Math.max(0, t - 1)], b = m[Math.min(m.length - 1, t + 1)];
+      let tx = b[0] - a[0], ty = b[1] - a[1];
+      const l = Math.hypot(tx, ty) || 1; tx /= l; ty /= l;
+      const nx = -ty, ny = tx, sx = d.std[t][ix], sy = d.std[t][iy];
+      const w = 2 * Math.hypot(nx * sx, ny * sy);
+      up.push([p[0] + w * nx, p[1] + w * ny]); lo.push([p[0] - w * nx, p[1] - w * ny]);
     });
+    ctx.fillStyle = "rgba(232,163,61,0.30)";
+    ctx.beginPath();
+    up.concat(lo.reverse()).forEach((p, i) => { const [x, y] = toPx(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+    ctx.closePath(); ctx.fill();
     if ($("showsamples").checked) d.samples.forEach((tr) => polyline(tr.map((p) => [p[ix], p[iy]]), "rgba(80,80,200,0.35)", 1));
     polyline(d.mean.map((p) => [p[ix], p[iy]]), "#d0641b", 2.5);
   }
@@ -273,7 +284,7 @@ function publish() {
     handles: S.handles.map((h) => ({ name: h.name, x: h.p[0], y: h.p[1], px: toPx(h.p) })),
     latency_ms: S.latencies.length ? S.latencies[S.latencies.length - 1] : null,
     latency_median_ms: S.latencies.length ? median(S.latencies) : null,
-    latencies_ms: S.latencies.slice(-50), queries: S.queries,
+    latencies_ms: S.latencies.slice(-50), queries: S.queries, draw_ms: S.drawMs,
     demos: S.demos.length, saved: S.saved, job: S.job, curve: S.curve,
     tele: { running: T.running, done: T.done, guide: T.guide, collisions: T.collisions, steps: T.steps,
             time: r4(T.t), path: T.path.map((p) => [r4(p[0]), r4(p[1])]), result: T.result,

@@ -205,7 +205,7 @@ async fn workbench_in_headless_chromium() {
     let caps: serde_json::Map<String, Value> = serde_json::from_value(json!({
         "goog:chromeOptions": {
             "binary": chromium,
-            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1100,760", "--disable-dev-shm-usage"]
+            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1100,840", "--disable-dev-shm-usage"]
         }
     }))
     .unwrap();

@@ -171,7 +171,7 @@ fn run(
     let step = (r.iterations / 100).max(1);
     let mut observer = |rec: &EnvRecord, done: usize, total: usize| {
         solved += rec.solved as usize;
-        if done % step == 0 || done == total {
+        if done.is_multiple_of(step) || done == total {
             let rate = solved as f64 / done as f64;
             curve.push([done as f64, rate]);
             st.jobs.publish(

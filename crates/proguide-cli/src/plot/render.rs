@@ -191,6 +191,14 @@ pub(crate) fn draw_figure<DB: DrawingBackend>(
     }
     let areas = body.split_evenly((rows, cols));
     for (panel, area) in panels.iter().zip(areas.iter()) {
+        // A default panel is a placeholder that keeps a grid's rows aligned: leave it blank.
+        if panel.title.is_empty()
+            && panel.series.is_empty()
+            && panel.bands.is_empty()
+            && panel.rects.is_empty()
+        {
+            continue;
+        }
         draw_panel(area, panel, &fonts, raster)?;
     }
     Ok(())

@@ -60,13 +60,17 @@ fn model_path() -> PathBuf {
     path
 }
 
-fn server() -> &'static Server {
-    static S: OnceLock<Server> = OnceLock::new();
-    S.get_or_init(|| {
+/// The server process (taken and dropped, i.e. killed, at the end of `main`).
+static SERVER: std::sync::Mutex<Option<Server>> = std::sync::Mutex::new(None);
+
+fn server_addr() -> std::net::SocketAddr {
+    let mut s = SERVER.lock().unwrap();
+    s.get_or_insert_with(|| {
         let path = model_path();
         let data = std::env::temp_dir().join("proguide-bench-workbench/data");
         Server::start(&[&path], &data)
     })
+    .addr
 }
 
 fn body(i: usize, samples: usize) -> Vec<u8> {
@@ -77,7 +81,7 @@ fn body(i: usize, samples: usize) -> Vec<u8> {
 
 #[divan::bench(args = [0, 5], sample_count = 300)]
 fn http_query(bencher: divan::Bencher, samples: usize) {
-    let mut conn = Conn::new(server().addr);
+    let mut conn = Conn::new(server_addr());
     let mut i = 0;
     bencher.bench_local(|| {
         i += 1;
@@ -122,4 +126,5 @@ fn exact_query(bencher: divan::Bencher) {
 
 fn main() {
     divan::main();
+    drop(SERVER.lock().unwrap().take());
 }

@@ -37,11 +37,11 @@ pub struct ServeArgs {
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub addr: SocketAddr,
     /// Mapping model files (`proguide.mapping.v1` with task info); repeatable.
-    /// Without any, the particle model is trained at start-up (quick settings)
-    /// and cached in the data folder.
+    /// Without any, the particle and arm models are trained at start-up (quick
+    /// settings) and cached in the data folder.
     #[arg(long)]
     pub model: Vec<PathBuf>,
-    /// Folder for the cached default model, saved demonstrations and trained
+    /// Folder for the cached default models, saved demonstrations and trained
     /// models; nothing outside it is written.
     #[arg(long, default_value = "proguide-data")]
     pub data_dir: PathBuf,
@@ -161,30 +161,38 @@ fn name_of(path: &Path) -> String {
     }
 }
 
-/// The default particle model: the cached one in `data_dir/models` when it
-/// loads and is a particle model, else trained now (quick settings) and cached.
-fn default_particle(data_dir: &Path) -> Result<MappingModel> {
-    let path = data_dir.join("models").join("particle.json");
+/// A default model: the cached one in `data_dir/models/<name>.json` when it
+/// loads and is a model of that task, else trained now by `train` (with
+/// progress lines on stderr) and cached there.
+fn default_model(
+    data_dir: &Path,
+    name: &str,
+    what: &str,
+    train: impl FnOnce(&mut dyn proguide::selfimprove::LoopObserver) -> Result<MappingModel>,
+) -> Result<MappingModel> {
+    let path = data_dir.join("models").join(format!("{name}.json"));
     if path.exists() {
         match MappingModel::load(&path) {
-            Ok(m) if m.task.as_ref().is_some_and(|t| t.name == "particle") => {
+            Ok(m) if m.task.as_ref().is_some_and(|t| t.name == name) => {
                 eprintln!(
-                    "proguide serve: using the cached particle model {}",
+                    "proguide serve: using the cached {name} model {}",
                     path.display()
                 );
                 return Ok(m);
             }
             Ok(_) => eprintln!(
-                "proguide serve: {} is not a particle model; training a new one",
+                "proguide serve: {} is not a {name} model; training a new one",
                 path.display()
             ),
             Err(e) => {
-                eprintln!("proguide serve: the cached model is unusable ({e}); training a new one")
+                eprintln!(
+                    "proguide serve: the cached {name} model is unusable ({e}); training a new one"
+                )
             }
         }
     }
     eprintln!(
-        "proguide serve: training the particle model ({DEFAULT_ITERATIONS} self-improvement iterations, seed 0; cached in {})",
+        "proguide serve: training the {name} model ({what}; cached in {})",
         path.display()
     );
     let t0 = std::time::Instant::now();
@@ -192,23 +200,46 @@ fn default_particle(data_dir: &Path) -> Result<MappingModel> {
     let mut progress = |_: &proguide::selfimprove::EnvRecord, done: usize, total: usize| {
         if done * 10 / total.max(1) > last {
             last = done * 10 / total.max(1);
-            eprintln!("proguide serve: training {done}/{total}");
+            eprintln!("proguide serve: training the {name} model {done}/{total}");
         }
     };
-    let out = proguide::experiments::particle::run_config(
-        proguide::tasks::particle::ParticleTask::default(),
-        &proguide::experiments::particle::loop_config(0, DEFAULT_ITERATIONS),
-        &mut progress,
-    )?;
-    let model = crate::particle::model_of(&out, &out.result.mapping)?;
+    let model = train(&mut progress)?;
     std::fs::create_dir_all(path.parent().expect("has parent"))?;
     model.save(&path)?;
     eprintln!(
-        "proguide serve: trained in {:.1} s ({} environments)",
+        "proguide serve: trained the {name} model in {:.1} s ({} environments)",
         t0.elapsed().as_secs_f64(),
         model.mapping.len()
     );
     Ok(model)
+}
+
+/// The default particle model (quick settings of the particle experiment).
+fn default_particle(data_dir: &Path) -> Result<MappingModel> {
+    let what = format!("{DEFAULT_ITERATIONS} self-improvement iterations, seed 0");
+    default_model(data_dir, "particle", &what, |obs| {
+        let out = proguide::experiments::particle::run_config(
+            proguide::tasks::particle::ParticleTask::default(),
+            &proguide::experiments::particle::loop_config(0, DEFAULT_ITERATIONS),
+            obs,
+        )?;
+        crate::particle::model_of(&out, &out.result.mapping)
+    })
+}
+
+/// The default arm model (quick settings of the arm experiment, no
+/// switching trials).
+fn default_arm(data_dir: &Path) -> Result<MappingModel> {
+    let mut cfg = proguide::experiments::arm::ArmConfig::new(0, true);
+    cfg.switch_trials = 0;
+    let what = format!(
+        "{} self-improvement iterations, seed 0; a minute or two",
+        proguide::experiments::arm::QUICK_INFERENCES
+    );
+    default_model(data_dir, "arm", &what, |obs| {
+        let out = proguide::experiments::arm::run(&cfg, obs)?;
+        crate::arm::model_of(&out.task, &out.result.mapping)
+    })
 }
 
 /// Load (or train) the models to serve.
@@ -217,6 +248,7 @@ fn load_models(a: &ServeArgs, data_dir: &Path) -> Result<BTreeMap<String, Arc<Se
     let mut loaded: Vec<(String, MappingModel)> = Vec::new();
     if a.model.is_empty() {
         loaded.push(("particle".into(), default_particle(data_dir)?));
+        loaded.push(("arm".into(), default_arm(data_dir)?));
     }
     for p in &a.model {
         let m = MappingModel::load(p)?;

@@ -501,9 +501,15 @@ fn train_is_deterministic_across_thread_counts_and_query_reads_the_model() {
     );
     fails_with(
         &run(bin()
-            .args(["train", "--task", "arm", "--iterations", "5", "--out-dir"])
+            .args(["train", "--task", "nonsense", "--out-dir"])
+            .arg(d.join("nonsense"))),
+        "unknown task \"nonsense\"",
+    );
+    fails_with(
+        &run(bin()
+            .args(["train", "--task", "arm", "--start", "free", "--out-dir"])
             .arg(d.join("arm"))),
-        "arm",
+        "--start and --objective belong to --task particle",
     );
     // A user dataset with a wrong environment length.
     let ds = d.join("dataset.json");

@@ -7,7 +7,7 @@ use crate::plot;
 use anyhow::{bail, Context, Result};
 use proguide::experiments::arm::{self as exp, ArmConfig, ArmOutput};
 use proguide::mapping::{Mapping, MappingModel, TaskInfo};
-use proguide::selfimprove::{EnvRecord, Task};
+use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask, ENV_NAMES, TABLE};
 use std::path::{Path, PathBuf};
 
@@ -90,39 +90,8 @@ fn write_files(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
 }
 
 fn write_learning_curves(dir: &Path, out: &ArmOutput) -> Result<()> {
-    let r = &out.result.records;
-    let col = |f: &dyn Fn(&EnvRecord) -> f64| -> Vec<f64> { r.iter().map(f).collect() };
-    let series = [
-        ("gpr_pro_start_error", col(&|e| e.gpr_pro.start_error)),
-        ("gpr_pro_end_error", col(&|e| e.gpr_pro.end_error)),
-        ("gpr_pro_clearance", col(&|e| e.gpr_pro.clearance)),
-        ("gpr_only_start_error", col(&|e| e.gpr_only.start_error)),
-        ("gpr_only_end_error", col(&|e| e.gpr_only.end_error)),
-        ("gpr_only_clearance", col(&|e| e.gpr_only.clearance)),
-    ];
-    let means: Vec<Vec<f64>> = series
-        .iter()
-        .map(|(_, v)| proguide::selfimprove::running_mean(v, 50))
-        .collect();
-    let mut header = vec!["inference"];
-    header.extend(ENV_NAMES);
-    header.extend(["solved", "pro_iterations"]);
-    let mean_names: Vec<String> = series
-        .iter()
-        .map(|(n, _)| format!("{n}_running_mean"))
-        .collect();
-    header.extend(series.iter().map(|(n, _)| *n));
-    header.extend(mean_names.iter().map(|s| s.as_str()));
-    let rows = r.iter().enumerate().map(|(i, e)| {
-        let mut row = vec![i.to_string()];
-        row.extend(e.env.iter().map(|v| f(*v)));
-        row.push((e.solved as u8).to_string());
-        row.push(e.pro_iterations.to_string());
-        row.extend(series.iter().map(|(_, v)| f(v[i])));
-        row.extend(means.iter().map(|v| f(v[i])));
-        row
-    });
-    output::write_csv(&dir.join("learning_curves.csv"), &header, rows)?;
+    let (series, means) =
+        crate::particle::write_loop_curves_csv(dir, &out.result.records, &ENV_NAMES, false)?;
     plot::arm::learning_curves(
         &dir.join("learning_curves.png"),
         &out.summary.data.describe(),

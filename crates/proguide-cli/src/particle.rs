@@ -153,9 +153,34 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
 }
 
 fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
-    let r = &out.result.records;
+    let env_names = out.task.start.env_names();
+    let names: Vec<&str> = env_names.iter().map(|s| s.as_str()).collect();
+    let (series, means) = write_loop_curves_csv(dir, &out.result.records, &names, true)?;
+    plot::particle::learning_curves(
+        &dir.join("learning_curves.png"),
+        &out.summary.data.describe(),
+        &series,
+        &means,
+    )
+}
+
+/// The learning curves of a self-improvement loop: `(name, values)` of
+/// GPR+PRO start error, end error and clearance, then GPR-only, and their
+/// running means over 50.
+pub(crate) type LoopCurves = (Vec<(&'static str, Vec<f64>)>, Vec<Vec<f64>>);
+
+/// Write `learning_curves.csv` for the records of a loop (one row per
+/// inference: the environment, `solved`, `pro_iterations`, `dataset_size`
+/// when asked, the metrics, their running means) and return the curves to
+/// plot ([`LoopCurves`]).
+pub(crate) fn write_loop_curves_csv(
+    dir: &Path,
+    r: &[EnvRecord],
+    env_names: &[&str],
+    dataset_size: bool,
+) -> Result<LoopCurves> {
     let col = |f: &dyn Fn(&EnvRecord) -> f64| -> Vec<f64> { r.iter().map(f).collect() };
-    let series = [
+    let series = vec![
         ("gpr_pro_start_error", col(&|e| e.gpr_pro.start_error)),
         ("gpr_pro_end_error", col(&|e| e.gpr_pro.end_error)),
         ("gpr_pro_clearance", col(&|e| e.gpr_pro.clearance)),
@@ -167,34 +192,32 @@ fn write_learning_curves(dir: &Path, out: &ParticleOutput) -> Result<()> {
         .iter()
         .map(|(_, v)| proguide::selfimprove::running_mean(v, 50))
         .collect();
-    let env_names = out.task.start.env_names();
     let mut header = vec!["inference"];
-    header.extend(env_names.iter().map(|s| s.as_str()));
-    header.extend(["solved", "pro_iterations", "dataset_size"]);
-    let names: Vec<String> = series.iter().map(|(n, _)| n.to_string()).collect();
+    header.extend(env_names);
+    header.extend(["solved", "pro_iterations"]);
+    if dataset_size {
+        header.push("dataset_size");
+    }
     let mean_names: Vec<String> = series
         .iter()
         .map(|(n, _)| format!("{n}_running_mean"))
         .collect();
-    header.extend(names.iter().map(|s| s.as_str()));
+    header.extend(series.iter().map(|(n, _)| *n));
     header.extend(mean_names.iter().map(|s| s.as_str()));
     let rows = r.iter().enumerate().map(|(i, e)| {
         let mut row = vec![i.to_string()];
         row.extend(e.env.iter().map(|v| f(*v)));
         row.push((e.solved as u8).to_string());
         row.push(e.pro_iterations.to_string());
-        row.push(e.dataset_size.to_string());
+        if dataset_size {
+            row.push(e.dataset_size.to_string());
+        }
         row.extend(series.iter().map(|(_, v)| f(v[i])));
         row.extend(means.iter().map(|v| f(v[i])));
         row
     });
     output::write_csv(&dir.join("learning_curves.csv"), &header, rows)?;
-    plot::particle::learning_curves(
-        &dir.join("learning_curves.png"),
-        &out.summary.data.describe(),
-        &series,
-        &means,
-    )
+    Ok((series, means))
 }
 
 fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {

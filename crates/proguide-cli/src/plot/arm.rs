@@ -3,7 +3,7 @@
 //! poses in 3-D, and a switching trial.
 
 use super::trajectories::{points_xy, xy};
-use super::{Band, LegendPos, Marker, Panel, RefLine, Rgb, Series};
+use super::{Band, LegendPos, Marker, Panel, Rgb, Series};
 use crate::output::g;
 use anyhow::Result;
 use proguide::experiments::arm::{ArmOutput, SwitchTrial};
@@ -71,60 +71,21 @@ pub fn learning_curves(
     series: &[(&str, Vec<f64>)],
     means: &[Vec<f64>],
 ) -> Result<()> {
-    let n = series.first().map_or(0, |s| s.1.len());
-    let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
-    let mut panels = Vec::new();
-    for (k, (title, y_label)) in [
-        ("start error |tau(0) - s|", "start error (m)"),
-        ("end error |tau(T) - g|", "end error (m)"),
-        ("tool clearance min_t |tau(t) - p| - 0.06", "clearance (m)"),
-    ]
-    .iter()
-    .enumerate()
-    {
-        let mut p = Panel {
-            title: title.to_string(),
-            x_label: "inference (stored environment, seeded order)".into(),
-            y_label: y_label.to_string(),
-            legend: Some(if k == 2 {
-                LegendPos::LowerRight
-            } else {
-                LegendPos::UpperRight
-            }),
-            ..Panel::default()
-        };
-        for (m, (label, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)]
-            .iter()
-            .enumerate()
-        {
-            let idx = m * 3 + k;
-            p.series
-                .push(Series::points("", &xs, &series[idx].1, *color, 1).with_alpha(0.25));
-            p.series.push(Series::line(
-                &format!("{label} (running mean, 50)"),
-                &xs,
-                &means[idx],
-                *color,
-                3,
-            ));
-        }
-        if k == 2 {
-            p.ref_lines.push(RefLine::horizontal(
-                0.0,
-                "tool touches the cylinder",
-                Rgb::GRAY,
-            ));
-        }
-        panels.push(p);
-    }
-    super::render_png(
+    super::particle::loop_learning_curves(
         path,
-        &format!(
-            "GPR + PRO vs GPR based only on demonstrations, 7-DoF arm (pre-optimization metrics, like Fig. 10); data: {data}"
-        ),
-        &panels,
-        3,
-        (560, 420),
+        &super::particle::CurveLabels {
+            title: "GPR + PRO vs GPR based only on demonstrations, 7-DoF arm (pre-optimization metrics, like Fig. 10)",
+            x_label: "inference (stored environment, seeded order)",
+            panels: [
+                ("start error |tau(0) - s|", "start error (m)"),
+                ("end error |tau(T) - g|", "end error (m)"),
+                ("tool clearance min_t |tau(t) - p| - 0.06", "clearance (m)"),
+            ],
+            zero_line: "tool touches the cylinder",
+        },
+        data,
+        series,
+        means,
     )
 }
 

@@ -85,6 +85,18 @@ pub fn fit_to_data(p: &mut Panel) {
     p.y_range = Some(pad(y0, y1));
 }
 
+/// The labels of a self-improvement loop's learning-curve figure.
+pub struct CurveLabels<'a> {
+    /// Figure title (the data description is appended).
+    pub title: &'a str,
+    /// x axis label of every panel.
+    pub x_label: &'a str,
+    /// (panel title, y label) of the start error, end error and clearance panels.
+    pub panels: [(&'a str, &'a str); 3],
+    /// Label of the zero line of the clearance panel.
+    pub zero_line: &'a str,
+}
+
 /// Fig. 8-like learning curves: per inference, the pre-optimization metrics
 /// of both methods (`series`: GPR+PRO start/end/clearance, then GPR-only) with
 /// their running means.
@@ -94,20 +106,41 @@ pub fn learning_curves(
     series: &[(&str, Vec<f64>)],
     means: &[Vec<f64>],
 ) -> Result<()> {
+    loop_learning_curves(
+        path,
+        &CurveLabels {
+            title: "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8)",
+            x_label: "inference (environment of the loop)",
+            panels: [
+                ("start error |tau(0) - s|", "start error"),
+                ("end error |tau(T) - g|", "end error"),
+                ("clearance min_t sd(tau(t))", "clearance"),
+            ],
+            zero_line: "collision below",
+        },
+        data,
+        series,
+        means,
+    )
+}
+
+/// Learning curves of a self-improvement loop, both methods, one panel per
+/// metric (`series`: GPR+PRO start/end/clearance, then GPR-only, with their
+/// running means in `means`).
+pub fn loop_learning_curves(
+    path: &Path,
+    labels: &CurveLabels,
+    data: &str,
+    series: &[(&str, Vec<f64>)],
+    means: &[Vec<f64>],
+) -> Result<()> {
     let n = series.first().map_or(0, |s| s.1.len());
     let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
     let mut panels = Vec::new();
-    for (k, (title, y_label)) in [
-        ("start error |tau(0) - s|", "start error"),
-        ("end error |tau(T) - g|", "end error"),
-        ("clearance min_t sd(tau(t))", "clearance"),
-    ]
-    .iter()
-    .enumerate()
-    {
+    for (k, (title, y_label)) in labels.panels.iter().enumerate() {
         let mut p = Panel {
             title: title.to_string(),
-            x_label: "inference (environment of the loop)".into(),
+            x_label: labels.x_label.into(),
             y_label: y_label.to_string(),
             legend: Some(if k == 2 {
                 LegendPos::LowerRight
@@ -133,15 +166,13 @@ pub fn learning_curves(
         }
         if k == 2 {
             p.ref_lines
-                .push(RefLine::horizontal(0.0, "collision below", Rgb::GRAY));
+                .push(RefLine::horizontal(0.0, labels.zero_line, Rgb::GRAY));
         }
         panels.push(p);
     }
     super::render_png(
         path,
-        &format!(
-            "GPR + PRO vs GPR based only on demonstrations (pre-optimization metrics, like Fig. 8); data: {data}"
-        ),
+        &format!("{}; data: {data}", labels.title),
         &panels,
         3,
         (560, 420),

@@ -239,6 +239,9 @@ impl Kind {
                 }
                 total / (full - 3) as f64
             }
+            Kind::DirectPath { from, to } if v.dofs == 2 => {
+                mean_dist_direct_2d(v.plane(0, full), v.plane(1, full), from, to)
+            }
             Kind::DirectPath { from, to } => {
                 let mut total = 0.0;
                 for t in 0..full {
@@ -254,6 +257,77 @@ impl Kind {
             }
         }
     }
+}
+
+/// `(1/T) sum_t |(xs[t], ys[t]) - (from + z_t (to - from))|` with
+/// `z_t = t / (T - 1)`: the 2-D `DirectPath` term. The distances are computed
+/// and accumulated 8 lanes at a time (packed square roots, 8 independent
+/// partial sums added pairwise at the end, then the remainder): the same
+/// value as the per-step sum up to rounding (a few ulps), and the same bits
+/// on every machine and thread count.
+fn mean_dist_direct_2d(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { direct_2d_avx512(xs, ys, from, to) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { direct_2d_avx2(xs, ys, from, to) };
+        }
+    }
+    direct_2d_body(xs, ys, from, to)
+}
+
+// The wide copies use the same operations (no FMA), so every copy gives the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn direct_2d_avx512(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
+    direct_2d_body(xs, ys, from, to)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn direct_2d_avx2(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
+    direct_2d_body(xs, ys, from, to)
+}
+
+#[inline(always)]
+fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
+    const L: usize = 8;
+    const LANE: [f64; L] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
+    let n = xs.len().min(ys.len());
+    if n == 0 {
+        return f64::NAN;
+    }
+    let (xs, ys) = (&xs[..n], &ys[..n]);
+    let (fx, fy) = (from[0], from[1]);
+    let (gx, gy) = (to[0] - fx, to[1] - fy);
+    // z_t = t * (1 / (T - 1)): one rounding more than the division, no divide in the loop.
+    let step = if n <= 1 { 0.0 } else { 1.0 / (n - 1) as f64 };
+    let mut acc = [0.0; L];
+    let mut t0 = 0;
+    let mut base = 0.0f64; // t0 as f64, exact
+    for (x, y) in xs.chunks_exact(L).zip(ys.chunks_exact(L)) {
+        for l in 0..L {
+            let z = (base + LANE[l]) * step;
+            let dx = x[l] - (fx + z * gx);
+            let dy = y[l] - (fy + z * gy);
+            acc[l] += (dx * dx + dy * dy).sqrt();
+        }
+        t0 += L;
+        base += L as f64;
+    }
+    let mut total =
+        ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+    for t in t0..n {
+        let z = t as f64 * step;
+        let dx = xs[t] - (fx + z * gx);
+        let dy = ys[t] - (fy + z * gy);
+        total += (dx * dx + dy * dy).sqrt();
+    }
+    total / n as f64
 }
 
 /// `min_t |(xs[t], ys[t]) - p|` without bounds checks in the loop (8 lanes;
@@ -956,6 +1030,42 @@ mod tests {
             phase: 0.25,
         });
         assert!(va.abs() < 1e-12); // interpolated between grid steps
+    }
+
+    #[test]
+    fn direct_path_2d_matches_the_per_step_sum() {
+        // The packed 2-D loop against the definition, summed step by step,
+        // for lengths around the 8-lane chunk: equal up to a few ulps.
+        let (from, to) = ([0.45, -0.30], [0.61, 0.27]);
+        for steps in [1usize, 2, 7, 8, 9, 16, 100, 101] {
+            let tr: Vec<f64> = (0..steps)
+                .flat_map(|t| {
+                    let a = t as f64 * 0.37;
+                    [
+                        0.5 + 0.1 * a.sin(),
+                        -0.2 + 0.05 * a.cos() + 0.003 * t as f64,
+                    ]
+                })
+                .collect();
+            let got = Objective::new(Kind::DirectPath {
+                from: from.to_vec(),
+                to: to.to_vec(),
+            })
+            .eval_trajectory(&tr, 2);
+            let mut total = 0.0;
+            for t in 0..steps {
+                let z = crate::basis::phase(t, steps);
+                let dx = tr[2 * t] - (from[0] + z * (to[0] - from[0]));
+                let dy = tr[2 * t + 1] - (from[1] + z * (to[1] - from[1]));
+                total += (dx * dx + dy * dy).sqrt();
+            }
+            let want = total / steps as f64;
+            assert!(
+                (got - want).abs() <= 4.0 * f64::EPSILON * want,
+                "steps {steps}: {got} vs {want}"
+            );
+            assert!(want > 0.0);
+        }
     }
 
     #[test]

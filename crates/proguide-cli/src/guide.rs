@@ -152,6 +152,11 @@ pub struct ServeArgs {
     /// Stop after this many seconds (default: serve until interrupted).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Busy-poll the socket for this many milliseconds after each datagram
+    /// before blocking again (0, the default: always block). Try 20 where
+    /// waking a blocked thread is slow; it costs one core while a device streams.
+    #[arg(long, default_value_t = 0.0)]
+    pub spin_ms: f64,
     #[command(flatten)]
     pub law: LawArgs,
 }
@@ -171,6 +176,11 @@ pub struct BenchArgs {
     /// Duration in seconds.
     #[arg(long, default_value_t = 5.0)]
     pub seconds: f64,
+    /// Busy-poll for each reply instead of a blocking receive: leaves the
+    /// client's wake-up latency out, but competes with the server for the
+    /// cores on a small machine.
+    #[arg(long)]
+    pub spin: bool,
 }
 
 pub fn run(a: GuideArgs) -> Result<()> {
@@ -336,6 +346,12 @@ fn serve(a: ServeArgs) -> Result<()> {
             bail!("--duration: must be a positive number of seconds, got {d}");
         }
     }
+    if !(a.spin_ms.is_finite() && (0.0..=60_000.0).contains(&a.spin_ms)) {
+        bail!(
+            "--spin-ms: must be between 0 and 60000 milliseconds, got {}",
+            a.spin_ms
+        );
+    }
     let addr = parse_addr(&a.addr)?;
     if !addr.ip().is_loopback() {
         eprintln!(
@@ -348,6 +364,7 @@ fn serve(a: ServeArgs) -> Result<()> {
         src,
         ServerConfig {
             guide: cfg,
+            spin: std::time::Duration::from_secs_f64(a.spin_ms / 1e3),
             ..ServerConfig::default()
         },
     )
@@ -397,6 +414,7 @@ fn bench(a: BenchArgs) -> Result<()> {
     let cfg = BenchConfig {
         rate: a.rate,
         seconds: a.seconds,
+        spin: a.spin,
     };
     if !(a.rate.is_finite() && a.rate > 0.0) {
         bail!(

@@ -306,6 +306,7 @@ fn bench_client_measures_round_trips() {
         &BenchConfig {
             rate: 500.0,
             seconds: 0.5,
+            ..BenchConfig::default()
         },
         &|t| {
             (
@@ -323,7 +324,8 @@ fn bench_client_measures_round_trips() {
         h.addr(),
         &BenchConfig {
             rate: 0.0,
-            seconds: 1.0
+            seconds: 1.0,
+            spin: false,
         },
         &|_| ([0.0; 3], [1.0, 0.0, 0.0, 0.0])
     )
@@ -331,4 +333,56 @@ fn bench_client_measures_round_trips() {
     h.stop().unwrap();
     // The magic is the documented one.
     assert_eq!(&MAGIC.to_le_bytes(), b"GPD1");
+}
+
+#[test]
+fn busy_polling_and_blocking_servers_answer_every_pose() {
+    // An always-blocking server (the default, spin = 0) and one with a busy
+    // phase of 20 ms after each datagram, each measured by a busy-polling and
+    // a blocking client: every mode answers (almost) every pose without an
+    // error. Counts are checked, not latencies (the machines are shared).
+    let path = |t: f64| {
+        (
+            [0.3 * (2.0 * t).cos(), 0.3 * (2.0 * t).sin(), 0.2 * t],
+            [1.0, 0.0, 0.0, 0.0],
+        )
+    };
+    for spin_ms in [0u64, 20] {
+        let h = GuideServer::bind(
+            "127.0.0.1:0",
+            GuideSource::Fixed {
+                promp: arc(),
+                frame: None,
+            },
+            ServerConfig {
+                spin: std::time::Duration::from_millis(spin_ms),
+                ..ServerConfig::default()
+            },
+        )
+        .unwrap()
+        .spawn()
+        .unwrap();
+        for spin_client in [true, false] {
+            let rep = run_bench(
+                h.addr(),
+                &BenchConfig {
+                    rate: 200.0,
+                    seconds: 0.5,
+                    spin: spin_client,
+                },
+                &path,
+            )
+            .unwrap();
+            assert_eq!(
+                rep.sent, 100,
+                "server spin {spin_ms} ms, client spin {spin_client}"
+            );
+            assert!(
+                rep.received >= 90 && rep.errors == 0,
+                "server spin {spin_ms} ms, client spin {spin_client}: {rep:?}"
+            );
+        }
+        let stats = h.stop().unwrap();
+        assert!(stats.poses >= 180 && stats.errors == 0, "{stats:?}");
+    }
 }

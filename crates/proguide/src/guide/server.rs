@@ -81,6 +81,14 @@ pub struct ServerConfig {
     /// the worker (default 5 ms; a finished update is also picked up after
     /// every datagram).
     pub poll: Duration,
+    /// After each datagram the server busy-polls its socket (non-blocking
+    /// receives, no sleep) for this long before it falls back to blocking
+    /// receives (default zero: always block). A device streaming at 1 kHz
+    /// keeps a spinning server in its busy phase, so a pose is picked up
+    /// without the kernel's wake-up latency, at the price of one core while
+    /// the device streams; an idle server costs no CPU either way. Whether
+    /// it pays depends on the machine: see docs/guide-protocol.md.
+    pub spin: Duration,
 }
 
 impl Default for ServerConfig {
@@ -91,6 +99,7 @@ impl Default for ServerConfig {
             max_clients: 1024,
             max_pending: 4,
             poll: Duration::from_millis(5),
+            spin: Duration::ZERO,
         }
     }
 }
@@ -201,11 +210,27 @@ impl GuideServer {
         let mut clients: HashMap<SocketAddr, (f64, Instant)> = HashMap::new();
         let mut stats = ServerStats::default();
         let mut out = GuideOutput::default();
+        let io = |e| Error::io("guide server socket", e);
+        // Busy phase: non-blocking receives until `spin` after the last datagram.
+        let mut last_datagram: Option<Instant> = None;
+        let mut nonblocking = false;
         while !stop.load(Ordering::Relaxed) {
+            let hot = last_datagram.is_some_and(|t| t.elapsed() < self.config.spin);
+            if hot != nonblocking {
+                self.socket.set_nonblocking(hot).map_err(io)?;
+                nonblocking = hot;
+            }
             let got = self.socket.recv_from(&mut buf);
             self.collect_updates(&mut stats);
             let (len, addr) = match got {
-                Ok(x) => x,
+                Ok(x) => {
+                    last_datagram = Some(Instant::now());
+                    x
+                }
+                Err(e) if nonblocking && e.kind() == std::io::ErrorKind::WouldBlock => {
+                    std::hint::spin_loop();
+                    continue;
+                }
                 Err(e)
                     if matches!(
                         e.kind(),
@@ -219,7 +244,7 @@ impl GuideServer {
                 {
                     continue
                 }
-                Err(e) => return Err(Error::io("guide server socket", e)),
+                Err(e) => return Err(io(e)),
             };
             match decode_request(&buf[..len]) {
                 Ok(Message::Pose(p)) => match self.answer_pose(&p, addr, &mut clients, &mut out) {
@@ -467,6 +492,12 @@ pub struct BenchConfig {
     pub rate: f64,
     /// Duration of the run in seconds (`> 0`).
     pub seconds: f64,
+    /// Wait for each reply by busy-polling a non-blocking socket instead of
+    /// a blocking receive with a timeout (the default). Busy-polling keeps
+    /// the client's own wake-up latency out of the round trip, but on a
+    /// 2-core machine the spinning client competes with the server for the
+    /// cores and a few replies in a thousand come too late.
+    pub spin: bool,
 }
 
 impl Default for BenchConfig {
@@ -474,6 +505,7 @@ impl Default for BenchConfig {
         BenchConfig {
             rate: 1000.0,
             seconds: 5.0,
+            spin: false,
         }
     }
 }
@@ -543,6 +575,7 @@ pub fn run_bench(
     };
     let sock = UdpSocket::bind(bind).map_err(io)?;
     sock.connect(addr).map_err(io)?;
+    sock.set_nonblocking(config.spin).map_err(io)?;
     let total = (config.rate * config.seconds).round().max(1.0) as u64;
     let period = Duration::from_secs_f64(1.0 / config.rate);
     let mut rtts: Vec<f64> = Vec::with_capacity(total as usize);
@@ -574,7 +607,9 @@ pub fn run_bench(
             if now >= deadline {
                 break;
             }
-            sock.set_read_timeout(Some(deadline - now)).map_err(io)?;
+            if !config.spin {
+                sock.set_read_timeout(Some(deadline - now)).map_err(io)?;
+            }
             match sock.recv(&mut buf) {
                 Ok(n) => match protocol::decode(&buf[..n]) {
                     Ok(Message::Reply(r)) if r.seq == i => {
@@ -591,6 +626,10 @@ pub fn run_bench(
                     }
                     _ => {}
                 },
+                Err(e) if config.spin && e.kind() == std::io::ErrorKind::WouldBlock => {
+                    std::hint::spin_loop();
+                    continue;
+                }
                 Err(e)
                     if matches!(
                         e.kind(),

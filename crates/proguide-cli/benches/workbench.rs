@@ -6,20 +6,15 @@
 #[path = "../tests/serve_support/mod.rs"]
 mod serve_support;
 
-use proguide::mapping::{GpConfig, Mapping, MappingModel, TaskInfo};
-use proguide::selfimprove::Task;
-use proguide::tasks::particle::{
-    particle_initial_dataset_layout, ParticleEnv, ParticleTask, StartLayout,
-};
+use proguide::mapping::MappingModel;
 use serve_support::{Conn, Server};
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
 const M: usize = 1000;
 
-/// A particle model with M environments: the task's initial dataset, then
-/// random environments with the current GP mean as their weights (and
-/// small variances), as the self-improvement loop would add them.
+/// The particle model with M environments of the workbench tests
+/// ([`serve_support::particle_model_with`]), cached in the temporary folder.
 fn model_path() -> PathBuf {
     let dir = std::env::temp_dir().join("proguide-bench-workbench");
     let path = dir.join(format!("particle-{M}.json"));
@@ -27,37 +22,7 @@ fn model_path() -> PathBuf {
         return path;
     }
     std::fs::create_dir_all(&dir).unwrap();
-    let task = ParticleTask::default();
-    let (mut envs, mut means, mut vars, _) =
-        particle_initial_dataset_layout(0, &task.fit_config(), StartLayout::Fixed).unwrap();
-    let base = Mapping::fit(
-        GpConfig::default(),
-        envs.clone(),
-        means.clone(),
-        vars.clone(),
-    )
-    .unwrap();
-    let mut rng = proguide::rng::stream(1, "bench-workbench", 0);
-    while envs.len() < M {
-        let e = ParticleEnv::sample(&mut rng).to_vec();
-        let (mu, _) = base.query(&e).unwrap();
-        let var = vec![1e-3; mu.len()];
-        envs.push(e);
-        means.push(mu);
-        vars.push(var);
-    }
-    let mapping = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
-    let mut shape = task.shape();
-    shape.dof_names = vec!["x".into(), "y".into()];
-    let mut model = MappingModel::new(shape, mapping).unwrap();
-    model.task = Some(TaskInfo {
-        name: "particle".into(),
-        layout: Some("fixed".into()),
-        env_names: StartLayout::Fixed.env_names(),
-        env_ranges: StartLayout::Fixed.env_ranges(),
-    });
-    model.save(&path).unwrap();
-    path
+    serve_support::particle_model_with(&dir, M, &format!("particle-{M}"))
 }
 
 /// The server process (taken and dropped, i.e. killed, at the end of `main`).

@@ -188,7 +188,8 @@ async fn workbench_in_headless_chromium() {
     let dir = tmp("browser");
     let model = particle_model(&dir);
     let arm = arm_model(&dir);
-    let server = Server::start(&[&model, &arm], &dir.join("data"));
+    let big = particle_model_with(&dir, 1000, "particle-1000");
+    let server = Server::start(&[&model, &arm, &big], &dir.join("data"));
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
@@ -264,6 +265,38 @@ async fn workbench_in_headless_chromium() {
     let lat = after["latency_median_ms"].as_f64().unwrap();
     report.push(format!("adapt: mean at x=5 moved {y_before:.2} -> {y_after:.2}; {} redraws, round trip median {lat:.2} ms, last redraw {:.2} ms (M = 30)", after["queries"], after["draw_ms"].as_f64().unwrap_or(f64::NAN)));
     shot(&c, "adapt-after.png").await;
+
+    // ---- The same drag at M = 1 000 environments: the band follows; the
+    // page's round trip is reported (timing is a benchmark's business, not asserted).
+    c.goto(&server.url("/?model=particle-1000&view=adapt&env=5,4,8.5,2"))
+        .await
+        .unwrap();
+    let big0 = wait_for(&c, "the M = 1000 distribution", 10, |s| {
+        s["model"] == "particle-1000" && s["mean"].as_array().is_some_and(|m| m.len() == 200)
+    })
+    .await;
+    gesture(&c, &line([5.0, 4.0], [5.0, 6.5], 25), 16, true).await;
+    let big1 = wait_for(&c, "the M = 1000 band after the drag", 10, |s| {
+        s["dist_env"]
+            .as_array()
+            .is_some_and(|e| (e[1].as_f64().unwrap() - 6.5).abs() < 0.05)
+    })
+    .await;
+    assert!(
+        y_at(&big1["mean"], 5.0) - y_at(&big0["mean"], 5.0) > 1.0,
+        "the M = 1000 mean at the wall did not follow the hole"
+    );
+    assert!(
+        big1["queries"].as_u64().unwrap() >= 3,
+        "{}",
+        big1["queries"]
+    );
+    report.push(format!(
+        "adapt at M = 1000: {} redraws, round trip median {:.2} ms, last redraw {:.2} ms",
+        big1["queries"],
+        big1["latency_median_ms"].as_f64().unwrap_or(f64::NAN),
+        big1["draw_ms"].as_f64().unwrap_or(f64::NAN)
+    ));
 
     // ---- The arm's table: drag the cylinder.
     c.goto(&server.url("/?model=arm&view=adapt&env=0.55,0.0,0.6,0.25"))

@@ -1,6 +1,6 @@
 //! Load test of the workbench: 100 concurrent keep-alive clients send a mix
-//! of valid and malformed requests for a bounded time (10 s by default;
-//! `PROGUIDE_LOAD_SECS=30` for the 30-second run) and at most 5000 requests
+//! of valid and malformed requests for a bounded time (30 s by default;
+//! `PROGUIDE_LOAD_SECS=N` for a shorter run, 1 to 30) and at most 5000 requests
 //! each. Every valid request must be answered 200, every malformed one with
 //! a 4xx JSON error, and the server must keep serving afterwards.
 
@@ -20,7 +20,7 @@ fn hundred_clients_valid_and_malformed() {
     let secs: u64 = std::env::var("PROGUIDE_LOAD_SECS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(10)
+        .unwrap_or(30)
         .clamp(1, 30);
     let dir = tmp("load");
     let model = particle_model(&dir);

@@ -22,9 +22,35 @@ pub fn tmp(name: &str) -> PathBuf {
 /// A particle model from the task's initial dataset (30 environments x 3
 /// simulated demonstrations), written to `dir/particle.json`.
 pub fn particle_model(dir: &Path) -> PathBuf {
+    particle_model_with(dir, 30, "particle")
+}
+
+/// A particle model with `m >= 30` environments, written to `dir/NAME.json`
+/// (the model's name): the task's initial dataset, then random environments
+/// with the initial GP's mean as their weights and variances 1e-3, as the
+/// self-improvement loop would add them (seeded: the same model every time).
+pub fn particle_model_with(dir: &Path, m: usize, name: &str) -> PathBuf {
+    use proguide::tasks::particle::ParticleEnv;
     let task = ParticleTask::default();
-    let (envs, means, vars, _) =
+    let (mut envs, mut means, mut vars, _) =
         particle_initial_dataset_layout(0, &task.fit_config(), StartLayout::Fixed).unwrap();
+    if envs.len() < m {
+        let base = Mapping::fit(
+            GpConfig::default(),
+            envs.clone(),
+            means.clone(),
+            vars.clone(),
+        )
+        .unwrap();
+        let mut rng = proguide::rng::stream(1, "bench-workbench", 0);
+        while envs.len() < m {
+            let e = ParticleEnv::sample(&mut rng).to_vec();
+            let (mu, _) = base.query(&e).unwrap();
+            vars.push(vec![1e-3; mu.len()]);
+            envs.push(e);
+            means.push(mu);
+        }
+    }
     let mapping = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
     let mut shape = task.shape();
     shape.dof_names = vec!["x".into(), "y".into()];
@@ -35,7 +61,7 @@ pub fn particle_model(dir: &Path) -> PathBuf {
         env_names: StartLayout::Fixed.env_names(),
         env_ranges: StartLayout::Fixed.env_ranges(),
     });
-    let path = dir.join("particle.json");
+    let path = dir.join(format!("{name}.json"));
     model.save(&path).unwrap();
     path
 }

@@ -187,10 +187,13 @@ function call(type, body) {
 }
 
 // Latest-wins queries: one in flight; a move during it queues one more.
-function requestQuery() {
+// The latency is measured from the move that asked for the query (for a
+// queued one, the first move while the previous was in flight) to the redrawn band.
+function requestQuery(since) {
   if (!S.model) return;
-  if (S.inflight) { S.pending = true; return; }
-  const t0 = performance.now();
+  const asked = since === undefined ? performance.now() : since;
+  if (S.inflight) { if (!S.pending) { S.pending = true; S.pendingSince = asked; } return; }
+  const t0 = asked;
   const env = S.env.slice();
   S.inflight = call("query", { model: S.model.name, env, samples: $("showsamples").checked ? 5 : 0 })
     .then((d) => {
@@ -203,7 +206,7 @@ function requestQuery() {
       publish();
     })
     .catch((e) => { $("latency").textContent = "error: " + e.message; })
-    .finally(() => { S.inflight = null; if (S.pending) { S.pending = false; requestQuery(); } });
+    .finally(() => { S.inflight = null; if (S.pending) { S.pending = false; requestQuery(S.pendingSince); } });
 }
 const median = (a) => { if (!a.length) return NaN; const s = a.slice().sort((x, y) => x - y); return s[Math.floor(s.length / 2)]; };
 

@@ -42,6 +42,10 @@ fn main() {
     let count: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(20);
     let variant = args.next().unwrap_or_else(|| "paper".into());
     let task = ArmTask::new(ArmSettings::default()).unwrap();
+    if let Some(a) = variant.strip_prefix("side=") {
+        side_loop(task, seed, a.parse().unwrap(), (count > 0).then_some(count));
+        return;
+    }
     if variant == "ceiling" {
         ceiling(&task, 0.0);
         ceiling(&task, 1.0);
@@ -206,4 +210,75 @@ fn feat(e: &[f64], scale: f64) -> Vec<f64> {
         v.push(scale * (side / 0.01).tanh());
     }
     v
+}
+
+/// The arm task over `e` extended by the side input of [`feat`]: the loop,
+/// the GP and the held-out set see 5 values, the objectives and the success
+/// test the first 4.
+struct SideTask {
+    inner: ArmTask,
+    scale: f64,
+}
+
+impl Task for SideTask {
+    fn name(&self) -> &str {
+        "arm"
+    }
+    fn env_dim(&self) -> usize {
+        5
+    }
+    fn sample_env(&self, rng: &mut proguide::rng::Rng) -> Vec<f64> {
+        feat(&self.inner.sample_env(rng), self.scale)
+    }
+    fn objectives(&self, env: &[f64]) -> proguide::Result<Vec<proguide::Objective>> {
+        self.inner.objectives(&env[..4])
+    }
+    fn metrics(&self, env: &[f64], mean_traj: &[f64]) -> proguide::task::Metrics {
+        self.inner.metrics(&env[..4], mean_traj)
+    }
+    fn solved(&self, m: &proguide::task::Metrics) -> bool {
+        self.inner.solved(m)
+    }
+    fn optim_config(&self) -> proguide::OptimConfig {
+        self.inner.optim_config()
+    }
+    fn shape(&self) -> proguide::PrompShape {
+        self.inner.shape()
+    }
+    fn value_names(&self) -> Vec<String> {
+        self.inner.value_names()
+    }
+}
+
+/// The refinement loop of `reproduce arm` on the task with the side input.
+fn side_loop(task: ArmTask, seed: u64, alpha: f64, iterations: Option<usize>) {
+    use proguide::selfimprove::{run_refine_loop, LoopConfig, NoLoopObserver};
+    let fit = task.settings.fit_config();
+    let (envs, means, vars, _, _) = arm_initial_dataset(seed, &fit).unwrap();
+    let m = envs.len();
+    let envs: Vec<Vec<f64>> = envs.iter().map(|e| feat(e, 1.0)).collect();
+    let st = SideTask {
+        inner: task,
+        scale: 1.0,
+    };
+    let lc = LoopConfig {
+        iterations: iterations.unwrap_or(m),
+        seed,
+        held_out: 200,
+        gp: GpConfig {
+            alpha,
+            ..Default::default()
+        },
+        ..LoopConfig::default()
+    };
+    let t = std::time::Instant::now();
+    let r = run_refine_loop(&st, (envs, means, vars), &lc, &mut NoLoopObserver).unwrap();
+    println!(
+        "side input, alpha {alpha}: {} of {} solved; held-out success GPR+PRO {:.3}, GPR only {:.3} ({:.0} s)",
+        r.solved,
+        r.records.len(),
+        r.gpr_pro.success_rate,
+        r.gpr_only.success_rate,
+        t.elapsed().as_secs_f64()
+    );
 }

@@ -27,8 +27,8 @@ pub const MAX_BODY: usize = 1 << 20;
 pub const FAST_PATH_TOL: f64 = 1e-8;
 
 /// Self-improvement iterations of the default particle model trained at
-/// start-up (the quick setting of the particle experiment).
-pub const DEFAULT_ITERATIONS: usize = proguide::experiments::particle::QUICK_ITERATIONS;
+/// start-up (those of `reproduce particle`).
+pub const DEFAULT_ITERATIONS: usize = proguide::experiments::particle::ITERATIONS;
 
 /// `proguide serve`
 #[derive(clap::Args, Debug)]
@@ -37,8 +37,8 @@ pub struct ServeArgs {
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub addr: SocketAddr,
     /// Mapping model files (`proguide.mapping.v1` with task info); repeatable.
-    /// Without any, the particle and arm models are trained at start-up (quick
-    /// settings) and cached in the data folder.
+    /// Without any, the particle and arm models of `reproduce` are trained at
+    /// start-up (a minute or two) and cached in the data folder.
     #[arg(long)]
     pub model: Vec<PathBuf>,
     /// Folder for the cached default models, saved demonstrations and trained
@@ -214,7 +214,7 @@ fn default_model(
     Ok(model)
 }
 
-/// The default particle model (quick settings of the particle experiment).
+/// The default particle model (the settings of `reproduce particle`).
 fn default_particle(data_dir: &Path) -> Result<MappingModel> {
     let what = format!("{DEFAULT_ITERATIONS} self-improvement iterations, seed 0");
     default_model(data_dir, "particle", &what, |obs| {
@@ -227,15 +227,12 @@ fn default_particle(data_dir: &Path) -> Result<MappingModel> {
     })
 }
 
-/// The default arm model (quick settings of the arm experiment, no
-/// switching trials).
+/// The default arm model (the settings of `reproduce arm`: one inference
+/// per stored environment; no switching trials).
 fn default_arm(data_dir: &Path) -> Result<MappingModel> {
-    let mut cfg = proguide::experiments::arm::ArmConfig::new(0, true);
+    let mut cfg = proguide::experiments::arm::ArmConfig::new(0, false);
     cfg.switch_trials = 0;
-    let what = format!(
-        "{} self-improvement iterations, seed 0; a minute or two",
-        proguide::experiments::arm::QUICK_INFERENCES
-    );
+    let what = "one self-improvement iteration per stored environment, seed 0; about a minute";
     default_model(data_dir, "arm", &what, |obs| {
         let out = proguide::experiments::arm::run(&cfg, obs)?;
         crate::arm::model_of(&out.task, &out.result.mapping)

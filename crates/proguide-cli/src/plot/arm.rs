@@ -20,6 +20,27 @@ fn circle(c: [f64; 2], r: f64) -> (Vec<f64>, Vec<f64>) {
         .unzip()
 }
 
+/// The corner of a table panel farthest from the start, the target and the
+/// cylinder, for the legend (the paths run between them), and that distance.
+fn legend_corner(env: &ArmEnv) -> (LegendPos, f64) {
+    let keep = [START, env.goal, env.obstacle];
+    let clear = |c: [f64; 2]| {
+        keep.iter()
+            .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
+            .fold(f64::INFINITY, f64::min)
+    };
+    [
+        (LegendPos::UpperLeft, [0.30, 0.45]),
+        (LegendPos::UpperRight, [0.80, 0.45]),
+        (LegendPos::LowerRight, [0.80, -0.45]),
+        (LegendPos::LowerLeft, [0.30, -0.45]),
+    ]
+    .into_iter()
+    .map(|(pos, c)| (pos, clear(c)))
+    .max_by(|a, b| a.1.total_cmp(&b.1))
+    .unwrap_or((LegendPos::UpperLeft, 0.0))
+}
+
 /// A top view of the table: its region, the start, the cylinder (and a
 /// dashed 0.10 m ring), the target.
 pub fn table_panel(env: &ArmEnv, title: &str) -> Panel {
@@ -30,7 +51,7 @@ pub fn table_panel(env: &ArmEnv, title: &str) -> Panel {
         x_range: Some((0.30, 0.80)),
         y_range: Some((-0.45, 0.45)),
         equal_aspect: true,
-        legend: Some(LegendPos::UpperLeft),
+        legend: Some(legend_corner(env).0),
         ..Panel::default()
     };
     let [[x0, x1], [y0, y1]] = TABLE;
@@ -118,10 +139,21 @@ pub fn held_out(path: &Path, out: &ArmOutput) -> Result<()> {
             p.bands.push(Band::tube("", &mx, &my, &sx, &sy, 2.0, color));
             p.series.push(Series::line(name, &mx, &my, color, 2));
         }
-        if i > 0 {
+        panels.push(p);
+    }
+    // One legend, in the panel with the emptiest corner (the narrow tables
+    // leave no room for it next to the paths in most of them).
+    let best = (0..k)
+        .map(|i| ArmEnv::from_slice(&r.held_out_envs[i]).map(|e| legend_corner(&e).1))
+        .collect::<proguide::Result<Vec<f64>>>()?
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i);
+    for (i, p) in panels.iter_mut().enumerate() {
+        if i != best {
             p.legend = None;
         }
-        panels.push(p);
     }
     super::render_png(
         path,

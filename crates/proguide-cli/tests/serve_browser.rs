@@ -138,6 +138,39 @@ fn y_at(mean: &Value, x0: f64) -> f64 {
     panic!("the mean never crosses x = {x0}");
 }
 
+/// Open `url` (a particle model's Adapt view with the hole at y = 4), drag
+/// the hole to y = 6.5 in 25 moves and wait for the band of the new
+/// environment; checks that the mean at the wall followed (by more than 1)
+/// and that the band was redrawn during the drag. The page states before and after.
+async fn drag_hole(c: &Client, url: &str, model: &str) -> (Value, Value) {
+    c.goto(url).await.unwrap();
+    let before = wait_for(c, "the first distribution", 10, |s| {
+        s["model"] == model && s["mean"].as_array().is_some_and(|m| m.len() == 200)
+    })
+    .await;
+    if model == "particle" {
+        shot(c, "adapt-before.png").await;
+    }
+    gesture(c, &line([5.0, 4.0], [5.0, 6.5], 25), 16, true).await;
+    let after = wait_for(c, "the band after the drag", 10, |s| {
+        s["dist_env"]
+            .as_array()
+            .is_some_and(|e| (e[1].as_f64().unwrap() - 6.5).abs() < 0.05)
+    })
+    .await;
+    let (y0, y1) = (y_at(&before["mean"], 5.0), y_at(&after["mean"], 5.0));
+    assert!(
+        y1 - y0 > 1.0,
+        "{model}: the mean at the wall moved from y = {y0} to {y1}"
+    );
+    assert!(
+        after["queries"].as_u64().unwrap() >= 3,
+        "{model}: redrawn during the drag: {}",
+        after["queries"]
+    );
+    (before, after)
+}
+
 async fn teleoperate(c: &Client, guide: bool, goal: [f64; 2]) -> Value {
     let checked = c
         .execute("return document.getElementById('guideon').checked;", vec![])
@@ -230,72 +263,35 @@ async fn workbench_in_headless_chromium() {
     let mut report = Vec::new();
 
     // ---- Adapt: drag the hole up by 2.5; the band follows.
-    c.goto(&server.url("/?model=particle&view=adapt&env=5,4,8.5,2"))
-        .await
-        .unwrap();
-    let before = wait_for(&c, "the first distribution", 10, |s| {
-        s["mean"].as_array().is_some_and(|m| m.len() == 200)
-    })
+    let (before, after) = drag_hole(
+        &c,
+        &server.url("/?model=particle&view=adapt&env=5,4,8.5,2"),
+        "particle",
+    )
     .await;
-    let y_before = y_at(&before["mean"], 5.0);
-    shot(&c, "adapt-before.png").await;
-    gesture(&c, &line([5.0, 4.0], [5.0, 6.5], 25), 16, true).await;
-    let after = wait_for(&c, "the band after the drag", 10, |s| {
-        s["dist_env"]
-            .as_array()
-            .is_some_and(|e| (e[1].as_f64().unwrap() - 6.5).abs() < 0.05)
-    })
-    .await;
-    let y_after = y_at(&after["mean"], 5.0);
     assert!(
         (after["env"][1].as_f64().unwrap() - 6.5).abs() < 0.05,
         "{}",
         after["env"]
     );
-    assert!(
-        y_after - y_before > 1.0,
-        "the mean at the wall moved from y = {y_before} to {y_after}"
-    );
     assert_ne!(before["band"], after["band"]);
-    assert!(
-        after["queries"].as_u64().unwrap() >= 3,
-        "redrawn during the drag: {}",
-        after["queries"]
-    );
     let lat = after["latency_median_ms"].as_f64().unwrap();
-    report.push(format!("adapt: mean at x=5 moved {y_before:.2} -> {y_after:.2}; {} redraws, round trip median {lat:.2} ms, last redraw {:.2} ms (M = 30)", after["queries"], after["draw_ms"].as_f64().unwrap_or(f64::NAN)));
+    report.push(format!("adapt: mean at x=5 moved {:.2} -> {:.2}; {} redraws, round trip median {lat:.2} ms, last redraw {:.2} ms (M = 30)", y_at(&before["mean"], 5.0), y_at(&after["mean"], 5.0), after["queries"], after["draw_ms"].as_f64().unwrap_or(f64::NAN)));
     shot(&c, "adapt-after.png").await;
 
-    // ---- The same drag at M = 1 000 environments: the band follows; the
-    // page's round trip is reported (timing is a benchmark's business, not asserted).
-    c.goto(&server.url("/?model=particle-1000&view=adapt&env=5,4,8.5,2"))
-        .await
-        .unwrap();
-    let big0 = wait_for(&c, "the M = 1000 distribution", 10, |s| {
-        s["model"] == "particle-1000" && s["mean"].as_array().is_some_and(|m| m.len() == 200)
-    })
+    // ---- The same drag at M = 1 000 environments; the page's round trip is
+    // reported (timing is a benchmark's business, not asserted).
+    let (_, big) = drag_hole(
+        &c,
+        &server.url("/?model=particle-1000&view=adapt&env=5,4,8.5,2"),
+        "particle-1000",
+    )
     .await;
-    gesture(&c, &line([5.0, 4.0], [5.0, 6.5], 25), 16, true).await;
-    let big1 = wait_for(&c, "the M = 1000 band after the drag", 10, |s| {
-        s["dist_env"]
-            .as_array()
-            .is_some_and(|e| (e[1].as_f64().unwrap() - 6.5).abs() < 0.05)
-    })
-    .await;
-    assert!(
-        y_at(&big1["mean"], 5.0) - y_at(&big0["mean"], 5.0) > 1.0,
-        "the M = 1000 mean at the wall did not follow the hole"
-    );
-    assert!(
-        big1["queries"].as_u64().unwrap() >= 3,
-        "{}",
-        big1["queries"]
-    );
     report.push(format!(
         "adapt at M = 1000: {} redraws, round trip median {:.2} ms, last redraw {:.2} ms",
-        big1["queries"],
-        big1["latency_median_ms"].as_f64().unwrap_or(f64::NAN),
-        big1["draw_ms"].as_f64().unwrap_or(f64::NAN)
+        big["queries"],
+        big["latency_median_ms"].as_f64().unwrap_or(f64::NAN),
+        big["draw_ms"].as_f64().unwrap_or(f64::NAN)
     ));
 
     // ---- The arm's table: drag the cylinder.

@@ -233,7 +233,7 @@ fn default_arm(data_dir: &Path) -> Result<MappingModel> {
     let mut cfg = proguide::experiments::arm::ArmConfig::new(0, false);
     cfg.switch_trials = 0;
     let what = "one self-improvement iteration per stored environment, seed 0; about a minute";
-    default_model(data_dir, "arm", &what, |obs| {
+    default_model(data_dir, "arm", what, |obs| {
         let out = proguide::experiments::arm::run(&cfg, obs)?;
         crate::arm::model_of(&out.task, &out.result.mapping)
     })

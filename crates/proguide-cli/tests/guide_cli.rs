@@ -190,7 +190,14 @@ fn serve_answers_poses_and_errors_and_bench_measures() {
         .arg("guide")
         .arg("serve")
         .arg(&p3)
-        .args(["--addr", "127.0.0.1:0", "--duration", "20"])
+        .args([
+            "--addr",
+            "127.0.0.1:0",
+            "--duration",
+            "20",
+            "--spin-ms",
+            "20",
+        ])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -249,7 +256,15 @@ fn serve_answers_poses_and_errors_and_bench_measures() {
 
     // Without --addr: an in-process server.
     let v = ok(&bin()
-        .args(["guide", "bench", "--seconds", "0.3", "--rate", "500"])
+        .args([
+            "guide",
+            "bench",
+            "--seconds",
+            "0.3",
+            "--rate",
+            "500",
+            "--spin",
+        ])
         .output()
         .unwrap());
     assert!(v["server"].as_str().unwrap().starts_with("in-process"));
@@ -276,5 +291,15 @@ fn serve_answers_poses_and_errors_and_bench_measures() {
             .output()
             .unwrap(),
         "--addr",
+    );
+    fails_with(
+        &bin()
+            .arg("guide")
+            .arg("serve")
+            .arg(&p3)
+            .args(["--addr", "127.0.0.1:0", "--spin-ms", "nan"])
+            .output()
+            .unwrap(),
+        "--spin-ms",
     );
 }

@@ -231,3 +231,32 @@ fn a_replan_stops_the_movement_and_keeps_the_path_continuous() {
     assert!((end - new[1].position).norm() < 1e-9, "{end}");
     assert_eq!(it.waypoints.last().unwrap().position, new[1].position);
 }
+
+#[test]
+fn withheld_guides_leave_the_guided_trial_as_the_unguided_one() {
+    // A threshold no mean can meet withholds every guide: the paired guided
+    // trial then is the unguided one, tick for tick. A threshold of 0
+    // withholds none, and the guide pulls.
+    let chain = Chain::iiwa14();
+    let all = TeleopSettings {
+        withhold_below: Some(10.0),
+        ..settings()
+    };
+    let u = simulate_trial(&all, &chain, &hand_source, 0, 2, false).unwrap();
+    let g = simulate_trial(&all, &chain, &hand_source, 0, 2, true).unwrap();
+    assert_eq!(g.guide_effort, 0.0);
+    assert!(!g.guides.is_empty(), "guides were inferred, then withheld");
+    assert_eq!(
+        (u.collided, u.completion_time),
+        (g.collided, g.completion_time)
+    );
+    let path = |t: &TeleopTrial| t.samples.iter().map(|s| s.tool).collect::<Vec<_>>();
+    assert_eq!(path(&u), path(&g));
+    let none = TeleopSettings {
+        withhold_below: Some(0.0),
+        ..settings()
+    };
+    let g0 = simulate_trial(&none, &chain, &hand_source, 0, 2, true).unwrap();
+    assert!(g0.guide_effort > 0.0);
+    assert_ne!(path(&g0), path(&u));
+}

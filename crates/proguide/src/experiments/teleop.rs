@@ -424,6 +424,11 @@ pub struct TeleopSettings {
     /// new guide starts where the operator is instead of pulling it straight
     /// across to a mean that may lie on the cylinder's other side.
     pub condition_on_tool: bool,
+    /// `Some(d)`: a guide whose mean passes closer than `d` to the (tracked)
+    /// cylinder's axis is withheld (no force) until the next change, instead
+    /// of pulling the operator into the cylinder. `None` (default): every
+    /// inferred guide is used, as in the paper.
+    pub withhold_below: Option<f64>,
     /// Target tolerance of the tool tip, m.
     pub goal_tolerance: f64,
     /// Largest tool-tip speed at the target, m/s.
@@ -463,6 +468,7 @@ impl Default for TeleopSettings {
             notice_delay_sd: 0.1,
             reinfer_latency: 0.05,
             condition_on_tool: true,
+            withhold_below: None,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
             dt: 0.001,
@@ -771,6 +777,16 @@ fn shifted(p: [f64; 2], e: &LandmarkError) -> [f64; 2] {
 }
 
 /// The guide record of a ProMP.
+/// Whether a guide from `p` may be used with the cylinder at `cyl`
+/// ([`TeleopSettings::withhold_below`]).
+fn usable(settings: &TeleopSettings, p: &ProMp, cyl: [f64; 2]) -> bool {
+    settings.withhold_below.is_none_or(|d| {
+        p.mean_trajectory()
+            .chunks_exact(2)
+            .all(|q| (q[0] - cyl[0]).hypot(q[1] - cyl[1]) >= d)
+    })
+}
+
 fn guide_record(from: f64, scene: ArmScene, promp: &ProMp) -> GuideRecord {
     let m = promp.mean_trajectory();
     let s = promp.std_trajectory();
@@ -831,7 +847,9 @@ pub fn simulate_trial(
     let mut guides = Vec::new();
     if guided {
         let p = source.infer(&scene.env())?;
-        live.guide = Some(Guide::new(&p, None, &settings.guide)?);
+        live.guide = usable(settings, &p, scene.cylinder)
+            .then(|| Guide::new(&p, None, &settings.guide))
+            .transpose()?;
         guides.push(guide_record(0.0, scene, &p));
     }
     let side = |live: &LiveGuide, from: [f64; 2], cyl: [f64; 2], tgt: [f64; 2]| -> Option<f64> {
@@ -945,7 +963,7 @@ pub fn simulate_trial(
             } else {
                 reinfer_ms.push(el);
             }
-            live.guide = Some(g);
+            live.guide = usable(settings, &p, sc.cylinder).then_some(g);
             live.prev = None;
             changes[ci].guide_swapped = Some(t);
             guides.push(guide_record(t, sc, &p));

@@ -307,8 +307,7 @@ fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
     // z_t = t * (1 / (T - 1)): one rounding more than the division, no divide in the loop.
     let step = if n <= 1 { 0.0 } else { 1.0 / (n - 1) as f64 };
     let mut acc = [0.0; L];
-    let mut t0 = 0;
-    let mut base = 0.0f64; // t0 as f64, exact
+    let mut base = 0.0f64; // the chunk's first step as f64, exact
     for (x, y) in xs.chunks_exact(L).zip(ys.chunks_exact(L)) {
         for l in 0..L {
             let z = (base + LANE[l]) * step;
@@ -316,12 +315,11 @@ fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
             let dy = y[l] - (fy + z * gy);
             acc[l] += (dx * dx + dy * dy).sqrt();
         }
-        t0 += L;
         base += L as f64;
     }
     let mut total =
         ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
-    for t in t0..n {
+    for t in n - n % L..n {
         let z = t as f64 * step;
         let dx = xs[t] - (fx + z * gx);
         let dy = ys[t] - (fy + z * gy);

@@ -20,6 +20,10 @@ fn circle(c: [f64; 2], r: f64) -> (Vec<f64>, Vec<f64>) {
         .unzip()
 }
 
+/// The axis ranges of a table panel (m): the table region and a margin.
+const PANEL_X: (f64, f64) = (0.30, 0.80);
+const PANEL_Y: (f64, f64) = (-0.45, 0.45);
+
 /// The corner of a table panel farthest from the start, the target and the
 /// cylinder, for the legend (the paths run between them), and that distance.
 fn legend_corner(env: &ArmEnv) -> (LegendPos, f64) {
@@ -29,11 +33,12 @@ fn legend_corner(env: &ArmEnv) -> (LegendPos, f64) {
             .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
             .fold(f64::INFINITY, f64::min)
     };
+    let ((x0, x1), (y0, y1)) = (PANEL_X, PANEL_Y);
     [
-        (LegendPos::UpperLeft, [0.30, 0.45]),
-        (LegendPos::UpperRight, [0.80, 0.45]),
-        (LegendPos::LowerRight, [0.80, -0.45]),
-        (LegendPos::LowerLeft, [0.30, -0.45]),
+        (LegendPos::UpperLeft, [x0, y1]),
+        (LegendPos::UpperRight, [x1, y1]),
+        (LegendPos::LowerRight, [x1, y0]),
+        (LegendPos::LowerLeft, [x0, y0]),
     ]
     .into_iter()
     .map(|(pos, c)| (pos, clear(c)))
@@ -48,8 +53,8 @@ pub fn table_panel(env: &ArmEnv, title: &str) -> Panel {
         title: title.into(),
         x_label: "x (m)".into(),
         y_label: "y (m)".into(),
-        x_range: Some((0.30, 0.80)),
-        y_range: Some((-0.45, 0.45)),
+        x_range: Some(PANEL_X),
+        y_range: Some(PANEL_Y),
         equal_aspect: true,
         legend: Some(legend_corner(env).0),
         ..Panel::default()
@@ -116,9 +121,11 @@ pub fn held_out(path: &Path, out: &ArmOutput) -> Result<()> {
     let shape = out.task.shape();
     let k = r.held_out_envs.len().min(8);
     let mut panels = Vec::new();
+    let mut corner_clearance = Vec::new();
     for i in 0..k {
         let e = &r.held_out_envs[i];
         let env = ArmEnv::from_slice(e)?;
+        corner_clearance.push(legend_corner(&env).1);
         let ok = |m| if out.task.solved(m) { "ok" } else { "fails" };
         let mut p = table_panel(
             &env,
@@ -143,9 +150,7 @@ pub fn held_out(path: &Path, out: &ArmOutput) -> Result<()> {
     }
     // One legend, in the panel with the emptiest corner (the narrow tables
     // leave no room for it next to the paths in most of them).
-    let best = (0..k)
-        .map(|i| ArmEnv::from_slice(&r.held_out_envs[i]).map(|e| legend_corner(&e).1))
-        .collect::<proguide::Result<Vec<f64>>>()?
+    let best = corner_clearance
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))

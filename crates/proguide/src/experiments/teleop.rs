@@ -776,17 +776,17 @@ fn shifted(p: [f64; 2], e: &LandmarkError) -> [f64; 2] {
     [p[0] + e.shift[0], p[1] + e.shift[1]]
 }
 
-/// The guide record of a ProMP.
 /// Whether a guide from `p` may be used with the cylinder at `cyl`
 /// ([`TeleopSettings::withhold_below`]).
 fn usable(settings: &TeleopSettings, p: &ProMp, cyl: [f64; 2]) -> bool {
     settings.withhold_below.is_none_or(|d| {
         p.mean_trajectory()
             .chunks_exact(2)
-            .all(|q| (q[0] - cyl[0]).hypot(q[1] - cyl[1]) >= d)
+            .all(|q| dist2([q[0], q[1]], cyl) >= d)
     })
 }
 
+/// The guide record of a ProMP.
 fn guide_record(from: f64, scene: ArmScene, promp: &ProMp) -> GuideRecord {
     let m = promp.mean_trajectory();
     let s = promp.std_trajectory();

@@ -66,6 +66,7 @@ pub mod relevance;
 pub mod rng;
 pub mod robot;
 pub mod selfimprove;
+mod simd;
 pub mod task;
 pub mod tasks;
 pub mod teleop;

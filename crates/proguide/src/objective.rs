@@ -12,6 +12,7 @@
 use crate::basis::{phase, Basis};
 use crate::error::{check_finite, Error, Result};
 use crate::geometry::{WallWithHole, HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
+use crate::simd::dispatch_wide;
 use serde::{Deserialize, Serialize};
 
 /// The closed set of objective kinds (names are a contract, docs/formats.md).
@@ -259,38 +260,15 @@ impl Kind {
     }
 }
 
+dispatch_wide! {
 /// `(1/T) sum_t |(xs[t], ys[t]) - (from + z_t (to - from))|` with
 /// `z_t = t / (T - 1)`: the 2-D `DirectPath` term. The distances are computed
 /// and accumulated 8 lanes at a time (packed square roots, 8 independent
 /// partial sums added pairwise at the end, then the remainder): the same
 /// value as the per-step sum up to rounding (a few ulps), and the same bits
 /// on every machine and thread count.
-fn mean_dist_direct_2d(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
-            return unsafe { direct_2d_avx512(xs, ys, from, to) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { direct_2d_avx2(xs, ys, from, to) };
-        }
-    }
-    direct_2d_body(xs, ys, from, to)
-}
-
-// The wide copies use the same operations (no FMA), so every copy gives the same bits.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn direct_2d_avx512(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
-    direct_2d_body(xs, ys, from, to)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn direct_2d_avx2(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
-    direct_2d_body(xs, ys, from, to)
+fn mean_dist_direct_2d(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 = direct_2d_body;
+    features: ["avx512f", "avx2"]
 }
 
 #[inline(always)]
@@ -389,35 +367,13 @@ fn dist2_sel(v: &View<'_>, t: usize, ds: &[usize], p: &[f64]) -> f64 {
     s
 }
 
+dispatch_wide! {
 /// `min_t |tau(t) - p|^2` over the first `full` rows, all DoFs: eight time
 /// steps at a time, compiled for the widest vector unit available (the
 /// same operations in the same order per time step as [`dist2_all`], so the
 /// result is bit-identical to the plain loop).
-fn min_dist2_all(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked just above).
-            return unsafe { min_dist2_avx512(v, full, p) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { min_dist2_avx2(v, full, p) };
-        }
-    }
-    min_dist2_body(v, full, p)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn min_dist2_avx512(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
-    min_dist2_body(v, full, p)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn min_dist2_avx2(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
-    min_dist2_body(v, full, p)
+fn min_dist2_all(v: &View<'_>, full: usize, p: &[f64]) -> f64 = min_dist2_body;
+    features: ["avx512f", "avx2"]
 }
 
 #[inline(always)]

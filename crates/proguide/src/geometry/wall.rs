@@ -93,21 +93,7 @@ impl WallWithHole {
             ys.len(),
             "min_signed_distance: xs and ys must have the same length"
         );
-        // The same code compiled for wider vectors, chosen at run time. Only
-        // min/max, +, - and * appear (no fused multiply-add), so every path
-        // gives bit-identical results.
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU supports AVX-512F (checked just above).
-                return unsafe { min_sd_avx512(self, xs, ys) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above).
-                return unsafe { min_sd_avx2(self, xs, ys) };
-            }
-        }
-        min_sd_body(self, xs, ys)
+        min_sd(self, xs, ys)
     }
 
     /// [`WallWithHole::min_signed_distance`] for a trajectory given as
@@ -137,16 +123,12 @@ impl WallWithHole {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn min_sd_avx512(w: &WallWithHole, xs: &[f64], ys: &[f64]) -> f64 {
-    min_sd_body(w, xs, ys)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn min_sd_avx2(w: &WallWithHole, xs: &[f64], ys: &[f64]) -> f64 {
-    min_sd_body(w, xs, ys)
+crate::simd::dispatch_wide! {
+    /// [`WallWithHole::min_signed_distance`], compiled for wider vectors
+    /// where available. Only min/max, +, - and * appear (no fused
+    /// multiply-add), so every copy gives bit-identical results.
+    fn min_sd(w: &WallWithHole, xs: &[f64], ys: &[f64]) -> f64 = min_sd_body;
+    features: ["avx512f", "avx2"]
 }
 
 /// The body of [`WallWithHole::min_signed_distance`] (inlined into each

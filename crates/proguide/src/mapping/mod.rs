@@ -89,6 +89,7 @@ pub use model::{MappingModel, PrompShape, TaskInfo, MAPPING_FORMAT};
 pub use replace::StoredInference;
 
 use crate::error::{Error, Result};
+use crate::simd::dispatch_wide;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{cholesky_in_place, cholesky_in_place_scratch};
 use faer::{Mat, Par};
@@ -1029,23 +1030,11 @@ pub(crate) fn check_env(env_dim: usize, env: &[f64]) -> Result<()> {
     Ok(())
 }
 
-/// `k_*` for `env` against `M x E` row-major environments.
-pub(crate) fn kstar(alpha: f64, env_flat: &[f64], e: usize, env: &[f64]) -> Vec<f64> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { kstar_avx2(alpha, env_flat, e, env) };
-        }
-    }
-    kstar_body(alpha, env_flat, e, env)
-}
-
-/// [`kstar`] compiled for AVX2 (same operations per element: bit-identical).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn kstar_avx2(alpha: f64, env_flat: &[f64], e: usize, env: &[f64]) -> Vec<f64> {
-    kstar_body(alpha, env_flat, e, env)
+dispatch_wide! {
+    /// `k_*` for `env` against `M x E` row-major environments (compiled for
+    /// AVX2 where available: the same operations per element, bit-identical).
+    pub(crate) fn kstar(alpha: f64, env_flat: &[f64], e: usize, env: &[f64]) -> Vec<f64> = kstar_body;
+    features: ["avx2"]
 }
 
 #[inline(always)]
@@ -1056,24 +1045,12 @@ fn kstar_body(alpha: f64, env_flat: &[f64], e: usize, env: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// `mu_n + sum_m k_m alpha_n[m]` for all `n`, one pass over the `M x W` table.
-pub(crate) fn mean_from(ks: &[f64], alpha_rows: &[f64], prior_mean: &[f64]) -> Vec<f64> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked just above).
-            return unsafe { mean_from_avx2(ks, alpha_rows, prior_mean) };
-        }
-    }
-    mean_from_body(ks, alpha_rows, prior_mean)
-}
-
-/// [`mean_from`] compiled for AVX2: the same operations in the same order
-/// per weight (no fused multiply-add), so the result is bit-identical.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn mean_from_avx2(ks: &[f64], alpha_rows: &[f64], prior_mean: &[f64]) -> Vec<f64> {
-    mean_from_body(ks, alpha_rows, prior_mean)
+dispatch_wide! {
+    /// `mu_n + sum_m k_m alpha_n[m]` for all `n`, one pass over the `M x W`
+    /// table (compiled for AVX2 where available: the same operations in the
+    /// same order per weight, no fused multiply-add, bit-identical).
+    pub(crate) fn mean_from(ks: &[f64], alpha_rows: &[f64], prior_mean: &[f64]) -> Vec<f64> = mean_from_body;
+    features: ["avx2"]
 }
 
 #[inline(always)]

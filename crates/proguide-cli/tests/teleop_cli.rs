@@ -91,6 +91,22 @@ fn reproduce_teleop_writes_its_folder() {
         assert!((0.0..=1.0).contains(&r));
     }
     assert!(s["reinfer_ms"].as_f64().unwrap() > 0.0);
+    let names: Vec<&str> = s["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "withhold_0.06",
+            "reference_guide",
+            "reference_guide_withhold_0.06"
+        ]
+    );
+    let report = std::fs::read_to_string(t.join("report.md")).unwrap();
+    assert!(report.contains("| guided, `reference_guide` |"), "{report}");
     assert_eq!(s["mapping"]["trained_here"], false);
     assert_eq!(s["mapping"]["environments"], 3);
     let trials = std::fs::read_to_string(t.join("trials.csv")).unwrap();

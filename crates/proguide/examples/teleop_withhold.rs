@@ -21,6 +21,7 @@ fn main() {
     for withhold in [None, Some(0.06), Some(0.08), Some(0.10)] {
         let settings = TeleopSettings {
             withhold_below: withhold,
+            variants: false,
             ..TeleopSettings::default()
         };
         let out = run(&settings, &source, seed).unwrap();

@@ -1,54 +1,7 @@
 //! The teleoperated arm in a changing scene: real behaviour with numbers.
 
-use proguide::error::Result;
 use proguide::experiments::teleop::*;
-use proguide::gaussian::{Covariance, Gaussian};
-use proguide::promp::{default_dof_names, Demo, FitConfig, ProMp, WeightFitter};
 use proguide::robot::Chain;
-
-/// A hand-built guide distribution: a smooth path from the start around the
-/// cylinder (0.13 m from its axis, the shorter side) to the target, with a
-/// standard deviation of about 1 cm per weight.
-fn hand_source(env: &[f64]) -> Result<ProMp> {
-    let (p, g) = ([env[0], env[1]], [env[2], env[3]]);
-    let wps = operator_waypoints(START, p, g, 0.13, None);
-    let mut pts = vec![START];
-    pts.extend(wps);
-    // Piecewise-linear through the points, 100 steps, then the ProMP's fit smooths it.
-    let mut lens = vec![0.0];
-    for w in pts.windows(2) {
-        let l = (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
-        lens.push(lens.last().unwrap() + l);
-    }
-    let total = *lens.last().unwrap();
-    let traj: Vec<[f64; 2]> = (0..100)
-        .map(|k| {
-            let s = total * k as f64 / 99.0;
-            let j = (1..lens.len())
-                .find(|&j| lens[j] >= s)
-                .unwrap_or(lens.len() - 1);
-            let u = ((s - lens[j - 1]) / (lens[j] - lens[j - 1]).max(1e-12)).clamp(0.0, 1.0);
-            [
-                pts[j - 1][0] + u * (pts[j][0] - pts[j - 1][0]),
-                pts[j - 1][1] + u * (pts[j][1] - pts[j - 1][1]),
-            ]
-        })
-        .collect();
-    let cfg = FitConfig {
-        basis: 10,
-        steps: 100,
-        ..FitConfig::default()
-    };
-    let fitter = WeightFitter::new(&cfg)?;
-    let w = fitter.weights(&Demo::from_points2(&traj))?;
-    let n = w.len();
-    ProMp::new(
-        fitter.basis().clone(),
-        100,
-        default_dof_names(2),
-        Gaussian::new(w, Covariance::Diag(vec![1e-4; n]))?,
-    )
-}
 
 fn settings() -> TeleopSettings {
     TeleopSettings {
@@ -67,7 +20,7 @@ fn min_axis_distance(mean: &[[f64; 2]], c: [f64; 2]) -> f64 {
 fn reinference_moves_the_guide_clear_of_a_moved_cylinder() {
     use proguide::guide::{Guide, GuideConfig, GuideInput};
     let before = [0.62, -0.02, 0.52, 0.30];
-    let p0 = hand_source(&before).unwrap();
+    let p0 = reference_guide(&before).unwrap();
     let m0: Vec<[f64; 2]> = p0
         .mean_trajectory()
         .chunks(2)
@@ -76,7 +29,7 @@ fn reinference_moves_the_guide_clear_of_a_moved_cylinder() {
     // The second person puts the cylinder onto the old guide's mean.
     let cyl = m0[45];
     let after = [cyl[0], cyl[1], 0.52, 0.30];
-    let p1 = hand_source(&after).unwrap();
+    let p1 = reference_guide(&after).unwrap();
     let m1: Vec<[f64; 2]> = p1
         .mean_trajectory()
         .chunks(2)
@@ -110,8 +63,8 @@ fn reinference_moves_the_guide_clear_of_a_moved_cylinder() {
 fn the_tool_follows_the_device_and_both_conditions_share_the_scene() {
     let s = settings();
     let chain = Chain::iiwa14();
-    let u = simulate_trial(&s, &chain, &hand_source, 0, 2, false).unwrap();
-    let g = simulate_trial(&s, &chain, &hand_source, 0, 2, true).unwrap();
+    let u = simulate_trial(&s, &chain, &reference_guide, 0, 2, false).unwrap();
+    let g = simulate_trial(&s, &chain, &reference_guide, 0, 2, true).unwrap();
     for t in [&u, &g] {
         assert!(t.completed, "trial {} guided {}", t.index, t.guided);
         assert!(t.rms_tracking_error < 0.005, "{}", t.rms_tracking_error);
@@ -151,8 +104,8 @@ fn with_an_ideal_guide_the_operator_keeps_farther_from_the_cylinder() {
     let s = settings();
     let chain = Chain::iiwa14();
     let n = 20;
-    let u = run_trials(&s, &chain, &hand_source, 0, n, false).unwrap();
-    let g = run_trials(&s, &chain, &hand_source, 0, n, true).unwrap();
+    let u = run_trials(&s, &chain, &reference_guide, 0, n, false).unwrap();
+    let g = run_trials(&s, &chain, &reference_guide, 0, n, true).unwrap();
     let cu = u.iter().filter(|t| t.collided).count();
     let cg = g.iter().filter(|t| t.collided).count();
     println!(
@@ -187,7 +140,7 @@ fn same_seed_same_trials_for_any_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| run_trials(&s, &chain, &hand_source, 7, 3, true).unwrap())
+            .install(|| run_trials(&s, &chain, &reference_guide, 7, 3, true).unwrap())
     };
     let a: Vec<_> = run(1).iter().map(key).collect();
     let b: Vec<_> = run(2).iter().map(key).collect();
@@ -242,8 +195,8 @@ fn withheld_guides_leave_the_guided_trial_as_the_unguided_one() {
         withhold_below: Some(10.0),
         ..settings()
     };
-    let u = simulate_trial(&all, &chain, &hand_source, 0, 2, false).unwrap();
-    let g = simulate_trial(&all, &chain, &hand_source, 0, 2, true).unwrap();
+    let u = simulate_trial(&all, &chain, &reference_guide, 0, 2, false).unwrap();
+    let g = simulate_trial(&all, &chain, &reference_guide, 0, 2, true).unwrap();
     assert_eq!(g.guide_effort, 0.0);
     assert!(!g.guides.is_empty(), "guides were inferred, then withheld");
     assert_eq!(
@@ -256,7 +209,74 @@ fn withheld_guides_leave_the_guided_trial_as_the_unguided_one() {
         withhold_below: Some(0.0),
         ..settings()
     };
-    let g0 = simulate_trial(&none, &chain, &hand_source, 0, 2, true).unwrap();
+    let g0 = simulate_trial(&none, &chain, &reference_guide, 0, 2, true).unwrap();
     assert!(g0.guide_effort > 0.0);
     assert_ne!(path(&g0), path(&u));
+}
+
+#[test]
+fn the_variants_run_on_the_studys_trials() {
+    // With the reference distribution as the study's own source, the
+    // `reference_guide` variant replays the guided condition and the
+    // `reference_guide_withhold_0.06` variant replays `withhold_0.06`: equal
+    // summaries show the variants reuse the study's scenes, changes and
+    // noise. Without variants the study itself is unchanged.
+    let s = TeleopSettings {
+        trials: 6,
+        ..settings()
+    };
+    let out = run(&s, &reference_guide, 3).unwrap();
+    let v = &out.summary.variants;
+    let names: Vec<&str> = v.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "withhold_0.06",
+            "reference_guide",
+            "reference_guide_withhold_0.06"
+        ]
+    );
+    assert_eq!(v[1].guided, out.summary.guided);
+    assert_eq!(
+        v[1].collision_rate_ratio.to_bits(),
+        out.summary.collision_rate_ratio.to_bits()
+    );
+    assert_eq!(v[2].guided, v[0].guided);
+    let off = run(
+        &TeleopSettings {
+            variants: false,
+            ..s
+        },
+        &reference_guide,
+        3,
+    )
+    .unwrap();
+    assert!(off.summary.variants.is_empty());
+    assert_eq!(off.summary.guided, out.summary.guided);
+    assert_eq!(off.summary.unguided, out.summary.unguided);
+}
+
+#[test]
+fn the_reference_guide_passes_the_cylinder_at_its_clearance() {
+    // Cylinder on the straight line from the start to the target: the
+    // reference mean detours to about REFERENCE_CLEARANCE from its axis
+    // (the fit smooths the corner, so a little less), starts at the start
+    // and ends at the target.
+    let g = [0.60, 0.25];
+    let p = [
+        START[0] + 0.5 * (g[0] - START[0]),
+        START[1] + 0.5 * (g[1] - START[1]),
+    ];
+    let promp = reference_guide(&[p[0], p[1], g[0], g[1]]).unwrap();
+    let m = promp.mean_trajectory();
+    let pts: Vec<[f64; 2]> = m.chunks(2).map(|c| [c[0], c[1]]).collect();
+    let d = min_axis_distance(&pts, p);
+    assert!((0.09..=0.135).contains(&d), "closest approach {d}");
+    let (a, b) = (pts[0], pts[pts.len() - 1]);
+    assert!(
+        (a[0] - START[0]).hypot(a[1] - START[1]) < 0.01,
+        "start {a:?}"
+    );
+    assert!((b[0] - g[0]).hypot(b[1] - g[1]) < 0.01, "end {b:?}");
+    assert!(reference_guide(&[0.5, 0.0]).is_err());
 }

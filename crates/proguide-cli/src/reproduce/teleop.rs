@@ -346,17 +346,41 @@ misperceptions and motor noise. Mapping: {} ({} environments{}).\n\n",
     r.push_str("| condition | collision rate | success rate | completion rate | time (s) | operator effort (N s) | guide effort (N s) | mean smallest clearance (m) | collisions after a change |\n|---|---|---|---|---|---|---|---|---|\n");
     r.push_str(&cond_row("unguided", &s.unguided));
     r.push_str(&cond_row("guided", &s.guided));
+    for v in &s.variants {
+        r.push_str(&cond_row(&format!("guided, `{}`", v.name), &v.guided));
+    }
     r.push('\n');
+    if !s.variants.is_empty() {
+        r.push_str("Variants of the guided condition, on the same trials:\n\n");
+        for v in &s.variants {
+            r.push_str(&format!(
+                "- `{}`: {} (collision rate {} of the unguided one).\n",
+                v.name,
+                v.description,
+                g(v.collision_rate_ratio)
+            ));
+        }
+        r.push_str(
+            "\nWithholding is a safety check a user can turn on (`TeleopSettings::withhold_below`; \
+the paper uses every guide). The reference distribution is not a method but a yardstick: how much the \
+guide itself helps this operator when the distribution is right for the environment, apart from the \
+mapping's errors. Its side of the cylinder is chosen from the start, as a mapping of \
+`(x_p, y_p, x_g, y_g)` must; after a change the tool may be on the other side, and the guide, conditioned \
+on the tool, then leads across the cylinder: withholding those guides is the third variant.\n\n",
+        );
+    }
     r.push_str(&format!(
         "Collision: the tool or a link capsule intersects the cylinder at any tick; success: the tool tip \
 within {} m of the current target and slower than {} m/s, without a collision, within {} s; time: mean \
-completion time. Scene changes: {} made ({} of the cylinder), {} skipped (no free place). Tracking: the \
-robot's tool tip stayed within {} m of the commanded position (RMS {} m).\n\n",
+completion time. Scene changes scheduled before the trials ended: {} ({} of the cylinder), of which {} \
+made and {} skipped (no free place). Tracking: the robot's tool tip stayed within {} m of the commanded \
+position (RMS {} m).\n\n",
         st.goal_tolerance,
         st.goal_speed,
         st.time_limit,
         s.changes,
         s.cylinder_moves,
+        s.changes - s.skipped_changes,
         s.skipped_changes,
         g(s.guided.max_tracking_error_m.max(s.unguided.max_tracking_error_m)),
         g(s.guided.rms_tracking_error_m),

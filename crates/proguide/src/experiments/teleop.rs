@@ -429,6 +429,9 @@ pub struct TeleopSettings {
     /// of pulling the operator into the cylinder. `None` (default): every
     /// inferred guide is used, as in the paper.
     pub withhold_below: Option<f64>,
+    /// Also run the variants of the guided condition ([`run_variants`]) in
+    /// [`run`].
+    pub variants: bool,
     /// Target tolerance of the tool tip, m.
     pub goal_tolerance: f64,
     /// Largest tool-tip speed at the target, m/s.
@@ -469,6 +472,7 @@ impl Default for TeleopSettings {
             reinfer_latency: 0.05,
             condition_on_tool: true,
             withhold_below: None,
+            variants: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
             dt: 0.001,
@@ -519,6 +523,64 @@ pub fn operator_waypoints(
         cyl[1] + s * clearance * left[1],
     ];
     vec![via, target]
+}
+
+/// Distance of [`reference_guide`]'s detour from the cylinder's axis, m.
+pub const REFERENCE_CLEARANCE: f64 = 0.13;
+
+/// Standard deviation of [`reference_guide`]'s weights, m.
+pub const REFERENCE_SD: f64 = 0.01;
+
+/// A reference guide distribution for `env = (x_p, y_p, x_g, y_g)`: a
+/// smooth path from [`START`] around the cylinder, [`REFERENCE_CLEARANCE`]
+/// from its axis on the shorter side ([`operator_waypoints`] with the true
+/// positions), to the target, fitted with the arm task's basis (10 per DoF,
+/// 100 steps), every weight with standard deviation [`REFERENCE_SD`]. What a
+/// mapping that is always right would give: the study's `reference_guide`
+/// variant separates the guide's effect from the mapping's errors.
+pub fn reference_guide(env: &[f64]) -> Result<ProMp> {
+    use crate::promp::{Demo, FitConfig, WeightFitter};
+    if env.len() != 4 {
+        return Err(Error::invalid(
+            "env",
+            format!("expected (x_p, y_p, x_g, y_g), got {} values", env.len()),
+        ));
+    }
+    let (p, g) = ([env[0], env[1]], [env[2], env[3]]);
+    let mut pts = vec![START];
+    pts.extend(operator_waypoints(START, p, g, REFERENCE_CLEARANCE, None));
+    // Piecewise linear through the points at 100 equally spaced arc lengths;
+    // the ProMP's fit smooths the corners.
+    let mut lens = vec![0.0];
+    for w in pts.windows(2) {
+        lens.push(lens[lens.len() - 1] + dist2(w[0], w[1]));
+    }
+    let total = lens[lens.len() - 1];
+    const STEPS: usize = 100;
+    let traj: Vec<[f64; 2]> = (0..STEPS)
+        .map(|k| {
+            let at = total * k as f64 / (STEPS - 1) as f64;
+            let j = (1..lens.len())
+                .find(|&j| lens[j] >= at)
+                .unwrap_or(lens.len() - 1);
+            let u = ((at - lens[j - 1]) / (lens[j] - lens[j - 1]).max(1e-12)).clamp(0.0, 1.0);
+            let (a, b) = (pts[j - 1], pts[j]);
+            [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])]
+        })
+        .collect();
+    let fitter = WeightFitter::new(&FitConfig {
+        basis: 10,
+        steps: STEPS,
+        ..FitConfig::default()
+    })?;
+    let w = fitter.weights(&Demo::from_points2(&traj))?;
+    let n = w.len();
+    ProMp::new(
+        fitter.basis().clone(),
+        STEPS,
+        default_dof_names(2),
+        Gaussian::new(w, Covariance::Diag(vec![REFERENCE_SD * REFERENCE_SD; n]))?,
+    )
 }
 
 /// The side (`+1` left, `-1` right of the line from `from` to `target`) on
@@ -1200,16 +1262,101 @@ pub struct TeleopSummary {
     pub collision_rate_ratio: f64,
     /// Measured re-inference latency after each change (guided trials).
     pub reinfer_ms: Latency,
-    /// Scene changes made (both conditions make the same ones, unless one was skipped).
+    /// Scene changes of the guided trials scheduled before each trial ended,
+    /// made or skipped (both conditions schedule the same ones).
     pub changes: usize,
-    /// Of them, cylinder moves.
+    /// Of them, cylinder moves (made or skipped).
     pub cylinder_moves: usize,
     /// Changes skipped because no candidate position was free.
     pub skipped_changes: usize,
+    /// Variants of the guided condition on the same trials
+    /// ([`run_variants`]; empty unless [`TeleopSettings::variants`]).
+    pub variants: Vec<TeleopVariant>,
     /// Seconds of the whole study.
     pub seconds: f64,
     /// The settings.
     pub settings: TeleopSettings,
+}
+
+/// One variant of the guided condition, run on the same trials (scenes,
+/// changes, misperceptions and noise) as the study.
+#[derive(Debug, Clone, Serialize)]
+pub struct TeleopVariant {
+    /// Short name (`withhold_0.06`, `reference_guide`, `reference_guide_withhold_0.06`).
+    pub name: String,
+    /// What differs from the study's guided condition.
+    pub description: String,
+    /// The guided trials' rates.
+    pub guided: ConditionSummary,
+    /// Their collision rate over the unguided one (NaN when that is 0).
+    pub collision_rate_ratio: f64,
+}
+
+/// The withholding distance of the `withhold_0.06` variant: the tool
+/// (radius 0.02 m) touches the cylinder (radius 0.04 m) closer than this, m.
+pub const WITHHOLD_VARIANT: f64 = 0.06;
+
+fn ratio(guided: f64, unguided: f64) -> f64 {
+    if unguided > 0.0 {
+        guided / unguided
+    } else {
+        f64::NAN
+    }
+}
+
+/// The variants of the guided condition, each on the study's trials:
+/// - `withhold_0.06`: the guides from `source` withheld when their mean
+///   passes the cylinder's axis closer than [`WITHHOLD_VARIANT`]
+///   ([`TeleopSettings::withhold_below`]);
+/// - `reference_guide`: the guide from [`reference_guide`] instead of
+///   `source` (what the guide does when the distribution is right for the
+///   environment);
+/// - `reference_guide_withhold_0.06`: both.
+///
+/// `unguided` is the study's unguided condition.
+pub fn run_variants(
+    settings: &TeleopSettings,
+    chain: &Chain,
+    source: &dyn GuideSource,
+    seed: u64,
+    unguided: &ConditionSummary,
+) -> Result<Vec<TeleopVariant>> {
+    let withheld = TeleopSettings {
+        withhold_below: Some(WITHHOLD_VARIANT),
+        ..settings.clone()
+    };
+    let withhold = format!(
+        "guides whose mean passes the cylinder's axis closer than {WITHHOLD_VARIANT} m are withheld until the next change"
+    );
+    let reference = format!(
+        "the guide from a hand-built distribution instead of the mapping: a smooth detour {REFERENCE_CLEARANCE} m from the cylinder's axis on the shorter side of the line from the start, standard deviation {REFERENCE_SD} m per weight"
+    );
+    let runs: [(&str, String, &TeleopSettings, &dyn GuideSource); 3] = [
+        ("withhold_0.06", withhold.clone(), &withheld, source),
+        (
+            "reference_guide",
+            reference.clone(),
+            settings,
+            &reference_guide,
+        ),
+        (
+            "reference_guide_withhold_0.06",
+            format!("{reference}; {withhold}"),
+            &withheld,
+            &reference_guide,
+        ),
+    ];
+    runs.into_iter()
+        .map(|(name, description, s, src)| {
+            let g = summarize(&run_trials(s, chain, src, seed, s.trials, true)?);
+            Ok(TeleopVariant {
+                name: name.into(),
+                description,
+                collision_rate_ratio: ratio(g.collision_rate, unguided.collision_rate),
+                guided: g,
+            })
+        })
+        .collect()
 }
 
 /// The study: both conditions' trials and the summary.
@@ -1244,21 +1391,22 @@ pub fn run(settings: &TeleopSettings, source: &dyn GuideSource, seed: u64) -> Re
         .flat_map(|t| &t.changes)
         .filter(|c| c.skipped)
         .count();
-    let ratio = if u.collision_rate > 0.0 {
-        g.collision_rate / u.collision_rate
+    let variants = if settings.variants {
+        run_variants(settings, &chain, source, seed, &u)?
     } else {
-        f64::NAN
+        Vec::new()
     };
     let summary = TeleopSummary {
         trials: settings.trials,
         seed,
+        collision_rate_ratio: ratio(g.collision_rate, u.collision_rate),
         unguided: u,
         guided: g,
-        collision_rate_ratio: ratio,
         reinfer_ms: Latency::of(&lat),
         changes,
         cylinder_moves,
         skipped_changes,
+        variants,
         seconds: t0.elapsed().as_secs_f64(),
         settings: settings.clone(),
     };

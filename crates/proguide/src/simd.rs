@@ -14,7 +14,7 @@
 /// should be `#[inline(always)]` so that each copy is compiled with its
 /// feature.
 ///
-/// ```ignore
+/// ```text
 /// dispatch_wide! {
 ///     /// Docs of the dispatching function.
 ///     fn sum(xs: &[f64]) -> f64 = sum_body; features: ["avx512f", "avx2"]

@@ -4,7 +4,7 @@
 //! and the prior grid, M = 2 010, 20 weights, alpha = 1), which has the size of
 //! a trained one.
 
-use proguide::experiments::teleop::{GuideSource, MappingSource};
+use proguide::experiments::teleop::{take_over, GuideSource, MappingSource};
 use proguide::guide::{Guide, GuideConfig};
 use proguide::mapping::{GpConfig, Mapping, MappingModel};
 use proguide::selfimprove::Task;
@@ -45,16 +45,17 @@ fn reinfer_and_rebuild_guide() -> Guide {
     Guide::new(&p, None, &GuideConfig::default()).unwrap()
 }
 
-/// ... plus the conditioning on the tool's position when the guide takes over.
+/// ... plus the take-over when the guide swaps in (conditioning on the
+/// tool's position and on the target, guide rebuild): what a change costs
+/// in the study.
 #[divan::bench]
 fn reinfer_condition_and_rebuild_guide() -> Guide {
+    let cfg = GuideConfig::default();
     let p = source().infer(divan::black_box(&ENV)).unwrap();
-    let g = Guide::new(&p, None, &GuideConfig::default()).unwrap();
-    let z = g.closest_phase(&[0.5, -0.1, 0.0], None);
-    let p = p
-        .condition(z, &[0.5, -0.1], Some(&[1e-8, 0.0, 0.0, 1e-8]))
-        .unwrap();
-    Guide::new(&p, None, &GuideConfig::default()).unwrap()
+    let g = Guide::new(&p, None, &cfg).unwrap();
+    take_over(&p, &g, [0.5, -0.1], [ENV[2], ENV[3]], &cfg)
+        .unwrap()
+        .1
 }
 
 /// The exact GP query (means and variances, O(M^2 W)) for comparison.

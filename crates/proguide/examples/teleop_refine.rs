@@ -6,7 +6,7 @@
 //!
 //! Measured (seed 0, 100 trials, the arm model of `reproduce all`): guided
 //! collision rate 0.64 from the mapping, 0.55 refined (about 8 ms per
-//! re-inference instead of 1 ms); with withholding at 0.06 m 0.27 and 0.29.
+//! re-inference instead of 1.5 ms); with withholding at 0.06 m 0.27 and 0.29.
 //!
 //! ```text
 //! cargo run --release -p proguide --example teleop_refine -- results/arm/model.json [SEED]

@@ -280,3 +280,37 @@ fn the_reference_guide_passes_the_cylinder_at_its_clearance() {
     assert!((b[0] - g[0]).hypot(b[1] - g[1]) < 0.01, "end {b:?}");
     assert!(reference_guide(&[0.5, 0.0]).is_err());
 }
+
+#[test]
+fn a_guide_swapped_in_after_a_change_still_ends_at_the_target() {
+    // Conditioning the new guide on the tool near the end of its mean used
+    // to drag the end of the mean towards the tool, and the guide then held
+    // the operator short of the target (trials 10, 17 and 57 of seed 0
+    // stalled 5-9 cm from it for the whole 12 s). Every swapped-in guide
+    // must pass the tool where it took over and end at the target.
+    let s = TeleopSettings::default();
+    let chain = Chain::iiwa14();
+    for i in [10, 17, 57] {
+        let t = simulate_trial(&s, &chain, &reference_guide, 0, i, true).unwrap();
+        assert!(t.guides.len() >= 2, "trial {i}: no change took effect");
+        for gr in &t.guides[1..] {
+            let end = gr.mean[gr.mean.len() - 1];
+            let g = gr.scene.target;
+            let miss = (end[0] - g[0]).hypot(end[1] - g[1]);
+            assert!(
+                miss < 1e-3,
+                "trial {i}, guide from {} s: ends {miss} m from the target",
+                gr.from
+            );
+            let at = t.samples.iter().find(|smp| smp.t >= gr.from).unwrap().tool;
+            let pass = min_axis_distance(&gr.mean, [at[0], at[1]]);
+            assert!(
+                pass < 0.02,
+                "trial {i}: the guide passes {pass} m from the tool"
+            );
+        }
+        // Trial 10 still stalls: its new mean loops back round the tool's
+        // position, and the guide holds the operator on it.
+        assert!(t.completed || i == 10, "trial {i} did not reach the target");
+    }
+}

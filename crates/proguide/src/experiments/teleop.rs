@@ -420,9 +420,11 @@ pub struct TeleopSettings {
     /// Modelled time from a change to the new guide being felt, s.
     pub reinfer_latency: f64,
     /// Condition the re-inferred distribution on the tool's position when it
-    /// takes over (at the phase of its mean closest to the tool), so that the
-    /// new guide starts where the operator is instead of pulling it straight
-    /// across to a mean that may lie on the cylinder's other side.
+    /// takes over (at the phase of its mean closest to the tool, at most
+    /// [`CONDITION_MAX_PHASE`]) and on the target at its end, so that the new
+    /// guide starts where the operator is instead of pulling it straight
+    /// across to a mean that may lie on the cylinder's other side, and still
+    /// ends at the target.
     pub condition_on_tool: bool,
     /// `Some(d)`: a guide whose mean passes closer than `d` to the (tracked)
     /// cylinder's axis is withheld (no force) until the next change, instead
@@ -523,6 +525,43 @@ pub fn operator_waypoints(
         cyl[1] + s * clearance * left[1],
     ];
     vec![via, target]
+}
+
+/// Largest phase at which a re-inferred guide is conditioned on the tool
+/// ([`TeleopSettings::condition_on_tool`]). Conditioning closer to the end
+/// than about one basis width (10 basis functions) would drag the end of
+/// the mean from the target to the tool (both conditions then pull the end
+/// half way) and hold the operator short of the target: in the study,
+/// without the limit and without conditioning on the target, 5 of 100
+/// trials under the reference guide stalled 5–9 cm from it.
+pub const CONDITION_MAX_PHASE: f64 = 0.9;
+
+/// Observation covariance of both conditions of a re-inferred guide (row
+/// major `2 x 2`, m^2): the mean passes within a fraction of a millimetre.
+pub const CONDITION_COV: [f64; 4] = [1e-8, 0.0, 0.0, 1e-8];
+
+/// A re-inferred guide taking over from the tool at `tool` with the target
+/// at `target` ([`TeleopSettings::condition_on_tool`]): `p` conditioned on
+/// the tool at the phase of `guide` (built from `p`) closest to it, at most
+/// [`CONDITION_MAX_PHASE`], and on the target at its end (both with
+/// [`CONDITION_COV`]), and the guide rebuilt from the result with `config`.
+pub fn take_over(
+    p: &ProMp,
+    guide: &Guide,
+    tool: [f64; 2],
+    target: [f64; 2],
+    config: &GuideConfig,
+) -> Result<(ProMp, Guide)> {
+    let z = guide
+        .closest_phase(&[tool[0], tool[1], 0.0], None)
+        .min(CONDITION_MAX_PHASE);
+    let p = p.condition(z, &tool, Some(&CONDITION_COV))?.condition(
+        1.0,
+        &target,
+        Some(&CONDITION_COV),
+    )?;
+    let g = Guide::new(&p, None, config)?;
+    Ok((p, g))
 }
 
 /// Distance of [`reference_guide`]'s detour from the cylinder's axis, m.
@@ -1018,9 +1057,7 @@ pub fn simulate_trial(
             if settings.condition_on_tool {
                 let t0 = Instant::now();
                 let tool = slave.tool();
-                let z = g.closest_phase(&[tool.x, tool.y, 0.0], None);
-                p = p.condition(z, &[tool.x, tool.y], Some(&[1e-8, 0.0, 0.0, 1e-8]))?;
-                g = Guide::new(&p, None, &settings.guide)?;
+                (p, g) = take_over(&p, &g, [tool.x, tool.y], sc.target, &settings.guide)?;
                 reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
             } else {
                 reinfer_ms.push(el);

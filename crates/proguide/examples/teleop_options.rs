@@ -1,15 +1,20 @@
-//! The teleoperated-arm study (docs/teleoperation.md) with the guide refined
-//! online: after every re-inference from the GP mapping, PRO (the arm
-//! task's objectives and settings) optimizes the distribution before it
-//! becomes the guide. Shows how a [`GuideSource`] wraps another one. Prints
-//! both conditions with and without refinement, and with withholding.
+//! Options of the teleoperated-arm study (docs/teleoperation.md) beyond the
+//! paper's guide, on the arm model `reproduce arm` writes:
+//!
+//! 1. withholding guides whose mean passes close to the tracked cylinder
+//!    (`TeleopSettings::withhold_below`) at several distances;
+//! 2. the guide refined online: after every re-inference from the GP
+//!    mapping, PRO (the arm task's objectives and settings) optimizes the
+//!    distribution before it becomes the guide, with and without
+//!    withholding. Shows how a [`GuideSource`] wraps another one.
 //!
 //! Measured (seed 0, 100 trials, the arm model of `reproduce all`): guided
-//! collision rate 0.64 from the mapping, 0.55 refined (about 8 ms per
-//! re-inference instead of 1.5 ms); with withholding at 0.06 m 0.27 and 0.29.
+//! collision rate 0.64 with every guide, 0.27 / 0.31 / 0.31 withheld below
+//! 0.06 / 0.08 / 0.10 m (unguided 0.30); refined 0.55 (about 8 ms per
+//! re-inference instead of 1.5 ms), refined and withheld at 0.06 m 0.29.
 //!
 //! ```text
-//! cargo run --release -p proguide --example teleop_refine -- results/arm/model.json [SEED]
+//! cargo run --release -p proguide --example teleop_options -- results/arm/model.json [SEED]
 //! ```
 use proguide::experiments::teleop::{run, GuideSource, MappingSource, TeleopSettings};
 use proguide::mapping::MappingModel;
@@ -66,24 +71,32 @@ fn main() {
         task: ArmTask::new(ArmSettings::default()).unwrap(),
         seed,
     };
-    for withhold in [None, Some(0.06)] {
-        for (name, src) in [
-            ("mapping", &source as &dyn GuideSource),
-            ("refined", &refined as &dyn GuideSource),
-        ] {
-            let settings = TeleopSettings {
-                withhold_below: withhold,
-                variants: false,
-                ..TeleopSettings::default()
-            };
-            let t = std::time::Instant::now();
-            let out = run(&settings, src, seed).unwrap();
-            let (u, g) = (&out.summary.unguided, &out.summary.guided);
-            println!(
-                "{name} withhold {withhold:?}: unguided {:.2}/{:.2}; guided collision {:.2} success {:.2} completion {:.2}; reinfer median {:.2} ms; {:.1} s",
-                u.collision_rate, u.success_rate, g.collision_rate, g.success_rate, g.completion_rate,
-                out.summary.reinfer_ms.median, t.elapsed().as_secs_f64()
-            );
-        }
+    let runs: [(&str, &dyn GuideSource, Option<f64>); 6] = [
+        ("mapping", &source, None),
+        ("mapping", &source, Some(0.06)),
+        ("mapping", &source, Some(0.08)),
+        ("mapping", &source, Some(0.10)),
+        ("refined", &refined, None),
+        ("refined", &refined, Some(0.06)),
+    ];
+    for (name, src, withhold) in runs {
+        let settings = TeleopSettings {
+            withhold_below: withhold,
+            variants: false,
+            ..TeleopSettings::default()
+        };
+        let t = std::time::Instant::now();
+        let out = run(&settings, src, seed).unwrap();
+        let (u, g) = (&out.summary.unguided, &out.summary.guided);
+        println!(
+            "{name}, withheld below {withhold:?} m: unguided collision {:.2} success {:.2}; guided collision {:.2} success {:.2} completion {:.2}; re-inference median {:.2} ms; {:.1} s",
+            u.collision_rate,
+            u.success_rate,
+            g.collision_rate,
+            g.success_rate,
+            g.completion_rate,
+            out.summary.reinfer_ms.median,
+            t.elapsed().as_secs_f64()
+        );
     }
 }

@@ -3,7 +3,7 @@
 //! poses in 3-D, and a switching trial.
 
 use super::trajectories::{points_xy, xy};
-use super::{Band, LegendPos, Marker, Panel, Rgb, Series};
+use super::{Band, LegendPos, Marker, MarkerShape, Panel, Rgb, Series};
 use crate::output::g;
 use anyhow::Result;
 use proguide::experiments::arm::{ArmOutput, SwitchTrial};
@@ -324,10 +324,28 @@ pub fn poses(path: &Path, out: &ArmOutput) -> Result<()> {
 
 fn switch_panel(s: &SwitchTrial, title: &str) -> Panel {
     let mut p = table_panel(&s.after, title);
+    // A small legend (the plans only) that fits a free corner of these
+    // narrow panels; the cylinders are labelled where they stand.
+    for b in &mut p.bands {
+        b.label.clear();
+    }
+    for l in &mut p.series {
+        l.label.clear();
+    }
+    // A label just beyond the disk's upper right edge (a marker too small to see).
+    let tag = |c: [f64; 2], text: &str, color: Rgb| Marker {
+        size: 1,
+        shape: MarkerShape::Ring,
+        ..Marker::cross(c[0] + 0.03, c[1] + 0.03, text, color)
+    };
+    p.markers
+        .push(tag(s.after.obstacle, "cylinder", Rgb::DARK_GRAY));
     if !s.target_moved {
-        let (cx, cy) = circle(s.before.obstacle, CYLINDER_RADIUS);
+        let o = s.before.obstacle;
+        let (cx, cy) = circle(o, CYLINDER_RADIUS);
         p.bands
-            .push(Band::polygon("old cylinder", &cx, &cy, Rgb::GRAY).with_alpha(0.3));
+            .push(Band::polygon("", &cx, &cy, Rgb::GRAY).with_alpha(0.3));
+        p.markers.push(tag(o, "old cylinder", Rgb::GRAY));
     } else {
         p.markers.push(Marker::cross(
             s.before.goal[0],
@@ -345,31 +363,50 @@ fn switch_panel(s: &SwitchTrial, title: &str) -> Panel {
     let (ex, ey) = points_xy(&s.executed);
     p.series
         .push(Series::line("executed", &ex, &ey, Rgb::BLACK, 2));
+    p.legend = Some(p.emptiest_legend_corner(0.45, 0.22));
     p
 }
 
-/// Switching trials: one where the target moves and one where the cylinder
-/// moves (the first of each), with the old plan, the new plan and the
-/// executed tool-tip path.
+/// Closest approach of a path to the cylinder's axis, m.
+fn axis_approach(path: &[[f64; 2]], c: [f64; 2]) -> f64 {
+    path.iter()
+        .map(|q| (q[0] - c[0]).hypot(q[1] - c[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Switching trials: for the target moving and for the cylinder moving, the
+/// first successful trial whose new plan goes round the cylinder (within
+/// 0.2 m of its axis; else the first successful one), and the first failed
+/// trial, with the old plan, the new plan and the executed tool-tip path.
 pub fn switching(path: &Path, out: &ArmOutput) -> Result<()> {
     let mut panels = Vec::new();
+    let near = |s: &SwitchTrial| axis_approach(&s.new_path, s.after.obstacle) < 0.2;
+    let mut picks: Vec<usize> = Vec::new();
     for moved_target in [true, false] {
-        if let Some((i, s)) = out
-            .switches
+        let ok = |s: &SwitchTrial| s.target_moved == moved_target && s.error.is_none() && s.success;
+        let all = &out.switches;
+        picks.extend(
+            all.iter()
+                .position(|s| ok(s) && near(s))
+                .or_else(|| all.iter().position(ok)),
+        );
+    }
+    picks.extend(
+        out.switches
             .iter()
-            .enumerate()
-            .find(|(_, s)| s.target_moved == moved_target && s.error.is_none())
-        {
-            panels.push(switch_panel(
-                s,
-                &format!(
-                    "#{i}: {} moves at {:.2}: {}",
-                    if moved_target { "target" } else { "cylinder" },
-                    s.phase,
-                    if s.success { "ok" } else { "fails" },
-                ),
-            ));
-        }
+            .position(|s| s.error.is_none() && !s.success),
+    );
+    for i in picks {
+        let s = &out.switches[i];
+        panels.push(switch_panel(
+            s,
+            &format!(
+                "#{i}: {} moves at {:.2}: {}",
+                if s.target_moved { "target" } else { "cylinder" },
+                s.phase,
+                if s.success { "ok" } else { "fails" },
+            ),
+        ));
     }
     if panels.is_empty() {
         return Ok(());

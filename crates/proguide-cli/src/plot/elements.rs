@@ -537,6 +537,68 @@ pub struct Panel {
     pub legend: Option<LegendPos>,
 }
 
+impl Panel {
+    /// The corner whose legend-sized box (`width` x `height`, fractions of
+    /// the fixed ranges) covers the least of the drawing: the box is split
+    /// into 12 x 6 cells and the cells that a series point, a band vertex or
+    /// a marker (with the cell to its right, for its label) falls in are
+    /// counted, so a dense line counts by the area it crosses. Ties keep the
+    /// order upper right, upper left, lower right, lower left. Without fixed
+    /// ranges: the current position (or upper right).
+    pub fn emptiest_legend_corner(&self, width: f64, height: f64) -> LegendPos {
+        const NX: usize = 12;
+        const NY: usize = 6;
+        let current = self.legend.unwrap_or(LegendPos::UpperRight);
+        let (Some((x0, x1)), Some((y0, y1))) = (self.x_range, self.y_range) else {
+            return current;
+        };
+        let (w, h) = ((x1 - x0) * width, (y1 - y0) * height);
+        let mut points: Vec<(f64, f64)> = Vec::new();
+        for s in &self.series {
+            points.extend(s.xs.iter().copied().zip(s.ys.iter().copied()));
+        }
+        for b in &self.bands {
+            match &b.shape {
+                BandShape::Curve { xs, lo, hi } => {
+                    points.extend(xs.iter().copied().zip(lo.iter().copied()));
+                    points.extend(xs.iter().copied().zip(hi.iter().copied()));
+                }
+                BandShape::Strip { upper, lower } => {
+                    points.extend(upper.iter().chain(lower).copied());
+                }
+                BandShape::Polygon { xs, ys } => {
+                    points.extend(xs.iter().copied().zip(ys.iter().copied()));
+                }
+            }
+        }
+        for m in &self.markers {
+            points.push((m.x, m.y));
+            points.push((m.x + w / NX as f64, m.y));
+        }
+        let boxes = [
+            (LegendPos::UpperRight, x1 - w, y1 - h),
+            (LegendPos::UpperLeft, x0, y1 - h),
+            (LegendPos::LowerRight, x1 - w, y0),
+            (LegendPos::LowerLeft, x0, y0),
+        ];
+        let mut best = (current, usize::MAX);
+        for (pos, bx, by) in boxes {
+            let mut hit = [[false; NX]; NY];
+            for &(x, y) in &points {
+                let (u, v) = ((x - bx) / w, (y - by) / h);
+                if (0.0..1.0).contains(&u) && (0.0..1.0).contains(&v) {
+                    hit[(v * NY as f64) as usize][(u * NX as f64) as usize] = true;
+                }
+            }
+            let cost = hit.iter().flatten().filter(|&&c| c).count();
+            if cost < best.1 {
+                best = (pos, cost);
+            }
+        }
+        best.0
+    }
+}
+
 impl Default for Panel {
     fn default() -> Panel {
         Panel {

@@ -535,3 +535,33 @@ fn demo_gallery() {
         assert!(dir.join(format!("{f}.png")).exists());
     }
 }
+
+#[test]
+fn the_legend_goes_to_the_corner_the_drawing_leaves_free() {
+    let mut p = Panel {
+        x_range: Some((0.0, 1.0)),
+        y_range: Some((0.0, 1.0)),
+        ..Panel::default()
+    };
+    // A dense diagonal from the lower left to the upper right leaves the
+    // other two corners free; a marker in the upper left sends it lower right.
+    let xs: Vec<f64> = (0..=1000).map(|i| i as f64 / 1000.0).collect();
+    p.series.push(Series::line("path", &xs, &xs, Rgb::BLACK, 1));
+    assert_eq!(p.emptiest_legend_corner(0.4, 0.3), LegendPos::UpperLeft);
+    p.markers.push(Marker::cross(0.1, 0.9, "start", Rgb::GREEN));
+    assert_eq!(p.emptiest_legend_corner(0.4, 0.3), LegendPos::LowerRight);
+    // A band (a disk in the lower right) counts too: all three taken, the
+    // sparse corner wins over the dense one.
+    let (cx, cy): (Vec<f64>, Vec<f64>) = (0..64)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::TAU / 64.0;
+            (0.85 + 0.1 * a.cos(), 0.15 + 0.1 * a.sin())
+        })
+        .unzip();
+    p.bands.push(Band::polygon("", &cx, &cy, Rgb::GRAY));
+    assert_ne!(p.emptiest_legend_corner(0.4, 0.3), LegendPos::LowerRight);
+    // Without fixed ranges the position stays.
+    p.x_range = None;
+    p.legend = Some(LegendPos::LowerLeft);
+    assert_eq!(p.emptiest_legend_corner(0.4, 0.3), LegendPos::LowerLeft);
+}

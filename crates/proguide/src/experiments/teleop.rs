@@ -877,14 +877,12 @@ fn shifted(p: [f64; 2], e: &LandmarkError) -> [f64; 2] {
     [p[0] + e.shift[0], p[1] + e.shift[1]]
 }
 
-/// Whether a guide from `p` may be used with the cylinder at `cyl`
-/// ([`TeleopSettings::withhold_below`]).
-fn usable(settings: &TeleopSettings, p: &ProMp, cyl: [f64; 2]) -> bool {
-    settings.withhold_below.is_none_or(|d| {
-        p.mean_trajectory()
-            .chunks_exact(2)
-            .all(|q| dist2([q[0], q[1]], cyl) >= d)
-    })
+/// Whether a guide with the recorded mean `rec` may be used with the
+/// cylinder at `cyl` ([`TeleopSettings::withhold_below`]).
+fn usable(settings: &TeleopSettings, rec: &GuideRecord, cyl: [f64; 2]) -> bool {
+    settings
+        .withhold_below
+        .is_none_or(|d| rec.mean.iter().all(|&q| dist2(q, cyl) >= d))
 }
 
 /// The guide record of a ProMP.
@@ -948,10 +946,11 @@ pub fn simulate_trial(
     let mut guides = Vec::new();
     if guided {
         let p = source.infer(&scene.env())?;
-        live.guide = usable(settings, &p, scene.cylinder)
+        let rec = guide_record(0.0, scene, &p);
+        live.guide = usable(settings, &rec, scene.cylinder)
             .then(|| Guide::new(&p, None, &settings.guide))
             .transpose()?;
-        guides.push(guide_record(0.0, scene, &p));
+        guides.push(rec);
     }
     let side = |live: &LiveGuide, from: [f64; 2], cyl: [f64; 2], tgt: [f64; 2]| -> Option<f64> {
         live.guide
@@ -1062,10 +1061,11 @@ pub fn simulate_trial(
             } else {
                 reinfer_ms.push(el);
             }
-            live.guide = usable(settings, &p, sc.cylinder).then_some(g);
+            let rec = guide_record(t, sc, &p);
+            live.guide = usable(settings, &rec, sc.cylinder).then_some(g);
             live.prev = None;
             changes[ci].guide_swapped = Some(t);
-            guides.push(guide_record(t, sc, &p));
+            guides.push(rec);
         }
         // The operator notices a change and replans.
         while let Some(pos) = pending_notice.iter().position(|s| s.0 <= t) {

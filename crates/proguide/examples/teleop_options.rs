@@ -16,9 +16,12 @@
 //! ```text
 //! cargo run --release -p proguide --example teleop_options -- results/arm/model.json [SEED]
 //! ```
-use proguide::experiments::teleop::{run, GuideSource, MappingSource, TeleopSettings};
+use proguide::experiments::teleop::{
+    run_trials, summarize, GuideSource, Latency, MappingSource, TeleopSettings,
+};
 use proguide::mapping::MappingModel;
 use proguide::optimizer::NoObserver;
+use proguide::robot::Chain;
 use proguide::task::Task;
 use proguide::tasks::arm::{ArmSettings, ArmTask};
 use proguide::{optimize, Algo, ProMp, Result, TrajectoryCost};
@@ -79,23 +82,32 @@ fn main() {
         ("refined", &refined, None),
         ("refined", &refined, Some(0.06)),
     ];
+    // The unguided condition does not depend on the guide's options: once.
+    let base = TeleopSettings {
+        variants: false,
+        ..TeleopSettings::default()
+    };
+    let chain = Chain::iiwa14();
+    let u = summarize(&run_trials(&base, &chain, &source, seed, base.trials, false).unwrap());
+    println!(
+        "unguided: collision {:.2} success {:.2} completion {:.2}",
+        u.collision_rate, u.success_rate, u.completion_rate
+    );
     for (name, src, withhold) in runs {
         let settings = TeleopSettings {
             withhold_below: withhold,
-            variants: false,
-            ..TeleopSettings::default()
+            ..base.clone()
         };
         let t = std::time::Instant::now();
-        let out = run(&settings, src, seed).unwrap();
-        let (u, g) = (&out.summary.unguided, &out.summary.guided);
+        let trials = run_trials(&settings, &chain, src, seed, settings.trials, true).unwrap();
+        let g = summarize(&trials);
+        let lat: Vec<f64> = trials.iter().flat_map(|t| t.reinfer_ms.clone()).collect();
         println!(
-            "{name}, withheld below {withhold:?} m: unguided collision {:.2} success {:.2}; guided collision {:.2} success {:.2} completion {:.2}; re-inference median {:.2} ms; {:.1} s",
-            u.collision_rate,
-            u.success_rate,
+            "{name}, withheld below {withhold:?} m: guided collision {:.2} success {:.2} completion {:.2}; re-inference median {:.2} ms; {:.1} s",
             g.collision_rate,
             g.success_rate,
             g.completion_rate,
-            out.summary.reinfer_ms.median,
+            Latency::of(&lat).median,
             t.elapsed().as_secs_f64()
         );
     }

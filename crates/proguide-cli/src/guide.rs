@@ -85,6 +85,11 @@ pub struct LawArgs {
     /// Half-width of the phase search window around the previous phase [0.1].
     #[arg(long, allow_hyphen_values = true)]
     pub window: Option<f64>,
+    /// Re-acquisition distance: farther than this from the mean in the
+    /// window, the phase may jump to a point on the whole mean less than
+    /// half as far [0 = off; position units].
+    #[arg(long, allow_hyphen_values = true)]
+    pub reacquire: Option<f64>,
 }
 
 impl LawArgs {
@@ -105,6 +110,7 @@ impl LawArgs {
         set(&mut c.sigma_r_ref, self.sigma_r_ref);
         set(&mut c.tau_max, self.tau_max);
         set(&mut c.window, self.window);
+        set(&mut c.reacquire, self.reacquire);
         c.validate().map_err(|e| match e {
             proguide::Error::Invalid { field, message } => {
                 anyhow::anyhow!("--{}: {message}", field.replace('_', "-"))

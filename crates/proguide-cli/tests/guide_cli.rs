@@ -166,6 +166,21 @@ fn eval_prints_force_phase_and_stiffness() {
         "--prev-phase",
     );
     fails_with(&ev(&["--pos", "0.1,0.2", "--k-min", "-1"], &p2), "--k-min");
+    fails_with(
+        &ev(&["--pos", "0.1,0.2", "--reacquire", "-0.5"], &p2),
+        "--reacquire",
+    );
+    // The device at the end of the arc, the previous phase at its start:
+    // the window keeps the phase near the start; re-acquisition jumps to
+    // the end.
+    let end = format!("{},{}", 0.3 * 2f64.cos(), 0.3 * 2f64.sin());
+    let args = ["--pos", end.as_str(), "--prev-phase", "0"];
+    let stay = ok(&ev(&args, &p2))["phase"].as_f64().unwrap();
+    assert!(stay <= 0.1 + 1e-9, "{stay}");
+    let jump = ok(&ev(&[&args[..], &["--reacquire", "0.05"]].concat(), &p2))["phase"]
+        .as_f64()
+        .unwrap();
+    assert!(jump > 0.98, "{jump}");
     fails_with(&ev(&["--pos", "0.1,0.2,0.3"], &p6), "--quat");
     fails_with(
         &ev(&["--pos", "0.1,0.2,0.3", "--quat", "0,0,0,0"], &p6),

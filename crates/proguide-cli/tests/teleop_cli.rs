@@ -76,9 +76,14 @@ fn reproduce_teleop_writes_its_folder() {
         "paths.csv",
         "guides.csv",
         "teleop_fig11.png",
+        "teleop_fig11_detour.png",
         "report.md",
     ] {
         assert!(t.join(f).exists(), "{f} missing");
+    }
+    for f in ["teleop_fig11.png", "teleop_fig11_detour.png"] {
+        let png = std::fs::read(t.join(f)).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
     }
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(t.join("summary.json")).unwrap()).unwrap();
@@ -101,12 +106,17 @@ fn reproduce_teleop_writes_its_folder() {
         names,
         [
             "withhold_0.06",
+            "detour",
             "reference_guide",
             "reference_guide_withhold_0.06"
         ]
     );
     let report = std::fs::read_to_string(t.join("report.md")).unwrap();
     assert!(report.contains("| guided, `reference_guide` |"), "{report}");
+    assert!(
+        report.contains("| completion rate >= unguided | guided, `detour` |"),
+        "{report}"
+    );
     assert_eq!(s["mapping"]["trained_here"], false);
     assert_eq!(s["mapping"]["environments"], 3);
     let trials = std::fs::read_to_string(t.join("trials.csv")).unwrap();

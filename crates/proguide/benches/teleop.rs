@@ -4,7 +4,9 @@
 //! and the prior grid, M = 2 010, 20 weights, alpha = 1), which has the size of
 //! a trained one.
 
-use proguide::experiments::teleop::{take_over, GuideSource, MappingSource};
+use proguide::experiments::teleop::{
+    detour, take_over, DetourSettings, GuideSource, MappingSource,
+};
 use proguide::guide::{Guide, GuideConfig};
 use proguide::mapping::{GpConfig, Mapping, MappingModel};
 use proguide::selfimprove::Task;
@@ -53,9 +55,27 @@ fn reinfer_condition_and_rebuild_guide() -> Guide {
     let cfg = GuideConfig::default();
     let p = source().infer(divan::black_box(&ENV)).unwrap();
     let g = Guide::new(&p, None, &cfg).unwrap();
-    take_over(&p, &g, [0.5, -0.1], [ENV[2], ENV[3]], &cfg)
-        .unwrap()
-        .1
+    let (p, _) = take_over(&p, &g, [0.5, -0.1], [ENV[2], ENV[3]]).unwrap();
+    Guide::new(&p, None, &cfg).unwrap()
+}
+
+/// ... plus the detour round a cylinder on the inferred mean's path (the
+/// `detour` variant of the study): what a change costs with it.
+#[divan::bench]
+fn reinfer_condition_detour_and_rebuild_guide() -> Guide {
+    let cfg = GuideConfig::default();
+    let p = source().infer(divan::black_box(&ENV)).unwrap();
+    let g = Guide::new(&p, None, &cfg).unwrap();
+    let tool = [0.5, -0.1];
+    let target = [ENV[2], ENV[3]];
+    let (p, z) = take_over(&p, &g, tool, target).unwrap();
+    // The cylinder where the mean is half way from the tool to the end, so
+    // that the bend has something to do.
+    let m = p.mean_trajectory();
+    let k = ((z + 1.0) / 2.0 * (p.steps - 1) as f64) as usize;
+    let cyl = [m[2 * k], m[2 * k + 1]];
+    let (p, _) = detour(&p, z, tool, cyl, target, &DetourSettings::default()).unwrap();
+    Guide::new(&p, None, &cfg).unwrap()
 }
 
 /// The exact GP query (means and variances, O(M^2 W)) for comparison.

@@ -10,7 +10,7 @@
 //!
 //! Measured (seed 0, 100 trials, the arm model of `reproduce all`): guided
 //! collision rate 0.64 with every guide, 0.27 / 0.31 / 0.31 withheld below
-//! 0.06 / 0.08 / 0.10 m (unguided 0.30); refined 0.55 (about 8 ms per
+//! 0.06 / 0.08 / 0.10 m (unguided 0.30); refined 0.55 (about 8-10 ms per
 //! re-inference instead of 1.5 ms), refined and withheld at 0.06 m 0.29.
 //!
 //! ```text

@@ -345,8 +345,20 @@ fn crossing() -> ProMp {
 
 #[test]
 fn phase_follows_a_device_along_a_self_crossing_path() {
+    // With and without re-acquisition: a device on the mean (here within
+    // 0.01 of it) is never farther than the re-acquisition distance, so the
+    // phase does not jump at the crossing either way.
+    for reacquire in [0.0, 0.05] {
+        follows_through_the_crossing(&GuideConfig {
+            reacquire,
+            ..GuideConfig::default()
+        });
+    }
+}
+
+fn follows_through_the_crossing(cfg: &GuideConfig) {
     let promp = crossing();
-    let g = Guide::new(&promp, None, &GuideConfig::default()).unwrap();
+    let g = Guide::new(&promp, None, cfg).unwrap();
     // The crossing point is reached twice.
     let (a, _) = exact(&promp, 1.0 / 6.0);
     let (b, _) = exact(&promp, 5.0 / 6.0);
@@ -391,6 +403,58 @@ fn phase_follows_a_device_along_a_self_crossing_path() {
         .eval(&GuideInput::at(&m).unwrap().with_prev_phase(Some(0.84)))
         .unwrap();
     assert!((out.phase - 5.0 / 6.0).abs() < 0.02, "{}", out.phase);
+}
+
+/// A device that cuts across the loop of the nodal cubic at its crossing
+/// (from phase 1/6 straight on along the last branch, phases 5/6 to 1):
+/// with re-acquisition the phase picks the mean up on the last branch and
+/// follows the device to the end; without it the phase stays behind on the
+/// loop, where the guide pulls the device back.
+#[test]
+fn reacquisition_picks_the_mean_up_after_a_cut_across_a_loop() {
+    let promp = crossing();
+    let mut device: Vec<f64> = (0..=83).map(|i| i as f64 * 0.002).collect(); // to phase 1/6
+    device.extend((0..=83).map(|i| 5.0 / 6.0 + i as f64 * 0.002)); // the last branch
+    let run = |reacquire: f64| -> Vec<(f64, f64, [f64; 2])> {
+        let cfg = GuideConfig {
+            reacquire,
+            ..GuideConfig::default()
+        };
+        let g = Guide::new(&promp, None, &cfg).unwrap();
+        let mut prev = None;
+        device
+            .iter()
+            .map(|&z| {
+                let (m, _) = exact(&promp, z);
+                let out = g
+                    .eval(&GuideInput::at(&m).unwrap().with_prev_phase(prev))
+                    .unwrap();
+                prev = Some(out.phase);
+                (z, out.phase, [out.force[0], out.force[1]])
+            })
+            .collect()
+    };
+    let with = run(0.05);
+    let (z_end, phase_end, f_end) = with[with.len() - 1];
+    assert!(
+        (phase_end - z_end).abs() < 0.01,
+        "ends at phase {phase_end}"
+    );
+    assert!(
+        norm(&f_end) < 1e-3,
+        "force on the mean at the end: {f_end:?}"
+    );
+    // Once the device is 0.05 beyond the crossing, the phase is its own.
+    for &(z, phase, _) in with.iter().filter(|r| r.0 > 5.0 / 6.0 + 0.05) {
+        assert!((phase - z).abs() < 0.01, "device at {z}, phase {phase}");
+    }
+    let without = run(0.0);
+    let (_, phase_end, f_end) = without[without.len() - 1];
+    assert!(
+        phase_end < 0.7,
+        "without re-acquisition the phase is {phase_end}"
+    );
+    assert!(norm(&f_end) > 1.0, "and the guide pulls back: {f_end:?}");
 }
 
 #[test]
@@ -496,6 +560,10 @@ fn bad_guides_and_settings_are_errors() {
         },
         GuideConfig {
             grid: 1,
+            ..GuideConfig::default()
+        },
+        GuideConfig {
+            reacquire: -0.01,
             ..GuideConfig::default()
         },
     ] {

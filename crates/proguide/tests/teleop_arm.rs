@@ -232,16 +232,17 @@ fn the_variants_run_on_the_studys_trials() {
         names,
         [
             "withhold_0.06",
+            "detour",
             "reference_guide",
             "reference_guide_withhold_0.06"
         ]
     );
-    assert_eq!(v[1].guided, out.summary.guided);
+    assert_eq!(v[2].guided, out.summary.guided);
     assert_eq!(
-        v[1].collision_rate_ratio.to_bits(),
+        v[2].collision_rate_ratio.to_bits(),
         out.summary.collision_rate_ratio.to_bits()
     );
-    assert_eq!(v[2].guided, v[0].guided);
+    assert_eq!(v[3].guided, v[0].guided);
     let off = run(
         &TeleopSettings {
             variants: false,
@@ -309,8 +310,232 @@ fn a_guide_swapped_in_after_a_change_still_ends_at_the_target() {
                 "trial {i}: the guide passes {pass} m from the tool"
             );
         }
-        // Trial 10 still stalls: its new mean loops back round the tool's
-        // position, and the guide holds the operator on it.
-        assert!(t.completed || i == 10, "trial {i} did not reach the target");
+        // Trial 10's new mean loops back round the tool's position; it
+        // stalled there until the guide re-acquired the mean ahead.
+        assert!(t.completed, "trial {i} did not reach the target");
     }
+}
+
+fn mean_points(p: &proguide::ProMp) -> Vec<[f64; 2]> {
+    p.mean_trajectory()
+        .chunks(2)
+        .map(|r| [r[0], r[1]])
+        .collect()
+}
+
+/// A straight distribution from the start to `g` (the reference guide with
+/// the cylinder far off the line).
+fn straight(g: [f64; 2]) -> proguide::ProMp {
+    let p = reference_guide(&[0.68, -0.30, g[0], g[1]]).unwrap();
+    let m = mean_points(&p);
+    let far = min_axis_distance(&m, [0.68, -0.30]);
+    assert!(
+        far > 0.15,
+        "the straight guide passes {far} m from its cylinder"
+    );
+    p
+}
+
+#[test]
+fn the_detour_bends_a_mean_round_the_cylinder_on_the_shorter_side() {
+    let g = [0.60, 0.25];
+    let p = straight(g);
+    let m0 = mean_points(&p);
+    let d = [g[0] - START[0], g[1] - START[1]];
+    let l = d[0].hypot(d[1]);
+    let left = [-d[1] / l, d[0] / l];
+    let s = DetourSettings::default();
+    for side in [1.0, -1.0] {
+        // The cylinder 2 cm to one side of the line, half way: the mean
+        // must pass on the other side, at least the trigger distance away.
+        let mid = [START[0] + 0.5 * d[0], START[1] + 0.5 * d[1]];
+        let cyl = [
+            mid[0] + side * 0.02 * left[0],
+            mid[1] + side * 0.02 * left[1],
+        ];
+        let before = min_axis_distance(&m0, cyl);
+        assert!(before < 0.03, "{before}");
+        let (q, added) = detour(&p, 0.0, START, cyl, g, &s).unwrap();
+        assert!((1..s.max_points).contains(&added), "{added} via points");
+        let m = mean_points(&q);
+        let n = m.len();
+        let ahead = &m[1..=((s.max_phase * (n - 1) as f64) as usize)];
+        let after = min_axis_distance(ahead, cyl);
+        assert!(
+            after >= s.trigger,
+            "the bent mean passes {after} m from the axis"
+        );
+        // On the side away from the cylinder.
+        let k = (0..n)
+            .min_by(|&a, &b| {
+                let da = (m[a][0] - cyl[0]).hypot(m[a][1] - cyl[1]);
+                let db = (m[b][0] - cyl[0]).hypot(m[b][1] - cyl[1]);
+                da.total_cmp(&db)
+            })
+            .unwrap();
+        let rel = [m[k][0] - cyl[0], m[k][1] - cyl[1]];
+        let cross = rel[0] * left[0] + rel[1] * left[1];
+        assert!(
+            cross * side < 0.0,
+            "side {side}: passes at {cross} along the left normal"
+        );
+        // Start and end stay put.
+        for (a, b) in [(m[0], m0[0]), (m[n - 1], m0[n - 1])] {
+            assert!(
+                (a[0] - b[0]).hypot(a[1] - b[1]) < 0.005,
+                "{a:?} moved from {b:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_detour_leaves_a_clear_mean_and_the_part_behind_the_tool_alone() {
+    let g = [0.60, 0.25];
+    let p = straight(g);
+    let s = DetourSettings::default();
+    // 0.2 m off the line: nothing to do.
+    let (q, added) = detour(&p, 0.0, START, [0.70, -0.10], g, &s).unwrap();
+    assert_eq!(added, 0);
+    assert_eq!(q.weights.mean, p.weights.mean);
+    // A cylinder on the mean at phase 0.3, with the tool at phase 0.5: it
+    // is behind the operator.
+    let m = mean_points(&p);
+    let cyl = m[30];
+    let (_, added) = detour(&p, 0.5, m[50], cyl, g, &s).unwrap();
+    assert_eq!(added, 0);
+    let (_, added) = detour(&p, 0.0, START, cyl, g, &s).unwrap();
+    assert!(added > 0);
+    // Not a 2-D distribution: an error.
+    let six = proguide::ProMp {
+        dofs: 1,
+        dof_names: vec!["x".into()],
+        weights: proguide::gaussian::Gaussian::new(
+            p.weights.mean[..p.basis.n].to_vec(),
+            proguide::gaussian::Covariance::Diag(vec![1e-4; p.basis.n]),
+        )
+        .unwrap(),
+        ..p.clone()
+    };
+    assert!(detour(&six, 0.0, START, cyl, g, &s).is_err());
+}
+
+#[test]
+fn the_detour_pulls_a_mean_back_into_its_region() {
+    // The straight mean reaches x = 0.60 at its end; a region ending at
+    // x = 0.55 is left from about phase 0.7 on. The bend must bring the
+    // part up to max_phase at least half way back.
+    let g = [0.60, 0.25];
+    let p = straight(g);
+    let s = DetourSettings {
+        region: [0.30, 0.55, -0.40, 0.40],
+        ..DetourSettings::default()
+    };
+    let out = |m: &[[f64; 2]]| {
+        let n = m.len();
+        m[..=((s.max_phase * (n - 1) as f64) as usize)]
+            .iter()
+            .map(|q| q[0] - s.region[1])
+            .fold(0.0f64, f64::max)
+    };
+    let before = out(&mean_points(&p));
+    assert!(before > 0.03, "{before}");
+    let (q, added) = detour(&p, 0.0, START, [0.70, -0.10], g, &s).unwrap();
+    assert!(added > 0);
+    let after = out(&mean_points(&q));
+    assert!(
+        after < 0.5 * before,
+        "outside by {after} m after, {before} m before"
+    );
+}
+
+#[test]
+fn the_detour_keeps_the_reference_guide_off_the_cylinder_after_changes() {
+    // After a change the reference distribution (its side chosen from the
+    // start) may lead a tool already on the other side across the
+    // cylinder; bent from the tool's position, it must not. Same trials,
+    // with and without the detour.
+    let s = TeleopSettings {
+        trials: 24,
+        ..settings()
+    };
+    let chain = Chain::iiwa14();
+    let plain = run_trials(&s, &chain, &reference_guide, 0, s.trials, true).unwrap();
+    let bent_settings = TeleopSettings {
+        detour: Some(DetourSettings::default()),
+        ..s.clone()
+    };
+    let bent = run_trials(&bent_settings, &chain, &reference_guide, 0, s.trials, true).unwrap();
+    let closest = |t: &[TeleopTrial]| -> f64 {
+        t.iter().map(|t| t.min_clearance).sum::<f64>() / t.len() as f64
+    };
+    let (a, b) = (closest(&plain), closest(&bent));
+    assert!(
+        b > a,
+        "mean smallest clearance {b} with the detour, {a} without"
+    );
+    let hits = |t: &[TeleopTrial]| t.iter().filter(|t| t.collided).count();
+    assert!(
+        hits(&bent) < hits(&plain),
+        "collisions: {} with the detour, {} without",
+        hits(&bent),
+        hits(&plain)
+    );
+}
+
+#[test]
+fn the_detour_straightens_a_mean_that_turns_back_from_the_target() {
+    // A mean pulled towards a point 0.15 m beyond the target at phase 0.8,
+    // so that it overshoots and comes back (the hooks the arm mapping infers near the table's far corner,
+    // where the guide held the operator short of the target).
+    let g = [0.60, 0.25];
+    let p = straight(g);
+    let d = [g[0] - START[0], g[1] - START[1]];
+    let l = d[0].hypot(d[1]);
+    let over = [g[0] + 0.15 * d[0] / l, g[1] + 0.15 * d[1] / l];
+    // Observed with 5 mm standard deviation: the distribution still
+    // allows other paths there, as an inferred one does.
+    let hooked = p
+        .condition(0.8, &over, Some(&[2.5e-5, 0.0, 0.0, 2.5e-5]))
+        .unwrap();
+    let s = DetourSettings::default();
+    let tol = s.backtrack.unwrap();
+    let turn_back = |q: &proguide::ProMp| {
+        let m = mean_points(q);
+        let n = m.len();
+        let mut best = f64::INFINITY;
+        let mut worst: f64 = 0.0;
+        for q in &m[1..=((s.max_phase * (n - 1) as f64) as usize)] {
+            let dt = (q[0] - g[0]).hypot(q[1] - g[1]);
+            worst = worst.max(dt - best);
+            best = best.min(dt);
+        }
+        worst
+    };
+    let before = turn_back(&hooked);
+    assert!(before > 0.04, "the hook turns back {before} m");
+    let (q, added) = detour(&hooked, 0.0, START, [0.70, -0.10], g, &s).unwrap();
+    assert!(added > 0);
+    let after = turn_back(&q);
+    assert!(
+        after <= tol + 1e-3,
+        "turns back {after} m after, {before} m before"
+    );
+    let m = mean_points(&q);
+    let end = m[m.len() - 1];
+    assert!(
+        (end[0] - g[0]).hypot(end[1] - g[1]) < 1e-3,
+        "ends at {end:?}"
+    );
+    // Off: the hook stays.
+    let off = DetourSettings {
+        backtrack: None,
+        ..s
+    };
+    assert_eq!(
+        detour(&hooked, 0.0, START, [0.70, -0.10], g, &off)
+            .unwrap()
+            .1,
+        0
+    );
 }

@@ -130,8 +130,8 @@ fn guide_panel(
 }
 
 /// Fig. 11-like rows: for each chosen trial, one panel per guide (the start
-/// and every change), with both conditions' paths.
-pub fn fig11(path_out: &Path, pairs: &[(&TeleopTrial, &TeleopTrial)]) -> Result<()> {
+/// and every change), with both conditions' paths, under `title`.
+pub fn fig11(path_out: &Path, title: &str, pairs: &[(&TeleopTrial, &TeleopTrial)]) -> Result<()> {
     let cols = pairs
         .iter()
         .map(|(g, _)| g.guides.len())
@@ -155,11 +155,5 @@ pub fn fig11(path_out: &Path, pairs: &[(&TeleopTrial, &TeleopTrial)]) -> Result<
             }
         }
     }
-    super::render_png(
-        path_out,
-        "Teleoperated arm, top view (like Fig. 11): the guide re-inferred after every change of the scene",
-        &panels,
-        cols,
-        (430, 560),
-    )
+    super::render_png(path_out, title, &panels, cols, (430, 560))
 }

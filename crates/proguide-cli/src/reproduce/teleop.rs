@@ -5,7 +5,8 @@
 use crate::output::{self, f, g, secs};
 use anyhow::{Context, Result};
 use proguide::experiments::teleop::{
-    self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial,
+    self as exp, ConditionSummary, DetourSettings, MappingSource, TeleopOutput, TeleopSettings,
+    TeleopTrial,
 };
 use proguide::mapping::MappingModel;
 use std::path::Path;
@@ -105,7 +106,33 @@ fn run_into(
     output::write_json(&dir.join("summary.json"), &summary)?;
     write_csvs(dir, &out)?;
     let pairs = shown_pairs(&out);
-    crate::plot::teleop::fig11(&dir.join("teleop_fig11.png"), &pairs)?;
+    crate::plot::teleop::fig11(
+        &dir.join("teleop_fig11.png"),
+        "Teleoperated arm, top view (like Fig. 11): the guide re-inferred after every change of the scene",
+        &pairs,
+    )?;
+    if settings.variants {
+        // The same trials with the guide bent round the cylinder.
+        let bent = TeleopSettings {
+            detour: Some(DetourSettings::default()),
+            ..settings.clone()
+        };
+        let chain = proguide::robot::Chain::iiwa14();
+        let detoured = pairs
+            .iter()
+            .map(|(_, u)| exp::simulate_trial(&bent, &chain, &source, seed, u.index, true))
+            .collect::<proguide::Result<Vec<_>>>()?;
+        let bent_pairs: Vec<_> = detoured
+            .iter()
+            .zip(&pairs)
+            .map(|(d, (_, u))| (d, *u))
+            .collect();
+        crate::plot::teleop::fig11(
+            &dir.join("teleop_fig11_detour.png"),
+            "The same trials with the guide bent round the cylinder (the detour variant)",
+            &bent_pairs,
+        )?;
+    }
     let total = t0.elapsed().as_secs_f64();
     write_report(dir, &out, &info, quick, total)?;
     output::note(format!(
@@ -291,6 +318,14 @@ fn cond_row(name: &str, c: &ConditionSummary) -> String {
     )
 }
 
+fn ratio_of(a: f64, b: f64) -> f64 {
+    if b > 0.0 {
+        a / b
+    } else {
+        f64::NAN
+    }
+}
+
 fn yes(b: bool) -> &'static str {
     if b {
         "yes"
@@ -361,12 +396,14 @@ misperceptions and motor noise. Mapping: {} ({} environments{}).\n\n",
             ));
         }
         r.push_str(
-            "\nWithholding is a safety check a user can turn on (`TeleopSettings::withhold_below`; \
-the paper uses every guide). The reference distribution is not a method but a yardstick: how much the \
-guide itself helps this operator when the distribution is right for the environment, apart from the \
-mapping's errors. Its side of the cylinder is chosen from the start, as a mapping of \
-`(x_p, y_p, x_g, y_g)` must; after a change the tool may be on the other side, and the guide, conditioned \
-on the tool, then leads across the cylinder: withholding those guides is the third variant.\n\n",
+            "\nWithholding and the detour are options a user can turn on (`TeleopSettings::withhold_below`, \
+`TeleopSettings::detour`; the paper uses every guide as inferred). The detour uses what the guide knows at \
+run time and the mapping's inputs do not say: on which side of the cylinder the tool already is. The \
+reference distribution is not a method but a yardstick: how much the guide itself helps this operator \
+when the distribution is right for the environment, apart from the mapping's errors. Its side of the \
+cylinder is chosen from the start, as a mapping of `(x_p, y_p, x_g, y_g)` must; after a change the tool \
+may be on the other side, and the guide, conditioned on the tool, then leads across the cylinder: \
+withholding those guides is the last variant.\n\n",
         );
     }
     r.push_str(&format!(
@@ -398,20 +435,29 @@ modelled {} s instead, so results do not depend on the machine.\n\n",
         l.count,
         st.reinfer_latency
     ));
-    r.push_str("| target | measured | met |\n|---|---|---|\n");
-    r.push_str(&format!(
-        "| guided collision rate <= 1/5 of unguided | {} / {} = {} | {} |\n",
-        g(s.guided.collision_rate),
-        g(s.unguided.collision_rate),
-        g(s.collision_rate_ratio),
-        yes(s.guided.collision_rate * 5.0 <= s.unguided.collision_rate)
-    ));
-    r.push_str(&format!(
-        "| guided success rate >= unguided | {} vs {} | {} |\n\n",
-        g(s.guided.success_rate),
-        g(s.unguided.success_rate),
-        yes(s.guided.success_rate >= s.unguided.success_rate)
-    ));
+    r.push_str("| target | condition | measured | met |\n|---|---|---|---|\n");
+    let mut targets = vec![("guided (every guide as inferred)", &s.guided)];
+    if let Some(v) = s.variants.iter().find(|v| v.name == "detour") {
+        targets.push(("guided, `detour`", &v.guided));
+    }
+    for (name, c) in targets {
+        r.push_str(&format!(
+            "| collision rate <= 1/5 of unguided | {name} | {} / {} = {} | {} |\n",
+            g(c.collision_rate),
+            g(s.unguided.collision_rate),
+            g(ratio_of(c.collision_rate, s.unguided.collision_rate)),
+            // Rates are counts over the same number of trials: compare
+            // with a rounding allowance, so 6/100 against 30/100 is met.
+            yes(c.collision_rate * 5.0 <= s.unguided.collision_rate + 1e-9)
+        ));
+        r.push_str(&format!(
+            "| completion rate >= unguided | {name} | {} vs {} | {} |\n",
+            g(c.completion_rate),
+            g(s.unguided.completion_rate),
+            yes(c.completion_rate >= s.unguided.completion_rate)
+        ));
+    }
+    r.push('\n');
     r.push_str("![Fig. 11-like top views](teleop_fig11.png)\n\n");
     r.push_str(
         "Each row is one trial, each panel one guide: at the start and after each change. Orange: the \
@@ -419,6 +465,13 @@ guide's tube (mean ± 2σ of the inferred distribution); red: the cylinder where
 before the change); green: the target; blue: the guided trial's tool path while this guide was active \
 (faded before); purple dashed: the unguided trial's whole path.\n\n",
     );
+    if !s.variants.is_empty() {
+        r.push_str(
+            "![The same trials with the detour](teleop_fig11_detour.png)\n\nThe same trials with every \
+guide bent round the cylinder (the `detour` variant): the tubes after each change start at the tool and \
+keep clear of the cylinder on the tool's side.\n\n",
+        );
+    }
     r.push_str("## Comparison with the paper\n\n");
     r.push_str(
         "The paper shows the experiment with a human operator and the real robot (Fig. 11: the guide \

@@ -59,11 +59,15 @@
 //!    arm experiments).
 //! 5. **The guide** (guided condition): at the start and after every change
 //!    the environment goes to the mapping ([`GuideSource`]), the inferred
-//!    ProMP becomes a new [`Guide`] (2-D, the default force law), and it
+//!    ProMP becomes a new [`Guide`] (2-D, the default force law with
+//!    re-acquisition, [`REACQUIRE`]), and it
 //!    replaces the old one [`TeleopSettings::reinfer_latency`] after the
 //!    change (the modelled time of tracking the object and re-inferring; the
 //!    measured latency is reported beside it, never used in the simulation,
-//!    so results do not depend on the machine). After a swap the guide's
+//!    so results do not depend on the machine). When it takes over it is
+//!    conditioned on the tool and the target ([`take_over`]) and, with
+//!    [`TeleopSettings::detour`], bent round the cylinder ([`detour`]).
+//!    After a swap the guide's
 //!    phase is searched on the whole new mean. The guided operator sees the
 //!    guide's tube (as in Fig. 11) and takes its side of the cylinder when it
 //!    plans; its via point is still its own misjudged one.
@@ -394,6 +398,14 @@ pub fn script(s: &ScriptSettings, seed: u64, index: u64) -> Result<Script> {
     Ok(Script { initial, changes })
 }
 
+/// The guide's re-acquisition distance in the study ([`GuideConfig::reacquire`]),
+/// m: an operator who has cut across a loop or hook of the mean more than
+/// this far from it picks the mean up ahead. Without it (seed 0, 100
+/// trials, the arm model of `reproduce all`) 8 guided trials stalled behind
+/// such loops, held by the guide 5–7 cm short of the target for the rest of
+/// the 12 s; with it 1.
+pub const REACQUIRE: f64 = 0.03;
+
 /// Settings of the teleoperated-arm study (defaults: the documented model).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TeleopSettings {
@@ -431,6 +443,11 @@ pub struct TeleopSettings {
     /// of pulling the operator into the cylinder. `None` (default): every
     /// inferred guide is used, as in the paper.
     pub withhold_below: Option<f64>,
+    /// `Some`: every inferred distribution whose mean, ahead of the tool,
+    /// passes the cylinder too closely is bent round it on the tool's
+    /// shorter side ([`detour`]) before it becomes the guide. `None`: the
+    /// mapping's distribution as it is (the paper).
+    pub detour: Option<DetourSettings>,
     /// Also run the variants of the guided condition ([`run_variants`]) in
     /// [`run`].
     pub variants: bool,
@@ -465,7 +482,10 @@ impl Default for TeleopSettings {
             script: ScriptSettings::default(),
             operator,
             device: Device::default(),
-            guide: GuideConfig::default(),
+            guide: GuideConfig {
+                reacquire: REACQUIRE,
+                ..GuideConfig::default()
+            },
             cylinder_scale: 1.0,
             target_scale: 0.3,
             intended_clearance: 0.10,
@@ -474,6 +494,7 @@ impl Default for TeleopSettings {
             reinfer_latency: 0.05,
             condition_on_tool: true,
             withhold_below: None,
+            detour: None,
             variants: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
@@ -544,14 +565,14 @@ pub const CONDITION_COV: [f64; 4] = [1e-8, 0.0, 0.0, 1e-8];
 /// at `target` ([`TeleopSettings::condition_on_tool`]): `p` conditioned on
 /// the tool at the phase of `guide` (built from `p`) closest to it, at most
 /// [`CONDITION_MAX_PHASE`], and on the target at its end (both with
-/// [`CONDITION_COV`]), and the guide rebuilt from the result with `config`.
+/// [`CONDITION_COV`]). Returns the conditioned distribution and the phase at
+/// which it passes the tool.
 pub fn take_over(
     p: &ProMp,
     guide: &Guide,
     tool: [f64; 2],
     target: [f64; 2],
-    config: &GuideConfig,
-) -> Result<(ProMp, Guide)> {
+) -> Result<(ProMp, f64)> {
     let z = guide
         .closest_phase(&[tool[0], tool[1], 0.0], None)
         .min(CONDITION_MAX_PHASE);
@@ -560,8 +581,219 @@ pub fn take_over(
         &target,
         Some(&CONDITION_COV),
     )?;
-    let g = Guide::new(&p, None, config)?;
-    Ok((p, g))
+    Ok((p, z))
+}
+
+/// Settings of the environment-aware bend of a guide ([`detour`],
+/// [`TeleopSettings::detour`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetourSettings {
+    /// A distribution whose mean, ahead of the tool, passes the cylinder's
+    /// axis closer than this is bent, m (the arm task's success test asks
+    /// 0.10 m).
+    pub trigger: f64,
+    /// Distance of a via point placed for the cylinder from its axis, m.
+    pub clearance: f64,
+    /// The mean must stay in this box, `[x_min, x_max, y_min, y_max]`, m
+    /// (default: the table region and 0.05 m round it).
+    pub region: [f64; 4],
+    /// Most via points added to one distribution.
+    pub max_points: usize,
+    /// Standard deviation of each via point's observation, m.
+    pub sd: f64,
+    /// Via points are only placed at phases up to this (the last part of
+    /// the mean belongs to the target, which is at least 0.1 m from the
+    /// cylinder).
+    pub max_phase: f64,
+    /// `Some(tol)`: a mean that, ahead of the tool, turns back from the
+    /// target by more than `tol` (m) from the closest it has come (a hook
+    /// or loop near the end) is straightened towards the target.
+    pub backtrack: Option<f64>,
+}
+
+impl Default for DetourSettings {
+    fn default() -> Self {
+        DetourSettings {
+            trigger: 0.10,
+            clearance: REFERENCE_CLEARANCE,
+            region: [
+                TABLE_X[0] - 0.05,
+                TABLE_X[1] + 0.05,
+                TABLE_Y[0] - 0.05,
+                TABLE_Y[1] + 0.05,
+            ],
+            max_points: 4,
+            sd: 0.002,
+            max_phase: 0.95,
+            backtrack: Some(0.02),
+        }
+    }
+}
+
+/// The side (`+1` left, `-1` right of the line from `from` to `target`) of
+/// the shorter way round the cylinder at `cyl`: the side the straight line
+/// already passes on (left when the cylinder is right of it).
+pub fn shorter_side(from: [f64; 2], cyl: [f64; 2], target: [f64; 2]) -> f64 {
+    let d = [target[0] - from[0], target[1] - from[1]];
+    let rel = [cyl[0] - from[0], cyl[1] - from[1]];
+    if d[0] * rel[1] - d[1] * rel[0] > 0.0 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+/// What a via point of [`detour`] mends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Bend {
+    Cylinder,
+    Region,
+    /// The mean turns back from the target; the step where it was closest.
+    Backtrack(usize),
+}
+
+fn in_box(p: [f64; 2], b: &[f64; 4]) -> bool {
+    (b[0]..=b[1]).contains(&p[0]) && (b[2]..=b[3]).contains(&p[1])
+}
+
+/// Bend a trajectory distribution round a cylinder it would lead into and
+/// back into the region it must stay in. While the mean at a phase in
+/// `(from_phase, max_phase]` passes the cylinder's axis at `cyl` closer than
+/// [`DetourSettings::trigger`] or leaves [`DetourSettings::region`], `p` is
+/// conditioned (via-point conditioning, `ProMp::condition`) at the phase of
+/// the worst violation on a via point: for the cylinder,
+/// [`DetourSettings::clearance`] from its axis, the first time square to the
+/// line from `from` to `target` on its shorter side ([`shorter_side`], the
+/// other side when that via point lies outside the region), later radially
+/// outwards through the mean's point; for the region, the mean's point
+/// moved onto the region's edge. At most [`DetourSettings::max_points`] via
+/// points. `from` and `from_phase` are where the operator is: the start at
+/// phase 0, or the tool where a re-inferred guide takes over
+/// ([`take_over`]). Returns the distribution and the number of via points
+/// added (0: `p` unchanged).
+///
+/// Why: the mapping's inputs do not say on which side of the cylinder the
+/// tool already is, and the GP can smooth the side switch between
+/// neighbouring environments into a mean through the cylinder, or
+/// extrapolate a mean off the table (docs/teleoperation.md); the bend uses
+/// what the guide knows at run time, the cylinder's and the tool's
+/// positions.
+pub fn detour(
+    p: &ProMp,
+    from_phase: f64,
+    from: [f64; 2],
+    cyl: [f64; 2],
+    target: [f64; 2],
+    settings: &DetourSettings,
+) -> Result<(ProMp, usize)> {
+    if p.dofs != 2 {
+        return Err(Error::invalid(
+            "guide",
+            format!(
+                "the detour bends a 2-D (x, y) distribution, got {} DoFs",
+                p.dofs
+            ),
+        ));
+    }
+    let steps = p.steps;
+    let sy = settings.sd * settings.sd;
+    let cov = [sy, 0.0, 0.0, sy];
+    let r = &settings.region;
+    let mut out = p.clone();
+    let mut cylinder_points = 0;
+    for added in 0..settings.max_points {
+        let m = out.mean_trajectory();
+        // (violation, step, phase, kind)
+        let mut worst: Option<(f64, usize, f64, Bend)> = None;
+        // The closest the mean has come to the target so far, and where.
+        let mut closest: Option<(f64, usize)> = None;
+        for k in 0..steps {
+            let z = k as f64 / (steps - 1) as f64;
+            if z <= from_phase || z > settings.max_phase {
+                continue;
+            }
+            let q = [m[2 * k], m[2 * k + 1]];
+            let vc = settings.trigger - dist2(q, cyl);
+            let vr = (r[0] - q[0])
+                .max(q[0] - r[1])
+                .max(r[2] - q[1])
+                .max(q[1] - r[3]);
+            let dt = dist2(q, target);
+            let (dmin, j) = *closest.get_or_insert((dt, k));
+            let vb = settings.backtrack.map_or(0.0, |tol| dt - dmin - tol);
+            if dt < dmin {
+                closest = Some((dt, k));
+            }
+            for (v, kind) in [
+                (vc, Bend::Cylinder),
+                (vr, Bend::Region),
+                (vb, Bend::Backtrack(j)),
+            ] {
+                if v > 0.0 && worst.is_none_or(|w| v > w.0) {
+                    worst = Some((v, k, z, kind));
+                }
+            }
+        }
+        let Some((_, k, z, kind)) = worst else {
+            return Ok((out, added));
+        };
+        let q = [m[2 * k], m[2 * k + 1]];
+        if let Bend::Backtrack(j) = kind {
+            // Straighten the rest: via points on the line from where the
+            // mean was closest to the target on to the target, at a quarter,
+            // half and three quarters of the remaining phase, and the end
+            // on the target.
+            let a = [m[2 * j], m[2 * j + 1]];
+            let zj = j as f64 / (steps - 1) as f64;
+            for f in [0.25, 0.5, 0.75, 1.0] {
+                let y = [a[0] + f * (target[0] - a[0]), a[1] + f * (target[1] - a[1])];
+                let c = if f < 1.0 { cov } else { CONDITION_COV };
+                out = out.condition(zj + f * (1.0 - zj), &y, Some(&c))?;
+            }
+            continue;
+        }
+        let via = if kind == Bend::Region {
+            [q[0].clamp(r[0], r[1]), q[1].clamp(r[2], r[3])]
+        } else {
+            let dq = dist2(q, cyl);
+            let radial = [(q[0] - cyl[0]) / dq, (q[1] - cyl[1]) / dq];
+            let keeps_side = dq >= CYLINDER_RADIUS + TOOL_RADIUS
+                && in_box(
+                    [
+                        cyl[0] + settings.clearance * radial[0],
+                        cyl[1] + settings.clearance * radial[1],
+                    ],
+                    r,
+                );
+            let dir = if cylinder_points == 0 && !keeps_side || dq < 1e-6 {
+                let d = [target[0] - from[0], target[1] - from[1]];
+                let l = d[0].hypot(d[1]).max(1e-12);
+                let s = shorter_side(from, cyl, target);
+                let left = [-d[1] / l, d[0] / l];
+                let via = |s: f64| {
+                    [
+                        cyl[0] + s * settings.clearance * left[0],
+                        cyl[1] + s * settings.clearance * left[1],
+                    ]
+                };
+                let s = if in_box(via(s), r) || !in_box(via(-s), r) {
+                    s
+                } else {
+                    -s
+                };
+                [s * left[0], s * left[1]]
+            } else {
+                radial
+            };
+            cylinder_points += 1;
+            [
+                cyl[0] + settings.clearance * dir[0],
+                cyl[1] + settings.clearance * dir[1],
+            ]
+        };
+        out = out.condition(z, &via, Some(&cov))?;
+    }
+    Ok((out, settings.max_points))
 }
 
 /// Distance of [`reference_guide`]'s detour from the cylinder's axis, m.
@@ -945,7 +1177,10 @@ pub fn simulate_trial(
     };
     let mut guides = Vec::new();
     if guided {
-        let p = source.infer(&scene.env())?;
+        let mut p = source.infer(&scene.env())?;
+        if let Some(d) = &settings.detour {
+            p = detour(&p, 0.0, START, scene.cylinder, scene.target, d)?.0;
+        }
         let rec = guide_record(0.0, scene, &p);
         live.guide = usable(settings, &rec, scene.cylinder)
             .then(|| Guide::new(&p, None, &settings.guide))
@@ -1053,14 +1288,29 @@ pub fn simulate_trial(
         while let Some(pos) = pending_swap.iter().position(|s| s.0 <= t) {
             let (_, ci, mut p, mut g, el) = pending_swap.remove(pos);
             let sc = changes[ci].scene;
+            let t0 = Instant::now();
+            let tool = slave.tool();
+            let tool = [tool.x, tool.y];
+            let mut from_phase = 0.0;
+            let mut rebuild = false;
             if settings.condition_on_tool {
-                let t0 = Instant::now();
-                let tool = slave.tool();
-                (p, g) = take_over(&p, &g, [tool.x, tool.y], sc.target, &settings.guide)?;
-                reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
-            } else {
-                reinfer_ms.push(el);
+                (p, from_phase) = take_over(&p, &g, tool, sc.target)?;
+                rebuild = true;
             }
+            if let Some(d) = &settings.detour {
+                let from = if settings.condition_on_tool {
+                    tool
+                } else {
+                    START
+                };
+                let (q, added) = detour(&p, from_phase, from, sc.cylinder, sc.target, d)?;
+                p = q;
+                rebuild |= added > 0;
+            }
+            if rebuild {
+                g = Guide::new(&p, None, &settings.guide)?;
+            }
+            reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
             let rec = guide_record(t, sc, &p);
             live.guide = usable(settings, &rec, sc.cylinder).then_some(g);
             live.prev = None;
@@ -1319,7 +1569,7 @@ pub struct TeleopSummary {
 /// changes, misperceptions and noise) as the study.
 #[derive(Debug, Clone, Serialize)]
 pub struct TeleopVariant {
-    /// Short name (`withhold_0.06`, `reference_guide`, `reference_guide_withhold_0.06`).
+    /// Short name (`withhold_0.06`, `detour`, `reference_guide`, `reference_guide_withhold_0.06`).
     pub name: String,
     /// What differs from the study's guided condition.
     pub description: String,
@@ -1345,6 +1595,8 @@ fn ratio(guided: f64, unguided: f64) -> f64 {
 /// - `withhold_0.06`: the guides from `source` withheld when their mean
 ///   passes the cylinder's axis closer than [`WITHHOLD_VARIANT`]
 ///   ([`TeleopSettings::withhold_below`]);
+/// - `detour`: the guides from `source` bent round the cylinder and back
+///   onto the table ([`detour`], [`DetourSettings::default`]);
 /// - `reference_guide`: the guide from [`reference_guide`] instead of
 ///   `source` (what the guide does when the distribution is right for the
 ///   environment);
@@ -1368,8 +1620,18 @@ pub fn run_variants(
     let reference = format!(
         "the guide from a hand-built distribution instead of the mapping: a smooth detour {REFERENCE_CLEARANCE} m from the cylinder's axis on the shorter side of the line from the start, standard deviation {REFERENCE_SD} m per weight"
     );
-    let runs: [(&str, String, &TeleopSettings, &dyn GuideSource); 3] = [
+    let bent = TeleopSettings {
+        detour: Some(DetourSettings::default()),
+        ..settings.clone()
+    };
+    let d = DetourSettings::default();
+    let bend = format!(
+        "every guide from the mapping bent round the cylinder where its mean, ahead of the tool, passes the axis closer than {} m (via points {} m from the axis on the tool's shorter side) and back into the table region where it leaves it",
+        d.trigger, d.clearance
+    );
+    let runs: [(&str, String, &TeleopSettings, &dyn GuideSource); 4] = [
         ("withhold_0.06", withhold.clone(), &withheld, source),
+        ("detour", bend, &bent, source),
         (
             "reference_guide",
             reference.clone(),

@@ -107,6 +107,14 @@ pub struct GuideConfig {
     pub window: f64,
     /// Number of grid phases (`0` = `max(1001, 4 (T - 1) + 1)`; otherwise `>= 2`).
     pub grid: usize,
+    /// Re-acquisition distance (`>= 0`, position units; `0` = off): when the
+    /// device is farther than this from the closest point in the window and
+    /// a point on the whole mean is less than half as far, the phase jumps
+    /// there. Lets an operator who has cut across a loop of the mean pick
+    /// it up ahead instead of being held at the loop; on the mean (distance
+    /// below this) the phase never jumps, so a self-crossing path is still
+    /// followed through its crossing.
+    pub reacquire: f64,
 }
 
 impl Default for GuideConfig {
@@ -128,6 +136,7 @@ impl Default for GuideConfig {
             tau_max: 1.0,
             window: 0.1,
             grid: 0,
+            reacquire: 0.0,
         }
     }
 }
@@ -161,6 +170,7 @@ impl GuideConfig {
             ("kr_min", self.kr_min),
             ("kr_max", self.kr_max),
             ("damping_r", self.damping_r),
+            ("reacquire", self.reacquire),
         ];
         for (name, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {
@@ -753,6 +763,19 @@ impl Guide {
     /// The closest phase to `x` on the mean, within the window around
     /// `prev` (whole curve for `None`). Inputs must be finite (see [`Guide::eval`]).
     pub fn closest_phase(&self, x: &[f64; 3], prev: Option<f64>) -> f64 {
+        let (z, d2) = self.closest_in_window(x, prev);
+        let r = self.config.reacquire;
+        if prev.is_some() && r > 0.0 && d2 > r * r {
+            let (zg, dg2) = self.closest_in_window(x, None);
+            if dg2 < 0.25 * d2 {
+                return zg;
+            }
+        }
+        z
+    }
+
+    /// The closest phase in the window around `prev` and its squared distance.
+    fn closest_in_window(&self, x: &[f64; 3], prev: Option<f64>) -> (f64, f64) {
         let g = self.nodes.len();
         let (zlo, zhi) = match prev {
             Some(z) => (
@@ -794,7 +817,7 @@ impl Guide {
         if jbest + 1 < g {
             cand(jbest);
         }
-        zbest.clamp(zlo, zhi)
+        (zbest.clamp(zlo, zhi), dbest)
     }
 
     /// Evaluate the guide for one device sample (module docs): the force

@@ -418,6 +418,44 @@ fn the_detour_leaves_a_clear_mean_and_the_part_behind_the_tool_alone() {
         ..p.clone()
     };
     assert!(detour(&six, 0.0, START, cyl, g, &s).is_err());
+    // Settings out of range: an error naming the field.
+    for (bad, field) in [
+        (DetourSettings { sd: 0.0, ..s }, "sd"),
+        (
+            DetourSettings {
+                clearance: f64::NAN,
+                ..s
+            },
+            "clearance",
+        ),
+        (DetourSettings { trigger: -0.1, ..s }, "trigger"),
+        (
+            DetourSettings {
+                backtrack: Some(-1.0),
+                ..s
+            },
+            "backtrack",
+        ),
+        (
+            DetourSettings {
+                region: [0.7, 0.4, -0.35, 0.35],
+                ..s
+            },
+            "region",
+        ),
+        (
+            DetourSettings {
+                max_phase: 1.5,
+                ..s
+            },
+            "max_phase",
+        ),
+    ] {
+        let e = detour(&p, 0.0, START, cyl, g, &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
 }
 
 #[test]

@@ -630,6 +630,39 @@ impl Default for DetourSettings {
     }
 }
 
+impl DetourSettings {
+    /// Check every setting: distances finite and positive (`trigger` and a
+    /// `backtrack` tolerance may be 0), a region with `min < max`,
+    /// `max_phase` in `(0, 1]`.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &str, msg: String| Err(Error::invalid(field, msg));
+        for (field, v, zero_ok) in [
+            ("trigger", self.trigger, true),
+            ("clearance", self.clearance, false),
+            ("sd", self.sd, false),
+            ("backtrack", self.backtrack.unwrap_or(0.0), true),
+        ] {
+            if !(v.is_finite() && (v > 0.0 || zero_ok && v == 0.0)) {
+                return bad(field, format!("must be a finite distance > 0, got {v}"));
+            }
+        }
+        let r = &self.region;
+        if !(r.iter().all(|v| v.is_finite()) && r[0] < r[1] && r[2] < r[3]) {
+            return bad(
+                "region",
+                format!("must be [x_min, x_max, y_min, y_max] with min < max, got {r:?}"),
+            );
+        }
+        if !(self.max_phase > 0.0 && self.max_phase <= 1.0) {
+            return bad(
+                "max_phase",
+                format!("must be in (0, 1], got {}", self.max_phase),
+            );
+        }
+        Ok(())
+    }
+}
+
 /// The side (`+1` left, `-1` right of the line from `from` to `target`) of
 /// the shorter way round the cylinder at `cyl`: the side the straight line
 /// already passes on (left when the cylinder is right of it).
@@ -656,21 +689,31 @@ fn in_box(p: [f64; 2], b: &[f64; 4]) -> bool {
     (b[0]..=b[1]).contains(&p[0]) && (b[2]..=b[3]).contains(&p[1])
 }
 
-/// Bend a trajectory distribution round a cylinder it would lead into and
-/// back into the region it must stay in. While the mean at a phase in
-/// `(from_phase, max_phase]` passes the cylinder's axis at `cyl` closer than
-/// [`DetourSettings::trigger`] or leaves [`DetourSettings::region`], `p` is
-/// conditioned (via-point conditioning, `ProMp::condition`) at the phase of
-/// the worst violation on a via point: for the cylinder,
-/// [`DetourSettings::clearance`] from its axis, the first time square to the
-/// line from `from` to `target` on its shorter side ([`shorter_side`], the
-/// other side when that via point lies outside the region), later radially
-/// outwards through the mean's point; for the region, the mean's point
-/// moved onto the region's edge. At most [`DetourSettings::max_points`] via
-/// points. `from` and `from_phase` are where the operator is: the start at
-/// phase 0, or the tool where a re-inferred guide takes over
-/// ([`take_over`]). Returns the distribution and the number of via points
-/// added (0: `p` unchanged).
+/// Bend a trajectory distribution round a cylinder it would lead into, back
+/// into the region it must stay in, and straight where it turns back from
+/// the target (docs/teleoperation.md, "Bending the guide round the
+/// cylinder"). Over the mean at phases in `(from_phase, max_phase]`, the
+/// worst violation (in metres) is mended by via-point conditioning
+/// (`ProMp::condition`, each point with standard deviation
+/// [`DetourSettings::sd`]), then the next, at most
+/// [`DetourSettings::max_points`] times:
+/// - closer than [`DetourSettings::trigger`] to the cylinder's axis at
+///   `cyl`: a via point [`DetourSettings::clearance`] from the axis at that
+///   phase, radially outwards through the mean's point when the mean is clear
+///   of contact there and that point is in the region, else (and always
+///   when the mean is on the axis) square to the line from `from` to
+///   `target` on its shorter side ([`shorter_side`]; the other side when
+///   that via point lies outside the region);
+/// - outside [`DetourSettings::region`]: the mean's point moved onto its edge;
+/// - farther from the target by more than [`DetourSettings::backtrack`] than
+///   the closest the mean has come: via points on the straight line from
+///   that closest point to the target at a quarter, half and three quarters
+///   of the remaining phase, and the end on the target.
+///
+/// `from` and `from_phase` are where the operator is: the start at phase 0,
+/// or the tool where a re-inferred guide takes over ([`take_over`]).
+/// Returns the distribution and the number of mends (0: `p` unchanged).
+/// Errors: not a 2-D distribution, or a setting out of range (named).
 ///
 /// Why: the mapping's inputs do not say on which side of the cylinder the
 /// tool already is, and the GP can smooth the side switch between
@@ -695,6 +738,7 @@ pub fn detour(
             ),
         ));
     }
+    settings.validate()?;
     let steps = p.steps;
     let sy = settings.sd * settings.sd;
     let cov = [sy, 0.0, 0.0, sy];

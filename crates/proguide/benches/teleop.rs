@@ -5,7 +5,7 @@
 //! a trained one.
 
 use proguide::experiments::teleop::{
-    detour, take_over, DetourSettings, GuideSource, MappingSource,
+    swap_in, take_over, ArmScene, GuideSource, MappingSource, TeleopSettings,
 };
 use proguide::guide::{Guide, GuideConfig};
 use proguide::mapping::{GpConfig, Mapping, MappingModel};
@@ -47,35 +47,56 @@ fn reinfer_and_rebuild_guide() -> Guide {
     Guide::new(&p, None, &GuideConfig::default()).unwrap()
 }
 
-/// ... plus the take-over when the guide swaps in (conditioning on the
-/// tool's position and on the target, guide rebuild): what a change costs
-/// in the study.
-#[divan::bench]
-fn reinfer_condition_and_rebuild_guide() -> Guide {
-    let cfg = GuideConfig::default();
-    let p = source().infer(divan::black_box(&ENV)).unwrap();
-    let g = Guide::new(&p, None, &cfg).unwrap();
-    let (p, _) = take_over(&p, &g, [0.5, -0.1], [ENV[2], ENV[3]]).unwrap();
-    Guide::new(&p, None, &cfg).unwrap()
+/// The scene of the take-over benchmarks, the tool at `TOOL`.
+fn scene() -> ArmScene {
+    ArmScene {
+        cylinder: [ENV[0], ENV[1]],
+        target: [ENV[2], ENV[3]],
+    }
 }
 
-/// ... plus the detour round a cylinder on the inferred mean's path (the
-/// `detour` variant of the study): what a change costs with it.
+const TOOL: [f64; 2] = [0.5, -0.1];
+
+/// ... plus the take-over when the guide swaps in (conditioning on the
+/// tool's position and on the target, guide rebuild; [`swap_in`] with the
+/// study's settings): what a change costs in the study.
 #[divan::bench]
-fn reinfer_condition_detour_and_rebuild_guide() -> Guide {
-    let cfg = GuideConfig::default();
+fn reinfer_condition_and_rebuild_guide() -> Guide {
+    let s = TeleopSettings::default();
     let p = source().infer(divan::black_box(&ENV)).unwrap();
-    let g = Guide::new(&p, None, &cfg).unwrap();
-    let tool = [0.5, -0.1];
-    let target = [ENV[2], ENV[3]];
-    let (p, z) = take_over(&p, &g, tool, target).unwrap();
-    // The cylinder where the mean is half way from the tool to the end, so
-    // that the bend has something to do.
-    let m = p.mean_trajectory();
-    let k = ((z + 1.0) / 2.0 * (p.steps - 1) as f64) as usize;
-    let cyl = [m[2 * k], m[2 * k + 1]];
-    let (p, _) = detour(&p, z, tool, cyl, target, &DetourSettings::default()).unwrap();
-    Guide::new(&p, None, &cfg).unwrap()
+    let g = Guide::new(&p, None, &s.guide).unwrap();
+    swap_in(&s, p, g, TOOL, &scene()).unwrap().1
+}
+
+/// A cylinder on the taken-over mean half way from the tool to the end, so
+/// that the detour has something to mend.
+fn cylinder_in_the_way() -> [f64; 2] {
+    static C: OnceLock<[f64; 2]> = OnceLock::new();
+    *C.get_or_init(|| {
+        let s = TeleopSettings::default();
+        let p = source().infer(&ENV).unwrap();
+        let g = Guide::new(&p, None, &s.guide).unwrap();
+        let (p, z) = take_over(&p, &g, TOOL, scene().target).unwrap();
+        let m = p.mean_trajectory();
+        let k = ((z + 1.0) / 2.0 * (p.steps - 1) as f64) as usize;
+        [m[2 * k], m[2 * k + 1]]
+    })
+}
+
+/// ... plus the detour round that cylinder (the `detour` variant of the
+/// study): what a change costs with it.
+#[divan::bench]
+fn reinfer_condition_detour_and_rebuild_guide(bencher: divan::Bencher) {
+    let s = TeleopSettings::default().with_detour();
+    let sc = ArmScene {
+        cylinder: cylinder_in_the_way(),
+        ..scene()
+    };
+    bencher.bench(|| {
+        let p = source().infer(divan::black_box(&ENV)).unwrap();
+        let g = Guide::new(&p, None, &s.guide).unwrap();
+        swap_in(&s, p, g, TOOL, &sc).unwrap().1
+    });
 }
 
 /// The exact GP query (means and variances, O(M^2 W)) for comparison.

@@ -5,8 +5,7 @@
 use crate::output::{self, f, g, secs};
 use anyhow::{Context, Result};
 use proguide::experiments::teleop::{
-    self as exp, ConditionSummary, DetourSettings, MappingSource, TeleopOutput, TeleopSettings,
-    TeleopTrial,
+    self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial,
 };
 use proguide::mapping::MappingModel;
 use std::path::Path;
@@ -113,10 +112,7 @@ fn run_into(
     )?;
     if settings.variants {
         // The same trials with the guide bent round the cylinder.
-        let bent = TeleopSettings {
-            detour: Some(DetourSettings::default()),
-            ..settings.clone()
-        };
+        let bent = settings.with_detour();
         let chain = proguide::robot::Chain::iiwa14();
         let detoured = pairs
             .iter()
@@ -318,14 +314,6 @@ fn cond_row(name: &str, c: &ConditionSummary) -> String {
     )
 }
 
-fn ratio_of(a: f64, b: f64) -> f64 {
-    if b > 0.0 {
-        a / b
-    } else {
-        f64::NAN
-    }
-}
-
 fn yes(b: bool) -> &'static str {
     if b {
         "yes"
@@ -436,16 +424,20 @@ modelled {} s instead, so results do not depend on the machine.\n\n",
         st.reinfer_latency
     ));
     r.push_str("| target | condition | measured | met |\n|---|---|---|---|\n");
-    let mut targets = vec![("guided (every guide as inferred)", &s.guided)];
+    let mut targets = vec![(
+        "guided (every guide as inferred)",
+        &s.guided,
+        s.collision_rate_ratio,
+    )];
     if let Some(v) = s.variants.iter().find(|v| v.name == "detour") {
-        targets.push(("guided, `detour`", &v.guided));
+        targets.push(("guided, `detour`", &v.guided, v.collision_rate_ratio));
     }
-    for (name, c) in targets {
+    for (name, c, ratio) in targets {
         r.push_str(&format!(
             "| collision rate <= 1/5 of unguided | {name} | {} / {} = {} | {} |\n",
             g(c.collision_rate),
             g(s.unguided.collision_rate),
-            g(ratio_of(c.collision_rate, s.unguided.collision_rate)),
+            g(ratio),
             // Rates are counts over the same number of trials: compare
             // with a rounding allowance, so 6/100 against 30/100 is met.
             yes(c.collision_rate * 5.0 <= s.unguided.collision_rate + 1e-9)

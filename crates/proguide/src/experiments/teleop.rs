@@ -472,6 +472,17 @@ pub struct TeleopSettings {
     pub home: Vec<f64>,
 }
 
+impl TeleopSettings {
+    /// These settings with the guide bent round the cylinder
+    /// ([`DetourSettings::default`]): the `detour` variant ([`run_variants`]).
+    pub fn with_detour(&self) -> TeleopSettings {
+        TeleopSettings {
+            detour: Some(DetourSettings::default()),
+            ..self.clone()
+        }
+    }
+}
+
 impl Default for TeleopSettings {
     fn default() -> Self {
         let mut operator = OperatorModel::default();
@@ -539,7 +550,7 @@ pub fn operator_waypoints(
     if along <= 0.0 || along >= l || cross.abs() >= clearance {
         return vec![target];
     }
-    let s = side.unwrap_or(if cross > 0.0 { -1.0 } else { 1.0 });
+    let s = side.unwrap_or_else(|| shorter_side(from, cyl, target));
     let left = [-u[1], u[0]];
     let via = [
         cyl[0] + s * clearance * left[0],
@@ -582,6 +593,37 @@ pub fn take_over(
         Some(&CONDITION_COV),
     )?;
     Ok((p, z))
+}
+
+/// The guide that takes over after a change: `p`, inferred for `scene`, and
+/// its guide `g`, with the tool at `tool`, conditioned on the tool and the
+/// target ([`take_over`], with [`TeleopSettings::condition_on_tool`]) and
+/// bent round the cylinder ([`detour`], from the tool, or from the start
+/// without the take-over, with [`TeleopSettings::detour`]); the guide is
+/// rebuilt when either changed the distribution.
+pub fn swap_in(
+    settings: &TeleopSettings,
+    mut p: ProMp,
+    mut g: Guide,
+    tool: [f64; 2],
+    scene: &ArmScene,
+) -> Result<(ProMp, Guide)> {
+    let (mut from, mut from_phase) = (START, 0.0);
+    let mut rebuild = false;
+    if settings.condition_on_tool {
+        (p, from_phase) = take_over(&p, &g, tool, scene.target)?;
+        from = tool;
+        rebuild = true;
+    }
+    if let Some(d) = &settings.detour {
+        let (q, added) = detour(&p, from_phase, from, scene.cylinder, scene.target, d)?;
+        p = q;
+        rebuild |= added > 0;
+    }
+    if rebuild {
+        g = Guide::new(&p, None, &settings.guide)?;
+    }
+    Ok((p, g))
 }
 
 /// Settings of the environment-aware bend of a guide ([`detour`],
@@ -799,41 +841,32 @@ pub fn detour(
         let via = if kind == Bend::Region {
             [q[0].clamp(r[0], r[1]), q[1].clamp(r[2], r[3])]
         } else {
+            // The point `clearance` from the axis in the unit direction `u`.
+            let at = |u: [f64; 2]| {
+                [
+                    cyl[0] + settings.clearance * u[0],
+                    cyl[1] + settings.clearance * u[1],
+                ]
+            };
             let dq = dist2(q, cyl);
             let radial = [(q[0] - cyl[0]) / dq, (q[1] - cyl[1]) / dq];
-            let keeps_side = dq >= CYLINDER_RADIUS + TOOL_RADIUS
-                && in_box(
-                    [
-                        cyl[0] + settings.clearance * radial[0],
-                        cyl[1] + settings.clearance * radial[1],
-                    ],
-                    r,
-                );
+            let keeps_side = dq >= CYLINDER_RADIUS + TOOL_RADIUS && in_box(at(radial), r);
             let dir = if cylinder_points == 0 && !keeps_side || dq < 1e-6 {
                 let d = [target[0] - from[0], target[1] - from[1]];
                 let l = d[0].hypot(d[1]).max(1e-12);
-                let s = shorter_side(from, cyl, target);
                 let left = [-d[1] / l, d[0] / l];
-                let via = |s: f64| {
-                    [
-                        cyl[0] + s * settings.clearance * left[0],
-                        cyl[1] + s * settings.clearance * left[1],
-                    ]
-                };
-                let s = if in_box(via(s), r) || !in_box(via(-s), r) {
-                    s
+                let side = |s: f64| [s * left[0], s * left[1]];
+                let s = shorter_side(from, cyl, target);
+                if in_box(at(side(s)), r) || !in_box(at(side(-s)), r) {
+                    side(s)
                 } else {
-                    -s
-                };
-                [s * left[0], s * left[1]]
+                    side(-s)
+                }
             } else {
                 radial
             };
             cylinder_points += 1;
-            [
-                cyl[0] + settings.clearance * dir[0],
-                cyl[1] + settings.clearance * dir[1],
-            ]
+            at(dir)
         };
         out = out.condition(z, &via, Some(&cov))?;
     }
@@ -1330,30 +1363,11 @@ pub fn simulate_trial(
         }
         // The new guide takes over.
         while let Some(pos) = pending_swap.iter().position(|s| s.0 <= t) {
-            let (_, ci, mut p, mut g, el) = pending_swap.remove(pos);
+            let (_, ci, p, g, el) = pending_swap.remove(pos);
             let sc = changes[ci].scene;
             let t0 = Instant::now();
             let tool = slave.tool();
-            let tool = [tool.x, tool.y];
-            let mut from_phase = 0.0;
-            let mut rebuild = false;
-            if settings.condition_on_tool {
-                (p, from_phase) = take_over(&p, &g, tool, sc.target)?;
-                rebuild = true;
-            }
-            if let Some(d) = &settings.detour {
-                let from = if settings.condition_on_tool {
-                    tool
-                } else {
-                    START
-                };
-                let (q, added) = detour(&p, from_phase, from, sc.cylinder, sc.target, d)?;
-                p = q;
-                rebuild |= added > 0;
-            }
-            if rebuild {
-                g = Guide::new(&p, None, &settings.guide)?;
-            }
+            let (p, g) = swap_in(settings, p, g, [tool.x, tool.y], &sc)?;
             reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
             let rec = guide_record(t, sc, &p);
             live.guide = usable(settings, &rec, sc.cylinder).then_some(g);
@@ -1664,11 +1678,8 @@ pub fn run_variants(
     let reference = format!(
         "the guide from a hand-built distribution instead of the mapping: a smooth detour {REFERENCE_CLEARANCE} m from the cylinder's axis on the shorter side of the line from the start, standard deviation {REFERENCE_SD} m per weight"
     );
-    let bent = TeleopSettings {
-        detour: Some(DetourSettings::default()),
-        ..settings.clone()
-    };
-    let d = DetourSettings::default();
+    let bent = settings.with_detour();
+    let d = bent.detour.unwrap_or_default();
     let bend = format!(
         "every guide from the mapping bent round the cylinder where its mean, ahead of the tool, passes the axis closer than {} m (via points {} m from the axis on the tool's shorter side) and back into the table region where it leaves it",
         d.trigger, d.clearance

@@ -76,12 +76,12 @@ fn reproduce_teleop_writes_its_folder() {
         "paths.csv",
         "guides.csv",
         "teleop_fig11.png",
-        "teleop_fig11_detour.png",
+        "teleop_fig11_as_inferred.png",
         "report.md",
     ] {
         assert!(t.join(f).exists(), "{f} missing");
     }
-    for f in ["teleop_fig11.png", "teleop_fig11_detour.png"] {
+    for f in ["teleop_fig11.png", "teleop_fig11_as_inferred.png"] {
         let png = std::fs::read(t.join(f)).unwrap();
         assert!(png.starts_with(b"\x89PNG") && png.len() > 10_000, "{f}");
     }
@@ -105,8 +105,8 @@ fn reproduce_teleop_writes_its_folder() {
     assert_eq!(
         names,
         [
-            "withhold_0.06",
-            "detour",
+            "as_inferred",
+            "as_inferred_withhold_0.06",
             "reference_guide",
             "reference_guide_withhold_0.06"
         ]
@@ -114,9 +114,14 @@ fn reproduce_teleop_writes_its_folder() {
     let report = std::fs::read_to_string(t.join("report.md")).unwrap();
     assert!(report.contains("| guided, `reference_guide` |"), "{report}");
     assert!(
-        report.contains("| completion rate >= unguided | guided, `detour` |"),
+        report.contains("| completion rate >= unguided | guided, `as_inferred` |"),
         "{report}"
     );
+    assert!(
+        report.contains("| completion rate >= unguided | guided |"),
+        "{report}"
+    );
+    assert_eq!(s["settings"]["detour"]["trigger"], 0.1);
     assert_eq!(s["mapping"]["trained_here"], false);
     assert_eq!(s["mapping"]["environments"], 3);
     let trials = std::fs::read_to_string(t.join("trials.csv")).unwrap();

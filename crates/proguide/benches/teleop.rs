@@ -58,11 +58,12 @@ fn scene() -> ArmScene {
 const TOOL: [f64; 2] = [0.5, -0.1];
 
 /// ... plus the take-over when the guide swaps in (conditioning on the
-/// tool's position and on the target, guide rebuild; [`swap_in`] with the
-/// study's settings): what a change costs in the study.
+/// tool's position and on the target, guide rebuild; [`swap_in`] without
+/// the bend, the `as_inferred` variant): what a change costs the paper's
+/// way.
 #[divan::bench]
 fn reinfer_condition_and_rebuild_guide() -> Guide {
-    let s = TeleopSettings::default();
+    let s = TeleopSettings::default().as_inferred();
     let p = source().infer(divan::black_box(&ENV)).unwrap();
     let g = Guide::new(&p, None, &s.guide).unwrap();
     swap_in(&s, p, g, TOOL, &scene()).unwrap().1
@@ -83,11 +84,11 @@ fn cylinder_in_the_way() -> [f64; 2] {
     })
 }
 
-/// ... plus the detour round that cylinder (the `detour` variant of the
-/// study): what a change costs with it.
+/// ... plus the detour round that cylinder (the study's guided
+/// condition): what a change costs with it.
 #[divan::bench]
 fn reinfer_condition_detour_and_rebuild_guide(bencher: divan::Bencher) {
-    let s = TeleopSettings::default().with_detour();
+    let s = TeleopSettings::default();
     let sc = ArmScene {
         cylinder: cylinder_in_the_way(),
         ..scene()

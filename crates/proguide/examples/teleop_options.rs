@@ -1,5 +1,6 @@
 //! Options of the teleoperated-arm study (docs/teleoperation.md) beyond the
-//! paper's guide, on the arm model `reproduce arm` writes:
+//! paper's guide (every guide as inferred, without the study's bend round
+//! the cylinder), on the arm model `reproduce arm` writes:
 //!
 //! 1. withholding guides whose mean passes close to the tracked cylinder
 //!    (`TeleopSettings::withhold_below`) at several distances;
@@ -82,10 +83,11 @@ fn main() {
         ("refined", &refined, None),
         ("refined", &refined, Some(0.06)),
     ];
-    // The unguided condition does not depend on the guide's options: once.
+    // The guides as inferred (no bend), so that the options act alone. The
+    // unguided condition does not depend on the guide's options: once.
     let base = TeleopSettings {
         variants: false,
-        ..TeleopSettings::default()
+        ..TeleopSettings::default().as_inferred()
     };
     let chain = Chain::iiwa14();
     let u = summarize(&run_trials(&base, &chain, &source, seed, base.trials, false).unwrap());

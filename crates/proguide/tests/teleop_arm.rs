@@ -3,10 +3,12 @@
 use proguide::experiments::teleop::*;
 use proguide::robot::Chain;
 
+/// The study's settings with 6 s trials and the guides as their source
+/// gives them (no bend): what most tests here look at.
 fn settings() -> TeleopSettings {
     TeleopSettings {
         time_limit: 6.0,
-        ..TeleopSettings::default()
+        ..TeleopSettings::default().as_inferred()
     }
 }
 
@@ -217,32 +219,41 @@ fn withheld_guides_leave_the_guided_trial_as_the_unguided_one() {
 #[test]
 fn the_variants_run_on_the_studys_trials() {
     // With the reference distribution as the study's own source, the
-    // `reference_guide` variant replays the guided condition and the
-    // `reference_guide_withhold_0.06` variant replays `withhold_0.06`: equal
-    // summaries show the variants reuse the study's scenes, changes and
-    // noise. Without variants the study itself is unchanged.
+    // `as_inferred` variant replays `reference_guide` and
+    // `as_inferred_withhold_0.06` replays `reference_guide_withhold_0.06`:
+    // equal summaries show the variants reuse the study's scenes, changes
+    // and noise. Without the bend the guided condition is `as_inferred`.
+    // Without variants the study itself is unchanged.
     let s = TeleopSettings {
         trials: 6,
-        ..settings()
+        time_limit: 6.0,
+        ..TeleopSettings::default()
     };
+    assert!(s.detour.is_some(), "the study bends its guides");
     let out = run(&s, &reference_guide, 3).unwrap();
     let v = &out.summary.variants;
     let names: Vec<&str> = v.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(
         names,
         [
-            "withhold_0.06",
-            "detour",
+            "as_inferred",
+            "as_inferred_withhold_0.06",
             "reference_guide",
             "reference_guide_withhold_0.06"
         ]
     );
-    assert_eq!(v[2].guided, out.summary.guided);
+    assert_eq!(v[0].guided, v[2].guided);
+    assert_eq!(v[1].guided, v[3].guided);
+    let plain = TeleopSettings {
+        variants: false,
+        ..s.as_inferred()
+    };
+    let plain = run(&plain, &reference_guide, 3).unwrap();
+    assert_eq!(plain.summary.guided, v[0].guided);
     assert_eq!(
-        v[2].collision_rate_ratio.to_bits(),
-        out.summary.collision_rate_ratio.to_bits()
+        plain.summary.collision_rate_ratio.to_bits(),
+        v[0].collision_rate_ratio.to_bits()
     );
-    assert_eq!(v[3].guided, v[0].guided);
     let off = run(
         &TeleopSettings {
             variants: false,
@@ -288,11 +299,16 @@ fn a_guide_swapped_in_after_a_change_still_ends_at_the_target() {
     // to drag the end of the mean towards the tool, and the guide then held
     // the operator short of the target (trials 10, 17 and 57 of seed 0
     // stalled 5-9 cm from it for the whole 12 s). Every swapped-in guide
-    // must pass the tool where it took over and end at the target.
-    let s = TeleopSettings::default();
+    // must pass the tool where it took over and end at the target, with
+    // the bend (the study's guide) and without it.
     let chain = Chain::iiwa14();
-    for i in [10, 17, 57] {
-        let t = simulate_trial(&s, &chain, &reference_guide, 0, i, true).unwrap();
+    let bent = TeleopSettings::default();
+    let plain = bent.as_inferred();
+    for (s, i) in [10, 17, 57]
+        .into_iter()
+        .flat_map(|i| [(&plain, i), (&bent, i)])
+    {
+        let t = simulate_trial(s, &chain, &reference_guide, 0, i, true).unwrap();
         assert!(t.guides.len() >= 2, "trial {i}: no change took effect");
         for gr in &t.guides[1..] {
             let end = gr.mean[gr.mean.len() - 1];
@@ -394,7 +410,8 @@ fn the_detour_leaves_a_clear_mean_and_the_part_behind_the_tool_alone() {
     let g = [0.60, 0.25];
     let p = straight(g);
     let s = DetourSettings::default();
-    // 0.2 m off the line: nothing to do.
+    // 0.2 m off the line, and the end on the target: nothing to do.
+    let g = end_of(&p);
     let (q, added) = detour(&p, 0.0, START, [0.70, -0.10], g, &s).unwrap();
     assert_eq!(added, 0);
     assert_eq!(q.weights.mean, p.weights.mean);
@@ -449,6 +466,20 @@ fn the_detour_leaves_a_clear_mean_and_the_part_behind_the_tool_alone() {
                 ..s
             },
             "max_phase",
+        ),
+        (
+            DetourSettings {
+                approach_radius: Some(0.0),
+                ..s
+            },
+            "approach_radius",
+        ),
+        (
+            DetourSettings {
+                approach_ratio: 1.0,
+                ..s
+            },
+            "approach_ratio",
         ),
     ] {
         let e = detour(&p, 0.0, START, cyl, g, &bad)
@@ -568,12 +599,110 @@ fn the_detour_straightens_a_mean_that_turns_back_from_the_target() {
     // Off: the hook stays.
     let off = DetourSettings {
         backtrack: None,
+        approach_radius: None,
         ..s
     };
     assert_eq!(
-        detour(&hooked, 0.0, START, [0.70, -0.10], g, &off)
+        detour(&hooked, 0.0, START, [0.70, -0.10], end_of(&hooked), &off)
             .unwrap()
             .1,
+        0
+    );
+}
+
+/// The last point of the mean of `p`.
+fn end_of(p: &proguide::ProMp) -> [f64; 2] {
+    *mean_points(p).last().unwrap()
+}
+
+/// Path length of `m` from step `k` to its end.
+fn path_from(m: &[[f64; 2]], k: usize) -> f64 {
+    m[k..]
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum()
+}
+
+#[test]
+fn the_detour_straightens_an_approach_that_circles_the_target() {
+    // A mean that reaches the target's neighbourhood on the start's side,
+    // goes half round the target 6 cm from it and comes in from beyond
+    // (the approaches from the far side the arm mapping infers, where the
+    // guide held the tool on the first pass, 2-7 cm from the target). Its
+    // distance to the target hardly grows, so the turn-back rule does not
+    // see it.
+    let g = [0.55, 0.20];
+    let p = straight(g);
+    let d = [g[0] - START[0], g[1] - START[1]];
+    let l = d[0].hypot(d[1]);
+    let u = [d[0] / l, d[1] / l];
+    let left = [-u[1], u[0]];
+    let at = |a: [f64; 2], r: f64| [g[0] + r * a[0], g[1] + r * a[1]];
+    let sd5: &[f64] = &[2.5e-5, 0.0, 0.0, 2.5e-5];
+    let circling = p
+        .condition(0.70, &at([-u[0], -u[1]], 0.06), Some(sd5))
+        .and_then(|q| q.condition(0.80, &at(left, 0.06), Some(sd5)))
+        .and_then(|q| q.condition(0.90, &at(u, 0.06), Some(sd5)))
+        .unwrap();
+    let s = DetourSettings::default();
+    let radius = s.approach_radius.unwrap();
+    let cyl = [0.70, -0.10];
+    // The worst path-to-straight ratio from a point within the radius.
+    let detour_ratio = |q: &proguide::ProMp| {
+        let m = mean_points(q);
+        let last = (s.max_phase * (m.len() - 1) as f64) as usize;
+        (1..=last)
+            .filter_map(|k| {
+                let dt = (m[k][0] - g[0]).hypot(m[k][1] - g[1]);
+                (dt < radius).then(|| path_from(&m, k) / dt)
+            })
+            .fold(0.0f64, f64::max)
+    };
+    let before = detour_ratio(&circling);
+    assert!(before > 2.0, "the approach is only {before} times the line");
+    let (q, added) = detour(&circling, 0.0, START, cyl, g, &s).unwrap();
+    assert!(added > 0);
+    let after = detour_ratio(&q);
+    assert!(
+        after <= s.approach_ratio + 0.05,
+        "the approach is {after} times the line after, {before} before"
+    );
+    let m = mean_points(&q);
+    let end = m[m.len() - 1];
+    assert!(
+        (end[0] - g[0]).hypot(end[1] - g[1]) < 1e-3,
+        "ends at {end:?}"
+    );
+    // Only this rule mends it: off, the mean stays.
+    let off = DetourSettings {
+        approach_radius: None,
+        backtrack: None,
+        ..s
+    };
+    let end = end_of(&circling);
+    assert_eq!(detour(&circling, 0.0, START, cyl, end, &off).unwrap().1, 0);
+}
+
+#[test]
+fn the_detour_puts_the_end_of_the_mean_on_the_target() {
+    // The mapping's mean ends near the target, not on it; the guide knows
+    // the target and pins the end there (one mend).
+    let g = [0.55, 0.20];
+    let p = straight(g);
+    let moved = [g[0] + 0.02, g[1] - 0.01];
+    let s = DetourSettings::default();
+    let (q, added) = detour(&p, 0.0, START, [0.70, -0.10], moved, &s).unwrap();
+    assert_eq!(added, 1);
+    let m = mean_points(&q);
+    let end = m[m.len() - 1];
+    assert!(
+        (end[0] - moved[0]).hypot(end[1] - moved[1]) < END_TOLERANCE,
+        "ends at {end:?}, the target is at {moved:?}"
+    );
+    // Already on it (within END_TOLERANCE): nothing to do.
+    let near = [end_of(&p)[0] + 0.5 * END_TOLERANCE, end_of(&p)[1]];
+    assert_eq!(
+        detour(&p, 0.0, START, [0.70, -0.10], near, &s).unwrap().1,
         0
     );
 }

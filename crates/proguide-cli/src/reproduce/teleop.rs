@@ -107,26 +107,26 @@ fn run_into(
     let pairs = shown_pairs(&out);
     crate::plot::teleop::fig11(
         &dir.join("teleop_fig11.png"),
-        "Teleoperated arm, top view (like Fig. 11): the guide re-inferred after every change of the scene",
+        "Teleoperated arm, top view (like Fig. 11): the guide re-inferred and bent after every change",
         &pairs,
     )?;
     if settings.variants {
-        // The same trials with the guide bent round the cylinder.
-        let bent = settings.with_detour();
+        // The same trials with every guide as the mapping infers it.
+        let plain = settings.as_inferred();
         let chain = proguide::robot::Chain::iiwa14();
-        let detoured = pairs
+        let inferred = pairs
             .iter()
-            .map(|(_, u)| exp::simulate_trial(&bent, &chain, &source, seed, u.index, true))
+            .map(|(_, u)| exp::simulate_trial(&plain, &chain, &source, seed, u.index, true))
             .collect::<proguide::Result<Vec<_>>>()?;
-        let bent_pairs: Vec<_> = detoured
+        let plain_pairs: Vec<_> = inferred
             .iter()
             .zip(&pairs)
             .map(|(d, (_, u))| (d, *u))
             .collect();
         crate::plot::teleop::fig11(
-            &dir.join("teleop_fig11_detour.png"),
-            "The same trials with the guide bent round the cylinder (the detour variant)",
-            &bent_pairs,
+            &dir.join("teleop_fig11_as_inferred.png"),
+            "The same trials, every guide as the mapping infers it (the paper's way: as_inferred)",
+            &plain_pairs,
         )?;
     }
     let total = t0.elapsed().as_secs_f64();
@@ -341,13 +341,15 @@ controller at 1 kHz on a plant that differs from its model (links +10 %, joint f
 second person moves the cylinder (back into the way) or the target {} to {} times per trial, at times \
 uniform in [{}, {}] s. With the guide, the environment `(x_p, y_p, x_g, y_g)` goes to the GP mapping after \
 every change and the device feels the new virtual guide {} s later (conditioned on the tool's position \
-when it takes over: {}). See `docs/teleoperation.md` for the operator model and every choice.\n\n",
+when it takes over: {}; bent where its mean leads into the cylinder, off the table or round the target: \
+{}). See `docs/teleoperation.md` for the operator model and every choice.\n\n",
         st.script.min_changes,
         st.script.max_changes,
         st.script.window[0],
         st.script.window[1],
         st.reinfer_latency,
-        st.condition_on_tool
+        st.condition_on_tool,
+        st.detour.is_some()
     ));
     r.push_str(&format!(
         "Seed {}{}; {} trials per condition, trial `i` of both conditions sharing its scenes, changes, \
@@ -384,10 +386,11 @@ misperceptions and motor noise. Mapping: {} ({} environments{}).\n\n",
             ));
         }
         r.push_str(
-            "\nWithholding and the detour are options a user can turn on (`TeleopSettings::withhold_below`, \
-`TeleopSettings::detour`; the paper uses every guide as inferred). The detour uses what the guide knows at \
-run time and the mapping's inputs do not say: on which side of the cylinder the tool already is. The \
-reference distribution is not a method but a yardstick: how much the guide itself helps this operator \
+            "\nThe guided condition bends every inferred guide where its mean, ahead of the tool, leads into \
+the cylinder, off the table or round the target (`TeleopSettings::detour`, on by default; `None` gives \
+the paper's way, the `as_inferred` variant). The bend uses what the guide knows at run time and the \
+mapping's inputs do not say: where the tool already is. Withholding is an option a user can turn on \
+(`TeleopSettings::withhold_below`). The reference distribution is not a method but a yardstick: how much the guide itself helps this operator \
 when the distribution is right for the environment, apart from the mapping's errors. Its side of the \
 cylinder is chosen from the start, as a mapping of `(x_p, y_p, x_g, y_g)` must; after a change the tool \
 may be on the other side, and the guide, conditioned on the tool, then leads across the cylinder: \
@@ -413,7 +416,7 @@ position (RMS {} m).\n\n",
     let l = &s.reinfer_ms;
     r.push_str(&format!(
         "Re-inference after a change (GP inference of the weights' means and variances, conditioning on \
-the tool, guide rebuild), measured in the trials: median {} ms, mean {}, 95th percentile {}, largest {} \
+the tool and the target, the bend, guide rebuild), measured in the trials: median {} ms, mean {}, 95th percentile {}, largest {} \
 ({} re-inferences; wall clock, with the other trials running in parallel). The simulation uses the \
 modelled {} s instead, so results do not depend on the machine.\n\n",
         g(l.median),
@@ -424,13 +427,9 @@ modelled {} s instead, so results do not depend on the machine.\n\n",
         st.reinfer_latency
     ));
     r.push_str("| target | condition | measured | met |\n|---|---|---|---|\n");
-    let mut targets = vec![(
-        "guided (every guide as inferred)",
-        &s.guided,
-        s.collision_rate_ratio,
-    )];
-    if let Some(v) = s.variants.iter().find(|v| v.name == "detour") {
-        targets.push(("guided, `detour`", &v.guided, v.collision_rate_ratio));
+    let mut targets = vec![("guided", &s.guided, s.collision_rate_ratio)];
+    if let Some(v) = s.variants.iter().find(|v| v.name == "as_inferred") {
+        targets.push(("guided, `as_inferred`", &v.guided, v.collision_rate_ratio));
     }
     for (name, c, ratio) in targets {
         r.push_str(&format!(
@@ -453,15 +452,15 @@ modelled {} s instead, so results do not depend on the machine.\n\n",
     r.push_str("![Fig. 11-like top views](teleop_fig11.png)\n\n");
     r.push_str(
         "Each row is one trial, each panel one guide: at the start and after each change. Orange: the \
-guide's tube (mean ± 2σ of the inferred distribution); red: the cylinder where it stands then (gray: \
+guide's tube (mean ± 2σ of the distribution the guide used); red: the cylinder where it stands then (gray: \
 before the change); green: the target; blue: the guided trial's tool path while this guide was active \
 (faded before); purple dashed: the unguided trial's whole path.\n\n",
     );
     if !s.variants.is_empty() {
         r.push_str(
-            "![The same trials with the detour](teleop_fig11_detour.png)\n\nThe same trials with every \
-guide bent round the cylinder (the `detour` variant): the tubes after each change start at the tool and \
-keep clear of the cylinder on the tool's side.\n\n",
+            "![The same trials with every guide as inferred](teleop_fig11_as_inferred.png)\n\nThe same \
+trials with every guide as the mapping infers it (the `as_inferred` variant, the paper's way): some \
+tubes cross the cylinder, and after a change some lead the tool across to its other side.\n\n",
         );
     }
     r.push_str("## Comparison with the paper\n\n");
@@ -469,9 +468,11 @@ keep clear of the cylinder on the tool's side.\n\n",
         "The paper shows the experiment with a human operator and the real robot (Fig. 11: the guide \
 adapts online to the moved objects) and reports no rates. Here both sides are simulated: the operator \
 is a model (its collisions come from misjudged depth, a reaction delay and noticing a moved object late), \
-so the rates measure the model with and without the guide, not people. The guide is the paper's: force \
-towards the mean across it, stiffness inversely proportional to the standard deviation, free along the \
-mean.\n\n",
+so the rates measure the model with and without the guide, not people. The guide's force law is the \
+paper's: force towards the mean across it, stiffness inversely proportional to the standard deviation, \
+free along the mean. Its distribution is the mapping's, conditioned on the tool when it takes over and \
+bent round the cylinder where needed; the `as_inferred` variant uses the mapping's distributions as \
+they are.\n\n",
     );
     r.push_str(&format!(
         "Run time: {} (study {}).\n\nFiles: `summary.json`, `trials.csv` (per trial and condition), \

@@ -65,8 +65,10 @@
 //!    change (the modelled time of tracking the object and re-inferring; the
 //!    measured latency is reported beside it, never used in the simulation,
 //!    so results do not depend on the machine). When it takes over it is
-//!    conditioned on the tool and the target ([`take_over`]) and, with
-//!    [`TeleopSettings::detour`], bent round the cylinder ([`detour`]).
+//!    conditioned on the tool and the target ([`take_over`]) and (the
+//!    default, [`TeleopSettings::detour`]) mended where its mean leads into
+//!    the cylinder, off the table or round the target ([`detour`]); the
+//!    first guide is mended too.
 //!    After a swap the guide's
 //!    phase is searched on the whole new mean. The guided operator sees the
 //!    guide's tube (as in Fig. 11) and takes its side of the cylinder when it
@@ -443,10 +445,12 @@ pub struct TeleopSettings {
     /// of pulling the operator into the cylinder. `None` (default): every
     /// inferred guide is used, as in the paper.
     pub withhold_below: Option<f64>,
-    /// `Some`: every inferred distribution whose mean, ahead of the tool,
-    /// passes the cylinder too closely is bent round it on the tool's
-    /// shorter side ([`detour`]) before it becomes the guide. `None`: the
-    /// mapping's distribution as it is (the paper).
+    /// `Some` (default): every inferred distribution whose mean, ahead of
+    /// the tool, passes the cylinder too closely is bent round it on the
+    /// tool's shorter side, and one that leaves the table or winds round
+    /// the target is mended ([`detour`]), before it becomes the guide.
+    /// `None`: the mapping's distribution as it is (the paper's way; the
+    /// `as_inferred` variant, [`TeleopSettings::as_inferred`]).
     pub detour: Option<DetourSettings>,
     /// Also run the variants of the guided condition ([`run_variants`]) in
     /// [`run`].
@@ -473,11 +477,12 @@ pub struct TeleopSettings {
 }
 
 impl TeleopSettings {
-    /// These settings with the guide bent round the cylinder
-    /// ([`DetourSettings::default`]): the `detour` variant ([`run_variants`]).
-    pub fn with_detour(&self) -> TeleopSettings {
+    /// These settings with every guide as the mapping infers it (no
+    /// [`detour`]; the paper's way): the `as_inferred` variant
+    /// ([`run_variants`]).
+    pub fn as_inferred(&self) -> TeleopSettings {
         TeleopSettings {
-            detour: Some(DetourSettings::default()),
+            detour: None,
             ..self.clone()
         }
     }
@@ -505,7 +510,7 @@ impl Default for TeleopSettings {
             reinfer_latency: 0.05,
             condition_on_tool: true,
             withhold_below: None,
-            detour: None,
+            detour: Some(DetourSettings::default()),
             variants: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
@@ -651,6 +656,15 @@ pub struct DetourSettings {
     /// target by more than `tol` (m) from the closest it has come (a hook
     /// or loop near the end) is straightened towards the target.
     pub backtrack: Option<f64>,
+    /// `Some(r)`: the last part of a mean, from a point ahead of the tool
+    /// within `r` (m) of the target, whose path to the target is longer than
+    /// [`DetourSettings::approach_ratio`] times the straight line (a hook
+    /// round the target, an approach from the far side) is straightened
+    /// onto that line.
+    pub approach_radius: Option<f64>,
+    /// Path length over straight distance to the target above which the
+    /// approach is straightened.
+    pub approach_ratio: f64,
 }
 
 impl Default for DetourSettings {
@@ -668,6 +682,8 @@ impl Default for DetourSettings {
             sd: 0.002,
             max_phase: 0.95,
             backtrack: Some(0.02),
+            approach_radius: Some(MIN_SEPARATION),
+            approach_ratio: 1.5,
         }
     }
 }
@@ -675,7 +691,7 @@ impl Default for DetourSettings {
 impl DetourSettings {
     /// Check every setting: distances finite and positive (`trigger` and a
     /// `backtrack` tolerance may be 0), a region with `min < max`,
-    /// `max_phase` in `(0, 1]`.
+    /// `approach_ratio` finite and above 1, `max_phase` in `(0, 1]`.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &str, msg: String| Err(Error::invalid(field, msg));
         for (field, v, zero_ok) in [
@@ -683,6 +699,11 @@ impl DetourSettings {
             ("clearance", self.clearance, false),
             ("sd", self.sd, false),
             ("backtrack", self.backtrack.unwrap_or(0.0), true),
+            (
+                "approach_radius",
+                self.approach_radius.unwrap_or(1.0),
+                false,
+            ),
         ] {
             if !(v.is_finite() && (v > 0.0 || zero_ok && v == 0.0)) {
                 return bad(field, format!("must be a finite distance > 0, got {v}"));
@@ -693,6 +714,12 @@ impl DetourSettings {
             return bad(
                 "region",
                 format!("must be [x_min, x_max, y_min, y_max] with min < max, got {r:?}"),
+            );
+        }
+        if !(self.approach_ratio.is_finite() && self.approach_ratio > 1.0) {
+            return bad(
+                "approach_ratio",
+                format!("must be a finite ratio > 1, got {}", self.approach_ratio),
             );
         }
         if !(self.max_phase > 0.0 && self.max_phase <= 1.0) {
@@ -718,6 +745,10 @@ pub fn shorter_side(from: [f64; 2], cyl: [f64; 2], target: [f64; 2]) -> f64 {
     }
 }
 
+/// A mean ending farther than this from the target (m) has its end
+/// conditioned onto it by [`detour`] (with [`CONDITION_COV`]).
+pub const END_TOLERANCE: f64 = 1e-3;
+
 /// What a via point of [`detour`] mends.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Bend {
@@ -725,6 +756,8 @@ enum Bend {
     Region,
     /// The mean turns back from the target; the step where it was closest.
     Backtrack(usize),
+    /// The mean's way to the target from this step is a detour.
+    Approach,
 }
 
 fn in_box(p: [f64; 2], b: &[f64; 4]) -> bool {
@@ -733,12 +766,13 @@ fn in_box(p: [f64; 2], b: &[f64; 4]) -> bool {
 
 /// Bend a trajectory distribution round a cylinder it would lead into, back
 /// into the region it must stay in, and straight where it turns back from
-/// the target (docs/teleoperation.md, "Bending the guide round the
-/// cylinder"). Over the mean at phases in `(from_phase, max_phase]`, the
-/// worst violation (in metres) is mended by via-point conditioning
-/// (`ProMp::condition`, each point with standard deviation
-/// [`DetourSettings::sd`]), then the next, at most
-/// [`DetourSettings::max_points`] times:
+/// or winds round the target (docs/teleoperation.md, "Bending the guide
+/// round the cylinder"). First a mean ending farther than
+/// [`END_TOLERANCE`] from `target` is conditioned to end on it. Then, over
+/// the mean at phases in `(from_phase, max_phase]`, the worst violation (in
+/// metres) is mended by via-point conditioning (`ProMp::condition`, each
+/// point with standard deviation [`DetourSettings::sd`]), then the next, at
+/// most [`DetourSettings::max_points`] times:
 /// - closer than [`DetourSettings::trigger`] to the cylinder's axis at
 ///   `cyl`: a via point [`DetourSettings::clearance`] from the axis at that
 ///   phase, radially outwards through the mean's point when the mean is clear
@@ -748,13 +782,21 @@ fn in_box(p: [f64; 2], b: &[f64; 4]) -> bool {
 ///   that via point lies outside the region);
 /// - outside [`DetourSettings::region`]: the mean's point moved onto its edge;
 /// - farther from the target by more than [`DetourSettings::backtrack`] than
-///   the closest the mean has come: via points on the straight line from
-///   that closest point to the target at a quarter, half and three quarters
-///   of the remaining phase, and the end on the target.
+///   the closest the mean has come: the rest of the mean straightened from
+///   that closest point (below);
+/// - within [`DetourSettings::approach_radius`] of the target with a path to
+///   the end longer than [`DetourSettings::approach_ratio`] times the
+///   straight distance (the violation is the excess length): the rest
+///   straightened from that point.
+///
+/// Straightening from a step puts via points on the line from the mean's
+/// point there to the target, one every 0.05 of phase (at least three), and
+/// the end on the target ([`CONDITION_COV`]).
 ///
 /// `from` and `from_phase` are where the operator is: the start at phase 0,
 /// or the tool where a re-inferred guide takes over ([`take_over`]).
-/// Returns the distribution and the number of mends (0: `p` unchanged).
+/// Returns the distribution and the number of mends, the end's included
+/// (0: `p` unchanged).
 /// Errors: not a 2-D distribution, or a setting out of range (named).
 ///
 /// Why: the mapping's inputs do not say on which side of the cylinder the
@@ -787,7 +829,14 @@ pub fn detour(
     let r = &settings.region;
     let mut out = p.clone();
     let mut cylinder_points = 0;
-    for added in 0..settings.max_points {
+    // The end belongs on the target: the mapping's mean ends near it, the
+    // guide knows where it is.
+    let m = out.mean_trajectory();
+    let pinned = dist2([m[2 * steps - 2], m[2 * steps - 1]], target) > END_TOLERANCE;
+    if pinned {
+        out = out.condition(1.0, &target, Some(&CONDITION_COV))?;
+    }
+    for added in usize::from(pinned)..settings.max_points + usize::from(pinned) {
         let m = out.mean_trajectory();
         // (violation, step, phase, kind)
         let mut worst: Option<(f64, usize, f64, Bend)> = None;
@@ -820,24 +869,49 @@ pub fn detour(
                 }
             }
         }
+        if let Some(radius) = settings.approach_radius {
+            // From each step near the target, the path to the end against
+            // the straight line.
+            let mut rest = 0.0;
+            for k in (0..steps - 1).rev() {
+                let z = k as f64 / (steps - 1) as f64;
+                let q = [m[2 * k], m[2 * k + 1]];
+                rest += dist2(q, [m[2 * k + 2], m[2 * k + 3]]);
+                if z <= from_phase || z > settings.max_phase {
+                    continue;
+                }
+                let d = dist2(q, target);
+                let v = rest - settings.approach_ratio * d;
+                if d < radius && v > 0.0 && worst.is_none_or(|w| v > w.0) {
+                    worst = Some((v, k, z, Bend::Approach));
+                }
+            }
+        }
         let Some((_, k, z, kind)) = worst else {
             return Ok((out, added));
         };
-        let q = [m[2 * k], m[2 * k + 1]];
-        if let Bend::Backtrack(j) = kind {
-            // Straighten the rest: via points on the line from where the
-            // mean was closest to the target on to the target, at a quarter,
-            // half and three quarters of the remaining phase, and the end
-            // on the target.
+        // Where the rest of the mean is straightened onto the line to the
+        // target from.
+        let straighten = match kind {
+            Bend::Approach => Some(k),
+            Bend::Backtrack(j) => Some(j),
+            _ => None,
+        };
+        if let Some(j) = straighten {
+            // Via points on the line from step j to the target, one every
+            // 0.05 of phase (at least three), and the end on the target.
             let a = [m[2 * j], m[2 * j + 1]];
             let zj = j as f64 / (steps - 1) as f64;
-            for f in [0.25, 0.5, 0.75, 1.0] {
+            let n = (((1.0 - zj) / 0.05).ceil() as usize).max(4);
+            for c in 1..=n {
+                let f = c as f64 / n as f64;
                 let y = [a[0] + f * (target[0] - a[0]), a[1] + f * (target[1] - a[1])];
-                let c = if f < 1.0 { cov } else { CONDITION_COV };
+                let c = if c < n { cov } else { CONDITION_COV };
                 out = out.condition(zj + f * (1.0 - zj), &y, Some(&c))?;
             }
             continue;
         }
+        let q = [m[2 * k], m[2 * k + 1]];
         let via = if kind == Bend::Region {
             [q[0].clamp(r[0], r[1]), q[1].clamp(r[2], r[3])]
         } else {
@@ -870,7 +944,7 @@ pub fn detour(
         };
         out = out.condition(z, &via, Some(&cov))?;
     }
-    Ok((out, settings.max_points))
+    Ok((out, settings.max_points + usize::from(pinned)))
 }
 
 /// Distance of [`reference_guide`]'s detour from the cylinder's axis, m.
@@ -1627,7 +1701,7 @@ pub struct TeleopSummary {
 /// changes, misperceptions and noise) as the study.
 #[derive(Debug, Clone, Serialize)]
 pub struct TeleopVariant {
-    /// Short name (`withhold_0.06`, `detour`, `reference_guide`, `reference_guide_withhold_0.06`).
+    /// Short name (`as_inferred`, `as_inferred_withhold_0.06`, `reference_guide`, `reference_guide_withhold_0.06`).
     pub name: String,
     /// What differs from the study's guided condition.
     pub description: String,
@@ -1637,7 +1711,7 @@ pub struct TeleopVariant {
     pub collision_rate_ratio: f64,
 }
 
-/// The withholding distance of the `withhold_0.06` variant: the tool
+/// The withholding distance of the `*_withhold_0.06` variants: the tool
 /// (radius 0.02 m) touches the cylinder (radius 0.04 m) closer than this, m.
 pub const WITHHOLD_VARIANT: f64 = 0.06;
 
@@ -1649,12 +1723,13 @@ fn ratio(guided: f64, unguided: f64) -> f64 {
     }
 }
 
-/// The variants of the guided condition, each on the study's trials:
-/// - `withhold_0.06`: the guides from `source` withheld when their mean
+/// The variants of the guided condition, each on the study's trials, all
+/// with the guides as they come from their source (no [`detour`]):
+/// - `as_inferred`: every guide from `source` as the mapping infers it
+///   (the paper's way, [`TeleopSettings::as_inferred`]);
+/// - `as_inferred_withhold_0.06`: those guides withheld when their mean
 ///   passes the cylinder's axis closer than [`WITHHOLD_VARIANT`]
 ///   ([`TeleopSettings::withhold_below`]);
-/// - `detour`: the guides from `source` bent round the cylinder and back
-///   onto the table ([`detour`], [`DetourSettings::default`]);
 /// - `reference_guide`: the guide from [`reference_guide`] instead of
 ///   `source` (what the guide does when the distribution is right for the
 ///   environment);
@@ -1668,29 +1743,30 @@ pub fn run_variants(
     seed: u64,
     unguided: &ConditionSummary,
 ) -> Result<Vec<TeleopVariant>> {
+    let plain = settings.as_inferred();
     let withheld = TeleopSettings {
         withhold_below: Some(WITHHOLD_VARIANT),
-        ..settings.clone()
+        ..plain.clone()
     };
+    let inferred = "every guide as the mapping infers it, without the bend (the paper's way)";
     let withhold = format!(
         "guides whose mean passes the cylinder's axis closer than {WITHHOLD_VARIANT} m are withheld until the next change"
     );
     let reference = format!(
-        "the guide from a hand-built distribution instead of the mapping: a smooth detour {REFERENCE_CLEARANCE} m from the cylinder's axis on the shorter side of the line from the start, standard deviation {REFERENCE_SD} m per weight"
-    );
-    let bent = settings.with_detour();
-    let d = bent.detour.unwrap_or_default();
-    let bend = format!(
-        "every guide from the mapping bent round the cylinder where its mean, ahead of the tool, passes the axis closer than {} m (via points {} m from the axis on the tool's shorter side) and back into the table region where it leaves it",
-        d.trigger, d.clearance
+        "the guide from a hand-built distribution instead of the mapping, without the bend: a smooth detour {REFERENCE_CLEARANCE} m from the cylinder's axis on the shorter side of the line from the start, standard deviation {REFERENCE_SD} m per weight"
     );
     let runs: [(&str, String, &TeleopSettings, &dyn GuideSource); 4] = [
-        ("withhold_0.06", withhold.clone(), &withheld, source),
-        ("detour", bend, &bent, source),
+        ("as_inferred", inferred.to_string(), &plain, source),
+        (
+            "as_inferred_withhold_0.06",
+            format!("{inferred}; {withhold}"),
+            &withheld,
+            source,
+        ),
         (
             "reference_guide",
             reference.clone(),
-            settings,
+            &plain,
             &reference_guide,
         ),
         (

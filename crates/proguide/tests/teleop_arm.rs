@@ -706,3 +706,42 @@ fn the_detour_puts_the_end_of_the_mean_on_the_target() {
         0
     );
 }
+
+#[test]
+fn with_a_trained_mapping_the_bent_guide_beats_the_guide_as_inferred() {
+    // The study's pipeline end to end on a mapping trained here (the arm
+    // task's initial dataset improved by 150 self-improvement iterations,
+    // the `--quick` mapping): every guide as the mapping infers it leads
+    // the operator into the cylinder more often than no guide; bent at run
+    // time it leads it there less often, at a completion rate at least as
+    // high. Measured (seed 0, 60 trials): collision / completion unguided
+    // 0.283 / 1.00, bent 0.133 / 1.00, as inferred 0.467 / 0.983.
+    let (model, _, _) = train_mapping(0, 150).unwrap();
+    let source = MappingSource::new(&model).unwrap();
+    let n = 60;
+    let s = TeleopSettings {
+        trials: n,
+        variants: false,
+        ..TeleopSettings::default()
+    };
+    let chain = Chain::iiwa14();
+    let run = |s: &TeleopSettings, guided: bool| {
+        summarize(&run_trials(s, &chain, &source, 0, n, guided).unwrap())
+    };
+    let u = run(&s, false);
+    let bent = run(&s, true);
+    let plain = run(&s.as_inferred(), true);
+    println!(
+        "collision / completion: unguided {} / {}, bent {} / {}, as inferred {} / {}",
+        u.collision_rate,
+        u.completion_rate,
+        bent.collision_rate,
+        bent.completion_rate,
+        plain.collision_rate,
+        plain.completion_rate
+    );
+    assert!(plain.collision_rate > u.collision_rate);
+    assert!(bent.collision_rate <= plain.collision_rate / 3.0);
+    assert!(bent.collision_rate < u.collision_rate);
+    assert!(bent.completion_rate >= u.completion_rate);
+}

@@ -590,12 +590,7 @@ fn the_detour_straightens_a_mean_that_turns_back_from_the_target() {
         after <= tol + 1e-3,
         "turns back {after} m after, {before} m before"
     );
-    let m = mean_points(&q);
-    let end = m[m.len() - 1];
-    assert!(
-        (end[0] - g[0]).hypot(end[1] - g[1]) < 1e-3,
-        "ends at {end:?}"
-    );
+    assert_ends_at(&q, g);
     // Off: the hook stays.
     let off = DetourSettings {
         backtrack: None,
@@ -613,6 +608,15 @@ fn the_detour_straightens_a_mean_that_turns_back_from_the_target() {
 /// The last point of the mean of `p`.
 fn end_of(p: &proguide::ProMp) -> [f64; 2] {
     *mean_points(p).last().unwrap()
+}
+
+/// The mean of `p` ends within [`END_TOLERANCE`] of `g`.
+fn assert_ends_at(p: &proguide::ProMp, g: [f64; 2]) {
+    let end = end_of(p);
+    assert!(
+        (end[0] - g[0]).hypot(end[1] - g[1]) < END_TOLERANCE,
+        "ends at {end:?}, the target is at {g:?}"
+    );
 }
 
 /// Path length of `m` from step `k` to its end.
@@ -667,12 +671,7 @@ fn the_detour_straightens_an_approach_that_circles_the_target() {
         after <= s.approach_ratio + 0.05,
         "the approach is {after} times the line after, {before} before"
     );
-    let m = mean_points(&q);
-    let end = m[m.len() - 1];
-    assert!(
-        (end[0] - g[0]).hypot(end[1] - g[1]) < 1e-3,
-        "ends at {end:?}"
-    );
+    assert_ends_at(&q, g);
     // Only this rule mends it: off, the mean stays.
     let off = DetourSettings {
         approach_radius: None,
@@ -693,12 +692,7 @@ fn the_detour_puts_the_end_of_the_mean_on_the_target() {
     let s = DetourSettings::default();
     let (q, added) = detour(&p, 0.0, START, [0.70, -0.10], moved, &s).unwrap();
     assert_eq!(added, 1);
-    let m = mean_points(&q);
-    let end = m[m.len() - 1];
-    assert!(
-        (end[0] - moved[0]).hypot(end[1] - moved[1]) < END_TOLERANCE,
-        "ends at {end:?}, the target is at {moved:?}"
-    );
+    assert_ends_at(&q, moved);
     // Already on it (within END_TOLERANCE): nothing to do.
     let near = [end_of(&p)[0] + 0.5 * END_TOLERANCE, end_of(&p)[1]];
     assert_eq!(

@@ -403,9 +403,9 @@ pub fn script(s: &ScriptSettings, seed: u64, index: u64) -> Result<Script> {
 /// The guide's re-acquisition distance in the study ([`GuideConfig::reacquire`]),
 /// m: an operator who has cut across a loop or hook of the mean more than
 /// this far from it picks the mean up ahead. Without it (seed 0, 100
-/// trials, the arm model of `reproduce all`) 8 guided trials stalled behind
-/// such loops, held by the guide 5–7 cm short of the target for the rest of
-/// the 12 s; with it 1.
+/// trials, the arm model of `reproduce all`, the guides as inferred) 8
+/// guided trials stalled behind such loops, held by the guide 5–7 cm short
+/// of the target for the rest of the 12 s; with it 1.
 pub const REACQUIRE: f64 = 0.03;
 
 /// Settings of the teleoperated-arm study (defaults: the documented model).

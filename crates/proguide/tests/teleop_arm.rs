@@ -339,6 +339,13 @@ fn mean_points(p: &proguide::ProMp) -> Vec<[f64; 2]> {
         .collect()
 }
 
+/// The unit direction from the start to `g`, and the distance.
+fn from_start(g: [f64; 2]) -> ([f64; 2], f64) {
+    let d = [g[0] - START[0], g[1] - START[1]];
+    let l = d[0].hypot(d[1]);
+    ([d[0] / l, d[1] / l], l)
+}
+
 /// A straight distribution from the start to `g` (the reference guide with
 /// the cylinder far off the line).
 fn straight(g: [f64; 2]) -> proguide::ProMp {
@@ -357,14 +364,13 @@ fn the_detour_bends_a_mean_round_the_cylinder_on_the_shorter_side() {
     let g = [0.60, 0.25];
     let p = straight(g);
     let m0 = mean_points(&p);
-    let d = [g[0] - START[0], g[1] - START[1]];
-    let l = d[0].hypot(d[1]);
-    let left = [-d[1] / l, d[0] / l];
+    let (u, l) = from_start(g);
+    let left = [-u[1], u[0]];
     let s = DetourSettings::default();
     for side in [1.0, -1.0] {
         // The cylinder 2 cm to one side of the line, half way: the mean
         // must pass on the other side, at least the trigger distance away.
-        let mid = [START[0] + 0.5 * d[0], START[1] + 0.5 * d[1]];
+        let mid = [START[0] + 0.5 * l * u[0], START[1] + 0.5 * l * u[1]];
         let cyl = [
             mid[0] + side * 0.02 * left[0],
             mid[1] + side * 0.02 * left[1],
@@ -559,9 +565,8 @@ fn the_detour_straightens_a_mean_that_turns_back_from_the_target() {
     // where the guide held the operator short of the target).
     let g = [0.60, 0.25];
     let p = straight(g);
-    let d = [g[0] - START[0], g[1] - START[1]];
-    let l = d[0].hypot(d[1]);
-    let over = [g[0] + 0.15 * d[0] / l, g[1] + 0.15 * d[1] / l];
+    let (u, _) = from_start(g);
+    let over = [g[0] + 0.15 * u[0], g[1] + 0.15 * u[1]];
     // Observed with 5 mm standard deviation: the distribution still
     // allows other paths there, as an inferred one does.
     let hooked = p
@@ -637,9 +642,7 @@ fn the_detour_straightens_an_approach_that_circles_the_target() {
     // see it.
     let g = [0.55, 0.20];
     let p = straight(g);
-    let d = [g[0] - START[0], g[1] - START[1]];
-    let l = d[0].hypot(d[1]);
-    let u = [d[0] / l, d[1] / l];
+    let (u, _) = from_start(g);
     let left = [-u[1], u[0]];
     let at = |a: [f64; 2], r: f64| [g[0] + r * a[0], g[1] + r * a[1]];
     let sd5: &[f64] = &[2.5e-5, 0.0, 0.0, 2.5e-5];

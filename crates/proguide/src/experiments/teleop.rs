@@ -754,10 +754,10 @@ pub const END_TOLERANCE: f64 = 1e-3;
 enum Bend {
     Cylinder,
     Region,
-    /// The mean turns back from the target; the step where it was closest.
-    Backtrack(usize),
-    /// The mean's way to the target from this step is a detour.
-    Approach,
+    /// The mean turns back from the target after this step (where it was
+    /// closest) or winds round it from this step on: the rest is
+    /// straightened from here.
+    Straighten(usize),
 }
 
 fn in_box(p: [f64; 2], b: &[f64; 4]) -> bool {
@@ -838,6 +838,11 @@ pub fn detour(
     }
     for added in usize::from(pinned)..settings.max_points + usize::from(pinned) {
         let m = out.mean_trajectory();
+        // Path length from each step to the end (the approach rule).
+        let mut rest = vec![0.0; steps];
+        for k in (0..steps - 1).rev() {
+            rest[k] = rest[k + 1] + dist2([m[2 * k], m[2 * k + 1]], [m[2 * k + 2], m[2 * k + 3]]);
+        }
         // (violation, step, phase, kind)
         let mut worst: Option<(f64, usize, f64, Bend)> = None;
         // The closest the mean has come to the target so far, and where.
@@ -859,45 +864,25 @@ pub fn detour(
             if dt < dmin {
                 closest = Some((dt, k));
             }
+            let va = settings
+                .approach_radius
+                .filter(|&radius| dt < radius)
+                .map_or(0.0, |_| rest[k] - settings.approach_ratio * dt);
             for (v, kind) in [
                 (vc, Bend::Cylinder),
                 (vr, Bend::Region),
-                (vb, Bend::Backtrack(j)),
+                (vb, Bend::Straighten(j)),
+                (va, Bend::Straighten(k)),
             ] {
                 if v > 0.0 && worst.is_none_or(|w| v > w.0) {
                     worst = Some((v, k, z, kind));
                 }
             }
         }
-        if let Some(radius) = settings.approach_radius {
-            // From each step near the target, the path to the end against
-            // the straight line.
-            let mut rest = 0.0;
-            for k in (0..steps - 1).rev() {
-                let z = k as f64 / (steps - 1) as f64;
-                let q = [m[2 * k], m[2 * k + 1]];
-                rest += dist2(q, [m[2 * k + 2], m[2 * k + 3]]);
-                if z <= from_phase || z > settings.max_phase {
-                    continue;
-                }
-                let d = dist2(q, target);
-                let v = rest - settings.approach_ratio * d;
-                if d < radius && v > 0.0 && worst.is_none_or(|w| v > w.0) {
-                    worst = Some((v, k, z, Bend::Approach));
-                }
-            }
-        }
         let Some((_, k, z, kind)) = worst else {
             return Ok((out, added));
         };
-        // Where the rest of the mean is straightened onto the line to the
-        // target from.
-        let straighten = match kind {
-            Bend::Approach => Some(k),
-            Bend::Backtrack(j) => Some(j),
-            _ => None,
-        };
-        if let Some(j) = straighten {
+        if let Bend::Straighten(j) = kind {
             // Via points on the line from step j to the target, one every
             // 0.05 of phase (at least three), and the end on the target.
             let a = [m[2 * j], m[2 * j + 1]];

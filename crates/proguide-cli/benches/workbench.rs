@@ -69,7 +69,12 @@ fn loaded() -> &'static MappingModel {
 
 #[divan::bench(sample_count = 300)]
 fn fast_path_query(bencher: divan::Bencher) {
-    let fast = loaded().mapping.fast_path(1e-8).unwrap();
+    let fast = loaded()
+        .mapping
+        .as_single()
+        .unwrap()
+        .fast_path(1e-8)
+        .unwrap();
     let mut i = 0;
     bencher.bench_local(|| {
         i += 1;

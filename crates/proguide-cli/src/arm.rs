@@ -6,7 +6,7 @@ use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use proguide::experiments::arm::{self as exp, ArmConfig, ArmOutput};
-use proguide::mapping::{Mapping, MappingModel, TaskInfo};
+use proguide::mapping::{MappingModel, ModalMapping, TaskInfo};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask, ENV_NAMES, TABLE};
 use std::path::{Path, PathBuf};
@@ -40,13 +40,14 @@ pub fn run_experiment(
 }
 
 /// The model file of a mapping (task `arm`, environment `[xp, yp, xg, yg]`).
-pub fn model_of(task: &ArmTask, mapping: &Mapping) -> Result<MappingModel> {
+pub fn model_of(task: &ArmTask, mapping: &ModalMapping) -> Result<MappingModel> {
     let mut model = MappingModel::new(task.shape(), mapping.clone())?;
     model.task = Some(TaskInfo {
         name: "arm".into(),
         layout: None,
         env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
         env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
+        source: None,
     });
     Ok(model)
 }
@@ -273,8 +274,17 @@ Files: `summary.json`, `model.json` (the GPR + PRO mapping), `model_gpr_only.jso
 }
 
 /// `reproduce arm`
-pub fn reproduce(dir: &Path, seed: u64, quick: bool, quiet: bool) -> Result<()> {
-    let cfg = ArmConfig::new(seed, quick);
+pub fn reproduce(
+    dir: &Path,
+    seed: u64,
+    quick: bool,
+    quiet: bool,
+    modes: proguide::selfimprove::ModeSetting,
+) -> Result<()> {
+    let cfg = ArmConfig {
+        modes,
+        ..ArmConfig::new(seed, quick)
+    };
     output::note(format!(
         "arm: refinement loop ({} inferences), 200 held-out, {} switching trials ...",
         cfg.inferences
@@ -359,6 +369,11 @@ pub struct PlanArgs {
     /// Output CSV: t, q1..qn, qd1..qdn, qdd1..qddn.
     #[arg(short, long)]
     pub out: PathBuf,
+    /// Write the best-scored mode's plan even when no mode's path passes
+    /// the task's success test (by default that is an error and nothing is
+    /// written).
+    #[arg(long)]
+    pub allow_failing: bool,
 }
 
 /// `plan`: infer the mean for the environment, solve the IK along it, time
@@ -411,19 +426,66 @@ pub fn plan(a: PlanArgs) -> Result<()> {
         ..ArmSettings::default()
     };
     let task = ArmTask::with_robot(settings, ArmRobot::builtin(robot)?)?;
-    let w = model
-        .mapping
-        .query_mean(&a.env)
+    // Every mode, best first; the first whose path passes the success test
+    // (and whose IK gives a plan) is written.
+    let query = proguide::modes::ModalQuery::exact(
+        &task,
+        &model.mapping,
+        &model.shape,
+        Default::default(),
+    )?;
+    let alts = query
+        .alternatives(&a.env)
         .with_context(|| format!("querying {}", a.model.display()))?;
-    let traj = proguide::promp::trajectory_from_design(
-        &model.shape.basis.design(model.shape.steps),
-        model.shape.steps,
-        model.shape.basis.n,
-        2,
-        &w,
-    );
-    let path: Vec<[f64; 2]> = traj.chunks_exact(2).map(|p| [p[0], p[1]]).collect();
-    let (plan, _) = exp::plan_path(&task, &path, a.duration).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut tried = Vec::new();
+    let mut chosen = None;
+    for alt in &alts {
+        let path: Vec<[f64; 2]> = query
+            .scorer()
+            .trajectory(&alt.mean)
+            .chunks_exact(2)
+            .map(|p| [p[0], p[1]])
+            .collect();
+        let c = task.check(&env, &path, true);
+        if !task.passes(&c) {
+            tried.push(format!("{}: {}", alt.name, failure(&task, &c)));
+            continue;
+        }
+        match exp::plan_path(&task, &path, a.duration) {
+            Ok((plan, _)) => {
+                chosen = Some((alt, path, plan, c));
+                break;
+            }
+            Err(e) => tried.push(format!("{}: {e}", alt.name)),
+        }
+    }
+    let (alt, path, plan, c) = match chosen {
+        Some(x) => x,
+        None if a.allow_failing => {
+            let alt = &alts[0];
+            let path: Vec<[f64; 2]> = query
+                .scorer()
+                .trajectory(&alt.mean)
+                .chunks_exact(2)
+                .map(|p| [p[0], p[1]])
+                .collect();
+            let (plan, _) =
+                exp::plan_path(&task, &path, a.duration).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let c = task.check(&env, &path, true);
+            output::note(format!(
+                "plan: warning: no mode passes the task's success test ({}); writing the best-scored one as --allow-failing asks",
+                tried.join("; ")
+            ));
+            (alt, path, plan, c)
+        }
+        None => bail!(
+            "{}: no plan for --env {} passes the arm task's success test ({}); nothing written (--allow-failing writes the best-scored one anyway)",
+            a.model.display(),
+            a.env.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(","),
+            tried.join("; ")
+        ),
+    };
+    let _ = &path;
     let n = plan.dof();
     let mut header = vec!["t".to_string()];
     for p in ["q", "qd", "qdd"] {
@@ -441,22 +503,49 @@ pub fn plan(a: PlanArgs) -> Result<()> {
     });
     let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
     output::write_csv(&a.out, &header, rows)?;
-    let c = task.check(&env, &path, true);
     output::note(format!(
-        "plan: {} samples over {} s for the {} ({} joints); tool tip start error {} m, end error {} m, \
+        "plan: {} samples over {} s for the {} ({} joints), mode {}; tool tip start error {} m, end error {} m, \
 closest to the cylinder's axis {} m{}",
         ticks + 1,
         g(a.duration),
         a.robot,
         n,
+        alt.name,
         g(c.start_error),
         g(c.end_error),
         g(c.axis_distance),
         if task.passes(&c) {
             String::new()
         } else {
-            " (the path does not pass the task's success test)".into()
+            " (the path does NOT pass the task's success test)".into()
         }
     ));
     Ok(())
+}
+
+/// Why a path fails the arm task's success test, in a few words.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // NaN fails each test too
+fn failure(task: &ArmTask, c: &proguide::tasks::arm::ArmCheck) -> String {
+    let s = &task.settings;
+    if !(c.start_error <= s.tolerance) {
+        format!("start error {} m > {} m", g(c.start_error), g(s.tolerance))
+    } else if !(c.end_error <= s.tolerance) {
+        format!("end error {} m > {} m", g(c.end_error), g(s.tolerance))
+    } else if !(c.axis_distance >= s.min_axis_distance) {
+        format!(
+            "passes {} m from the cylinder's axis (needs {} m)",
+            g(c.axis_distance),
+            g(s.min_axis_distance)
+        )
+    } else if !c.ik_feasible {
+        format!(
+            "IK infeasible at step {}",
+            c.ik_failed_step.map_or("?".into(), |k| k.to_string())
+        )
+    } else {
+        format!(
+            "an arm link comes within {} m of the cylinder",
+            g(c.capsule_clearance)
+        )
+    }
 }

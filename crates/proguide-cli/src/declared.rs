@@ -6,7 +6,7 @@ use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{Context, Result};
 use proguide::experiments::declared::{self as exp, DeclaredOutput};
-use proguide::mapping::{Mapping, MappingModel, TaskInfo};
+use proguide::mapping::{MappingModel, ModalMapping, TaskInfo};
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
 use std::path::Path;
@@ -105,13 +105,14 @@ pub fn train(r: Run<'_>) -> Result<()> {
     Ok(())
 }
 
-fn model_of(out: &DeclaredOutput, mapping: &Mapping) -> Result<MappingModel> {
+fn model_of(out: &DeclaredOutput, mapping: &ModalMapping) -> Result<MappingModel> {
     let mut model = MappingModel::new(out.task.shape(), mapping.clone())?;
     model.task = Some(TaskInfo {
         name: out.task.name.clone(),
         layout: None,
         env_names: out.task.env_names.clone(),
         env_ranges: out.task.env_ranges().to_vec(),
+        source: Some(out.task.source().to_string()),
     });
     Ok(model)
 }

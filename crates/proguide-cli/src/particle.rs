@@ -7,10 +7,9 @@ use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::TaskInfo;
-use proguide::mapping::{Mapping, MappingModel};
+use proguide::mapping::{MappingModel, ModalMapping};
 use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
 use proguide::tasks::particle::{ParticleObjective, ParticleTask, StartLayout};
-use proguide::{Covariance, Gaussian, ProMp};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
@@ -99,7 +98,7 @@ pub fn run_experiment(
 
 /// The mapping model file of a result (with the task, its layout and the
 /// environment's names and ranges recorded).
-pub fn model_of(out: &ParticleOutput, mapping: &Mapping) -> Result<MappingModel> {
+pub fn model_of(out: &ParticleOutput, mapping: &ModalMapping) -> Result<MappingModel> {
     let mut shape = out.task.shape();
     if shape.dof_names.is_empty() {
         shape.dof_names = vec!["x".into(), "y".into()];
@@ -110,6 +109,7 @@ pub fn model_of(out: &ParticleOutput, mapping: &Mapping) -> Result<MappingModel>
         layout: Some(out.task.start.name().into()),
         env_names: out.task.start.env_names(),
         env_ranges: out.task.start.env_ranges(),
+        source: None,
     });
     Ok(model)
 }
@@ -256,21 +256,6 @@ fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
 }
 
 /// The ProMP a mapping infers for an environment (mean and diagonal variance).
-pub fn infer(model_shape: &proguide::PrompShape, mapping: &Mapping, env: &[f64]) -> Result<ProMp> {
-    let (mean, var) = mapping.query(env)?;
-    let names = if model_shape.dof_names.len() == model_shape.dofs {
-        model_shape.dof_names.clone()
-    } else {
-        proguide::promp::default_dof_names(model_shape.dofs)
-    };
-    Ok(ProMp::new(
-        model_shape.basis.clone(),
-        model_shape.steps,
-        names,
-        Gaussian::new(mean, Covariance::Diag(var))?,
-    )?)
-}
-
 fn method_row(name: &str, h: &proguide::selfimprove::HeldOut) -> String {
     format!(
         "| {name} | {} | {} | {} | {} | {} | {} |\n",
@@ -419,6 +404,25 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// `--modes`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModesArg {
+    /// The paper's single GP.
+    #[value(name = "1")]
+    One,
+    /// One GP per mode of the task (each way past each obstacle).
+    All,
+}
+
+impl From<ModesArg> for proguide::selfimprove::ModeSetting {
+    fn from(m: ModesArg) -> Self {
+        match m {
+            ModesArg::One => proguide::selfimprove::ModeSetting::Single,
+            ModesArg::All => proguide::selfimprove::ModeSetting::Task,
+        }
+    }
 }
 
 /// `--start`.
@@ -571,7 +575,8 @@ pub fn query(a: QueryArgs) -> Result<()> {
             a.env.len()
         );
     }
-    let p = infer(&model.shape, &model.mapping, &a.env)
+    let p = model
+        .infer(&a.env)
         .with_context(|| format!("querying {}", a.model.display()))?;
     match a.out {
         Some(path) => proguide::io::write_promp(&path, &p)?,

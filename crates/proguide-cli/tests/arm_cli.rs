@@ -29,12 +29,13 @@ fn arm_model(dir: &std::path::Path) -> PathBuf {
         ..Default::default()
     };
     let mapping = Mapping::fit(cfg, envs, means, vars).unwrap();
-    let mut model = MappingModel::new(task.shape(), mapping).unwrap();
+    let mut model = MappingModel::single(task.shape(), mapping).unwrap();
     model.task = Some(TaskInfo {
         name: "arm".into(),
         layout: None,
         env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
         env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
+        source: None,
     });
     let p = dir.join("arm_model.json");
     model.save(&p).unwrap();

@@ -463,7 +463,12 @@ fn train_is_deterministic_across_thread_counts_and_query_reads_the_model() {
     assert_eq!(json(&qp), printed);
     // The inferred mean equals the library's GP query on the loaded model.
     let m = proguide::MappingModel::load(&model_path).unwrap();
-    let (mean, var) = m.mapping.query(&[5.0, 5.0, 8.0, 5.0]).unwrap();
+    let (mean, var) = m
+        .mapping
+        .as_single()
+        .unwrap()
+        .query(&[5.0, 5.0, 8.0, 5.0])
+        .unwrap();
     let pm: Vec<f64> = printed["mean"]
         .as_array()
         .unwrap()

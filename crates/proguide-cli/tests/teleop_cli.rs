@@ -41,7 +41,7 @@ fn tiny_model(path: &std::path::Path) {
         basis: Basis::new(10, None).unwrap(),
         steps: 100,
     };
-    let m = MappingModel::new(shape, Mapping::fit(gp, envs, means, vars).unwrap()).unwrap();
+    let m = MappingModel::single(shape, Mapping::fit(gp, envs, means, vars).unwrap()).unwrap();
     std::fs::create_dir_all(path.parent().unwrap()).unwrap();
     m.save(path).unwrap();
 }

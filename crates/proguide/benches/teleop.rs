@@ -23,7 +23,7 @@ fn model() -> &'static MappingModel {
             alpha: 1.0,
             ..GpConfig::default()
         };
-        MappingModel::new(task.shape(), Mapping::fit(gp, envs, means, vars).unwrap()).unwrap()
+        MappingModel::single(task.shape(), Mapping::fit(gp, envs, means, vars).unwrap()).unwrap()
     })
 }
 
@@ -103,7 +103,12 @@ fn reinfer_condition_detour_and_rebuild_guide(bencher: divan::Bencher) {
 /// The exact GP query (means and variances, O(M^2 W)) for comparison.
 #[divan::bench(sample_count = 10)]
 fn infer_exact() -> (Vec<f64>, Vec<f64>) {
-    model().mapping.query(divan::black_box(&ENV)).unwrap()
+    model()
+        .mapping
+        .as_single()
+        .unwrap()
+        .query(divan::black_box(&ENV))
+        .unwrap()
 }
 
 fn main() {

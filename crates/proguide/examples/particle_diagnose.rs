@@ -24,6 +24,8 @@ fn main() {
         if !task.solved(m) {
             let nearest = r
                 .mapping
+                .as_single()
+                .unwrap()
                 .envs()
                 .iter()
                 .map(|x| {
@@ -34,7 +36,7 @@ fn main() {
                         .sqrt()
                 })
                 .fold(f64::INFINITY, f64::min);
-            let (_, var) = r.mapping.query(e).unwrap();
+            let (_, var) = r.mapping.as_single().unwrap().query(e).unwrap();
             let vmax = var.iter().cloned().fold(0.0, f64::max);
             println!(
                 "held-out {i}: env {:?} metrics {:?} nearest stored env {:.3} max var {:.2e}",
@@ -78,7 +80,11 @@ fn main() {
             u.pro_stopped
         );
     }
-    let vars: Vec<f64> = r.mapping.vars()[90..].iter().flatten().cloned().collect();
+    let vars: Vec<f64> = r.mapping.as_single().unwrap().vars()[90..]
+        .iter()
+        .flatten()
+        .cloned()
+        .collect();
     let mut v = vars.clone();
     v.sort_by(f64::total_cmp);
     println!(
@@ -88,7 +94,7 @@ fn main() {
         v[v.len() - 1],
         v.iter().filter(|x| **x <= 1e-10).count() as f64 / v.len() as f64
     );
-    let pv = r.mapping.prior_var();
+    let pv = r.mapping.as_single().unwrap().prior_var();
     println!(
         "prior var {:?}",
         pv.iter().map(|x| format!("{x:.1e}")).collect::<Vec<_>>()

@@ -58,6 +58,7 @@ pub mod io;
 pub mod limits;
 pub mod linalg;
 pub mod mapping;
+pub mod modes;
 pub mod objective;
 pub mod optimizer;
 pub mod pose;

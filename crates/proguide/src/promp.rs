@@ -575,6 +575,21 @@ impl ProMp {
         self.trajectory(&self.weights.mean)
     }
 
+    /// The mean at phase `z` (clamped to `[0, 1]`), one value per DoF:
+    /// `sum_n phi_n(z) mu_{d N + n}`.
+    pub fn mean_trajectory_at(&self, z: f64) -> Vec<f64> {
+        let a = self.basis.activations(z.clamp(0.0, 1.0));
+        let n = self.basis.n;
+        (0..self.dofs)
+            .map(|d| {
+                a.iter()
+                    .zip(&self.weights.mean[d * n..(d + 1) * n])
+                    .map(|(x, w)| x * w)
+                    .sum()
+            })
+            .collect()
+    }
+
     /// Per-step standard deviation of each DoF (row-major `T x D`), from the full covariance:
     /// `sd_d(t) = sqrt(phi_t^T Sigma_dd phi_t)`.
     pub fn std_trajectory(&self) -> Vec<f64> {

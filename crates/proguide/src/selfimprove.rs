@@ -66,7 +66,10 @@
 
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
-use crate::mapping::{GpConfig, Mapping, PrompShape};
+use crate::mapping::{
+    GpConfig, ModalInference, ModalMapping, Mode, ModeInference, PrompShape, StoredInference,
+};
+use crate::modes::{within_margin, ScoreSettings, Scorer};
 use crate::objective::TrajectoryCost;
 use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig, Stopped};
 use crate::promp::trajectory_from_design;
@@ -82,6 +85,22 @@ pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// Environments per inference batch in [`run_loop`] (see its source).
 const INFER_BATCH: usize = 16;
+
+/// Relative trace tolerance of the fast paths that give the variances for
+/// scoring the modes of the baseline and in the held-out evaluation.
+pub const SCORE_FAST_TOL: f64 = 1e-8;
+
+/// Which modes the loop's mapping keeps (docs/math.md, "Modes").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModeSetting {
+    /// One GP per mode of the task ([`Task::mode`]; the default). For a task
+    /// without obstacles this is the single GP.
+    #[default]
+    Task,
+    /// The paper's single GP, whatever the task's obstacles (`--modes 1`).
+    Single,
+}
 
 /// Settings of [`run_loop`] (docs/math.md).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -99,6 +118,28 @@ pub struct LoopConfig {
     pub gp: GpConfig,
     /// Which variances a solved environment stores in the dataset.
     pub stored_variance: StoredVariance,
+    /// One GP per mode of the task, or the paper's single GP.
+    pub modes: ModeSetting,
+    /// PRO also runs from the second-best mode when the two best score
+    /// within this reward ratio: both solved or both not, and
+    /// `exp(-beta (cost_2 - cost_1)) >= mode_margin` ([`crate::modes::within_margin`];
+    /// default 0.1, in `(0, 1]`). The better result is kept.
+    pub mode_margin: f64,
+    /// How modes are scored ([`crate::modes`]).
+    pub score: ScoreSettings,
+    /// Bending PRO's start into its mode (`0`: off; default 1.3): a start
+    /// whose mean goes through an obstacle, or passes it on the other side
+    /// than its mode, is conditioned onto a via point this many times the
+    /// obstacle's required clearance from it, on the mode's side, at the
+    /// phase of the closest approach ([`crate::modes::bend_into_mode`]).
+    /// PRO then runs from both the bent and the unbent start, and from the
+    /// second-best mode; solved results in different modes are all stored.
+    pub mode_start: f64,
+    /// Environments per batch (default 1: the paper's sequential loop): `B`
+    /// environments are inferred from one state of the mapping, their PRO
+    /// runs go in parallel, then the solved results are added in
+    /// environment order. Results depend on `batch` and the seed only.
+    pub batch: usize,
 }
 
 /// The variances stored for a solved environment (the `sigma^2_{w,m}` of
@@ -137,12 +178,21 @@ impl Default for LoopConfig {
             held_out_seed: 12345,
             gp: GpConfig::default(),
             stored_variance: StoredVariance::CapAtInferred,
+            modes: ModeSetting::Task,
+            mode_margin: 0.1,
+            score: ScoreSettings::default(),
+            mode_start: 1.3,
+            batch: 1,
         }
     }
 }
 
+/// Most environments per batch ([`LoopConfig::batch`]).
+pub const MAX_BATCH: usize = 4096;
+
 impl LoopConfig {
-    /// Check the GP settings and `held_out >= 1`.
+    /// Check the GP settings, `held_out >= 1`, `1 <= batch <= MAX_BATCH` and
+    /// `0 < mode_margin <= 1`.
     pub fn validate(&self) -> Result<()> {
         self.gp.validate()?;
         crate::limits::check_size(
@@ -157,6 +207,41 @@ impl LoopConfig {
                 "need at least one held-out environment",
             ));
         }
+        if self.batch == 0 || self.batch > MAX_BATCH {
+            return Err(Error::invalid(
+                "batch",
+                format!(
+                    "environments per batch must be between 1 and {MAX_BATCH}, got {}",
+                    self.batch
+                ),
+            ));
+        }
+        if !(self.mode_margin > 0.0 && self.mode_margin <= 1.0) {
+            return Err(Error::invalid(
+                "mode_margin",
+                format!(
+                    "a reward ratio in (0, 1] is expected, got {}",
+                    self.mode_margin
+                ),
+            ));
+        }
+        if !(self.mode_start.is_finite() && (self.mode_start == 0.0 || self.mode_start >= 1.0))
+            || self.mode_start > 10.0
+        {
+            return Err(Error::invalid(
+                "mode_start",
+                format!(
+                    "0 (off) or a factor between 1 and 10 of the obstacles' clearance is expected, got {}",
+                    self.mode_start
+                ),
+            ));
+        }
+        crate::limits::check_size(
+            "score.samples",
+            self.score.samples,
+            crate::limits::MAX_SAMPLES,
+            "MAX_SAMPLES",
+        )?;
         Ok(())
     }
 }
@@ -169,7 +254,7 @@ pub struct EnvRecord {
     pub index: usize,
     /// The environment.
     pub env: Vec<f64>,
-    /// Pre-optimization metrics of GPR+PRO's inferred mean.
+    /// Pre-optimization metrics of GPR+PRO's inferred mean (its best mode's).
     pub gpr_pro: Metrics,
     /// Metrics of the GPR-only baseline's inferred mean (demonstrations only).
     pub gpr_only: Metrics,
@@ -177,7 +262,7 @@ pub struct EnvRecord {
     pub optimized: Metrics,
     /// Whether the success test passed on PRO's result (then it was added).
     pub solved: bool,
-    /// PRO iterations run.
+    /// PRO iterations run (by the kept run).
     pub pro_iterations: usize,
     /// Why PRO stopped.
     pub pro_stopped: Stopped,
@@ -190,6 +275,20 @@ pub struct EnvRecord {
     pub jitter: f64,
     /// Number of environments in the GPR+PRO dataset after this environment.
     pub dataset_size: usize,
+    /// The mode PRO's kept run started from.
+    #[serde(default)]
+    pub start_mode: Mode,
+    /// The mode of PRO's kept result (where it was stored when solved).
+    #[serde(default)]
+    pub mode: Mode,
+    /// PRO runs made for this environment (2 when the two best modes were
+    /// within [`LoopConfig::mode_margin`]).
+    #[serde(default = "one")]
+    pub pro_runs: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 /// Receives one [`EnvRecord`] per environment (progress bars, the browser UI).
@@ -237,9 +336,9 @@ pub struct LoopResult {
     /// Environments not solved (not added).
     pub unsolved: usize,
     /// The final GPR+PRO mapping.
-    pub mapping: Mapping,
+    pub mapping: ModalMapping,
     /// The GPR-only mapping (demonstrations only).
-    pub baseline: Mapping,
+    pub baseline: ModalMapping,
     /// Held-out results of the GPR+PRO mapping.
     pub gpr_pro: HeldOut,
     /// Held-out results of the GPR-only mapping.
@@ -250,6 +349,8 @@ pub struct LoopResult {
     pub held_out_gpr_pro: Vec<Metrics>,
     /// Per held-out environment: metrics of GPR-only's inferred mean.
     pub held_out_gpr_only: Vec<Metrics>,
+    /// Per held-out environment: the mode GPR+PRO chose.
+    pub held_out_modes: Vec<Mode>,
     /// Total wall-clock seconds.
     pub seconds: f64,
     /// Timing breakdown.
@@ -338,7 +439,114 @@ fn check_init(task: &dyn Task, shape: &PrompShape, init: &Dataset) -> Result<()>
     Ok(())
 }
 
-/// What PRO did with one environment ([`pro_step`]).
+/// One PRO run of a [`Job`]: from `N(mean, diag(var))`, the inference of
+/// `mode`, with the random stream `stream(job.seed, purpose, job.index)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobRun {
+    /// The mode the start distribution was inferred for.
+    pub mode: Mode,
+    /// Start mean (the inferred weight means).
+    pub mean: Vec<f64>,
+    /// Start variances (the inferred weight variances).
+    pub var: Vec<f64>,
+    /// The purpose of the random stream (`"pro"`, or `"pro-alt"` for the
+    /// second mode's run).
+    pub purpose: String,
+}
+
+/// The PRO work for one environment of the loop: pure data, so that it can
+/// run anywhere ([`run_job`]; the Python package hands jobs to a
+/// `concurrent.futures` executor or a Ray cluster).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Iteration index of the environment.
+    pub index: usize,
+    /// The loop's seed.
+    pub seed: u64,
+    /// The environment.
+    pub env: Vec<f64>,
+    /// One or two runs (the best mode, and the second when within the margin).
+    pub runs: Vec<JobRun>,
+}
+
+/// What one [`JobRun`] produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunOutcome {
+    /// The mode the run started from.
+    pub mode: Mode,
+    /// PRO's final mean (empty when it failed).
+    pub mean: Vec<f64>,
+    /// PRO's final variances, the diagonal of its covariance (empty when it failed).
+    pub var: Vec<f64>,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Why PRO stopped.
+    pub stopped: Stopped,
+    /// PRO's message when it failed numerically (every reward weight 0, ...).
+    pub error: Option<String>,
+}
+
+/// The outcome of a [`Job`] ([`run_job`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobOutcome {
+    /// The job's index.
+    pub index: usize,
+    /// One per run, in the job's order.
+    pub runs: Vec<RunOutcome>,
+}
+
+/// Run a job's PRO runs (in parallel when there are two) with the task's
+/// objectives at the job's environment and the PRO settings `optim`
+/// (paper Algorithm 2). Deterministic: a run's result depends only on the
+/// job and the settings. A numerical failure of PRO is recorded in the
+/// outcome (the environment is then unsolved); other errors (bad settings)
+/// are returned.
+pub fn run_job(task: &dyn Task, optim: &OptimConfig, job: &Job) -> Result<JobOutcome> {
+    let shape = task.shape();
+    let cost = TrajectoryCost::new(
+        &shape.basis,
+        shape.steps,
+        shape.dofs,
+        task.objectives(&job.env)?,
+    )?;
+    let one = |r: &JobRun| -> Result<RunOutcome> {
+        let start = Gaussian::new(r.mean.clone(), Covariance::Diag(r.var.clone()))?;
+        let mut rng = stream(job.seed, &r.purpose, job.index as u64);
+        match optimize(&cost, &start, Algo::Pro, optim, &mut rng, &mut NoObserver) {
+            Ok(res) => Ok(RunOutcome {
+                mode: r.mode,
+                var: res.distribution.variances(),
+                mean: res.distribution.mean,
+                iterations: res.iterations,
+                stopped: res.stopped,
+                error: None,
+            }),
+            Err(Error::Numerical(msg)) => Ok(RunOutcome {
+                mode: r.mode,
+                mean: Vec::new(),
+                var: Vec::new(),
+                iterations: 0,
+                stopped: Stopped::MaxIterations,
+                error: Some(msg),
+            }),
+            Err(e) => Err(e),
+        }
+    };
+    let runs = match job.runs.as_slice() {
+        [a] => vec![one(a)?],
+        [a, b] => {
+            let (x, y) = rayon::join(|| one(a), || one(b));
+            vec![x?, y?]
+        }
+        more => more.iter().map(one).collect::<Result<_>>()?,
+    };
+    Ok(JobOutcome {
+        index: job.index,
+        runs,
+    })
+}
+
+/// What PRO did with one environment ([`Setup::judge`]).
 struct ProOutcome {
     /// Metrics of PRO's optimized mean (NaN when PRO failed numerically).
     optimized: Metrics,
@@ -349,23 +557,36 @@ struct ProOutcome {
     /// PRO's mean and the variances to store (capped and floored), when solved.
     store: Option<(Vec<f64>, Vec<f64>)>,
     capped_weights: usize,
+    /// The mode PRO started from, and the mode of its result.
+    start_mode: Mode,
+    mode: Mode,
+    /// Sum of the objectives on the optimized mean (to keep the better of two runs).
+    cost: f64,
 }
 
 /// The fixed parts of a loop run: the PRO settings, the mean-trajectory
-/// computation and the initial (GPR-only) mapping.
-struct Setup {
+/// computation, the mode scorer and the initial (GPR-only) mapping.
+struct Setup<'a> {
+    task: &'a dyn Task,
     shape: PrompShape,
     optim: OptimConfig,
     traj: Trajectories,
-    baseline: Mapping,
+    baseline: ModalMapping,
+    /// Whether the mapping keeps modes (else everything is [`Mode::SINGLE`]).
+    modal: bool,
+    /// The mode of each initial entry, in dataset order; `None` for an entry
+    /// whose mean goes through an obstacle ([`Task::through_obstacle`]),
+    /// which is kept out of the mapping.
+    labels: Vec<Option<Mode>>,
+    scorer: Scorer,
 }
 
-fn setup(
-    task: &dyn Task,
+fn setup<'a>(
+    task: &'a dyn Task,
     init: Dataset,
     cfg: &LoopConfig,
     timing: &mut LoopTiming,
-) -> Result<Setup> {
+) -> Result<Setup<'a>> {
     cfg.validate()?;
     let shape = task.shape();
     shape.validate()?;
@@ -375,119 +596,336 @@ fn setup(
     optim.trace_mean = false;
     optim.validate()?;
     let traj = Trajectories::new(&shape);
+    let obstacles = match cfg.modes {
+        ModeSetting::Task => task.obstacles(),
+        ModeSetting::Single => Vec::new(),
+    };
+    let modal = !obstacles.is_empty();
     let t = Instant::now();
     let (envs, means, vars) = init;
-    let baseline = Mapping::fit(cfg.gp, envs, means, vars)?;
+    let labels: Vec<Option<Mode>> = if modal {
+        envs.par_iter()
+            .zip(means.par_iter())
+            .map(|(e, m)| {
+                let traj = traj.of(m);
+                (!task.through_obstacle(e, &traj)).then(|| task.mode(e, &traj))
+            })
+            .collect()
+    } else {
+        vec![Some(Mode::SINGLE); envs.len()]
+    };
+    let kept = labels.iter().filter(|l| l.is_some()).count();
+    if kept == 0 {
+        return Err(Error::invalid(
+            "init",
+            format!(
+                "every one of the {} initial entries passes through an obstacle of the {} task: \
+                 no mode has data",
+                envs.len(),
+                task.name()
+            ),
+        ));
+    }
+    let baseline = if kept == envs.len() {
+        let modes = labels.iter().map(|l| l.expect("kept")).collect();
+        ModalMapping::fit(cfg.gp, obstacles, envs, means, vars, modes)?
+    } else {
+        let (mut e2, mut m2, mut v2, mut l2) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (((e, m), v), l) in envs.into_iter().zip(means).zip(vars).zip(&labels) {
+            if let Some(l) = l {
+                e2.push(e);
+                m2.push(m);
+                v2.push(v);
+                l2.push(*l);
+            }
+        }
+        ModalMapping::fit(cfg.gp, obstacles, e2, m2, v2, l2)?
+    };
     timing.fit = t.elapsed().as_secs_f64();
+    let scorer = Scorer::new(&shape, cfg.score)?;
     Ok(Setup {
+        task,
         shape,
         optim,
         traj,
         baseline,
+        modal,
+        labels,
+        scorer,
     })
 }
 
-impl Setup {
-    /// The PRO objectives of `env` as a cost model.
-    fn cost(&self, task: &dyn Task, env: &[f64]) -> Result<TrajectoryCost> {
-        TrajectoryCost::new(
-            &self.shape.basis,
-            self.shape.steps,
-            self.shape.dofs,
-            task.objectives(env)?,
-        )
+impl Setup<'_> {
+    /// The pre-optimization metrics of the best mode and the job for
+    /// environment `i` from the inferred `(mode, mean, var)` of every mode:
+    /// PRO from the best mode, and from the second too when the two are
+    /// within the margin.
+    fn job(
+        &self,
+        cfg: &LoopConfig,
+        i: usize,
+        env: &[f64],
+        cands: &[(Mode, &[f64], &[f64])],
+    ) -> Result<(Metrics, Job)> {
+        let bend = |k: usize| -> Option<Vec<f64>> {
+            (self.modal && cfg.mode_start > 0.0)
+                .then(|| {
+                    crate::modes::bend_into_mode(
+                        self.task,
+                        &self.shape,
+                        env,
+                        cands[k].0,
+                        cands[k].1,
+                        cands[k].2,
+                        cfg.mode_start,
+                    )
+                })
+                .flatten()
+        };
+        let run = |k: usize, mean: Vec<f64>, purpose: &str| JobRun {
+            mode: cands[k].0,
+            mean,
+            var: cands[k].2.to_vec(),
+            purpose: purpose.into(),
+        };
+        let (pre, runs) = if cands.len() == 1 {
+            let pre = self.task.metrics(env, &self.traj.of(cands[0].1));
+            (pre, vec![run(0, cands[0].1.to_vec(), "pro")])
+        } else {
+            let scored = self.scorer.score(self.task, env, cands)?;
+            let at = |m: Mode| {
+                cands
+                    .iter()
+                    .position(|c| c.0 == m)
+                    .expect("a scored mode is a candidate")
+            };
+            let (b, s) = (at(scored[0].mode), at(scored[1].mode));
+            let mut runs = Vec::with_capacity(3);
+            // The best mode; a start that goes through an obstacle or
+            // passes it on the wrong side is bent into its mode, and PRO
+            // runs from the inference as it is too.
+            let bent = bend(b);
+            let best_bent = bent.is_some();
+            match bent {
+                Some(m) => {
+                    runs.push(run(b, m, "pro"));
+                    runs.push(run(b, cands[b].1.to_vec(), "pro-plain"));
+                }
+                None => runs.push(run(b, cands[b].1.to_vec(), "pro")),
+            }
+            // The second mode when it scores within the margin, or when the
+            // best one had to be bent (the obstacle stands in the way: both
+            // ways round are worth trying).
+            if best_bent || within_margin(&scored[0], &scored[1], self.optim.beta, cfg.mode_margin)
+            {
+                let m = bend(s).unwrap_or_else(|| cands[s].1.to_vec());
+                runs.push(run(s, m, "pro-alt"));
+            }
+            (scored[0].metrics.clone(), runs)
+        };
+        Ok((
+            pre,
+            Job {
+                index: i,
+                seed: cfg.seed,
+                env: env.to_vec(),
+                runs,
+            },
+        ))
     }
 
-    /// Judge PRO's result for `env` (`outcome`), started from the inferred
-    /// `inferred_var`: the success test on its mean trajectory and, when
-    /// solved, the entry to store (see [`StoredVariance`]).
-    fn judge(
+    /// Judge one run's outcome, started from `run.var`: the success test on
+    /// its mean trajectory and, when solved, the entry to store (see
+    /// [`StoredVariance`]) and its mode.
+    fn judge_run(
         &self,
-        task: &dyn Task,
         cfg: &LoopConfig,
         env: &[f64],
-        inferred_var: &[f64],
-        outcome: Result<crate::optimizer::OptimResult>,
+        run: &JobRun,
+        o: RunOutcome,
+        with_cost: bool,
     ) -> Result<ProOutcome> {
-        match outcome {
-            Ok(res) => {
-                let post = task.metrics(env, &self.traj.of(&res.distribution.mean));
-                let solved = task.solved(&post);
-                let mut capped_weights = 0;
-                let store = solved.then(|| {
-                    let var: Vec<f64> = res
-                        .distribution
-                        .variances()
-                        .into_iter()
-                        .zip(inferred_var)
-                        .map(|(v, &vi)| match cfg.stored_variance {
-                            StoredVariance::CapAtInferred if v > vi => {
-                                capped_weights += 1;
-                                vi
-                            }
-                            _ => v,
-                        })
-                        .map(|v| v.max(cfg.gp.var_floor))
-                        .collect();
-                    (res.distribution.mean.clone(), var)
-                });
-                Ok(ProOutcome {
-                    optimized: post,
-                    solved,
-                    iterations: res.iterations,
-                    stopped: res.stopped,
-                    error: None,
-                    store,
-                    capped_weights,
-                })
-            }
-            // A numerical failure of PRO (every reward weight 0, ...) leaves
-            // the environment unsolved; anything else is a real error.
-            Err(Error::Numerical(msg)) => Ok(ProOutcome {
+        if o.error.is_some() || o.mean.len() != run.mean.len() {
+            return Ok(ProOutcome {
                 optimized: Metrics::nan(),
                 solved: false,
-                iterations: 0,
-                stopped: Stopped::MaxIterations,
-                error: Some(msg),
+                iterations: o.iterations,
+                stopped: o.stopped,
+                error: o
+                    .error
+                    .or_else(|| Some("PRO returned no distribution".into())),
                 store: None,
                 capped_weights: 0,
-            }),
-            Err(e) => Err(e),
+                start_mode: run.mode,
+                mode: run.mode,
+                cost: f64::INFINITY,
+            });
         }
+        let traj = self.traj.of(&o.mean);
+        let post = self.task.metrics(env, &traj);
+        let solved = self.task.solved(&post);
+        let mode = if self.modal {
+            self.task.mode(env, &traj)
+        } else {
+            Mode::SINGLE
+        };
+        let cost = if with_cost {
+            self.scorer.cost(self.task, env, &traj)?
+        } else {
+            f64::NAN
+        };
+        let mut capped_weights = 0;
+        let store = solved.then(|| {
+            let var: Vec<f64> = o
+                .var
+                .iter()
+                .zip(&run.var)
+                .map(|(&v, &vi)| match cfg.stored_variance {
+                    StoredVariance::CapAtInferred if v > vi => {
+                        capped_weights += 1;
+                        vi
+                    }
+                    _ => v,
+                })
+                .map(|v| v.max(cfg.gp.var_floor))
+                .collect();
+            (o.mean.clone(), var)
+        });
+        Ok(ProOutcome {
+            optimized: post,
+            solved,
+            iterations: o.iterations,
+            stopped: o.stopped,
+            error: None,
+            store,
+            capped_weights,
+            start_mode: run.mode,
+            mode,
+            cost,
+        })
     }
 
-    /// GPR-only metrics of `seq` (the initial mapping's mean trajectories).
-    fn baseline_metrics(&self, task: &dyn Task, seq: &[Vec<f64>]) -> Result<Vec<Metrics>> {
-        seq.par_iter()
-            .map(|e| Ok(task.metrics(e, &self.traj.of(&self.baseline.query_mean(e)?))))
-            .collect()
+    /// Judge a job's outcome and keep the better run (solved first, then
+    /// the lower sum of objectives on the optimized mean).
+    fn judge(&self, cfg: &LoopConfig, job: &Job, out: JobOutcome) -> Result<(ProOutcome, usize)> {
+        let (best, _, n) = self.judge_all(cfg, job, out)?;
+        Ok((best, n))
+    }
+
+    /// [`Setup::judge`], also returning the other solved runs whose results
+    /// lie in other modes than the kept one (one per mode, the better first).
+    fn judge_all(
+        &self,
+        cfg: &LoopConfig,
+        job: &Job,
+        out: JobOutcome,
+    ) -> Result<(ProOutcome, Vec<ProOutcome>, usize)> {
+        if out.runs.len() != job.runs.len() || out.index != job.index {
+            return Err(Error::invalid(
+                "outcome",
+                format!(
+                    "the outcome of job {} has {} runs, the job {}",
+                    out.index,
+                    out.runs.len(),
+                    job.runs.len()
+                ),
+            ));
+        }
+        let n = job.runs.len();
+        let mut judged: Vec<ProOutcome> = job
+            .runs
+            .iter()
+            .zip(out.runs)
+            .map(|(r, o)| self.judge_run(cfg, &job.env, r, o, n > 1))
+            .collect::<Result<_>>()?;
+        if n == 1 {
+            return Ok((judged.pop().expect("one run"), Vec::new(), 1));
+        }
+        let best = (0..n)
+            .reduce(|a, b| {
+                let (x, y) = (&judged[a], &judged[b]);
+                let cx = if x.cost.is_finite() {
+                    x.cost
+                } else {
+                    f64::INFINITY
+                };
+                let cy = if y.cost.is_finite() {
+                    y.cost
+                } else {
+                    f64::INFINITY
+                };
+                if y.solved && !x.solved || (y.solved == x.solved && cy < cx) {
+                    b
+                } else {
+                    a
+                }
+            })
+            .expect("two runs");
+        let kept = judged.swap_remove(best);
+        let mut others: Vec<ProOutcome> = judged
+            .into_iter()
+            .filter(|j| j.solved && j.mode != kept.mode)
+            .collect();
+        let key = |c: f64| if c.is_finite() { c } else { f64::INFINITY };
+        others.sort_by(|a, b| key(a.cost).total_cmp(&key(b.cost)));
+        let mut seen = vec![kept.mode];
+        others.retain(|o| {
+            let fresh = !seen.contains(&o.mode);
+            seen.push(o.mode);
+            fresh
+        });
+        Ok((kept, others, n))
+    }
+
+    /// The best mode's metrics of a modal mapping at each environment of
+    /// `seq`, and the chosen modes: for one mode, the mean's metrics (one
+    /// mean query each); for several, every mode scored ([`Scorer`]) with
+    /// the fast path's variances.
+    fn best_metrics(
+        &self,
+        map: &ModalMapping,
+        seq: &[Vec<f64>],
+    ) -> Result<(Vec<Metrics>, Vec<Mode>)> {
+        if let Some(single) = map.as_single() {
+            let mode = map.modes()[0].0;
+            let ms: Vec<Metrics> = seq
+                .par_iter()
+                .map(|e| Ok(self.task.metrics(e, &self.traj.of(&single.query_mean(e)?))))
+                .collect::<Result<_>>()?;
+            return Ok((ms, vec![mode; seq.len()]));
+        }
+        let fast = map.fast_paths(SCORE_FAST_TOL)?;
+        let per: Vec<(Metrics, Mode)> = seq
+            .par_iter()
+            .map(|e| {
+                let q = fast.query(e)?;
+                let cands: Vec<(Mode, &[f64], &[f64])> =
+                    q.iter().map(|(m, mu, v)| (*m, &mu[..], &v[..])).collect();
+                let best = self.scorer.score(self.task, e, &cands)?.swap_remove(0);
+                Ok((best.metrics, best.mode))
+            })
+            .collect::<Result<_>>()?;
+        Ok(per.into_iter().unzip())
     }
 
     /// Evaluate both mappings on the held-out set and assemble the result.
     #[allow(clippy::too_many_arguments)]
     fn finish(
         self,
-        task: &dyn Task,
         cfg: &LoopConfig,
         records: Vec<EnvRecord>,
-        mapping: Mapping,
+        mapping: ModalMapping,
         mut timing: LoopTiming,
         jitter_events: usize,
         t_start: Instant,
     ) -> Result<LoopResult> {
+        let task = self.task;
         let t = Instant::now();
         let held_out_envs: Vec<Vec<f64>> = (0..cfg.held_out)
             .map(|i| task.sample_env(&mut stream(cfg.held_out_seed, "held-out", i as u64)))
             .collect();
-        let traj = &self.traj;
-        let eval = |map: &Mapping| -> Result<Vec<Metrics>> {
-            held_out_envs
-                .par_iter()
-                .map(|e| Ok(task.metrics(e, &traj.of(&map.query_mean(e)?))))
-                .collect()
-        };
-        let held_out_gpr_pro = eval(&mapping)?;
-        let held_out_gpr_only = eval(&self.baseline)?;
+        let (held_out_gpr_pro, held_out_modes) = self.best_metrics(&mapping, &held_out_envs)?;
+        let (held_out_gpr_only, _) = self.best_metrics(&self.baseline, &held_out_envs)?;
         timing.held_out = t.elapsed().as_secs_f64();
         let solved_fn = |m: &Metrics| task.solved(m);
         let solved = records.iter().filter(|r| r.solved).count();
@@ -502,6 +940,7 @@ impl Setup {
             held_out_envs,
             held_out_gpr_pro,
             held_out_gpr_only,
+            held_out_modes,
             seconds: t_start.elapsed().as_secs_f64(),
             timing,
             jitter_events,
@@ -516,7 +955,8 @@ fn record(
     pre: Metrics,
     gpr_only: Metrics,
     o: ProOutcome,
-    mapping: &Mapping,
+    pro_runs: usize,
+    mapping: &ModalMapping,
 ) -> EnvRecord {
     EnvRecord {
         index: i,
@@ -531,6 +971,236 @@ fn record(
         capped_weights: o.capped_weights,
         jitter: mapping.jitter(),
         dataset_size: mapping.len(),
+        start_mode: o.start_mode,
+        mode: o.mode,
+        pro_runs,
+    }
+}
+
+/// The `(mode, mean, var)` candidates of a modal inference.
+fn candidates(inf: &ModalInference) -> Vec<(Mode, &[f64], &[f64])> {
+    inf.modes
+        .iter()
+        .map(|(m, i)| (*m, &i.mean[..], &i.var[..]))
+        .collect()
+}
+
+/// The state of [`run_loop`] between batches: the mapping, the environment
+/// sequence, the pipelined inferences and the records so far. Drive it
+/// with [`LoopState::take_jobs`], [`run_job`] and [`LoopState::commit`]
+/// (what [`run_loop`] does, and what the Python package does with an
+/// executor), then [`LoopState::finish`].
+pub struct LoopState<'a> {
+    su: Setup<'a>,
+    cfg: LoopConfig,
+    mapping: ModalMapping,
+    seq: Vec<Vec<f64>>,
+    gpr_only: Vec<Metrics>,
+    /// Inferences of the environments from `pos` on, up to date or not.
+    current: std::collections::VecDeque<ModalInference>,
+    /// Start of the next inference batch, and its partial solves.
+    next_begin: usize,
+    next: Vec<ModalInference>,
+    pos: usize,
+    /// Jobs handed out and not committed: their inference and pre-optimization metrics.
+    pending: Vec<(Job, ModalInference, Metrics)>,
+    records: Vec<EnvRecord>,
+    timing: LoopTiming,
+    jitter_events: usize,
+    t_start: Instant,
+}
+
+impl std::fmt::Debug for LoopState<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LoopState")
+            .field("task", &self.su.task.name())
+            .field("done", &self.records.len())
+            .field("total", &self.seq.len())
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> LoopState<'a> {
+    /// Set up the loop of [`run_loop`]: validate, fit the initial mapping,
+    /// draw the environment sequence and compute the GPR-only baseline.
+    pub fn new(task: &'a dyn Task, init: Dataset, cfg: &LoopConfig) -> Result<LoopState<'a>> {
+        let t_start = Instant::now();
+        let mut timing = LoopTiming::default();
+        let su = setup(task, init, cfg, &mut timing)?;
+        let mapping = su.baseline.clone();
+        // The environment sequence, shared by both methods.
+        let seq: Vec<Vec<f64>> = (0..cfg.iterations)
+            .map(|i| task.sample_env(&mut stream(cfg.seed, "env", i as u64)))
+            .collect();
+        // GPR-only baseline: the dataset stays the demonstrations.
+        let t = Instant::now();
+        let (gpr_only, _) = su.best_metrics(&su.baseline, &seq)?;
+        timing.baseline = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let n_env = seq.len();
+        let batch_end = INFER_BATCH.min(n_env);
+        let current = mapping.infer_many(&seq[..batch_end])?.into();
+        let next =
+            mapping.start_inferences(&seq[batch_end..(batch_end + INFER_BATCH).min(n_env)])?;
+        timing.infer += t.elapsed().as_secs_f64();
+        Ok(LoopState {
+            su,
+            cfg: cfg.clone(),
+            mapping,
+            seq,
+            gpr_only,
+            current,
+            next_begin: batch_end,
+            next,
+            pos: 0,
+            pending: Vec::new(),
+            records: Vec::with_capacity(cfg.iterations),
+            timing,
+            jitter_events: 0,
+            t_start,
+        })
+    }
+
+    /// Environments not yet handed out as jobs.
+    pub fn remaining(&self) -> usize {
+        self.seq.len() - self.pos
+    }
+
+    /// The PRO settings jobs run with.
+    pub fn optim(&self) -> &OptimConfig {
+        &self.su.optim
+    }
+
+    /// The mapping as it is now.
+    pub fn mapping(&self) -> &ModalMapping {
+        &self.mapping
+    }
+
+    /// The next `n` environments' jobs (fewer at the end), all inferred from
+    /// the mapping's current state. Commit them with [`LoopState::commit`]
+    /// before asking for more.
+    pub fn take_jobs(&mut self, n: usize) -> Result<Vec<Job>> {
+        if !self.pending.is_empty() {
+            return Err(Error::invalid(
+                "jobs",
+                "commit the outcomes of the jobs handed out before taking more",
+            ));
+        }
+        let n = n.min(self.remaining());
+        let mut jobs = Vec::with_capacity(n);
+        for _ in 0..n {
+            let i = self.pos;
+            let t = Instant::now();
+            if self.current.is_empty() {
+                self.refill()?;
+            }
+            let mut inference = self
+                .current
+                .pop_front()
+                .expect("one inference per environment");
+            self.mapping.update_inference(&mut inference)?;
+            self.timing.infer += t.elapsed().as_secs_f64();
+            let env = self.seq[i].clone();
+            let (pre, job) = self.su.job(&self.cfg, i, &env, &candidates(&inference))?;
+            jobs.push(job.clone());
+            self.pending.push((job, inference, pre));
+            self.pos += 1;
+        }
+        Ok(jobs)
+    }
+
+    /// Move the next inference batch in (its solves are brought up to date
+    /// when used) and start the one after it.
+    fn refill(&mut self) -> Result<()> {
+        let n_env = self.seq.len();
+        self.current = std::mem::take(&mut self.next).into();
+        self.next_begin = (self.next_begin + INFER_BATCH).min(n_env);
+        self.next = self.mapping.start_inferences(
+            &self.seq[self.next_begin..(self.next_begin + INFER_BATCH).min(n_env)],
+        )?;
+        Ok(())
+    }
+
+    /// Extend the next batch's solves by a share of the rows still to do
+    /// (what [`run_loop`] does beside each PRO run).
+    pub fn advance(&mut self) {
+        let left = self.current.len() + 1;
+        let (mapping, next) = (&self.mapping, &mut self.next);
+        mapping.advance_inferences(next, |gp, done| {
+            gp.len().saturating_sub(done).div_ceil(left)
+        });
+    }
+
+    /// Judge the outcomes of the jobs handed out (any order; matched by
+    /// index) and add the solved results to the mapping in environment
+    /// order, each to the GP of its mean's mode.
+    pub fn commit(
+        &mut self,
+        mut outcomes: Vec<JobOutcome>,
+        observer: &mut dyn LoopObserver,
+    ) -> Result<()> {
+        if outcomes.len() != self.pending.len() {
+            return Err(Error::invalid(
+                "outcomes",
+                format!(
+                    "{} outcomes for {} jobs handed out",
+                    outcomes.len(),
+                    self.pending.len()
+                ),
+            ));
+        }
+        outcomes.sort_by_key(|o| o.index);
+        let pending = std::mem::take(&mut self.pending);
+        for ((job, mut inference, pre), out) in pending.into_iter().zip(outcomes) {
+            let i = job.index;
+            let (mut o, runs) = self.su.judge(&self.cfg, &job, out)?;
+            if let Some((mean, var)) = o.store.take() {
+                let t = Instant::now();
+                let level = self.mapping.jitter();
+                match inference.take(o.mode) {
+                    Some(inf) => self.mapping.add_inferred(o.mode, Some(inf), mean, var)?,
+                    None => self.mapping.add(o.mode, job.env.clone(), mean, var)?,
+                }
+                if self.mapping.jitter() > level {
+                    self.jitter_events += 1;
+                }
+                self.timing.add += t.elapsed().as_secs_f64();
+            }
+            let rec = record(
+                i,
+                &job.env,
+                pre,
+                self.gpr_only[i].clone(),
+                o,
+                runs,
+                &self.mapping,
+            );
+            observer.on_env(&rec, i + 1, self.seq.len());
+            self.records.push(rec);
+        }
+        Ok(())
+    }
+
+    /// Evaluate both mappings on the held-out set and return everything.
+    pub fn finish(self) -> Result<LoopResult> {
+        if !self.pending.is_empty() || self.pos < self.seq.len() {
+            return Err(Error::invalid(
+                "jobs",
+                format!(
+                    "{} of {} environments are not committed",
+                    self.seq.len() - self.records.len(),
+                    self.seq.len()
+                ),
+            ));
+        }
+        self.su.finish(
+            &self.cfg,
+            self.records,
+            self.mapping,
+            self.timing,
+            self.jitter_events,
+            self.t_start,
+        )
     }
 }
 
@@ -544,93 +1214,30 @@ pub fn run_loop(
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<LoopResult> {
-    let t_start = Instant::now();
-    let mut timing = LoopTiming::default();
-    let su = setup(task, init, cfg, &mut timing)?;
-    let mut mapping = su.baseline.clone();
-
-    // The environment sequence, shared by both methods.
-    let seq: Vec<Vec<f64>> = (0..cfg.iterations)
-        .map(|i| task.sample_env(&mut stream(cfg.seed, "env", i as u64)))
-        .collect();
-
-    // GPR-only baseline: the dataset stays the demonstrations.
-    let t = Instant::now();
-    let gpr_only = su.baseline_metrics(task, &seq)?;
-    timing.baseline = t.elapsed().as_secs_f64();
-
-    let mut records = Vec::with_capacity(cfg.iterations);
-    let mut jitter_events = 0;
-    // Inferences are made in batches of INFER_BATCH environments: the
-    // forward solves of the next batch are spread over the PRO runs of the
-    // current one and run beside them (rayon::join), and each inference is
-    // brought up to date with the rows added since just before it is used.
-    // The results are bit-identical to inferring each environment on the
-    // mapping as it is at that iteration.
-    let n_env = seq.len();
-    let t = Instant::now();
-    let batch_end = INFER_BATCH.min(n_env);
-    let mut current: std::collections::VecDeque<_> = mapping.infer_many(&seq[..batch_end])?.into();
-    let mut next_begin = batch_end;
-    let mut next =
-        mapping.start_inferences(&seq[next_begin..(next_begin + INFER_BATCH).min(n_env)])?;
-    timing.infer += t.elapsed().as_secs_f64();
-    for (i, env) in seq.iter().enumerate() {
+    let mut state = LoopState::new(task, init, cfg)?;
+    let optim = state.su.optim.clone();
+    while state.remaining() > 0 {
+        let jobs = state.take_jobs(cfg.batch)?;
         let t = Instant::now();
-        let mut inference = current.pop_front().expect("one inference per environment");
-        mapping.update_inference(&mut inference)?;
-        timing.infer += t.elapsed().as_secs_f64();
-        let pre = task.metrics(env, &su.traj.of(&inference.mean));
-
-        let t = Instant::now();
-        let cost = su.cost(task, env)?;
-        let start = Gaussian::new(
-            inference.mean.clone(),
-            Covariance::Diag(inference.var.clone()),
-        )?;
-        let mut rng = stream(cfg.seed, "pro", i as u64);
-        let done = next.first().map_or(mapping.len(), |x| x.len());
-        let rows = mapping
-            .len()
-            .saturating_sub(done)
-            .div_ceil(current.len() + 1);
-        let (outcome, ()) = rayon::join(
-            || {
-                optimize(
-                    &cost,
-                    &start,
-                    Algo::Pro,
-                    &su.optim,
-                    &mut rng,
-                    &mut NoObserver,
-                )
-            },
-            || mapping.advance_inferences(&mut next, rows),
-        );
-        timing.pro += t.elapsed().as_secs_f64();
-
-        let mut o = su.judge(task, cfg, env, &inference.var, outcome)?;
-        if let Some((mean, var)) = o.store.take() {
-            let t = Instant::now();
-            let level = mapping.jitter();
-            mapping.add_inferred(inference, mean, var)?;
-            if mapping.jitter() > level {
-                jitter_events += 1;
-            }
-            timing.add += t.elapsed().as_secs_f64();
-        }
-        let rec = record(i, env, pre, gpr_only[i].clone(), o, &mapping);
-        observer.on_env(&rec, i + 1, cfg.iterations);
-        records.push(rec);
-        if current.is_empty() && next_begin < n_env {
-            current = std::mem::take(&mut next).into();
-            next_begin = (next_begin + INFER_BATCH).min(n_env);
-            next = mapping
-                .start_inferences(&seq[next_begin..(next_begin + INFER_BATCH).min(n_env)])?;
-        }
+        let outcomes = if jobs.len() == 1 {
+            // One environment: its PRO run(s) beside the next batch's solves
+            // (rayon::join), which are brought up to date just before use.
+            let (out, ()) = rayon::join(|| run_job(task, &optim, &jobs[0]), || state.advance());
+            vec![out?]
+        } else {
+            jobs.par_iter()
+                .map(|j| run_job(task, &optim, j))
+                .collect::<Result<Vec<_>>>()?
+        };
+        state.timing.pro += t.elapsed().as_secs_f64();
+        state.commit(outcomes, observer)?;
     }
-    su.finish(task, cfg, records, mapping, timing, jitter_events, t_start)
+    state.finish()
 }
+
+/// Where an entry of the initial dataset now lives: its mode and its index
+/// in that mode's GP (`None`: in no GP, see [`Task::through_obstacle`]).
+type Location = Option<(Mode, usize)>;
 
 /// The refinement loop of the arm experiment (paper §5.3): one inference per
 /// environment **of the initial dataset**, in a seeded random order
@@ -639,15 +1246,21 @@ pub fn run_loop(
 /// from each inference (`stream(seed, "pro", i)`), and, when the task's
 /// success test passes, the result **replaces** that environment's entry
 /// (mean, variance capped as [`StoredVariance`] says) without refitting
-/// ([`Mapping::replace_inferred`]). The GPR-only baseline (metrics of the
-/// initial mapping's inference for the same environments) and the held-out
-/// evaluation are those of [`run_loop`]. `EnvRecord::dataset_size` stays
-/// the dataset's size.
+/// ([`crate::mapping::Mapping::replace_inferred`]). With modes, every mode
+/// is inferred at the entry's environment (its own mode at the stored
+/// entry, the others as at any environment), PRO starts from the best (and
+/// the second within the margin), and a result whose mean is in another
+/// mode moves the entry to that mode's GP
+/// ([`crate::mapping::Mapping::remove`], then an add). The GPR-only baseline
+/// (metrics of the initial mapping's inference for the same environments)
+/// and the held-out evaluation are those of [`run_loop`].
+/// `EnvRecord::dataset_size` stays the dataset's size. With
+/// [`LoopConfig::batch`] `B > 1`, `B` entries are inferred from one state,
+/// their PRO runs go in parallel and the replacements follow in order.
 ///
 /// Each inference at a stored environment costs a forward substitution over
 /// the factors' trailing rows and each replacement a structured rewrite of
-/// them (see [`crate::mapping::StoredInference`]); deterministic for any number
-/// of threads.
+/// them (see [`StoredInference`]); deterministic for any number of threads.
 pub fn run_refine_loop(
     task: &dyn Task,
     init: Dataset,
@@ -656,9 +1269,23 @@ pub fn run_refine_loop(
 ) -> Result<LoopResult> {
     let t_start = Instant::now();
     let mut timing = LoopTiming::default();
+    let init_envs = init.0.clone();
     let su = setup(task, init, cfg, &mut timing)?;
     let mut mapping = su.baseline.clone();
-    let m = mapping.len();
+    let m = init_envs.len();
+    // Where each initial entry lives: the modal fit keeps each mode's
+    // entries in dataset order.
+    let mut loc: Vec<Location> = Vec::with_capacity(m);
+    {
+        let mut counts: std::collections::BTreeMap<Mode, usize> = Default::default();
+        for label in &su.labels {
+            loc.push(label.map(|mode| {
+                let c = counts.entry(mode).or_insert(0);
+                *c += 1;
+                (mode, *c - 1)
+            }));
+        }
+    }
 
     // The order: seeded permutations of the stored environments.
     let mut order = Vec::with_capacity(cfg.iterations);
@@ -673,52 +1300,115 @@ pub fn run_refine_loop(
         order.extend(perm.into_iter().take(cfg.iterations - order.len()));
         pass += 1;
     }
-    let seq: Vec<Vec<f64>> = order.iter().map(|&j| mapping.envs()[j].clone()).collect();
+    let seq: Vec<Vec<f64>> = order.iter().map(|&j| init_envs[j].clone()).collect();
 
     let t = Instant::now();
-    let gpr_only = su.baseline_metrics(task, &seq)?;
+    let (gpr_only, _) = su.best_metrics(&su.baseline, &seq)?;
     timing.baseline = t.elapsed().as_secs_f64();
 
     let mut records = Vec::with_capacity(cfg.iterations);
     let mut jitter_events = 0;
-    for (i, (&j, env)) in order.iter().zip(&seq).enumerate() {
+    let mut i = 0;
+    while i < order.len() {
+        let end = (i + cfg.batch).min(order.len());
+        // Infer every entry of the batch from the current state.
         let t = Instant::now();
-        let inference = mapping.infer_stored(j)?;
+        let mut batch = Vec::with_capacity(end - i);
+        for (k, &j) in order.iter().enumerate().take(end).skip(i) {
+            let infs = match loc[j] {
+                Some((mode, q)) => {
+                    debug_assert_eq!(
+                        mapping.get(mode).map(|g| g.envs()[q].as_slice()),
+                        Some(init_envs[j].as_slice()),
+                        "entry {j} is not where the loop thinks"
+                    );
+                    mapping.infer_at_stored(mode, q)?
+                }
+                None => mapping
+                    .infer(&seq[k])?
+                    .modes
+                    .into_iter()
+                    .map(|(m, i)| (m, ModeInference::Plain(i)))
+                    .collect(),
+            };
+            let cands: Vec<(Mode, &[f64], &[f64])> =
+                infs.iter().map(|(m, x)| (*m, x.mean(), x.var())).collect();
+            let (pre, job) = su.job(cfg, k, &seq[k], &cands)?;
+            batch.push((j, job, infs, pre));
+        }
         timing.infer += t.elapsed().as_secs_f64();
-        let pre = task.metrics(env, &su.traj.of(&inference.mean));
 
         let t = Instant::now();
-        let cost = su.cost(task, env)?;
-        let start = Gaussian::new(
-            inference.mean.clone(),
-            Covariance::Diag(inference.var.clone()),
-        )?;
-        let mut rng = stream(cfg.seed, "pro", i as u64);
-        let outcome = optimize(
-            &cost,
-            &start,
-            Algo::Pro,
-            &su.optim,
-            &mut rng,
-            &mut NoObserver,
-        );
+        let outcomes: Vec<JobOutcome> = if batch.len() == 1 {
+            vec![run_job(task, &su.optim, &batch[0].1)?]
+        } else {
+            batch
+                .par_iter()
+                .map(|(_, job, _, _)| run_job(task, &su.optim, job))
+                .collect::<Result<_>>()?
+        };
         timing.pro += t.elapsed().as_secs_f64();
 
-        let mut o = su.judge(task, cfg, env, &inference.var, outcome)?;
-        if let Some((mean, var)) = o.store.take() {
-            let t = Instant::now();
-            let level = mapping.jitter();
-            mapping.replace_inferred(inference, mean, var)?;
-            if mapping.jitter() > level {
-                jitter_events += 1;
+        for ((j, job, infs, pre), out) in batch.into_iter().zip(outcomes) {
+            let k = job.index;
+            let (mut o, extras, runs) = su.judge_all(cfg, &job, out)?;
+            // Solutions in other modes than the kept one join their modes' GPs.
+            for mut x in extras {
+                if let Some((mean, var)) = x.store.take() {
+                    mapping.add(x.mode, seq[k].clone(), mean, var)?;
+                }
             }
-            timing.add += t.elapsed().as_secs_f64();
+            if let Some((mean, var)) = o.store.take() {
+                let t = Instant::now();
+                let level = mapping.jitter();
+                match loc[j] {
+                    Some((from, q)) if o.mode == from => {
+                        let stored = infs.into_iter().find_map(|(m, x)| match x {
+                            ModeInference::Stored(s) if m == from && s.index == q => Some(s),
+                            _ => None,
+                        });
+                        let stored: StoredInference = match stored {
+                            Some(s) => s,
+                            None => mapping
+                                .get(from)
+                                .expect("the entry's mode exists")
+                                .infer_stored(q)?,
+                        };
+                        mapping.replace_inferred(from, stored, mean, var)?;
+                    }
+                    other => {
+                        if let Some((from, q)) = other {
+                            mapping.remove(from, q)?;
+                            for l in loc.iter_mut().flatten() {
+                                if l.0 == from && l.1 > q {
+                                    l.1 -= 1;
+                                }
+                            }
+                        }
+                        let to_len = mapping.get(o.mode).map_or(0, |g| g.len());
+                        let plain = infs.into_iter().find_map(|(m, x)| match x {
+                            ModeInference::Plain(p) if m == o.mode => Some(p),
+                            _ => None,
+                        });
+                        match plain {
+                            Some(p) => mapping.add_inferred(o.mode, Some(p), mean, var)?,
+                            None => mapping.add(o.mode, seq[k].clone(), mean, var)?,
+                        }
+                        loc[j] = Some((o.mode, to_len));
+                    }
+                }
+                if mapping.jitter() > level {
+                    jitter_events += 1;
+                }
+                timing.add += t.elapsed().as_secs_f64();
+            }
+            let rec = record(k, &seq[k], pre, gpr_only[k].clone(), o, runs, &mapping);
+            observer.on_env(&rec, k + 1, cfg.iterations);
+            records.push(rec);
         }
-        let rec = record(i, env, pre, gpr_only[i].clone(), o, &mapping);
-        observer.on_env(&rec, i + 1, cfg.iterations);
-        records.push(rec);
+        i = end;
     }
-    su.finish(task, cfg, records, mapping, timing, jitter_events, t_start)
+    su.finish(cfg, records, mapping, timing, jitter_events, t_start)
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 //! (`crate::selfimprove`) uses it. This module imports neither.
 
 use crate::error::Result;
-use crate::mapping::PrompShape;
+use crate::mapping::{Mode, PrompShape};
 use crate::objective::Objective;
 use crate::optimizer::OptimConfig;
 use crate::rng::Rng;
@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 /// A task the self-improvement loop can learn (docs/math.md, docs/tasks.md): it owns the
 /// environment distribution, the PRO objectives, the metrics and the success
 /// test.
-pub trait Task: Sync {
+pub trait Task: Send + Sync {
     /// Short name (e.g. `"particle"`).
     fn name(&self) -> &str;
     /// Length `E` of an environment vector.
@@ -37,6 +37,86 @@ pub trait Task: Sync {
     fn value_names(&self) -> Vec<String> {
         Vec::new()
     }
+    /// Names of the obstacles a trajectory can pass on either side
+    /// (docs/math.md, "Modes"); none by default: the task has one mode.
+    /// `k` obstacles give up to `2^k` modes ([`Mode`]).
+    fn obstacles(&self) -> Vec<String> {
+        Vec::new()
+    }
+    /// The mode of a trajectory (`T x D` row-major) in `env`: bit `i` set
+    /// when it passes obstacle `i` on its left ([`side_of`]). The default,
+    /// for tasks without obstacles, is [`Mode::SINGLE`].
+    fn mode(&self, env: &[f64], traj: &[f64]) -> Mode {
+        let _ = (env, traj);
+        Mode::SINGLE
+    }
+    /// Whether a trajectory goes *through* an obstacle rather than past it:
+    /// closer than the task's success test allows. Such a trajectory is in
+    /// no mode, so an initial entry with such a mean (a prior that the task
+    /// rejects) is kept out of the multimodal mapping; the loop still
+    /// visits its environment. Default: never.
+    fn through_obstacle(&self, env: &[f64], traj: &[f64]) -> bool {
+        let _ = (env, traj);
+        false
+    }
+    /// The obstacles as points with the clearance the success test asks of
+    /// them (none by default).
+    fn point_obstacles(&self, env: &[f64]) -> Vec<(PointObstacle, f64)> {
+        let _ = env;
+        Vec::new()
+    }
+}
+
+/// A point obstacle in two of a trajectory's DoFs, for [`modes_of`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointObstacle {
+    /// The two DoFs (e.g. `[0, 1]` for `x, y`).
+    pub dofs: [usize; 2],
+    /// The obstacle's position in those DoFs.
+    pub point: [f64; 2],
+}
+
+/// Whether a trajectory (`T x D` row-major, `dofs` = `D`) passes `obstacle`
+/// on its **left**, seen travelling from its first to its last point (the
+/// documented side rule, docs/math.md "Modes"): with `d` the start-to-end
+/// direction and `c` the trajectory's closest point to the obstacle `p`
+/// (the first one on ties), left when `d x (c - p) >= 0` (the obstacle is
+/// then on the traveller's right). A trajectory through the obstacle's
+/// centre, or one that ends where it starts, counts as left. Non-finite
+/// values count as left too (such a trajectory solves nothing).
+pub fn side_of(traj: &[f64], dofs: usize, obstacle: &PointObstacle) -> bool {
+    let [a, b] = obstacle.dofs;
+    let steps = traj.len().checked_div(dofs).unwrap_or(0);
+    if steps == 0 || a >= dofs || b >= dofs {
+        return true;
+    }
+    let at = |t: usize| [traj[t * dofs + a], traj[t * dofs + b]];
+    let (s, e) = (at(0), at(steps - 1));
+    let d = [e[0] - s[0], e[1] - s[1]];
+    let p = obstacle.point;
+    let mut best = (f64::INFINITY, s);
+    for t in 0..steps {
+        let c = at(t);
+        let r2 = (c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2);
+        if r2 < best.0 {
+            best = (r2, c);
+        }
+    }
+    let c = best.1;
+    let cross = d[0] * (c[1] - p[1]) - d[1] * (c[0] - p[0]);
+    !(cross < 0.0)
+}
+
+/// The mode of a trajectory among point obstacles: bit `i` set when it
+/// passes `obstacles[i]` on its left ([`side_of`]).
+pub fn modes_of(traj: &[f64], dofs: usize, obstacles: &[PointObstacle]) -> Mode {
+    let mut bits = 0u32;
+    for (i, o) in obstacles.iter().enumerate().take(32) {
+        if side_of(traj, dofs, o) {
+            bits |= 1 << i;
+        }
+    }
+    Mode(bits)
 }
 
 /// Metrics of one trajectory: start error `|tau(0) - s|`, end error

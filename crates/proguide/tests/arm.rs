@@ -195,26 +195,26 @@ fn small_refinement_loop_fixes_what_gpr_only_gets_wrong() {
         },
         ..LoopConfig::default()
     };
+    let envs = init.0.clone();
     let r = run_refine_loop(&t, init, &cfg, &mut NoLoopObserver).unwrap();
     assert_eq!(r.records.len(), m);
     assert!(r.solved * 10 >= m * 7, "{} of {m}", r.solved);
     // Where GPR only fails, the refined mapping's own inference (no
     // optimization) passes the success test for some of them (measured: 4 of
     // 11; the GP with alpha = 1 blurs detours that flip sides, see docs/arm.md).
+    let shape = t.shape();
+    let q = |map| proguide::modes::ModalQuery::exact(&t, map, &shape, Default::default()).unwrap();
+    let (q_only, q_pro) = (q(&r.baseline), q(&r.mapping));
     let (mut wrong, mut fixed) = (0, 0);
-    for e in r.mapping.envs() {
+    for e in &envs {
         let env = ArmEnv::from_slice(e).unwrap();
-        let test = |map: &proguide::Mapping| {
-            let p: Vec<f64> = mean_path(&t, map, &env)
-                .unwrap()
-                .into_iter()
-                .flatten()
-                .collect();
+        let test = |q: &proguide::modes::ModalQuery<'_>| {
+            let p: Vec<f64> = mean_path(q, &env).unwrap().into_iter().flatten().collect();
             t.solved(&t.metrics(e, &p))
         };
-        if !test(&r.baseline) {
+        if !test(&q_only) {
             wrong += 1;
-            fixed += test(&r.mapping) as usize;
+            fixed += test(&q_pro) as usize;
         }
     }
     assert!(wrong >= 3, "{wrong}");

@@ -986,10 +986,12 @@ fn fuzz_mapping_model_json() {
         inputs(model_doc()),
         |b| match MappingModel::from_bytes(b, p) {
             Ok(m) => {
-                let env = m.mapping.envs()[0].clone();
-                if let Ok((mean, var)) = m.mapping.query(&env) {
-                    finite("query mean", &mean)?;
-                    finite("query var", &var)?;
+                let env = m.mapping.modes()[0].1.envs()[0].clone();
+                if let Ok(q) = m.mapping.query(&env) {
+                    for (_, mean, var) in q {
+                        finite("query mean", &mean)?;
+                        finite("query var", &var)?;
+                    }
                 }
                 Ok(true)
             }

@@ -58,7 +58,7 @@ fn model() -> MappingModel {
         basis,
         steps: 100,
     };
-    MappingModel::new(shape, mapping).unwrap()
+    MappingModel::single(shape, mapping).unwrap()
 }
 
 fn client(server: SocketAddr) -> UdpSocket {

@@ -465,18 +465,19 @@ mod mapping {
         let d = data(17, 20, 6);
         let model = MappingModel {
             shape: shape(6),
-            mapping: fit(
+            mapping: proguide::mapping::ModalMapping::single(fit(
                 GpConfig {
                     alpha: 1e-3,
                     var_floor: 1e-6,
                 },
                 &d,
-            ),
+            )),
             task: Some(proguide::mapping::TaskInfo {
                 name: "particle".into(),
                 layout: Some("fixed".into()),
                 env_names: ["xc", "yc", "xg", "yg"].map(String::from).to_vec(),
                 env_ranges: vec![[2.0, 8.0], [1.0, 9.0], [3.5, 10.0], [0.0, 10.0]],
+                source: None,
             }),
         };
         assert!(MappingModel::new(shape(4), model.mapping.clone()).is_err());
@@ -490,13 +491,22 @@ mod mapping {
         assert_eq!(b1, std::fs::read(&p2).unwrap());
         assert_eq!(loaded.shape, model.shape);
         assert_eq!(loaded.task, model.task);
-        assert_eq!(loaded.mapping.config(), model.mapping.config());
-        assert_eq!(loaded.mapping.envs(), model.mapping.envs());
-        assert_eq!(loaded.mapping.vars(), model.mapping.vars());
+        assert_eq!(
+            loaded.mapping.as_single().unwrap().config(),
+            model.mapping.as_single().unwrap().config()
+        );
+        assert_eq!(
+            loaded.mapping.as_single().unwrap().envs(),
+            model.mapping.as_single().unwrap().envs()
+        );
+        assert_eq!(
+            loaded.mapping.as_single().unwrap().vars(),
+            model.mapping.as_single().unwrap().vars()
+        );
         let q = [4.0, 3.0, 7.5, 2.0];
         assert_eq!(
-            loaded.mapping.query(&q).unwrap(),
-            model.mapping.query(&q).unwrap()
+            loaded.mapping.as_single().unwrap().query(&q).unwrap(),
+            model.mapping.as_single().unwrap().query(&q).unwrap()
         );
         let v: serde_json::Value = serde_json::from_slice(&b1).unwrap();
         assert_eq!(v["format"], "proguide.mapping.v1");
@@ -511,7 +521,7 @@ mod mapping {
         let flat: Vec<f64> = envs.into_vec().unwrap();
         assert_eq!(flat, d.envs.concat());
         let vars: Vec<f64> = npz.by_name("vars").unwrap().unwrap().into_vec().unwrap();
-        assert_eq!(vars, model.mapping.vars().concat());
+        assert_eq!(vars, model.mapping.as_single().unwrap().vars().concat());
         let means = npz.by_name("means").unwrap().unwrap();
         assert_eq!(means.shape(), &[20, 6]);
     }
@@ -529,7 +539,7 @@ mod mapping {
         let d = data(18, 3, 4);
         let good = MappingModel {
             shape: shape(4),
-            mapping: fit(GpConfig::default(), &d),
+            mapping: proguide::mapping::ModalMapping::single(fit(GpConfig::default(), &d)),
             task: None,
         }
         .to_json();
@@ -642,7 +652,7 @@ mod mapping {
             Path::new("m.json"),
         )
         .unwrap();
-        assert_eq!(m.mapping.config().var_floor, 1e-10);
+        assert_eq!(m.mapping.as_single().unwrap().config().var_floor, 1e-10);
         // A missing file is an I/O error naming the path.
         let e = MappingModel::load(Path::new("/nonexistent/model.json")).unwrap_err();
         assert!(matches!(e, Error::Io { .. }) && e.to_string().contains("/nonexistent/model.json"));

@@ -177,3 +177,61 @@ fn duplicated_environments_with_vanishing_noise_take_the_jitter_path() {
     let (m, v) = map.query(&envs[0]).unwrap();
     assert!(m.iter().chain(&v).all(|x| x.is_finite()));
 }
+
+#[test]
+fn removals_equal_a_refit_from_scratch() {
+    let (mut envs, mut means, mut vars) = data(4, 90, 5);
+    for alpha in [1.0, 30.0] {
+        let cfg = GpConfig {
+            alpha,
+            var_floor: 1e-10,
+        };
+        let mut map = Mapping::fit(cfg, envs.clone(), means.clone(), vars.clone()).unwrap();
+        let (mut e2, mut m2, mut v2) = (envs.clone(), means.clone(), vars.clone());
+        // The first, one in the middle, the last, and a later add and query.
+        for q in [0usize, 40, 87, 10] {
+            map.remove(q).unwrap();
+            e2.remove(q);
+            m2.remove(q);
+            v2.remove(q);
+            let fresh = Mapping::fit(cfg, e2.clone(), m2.clone(), v2.clone()).unwrap();
+            for probe in [&envs[3], &envs[50], &[0.55, 0.0, 0.6, 0.2][..]] {
+                let (a, va) = map.query(probe).unwrap();
+                let (b, vb) = fresh.query(probe).unwrap();
+                close(&a, &b, 1e-9, "mean");
+                close(&va, &vb, 1e-8, "var");
+                let inf = map.infer(probe).unwrap();
+                close(&inf.mean, &b, 1e-9, "inferred mean");
+            }
+            // A stored inference after the removal is still exact.
+            let s = map.infer_stored(5).unwrap();
+            let (b, vb) = fresh.query(&e2[5]).unwrap();
+            close(&s.mean, &b, 1e-8, "stored mean");
+            close(&s.var, &vb, 1e-6, "stored var");
+        }
+        map.add(envs[0].clone(), means[0].clone(), vars[0].clone())
+            .unwrap();
+        e2.push(envs[0].clone());
+        m2.push(means[0].clone());
+        v2.push(vars[0].clone());
+        let fresh = Mapping::fit(cfg, e2.clone(), m2.clone(), v2.clone()).unwrap();
+        let (a, _) = map.query(&envs[1]).unwrap();
+        let (b, _) = fresh.query(&envs[1]).unwrap();
+        close(&a, &b, 1e-9, "mean after add");
+    }
+    // The only entry cannot go, nor one that does not exist.
+    envs.truncate(1);
+    means.truncate(1);
+    vars.truncate(1);
+    let mut one = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
+    assert!(one
+        .remove(0)
+        .unwrap_err()
+        .to_string()
+        .contains("only environment"));
+    assert!(one
+        .remove(3)
+        .unwrap_err()
+        .to_string()
+        .contains("does not exist"));
+}

@@ -72,7 +72,10 @@ fn smoke_run_summary_structure_and_dataset_growth() {
             assert!(task_solved(&rec.optimized));
         }
     }
-    assert_eq!(&r.mapping.envs()[envs.len()..], &added[..]);
+    assert_eq!(
+        &r.mapping.as_single().unwrap().envs()[envs.len()..],
+        &added[..]
+    );
     // PRO solves most environments even this early.
     assert!(s.solved >= 15, "solved {}", s.solved);
     assert!((0.3..=0.7).contains(&s.demo_clip_fraction));
@@ -131,9 +134,18 @@ fn same_seed_same_result_with_one_and_two_threads() {
     let b = run(2);
     assert_eq!(untimed(&a.summary), untimed(&b.summary));
     let (ra, rb) = (&a.result, &b.result);
-    assert_eq!(ra.mapping.envs(), rb.mapping.envs());
-    assert_eq!(ra.mapping.means(), rb.mapping.means());
-    assert_eq!(ra.mapping.vars(), rb.mapping.vars());
+    assert_eq!(
+        ra.mapping.as_single().unwrap().envs(),
+        rb.mapping.as_single().unwrap().envs()
+    );
+    assert_eq!(
+        ra.mapping.as_single().unwrap().means(),
+        rb.mapping.as_single().unwrap().means()
+    );
+    assert_eq!(
+        ra.mapping.as_single().unwrap().vars(),
+        rb.mapping.as_single().unwrap().vars()
+    );
     // Records (NaN-safe comparison through JSON) and held-out metrics.
     assert_eq!(
         serde_json::to_string(&ra.records).unwrap(),
@@ -156,18 +168,23 @@ fn gpr_only_baseline_keeps_the_demonstrations() {
         &mut NoLoopObserver,
     )
     .unwrap();
-    assert_eq!(r.baseline.envs(), &envs[..]);
-    assert_eq!(r.baseline.means(), &means[..]);
+    assert_eq!(r.baseline.as_single().unwrap().envs(), &envs[..]);
+    assert_eq!(r.baseline.as_single().unwrap().means(), &means[..]);
     let floored: Vec<Vec<f64>> = vars
         .iter()
         .map(|v| v.iter().map(|x| x.max(cfg.gp.var_floor)).collect())
         .collect();
-    assert_eq!(r.baseline.vars(), &floored[..]);
+    assert_eq!(r.baseline.as_single().unwrap().vars(), &floored[..]);
     // Its per-environment metrics are those of its own mean inference.
     let shape = task.shape();
     let phi = shape.basis.design(shape.steps);
     for rec in &r.records {
-        let w = r.baseline.query_mean(&rec.env).unwrap();
+        let w = r
+            .baseline
+            .as_single()
+            .unwrap()
+            .query_mean(&rec.env)
+            .unwrap();
         let traj = proguide::promp::trajectory_from_design(&phi, shape.steps, 10, 2, &w);
         assert_eq!(rec.gpr_only, task.metrics(&rec.env, &traj));
     }
@@ -510,7 +527,7 @@ fn stored_variances_are_capped_at_the_inferred_ones() {
     let i = rec.index;
     // The mapping as it was before iteration i, and the iteration replayed.
     let before = run(i, StoredVariance::CapAtInferred);
-    let inf = before.mapping.infer(&rec.env).unwrap();
+    let inf = before.mapping.as_single().unwrap().infer(&rec.env).unwrap();
     let shape = task.shape();
     let cost = TrajectoryCost::new(
         &shape.basis,
@@ -536,18 +553,21 @@ fn stored_variances_are_capped_at_the_inferred_ones() {
     let inflated = pro_var.iter().zip(&inf.var).filter(|(p, v)| p > v).count();
     assert_eq!(inflated, rec.capped_weights);
     let row = before.mapping.len();
-    assert_eq!(full.mapping.means()[row], res.distribution.mean);
+    assert_eq!(
+        full.mapping.as_single().unwrap().means()[row],
+        res.distribution.mean
+    );
     let want: Vec<f64> = pro_var
         .iter()
         .zip(&inf.var)
         .map(|(p, v)| p.min(*v).max(floor))
         .collect();
-    assert_eq!(full.mapping.vars()[row], want);
+    assert_eq!(full.mapping.as_single().unwrap().vars()[row], want);
     // Without the cap the inflated variance is stored as it is.
     let raw = run(i + 1, StoredVariance::Pro);
     let want: Vec<f64> = pro_var.iter().map(|p| p.max(floor)).collect();
-    assert_eq!(raw.mapping.vars()[row], want);
-    assert!(raw.mapping.vars()[row]
+    assert_eq!(raw.mapping.as_single().unwrap().vars()[row], want);
+    assert!(raw.mapping.as_single().unwrap().vars()[row]
         .iter()
         .zip(&inf.var)
         .any(|(s, v)| s > v));
@@ -589,15 +609,20 @@ fn refine_loop_replaces_entries_in_a_seeded_order() {
     for r in &out.records {
         let j = envs.iter().position(|e| e == &r.env).unwrap();
         if r.solved {
-            assert_ne!(out.mapping.means()[j], means[j]);
+            assert_ne!(out.mapping.as_single().unwrap().means()[j], means[j]);
         } else {
-            assert_eq!(out.mapping.means()[j], means[j]);
-            assert_eq!(out.mapping.vars()[j], vars[j]);
+            assert_eq!(out.mapping.as_single().unwrap().means()[j], means[j]);
+            assert_eq!(out.mapping.as_single().unwrap().vars()[j], vars[j]);
         }
     }
     // Step 0 by hand: inference on the initial mapping, PRO, capped variances.
     let r0 = &out.records[0];
-    let inf = out.baseline.infer_stored(first).unwrap();
+    let inf = out
+        .baseline
+        .as_single()
+        .unwrap()
+        .infer_stored(first)
+        .unwrap();
     let shape = task.shape();
     let cost = TrajectoryCost::new(
         &shape.basis,
@@ -621,7 +646,10 @@ fn refine_loop_replaces_entries_in_a_seeded_order() {
     assert_eq!(res.iterations, r0.pro_iterations);
     if r0.solved {
         // Later steps replace other entries; this one was written at step 0.
-        assert_eq!(out.mapping.means()[first], res.distribution.mean);
+        assert_eq!(
+            out.mapping.as_single().unwrap().means()[first],
+            res.distribution.mean
+        );
         let want: Vec<f64> = res
             .distribution
             .variances()
@@ -629,7 +657,7 @@ fn refine_loop_replaces_entries_in_a_seeded_order() {
             .zip(&inf.var)
             .map(|(p, v)| p.min(*v).max(cfg.gp.var_floor))
             .collect();
-        assert_eq!(out.mapping.vars()[first], want);
+        assert_eq!(out.mapping.as_single().unwrap().vars()[first], want);
     }
     // Same seed, one thread: the same result.
     let pool = rayon::ThreadPoolBuilder::new()
@@ -646,8 +674,14 @@ fn refine_loop_replaces_entries_in_a_seeded_order() {
             )
         })
         .unwrap();
-    assert_eq!(again.mapping.means(), out.mapping.means());
-    assert_eq!(again.mapping.vars(), out.mapping.vars());
+    assert_eq!(
+        again.mapping.as_single().unwrap().means(),
+        out.mapping.as_single().unwrap().means()
+    );
+    assert_eq!(
+        again.mapping.as_single().unwrap().vars(),
+        out.mapping.as_single().unwrap().vars()
+    );
     assert_eq!(again.held_out_gpr_pro, out.held_out_gpr_pro);
     // More iterations than environments: a second, different pass.
     let two = run_refine_loop(

@@ -140,7 +140,7 @@ pub fn held_out(path: &Path, out: &ArmOutput) -> Result<()> {
             ("GPR + PRO", &r.mapping, Rgb::BLUE),
             ("GPR only", &r.baseline, Rgb::ORANGE),
         ] {
-            let promp = crate::particle::infer(&shape, mapping, e)?;
+            let promp = proguide::modes::best_promp(&out.task, mapping, &shape, e)?;
             let (mx, my) = xy(&promp.mean_trajectory());
             let (sx, sy) = xy(&promp.std_trajectory());
             p.bands.push(Band::tube("", &mx, &my, &sx, &sy, 2.0, color));

@@ -84,7 +84,7 @@ pub fn held_out(path: &Path, out: &DeclaredOutput) -> Result<()> {
     .enumerate()
     {
         for (i, (e, mi)) in r.held_out_envs.iter().zip(metrics).take(k).enumerate() {
-            let p = crate::particle::infer(&shape, mapping, e)?;
+            let p = proguide::modes::best_promp(&out.task, mapping, &shape, e)?;
             let mut rng = proguide::rng::stream(0, "declared-plot-samples", (m * 100 + i) as u64);
             let samples = p.sample_trajectories(5, &mut rng)?;
             let mut panel = Panel {

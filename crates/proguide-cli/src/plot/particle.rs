@@ -200,7 +200,7 @@ pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
             .enumerate()
         {
             let env = out.task.env(e)?;
-            let p = crate::particle::infer(&shape, mapping, e)?;
+            let p = proguide::modes::best_promp(&out.task, mapping, &shape, e)?;
             let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
             let samples = p.sample_trajectories(5, &mut rng)?;
             let ok = out.task.solved(mi);

@@ -57,6 +57,10 @@ pub struct ReproduceArgs {
     /// Teleop only: trials per condition (overrides the default and `--quick`; for tests).
     #[arg(long, hide = true)]
     pub trials: Option<usize>,
+    /// `all` (default): one GP per way past each obstacle (the arm: each side
+    /// of the cylinder); `1`: the paper's single GP.
+    #[arg(long, value_enum, default_value_t = crate::particle::ModesArg::All)]
+    pub modes: crate::particle::ModesArg,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
@@ -86,7 +90,13 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
     }
     if all || a.experiment == Experiment::Arm {
-        crate::arm::reproduce(&a.out_dir.join("arm"), a.seed, a.quick, a.quiet)?;
+        crate::arm::reproduce(
+            &a.out_dir.join("arm"),
+            a.seed,
+            a.quick,
+            a.quiet,
+            a.modes.into(),
+        )?;
     }
     if all || a.experiment == Experiment::Beam {
         beam::run(&a.out_dir.join("beam"), a.seed, a.quick)?;

@@ -11,7 +11,7 @@ use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use proguide::guide::{Guide, GuideInput};
-use proguide::{Covariance, Demo, Gaussian, ProMp};
+use proguide::{Demo, ProMp};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -257,20 +257,33 @@ fn rows(flat: &[f64], d: usize) -> Vec<Vec<f64>> {
 /// The ProMP a served model gives for `env` (fast path unless `exact`).
 pub fn promp_for(s: &Served, env: &[f64], exact: bool) -> Result<ProMp, ApiError> {
     check_env(s, env)?;
-    let (mean, var) = if exact {
+    let q = if exact {
         s.model.mapping.query(env)
     } else {
         s.fast.query(env)
     }
     .map_err(|e| ApiError::bad(e.to_string()))?;
-    let shape = &s.model.shape;
-    let names = if shape.dof_names.len() == shape.dofs {
-        shape.dof_names.clone()
-    } else {
-        proguide::promp::default_dof_names(shape.dofs)
+    let (mean, var) = match (&s.scoring, q.len()) {
+        (Some(task), n) if n > 1 => {
+            let cands: Vec<(proguide::mapping::Mode, &[f64], &[f64])> =
+                q.iter().map(|(m, mu, v)| (*m, &mu[..], &v[..])).collect();
+            let best = s
+                .scorer
+                .score(task.as_ref(), env, &cands)
+                .map_err(|e| ApiError::internal(e.to_string()))?
+                .swap_remove(0)
+                .mode;
+            let (_, mean, var) = q.into_iter().find(|x| x.0 == best).expect("scored mode");
+            (mean, var)
+        }
+        _ => {
+            let (_, mean, var) = q.into_iter().next().expect("at least one mode");
+            (mean, var)
+        }
     };
-    Gaussian::new(mean, Covariance::Diag(var))
-        .and_then(|g| ProMp::new(shape.basis.clone(), shape.steps, names, g))
+    s.model
+        .shape
+        .promp(mean, var)
         .map_err(|e| ApiError::internal(e.to_string()))
 }
 

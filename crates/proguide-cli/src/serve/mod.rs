@@ -12,7 +12,7 @@ pub mod ws;
 
 use anyhow::{bail, Context, Result};
 use proguide::guide::GuideConfig;
-use proguide::mapping::{FastPath, MappingModel, TaskInfo};
+use proguide::mapping::{MappingModel, ModalFastPath, TaskInfo};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -59,8 +59,12 @@ pub struct Served {
     pub task: TaskInfo,
     /// The model.
     pub model: MappingModel,
-    /// Low-rank snapshot for fast queries.
-    pub fast: FastPath,
+    /// Low-rank snapshots for fast queries, one per mode.
+    pub fast: ModalFastPath,
+    /// The task, rebuilt to score the modes of a multimodal model.
+    pub scoring: Option<Box<dyn proguide::task::Task>>,
+    /// The mode scorer.
+    pub scorer: proguide::modes::Scorer,
     /// Guide settings scaled to the task's world.
     pub guide: GuideConfig,
     /// Cache of the last guide built (environment bits, guide).
@@ -75,13 +79,17 @@ impl Served {
             .clone()
             .context("the model has no \"task\" object (name, env_names); the workbench needs it to draw the task")?;
         model.mapping.prepare_queries();
-        let fast = model.mapping.fast_path(FAST_PATH_TOL)?;
+        let fast = model.mapping.fast_paths(FAST_PATH_TOL)?;
+        let scoring = model.scoring_task()?;
+        let scorer = proguide::modes::Scorer::new(&model.shape, Default::default())?;
         let guide = guide_config(&task.name);
         Ok(Served {
             name,
             task,
             model,
             fast,
+            scoring,
+            scorer,
             guide,
             last_guide: Mutex::new(None),
         })

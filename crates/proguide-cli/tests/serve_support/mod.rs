@@ -54,12 +54,13 @@ pub fn particle_model_with(dir: &Path, m: usize, name: &str) -> PathBuf {
     let mapping = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
     let mut shape = task.shape();
     shape.dof_names = vec!["x".into(), "y".into()];
-    let mut model = MappingModel::new(shape, mapping).unwrap();
+    let mut model = MappingModel::single(shape, mapping).unwrap();
     model.task = Some(TaskInfo {
         name: "particle".into(),
         layout: Some("fixed".into()),
         env_names: StartLayout::Fixed.env_names(),
         env_ranges: StartLayout::Fixed.env_ranges(),
+        source: None,
     });
     let path = dir.join(format!("{name}.json"));
     model.save(&path).unwrap();
@@ -110,12 +111,13 @@ pub fn arm_model(dir: &Path) -> PathBuf {
         });
     }
     let mapping = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
-    let mut model = MappingModel::new(shape.unwrap(), mapping).unwrap();
+    let mut model = MappingModel::single(shape.unwrap(), mapping).unwrap();
     model.task = Some(TaskInfo {
         name: "arm".into(),
         layout: None,
         env_names: vec!["x_p".into(), "y_p".into(), "x_g".into(), "y_g".into()],
         env_ranges: vec![[0.45, 0.65], [-0.2, 0.2], [0.45, 0.65], [0.15, 0.30]],
+        source: None,
     });
     let path = dir.join("arm.json");
     model.save(&path).unwrap();
@@ -327,7 +329,7 @@ pub fn teleop_env(model: &Path) -> Vec<f64> {
     use proguide::tasks::particle::{min_signed_distance_points, ParticleEnv};
     let m = MappingModel::load(model).unwrap();
     let mut best: Option<(f64, Vec<f64>)> = None;
-    for e in m.mapping.envs() {
+    for e in m.mapping.as_single().unwrap().envs() {
         let env = ParticleEnv::from_slice(e).unwrap();
         let line: Vec<[f64; 2]> = (0..=200)
             .map(|i| {

@@ -11,8 +11,8 @@
 
 use super::DataInfo;
 use crate::error::{Error, Result};
-use crate::mapping::Mapping;
-use crate::promp::trajectory_from_design;
+use crate::mapping::Mode;
+use crate::modes::ModalQuery;
 use crate::robot::{Executor, ExecutorConfig, Plan, Trace, DEFAULT_BLEND};
 use crate::selfimprove::{
     run_refine_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming,
@@ -37,6 +37,14 @@ pub const QUICK_INFERENCES: usize = 400;
 pub const SWITCH_MIN_AXIS_DISTANCE: f64 = 0.06;
 /// Held-out plans executed for the tracking statistics.
 pub const TRACKING_PLANS: usize = 10;
+/// Hysteresis of the mode chosen when switching (a reward ratio, as
+/// [`crate::selfimprove::LoopConfig::mode_margin`]): the new plan keeps the
+/// side the old plan passes the (new) cylinder on while its candidate
+/// passes the test and `exp(-beta (cost_kept - cost_best)) >= 0.1`.
+pub const SWITCH_HYSTERESIS: f64 = 0.1;
+/// Observation covariance of the current tool position when a new plan is
+/// conditioned on it at a switch (m^2, row-major 2 x 2).
+pub const SWITCH_CONDITION_COV: [f64; 4] = [1e-8, 0.0, 0.0, 1e-8];
 
 /// Settings of one run of the experiment.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,6 +67,16 @@ pub struct ArmConfig {
     pub settings: ArmSettings,
     /// The GP kernel's `alpha` (1, the paper's value).
     pub alpha: f64,
+    /// One GP per side of the cylinder (the default) or the paper's single GP.
+    #[serde(default)]
+    pub modes: crate::selfimprove::ModeSetting,
+    /// Environments per batch of the refinement loop (1: the paper's loop).
+    #[serde(default = "one")]
+    pub batch: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl ArmConfig {
@@ -78,6 +96,8 @@ impl ArmConfig {
             blend: DEFAULT_BLEND,
             settings: ArmSettings::default(),
             alpha: 1.0,
+            modes: Default::default(),
+            batch: 1,
         }
     }
 }
@@ -163,6 +183,9 @@ pub struct SwitchingSummary {
     pub end_error_mean: f64,
     /// Smallest tool-tip distance to the (current) cylinder's axis over all trials (m).
     pub axis_distance_min: f64,
+    /// Trials whose new plan passes the (new) cylinder on the other side
+    /// than the old plan did.
+    pub side_changes: usize,
 }
 
 /// `summary.json` of `reproduce arm`.
@@ -229,6 +252,10 @@ pub struct SwitchTrial {
     pub success: bool,
     /// Why it failed before executing, if it did (an infeasible plan).
     pub error: Option<String>,
+    /// The side the old plan passes the new cylinder on ([`ArmTask`]'s mode).
+    pub old_mode: Mode,
+    /// The side the new plan passes it on.
+    pub new_mode: Mode,
 }
 
 /// One executed plan (for the figures).
@@ -263,18 +290,15 @@ pub struct ArmOutput {
     pub switches: Vec<SwitchTrial>,
 }
 
-/// The mean tool-tip path a mapping infers for `env`.
-pub fn mean_path(task: &ArmTask, mapping: &Mapping, env: &ArmEnv) -> Result<Vec<[f64; 2]>> {
-    let shape = task.shape();
-    let w = mapping.query_mean(&env.to_vec())?;
-    let traj = trajectory_from_design(
-        &shape.basis.design(shape.steps),
-        shape.steps,
-        shape.basis.n,
-        2,
-        &w,
-    );
-    Ok(traj.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+/// The mean tool-tip path of the best mode a mapping infers for `env`
+/// (`query` scores every mode, [`crate::modes`]).
+pub fn mean_path(query: &ModalQuery<'_>, env: &ArmEnv) -> Result<Vec<[f64; 2]>> {
+    let best = query.best(&env.to_vec())?;
+    Ok(points(&query.scorer().trajectory(&best.mean)))
+}
+
+fn points(traj: &[f64]) -> Vec<[f64; 2]> {
+    traj.chunks_exact(2).map(|p| [p[0], p[1]]).collect()
 }
 
 /// The plan of a tool-tip path (paper §5.3, Fig. 9): the IK of every step,
@@ -325,14 +349,23 @@ pub fn execute(task: &ArmTask, plan: Plan, cfg: &ExecutorConfig) -> Result<Trace
     Ok(ex.into_trace())
 }
 
-/// One switching trial `i` on `mapping` (see the module documentation):
+/// One switching trial `i` on a mapping (see the module documentation):
 /// draws from `stream(seed, "switch", i)`: the first environment, the phase
 /// in `[0.2, 0.6]`, which object moves (a fair coin), and its new position
 /// (uniform on the table, the environment admissible, a moved cylinder at
 /// least 0.10 m from the tool tip's position at the change).
+///
+/// With one mode the new plan is the mapping's mean for the new
+/// environment (the paper's way). With several, every mode's distribution
+/// for the new environment is conditioned on the tool's position at the
+/// current phase ([`ArmSwitch`]): candidates whose path ahead passes the
+/// cylinder at the success test's clearance and ends on the target come
+/// first, then the lower sum of objectives; the side the old plan passes
+/// the new cylinder on is kept within [`SWITCH_HYSTERESIS`]; the first
+/// candidate whose IK is feasible becomes the plan.
 pub fn switch_trial(
     task: &ArmTask,
-    mapping: &Mapping,
+    query: &ModalQuery<'_>,
     cfg: &ArmConfig,
     i: usize,
 ) -> Result<SwitchTrial> {
@@ -340,7 +373,7 @@ pub fn switch_trial(
     let before = ArmEnv::sample(&mut rng);
     let phase: f64 = rng.random_range(0.2..=0.6);
     let target_moved = rng.random_bool(0.5);
-    let old_path = mean_path(task, mapping, &before)?;
+    let old_path = mean_path(query, &before)?;
     let mut trial = SwitchTrial {
         before,
         after: before,
@@ -353,6 +386,8 @@ pub fn switch_trial(
         axis_distance: f64::NAN,
         success: false,
         error: None,
+        old_mode: Mode::SINGLE,
+        new_mode: Mode::SINGLE,
     };
     let (plan, _) = match plan_path(task, &old_path, cfg.duration) {
         Ok(p) => p,
@@ -389,12 +424,39 @@ pub fn switch_trial(
         }
     };
     trial.after = after;
-    let new_path = mean_path(task, mapping, &after)?;
-    trial.new_path = new_path.clone();
-    match plan_path(task, &new_path, cfg.duration) {
-        Ok((plan, _)) => ex.switch_plan(plan, cfg.blend)?,
-        Err(e) => {
-            trial.error = Some(format!("new plan: {e}"));
+    let side = |p: &[[f64; 2]]| {
+        let flat: Vec<f64> = p.iter().flatten().copied().collect();
+        task.mode(&after.to_vec(), &flat)
+    };
+    trial.old_mode = side(&old_path);
+    let alts = query.alternatives(&after.to_vec())?;
+    let mut candidates = if alts.len() == 1 {
+        vec![points(&query.scorer().trajectory(&alts[0].mean))]
+    } else {
+        switch_candidates(task, query, alts, &after, phase, here, trial.old_mode)?
+    };
+    let mut last_err = None;
+    let mut planned = None;
+    for path in candidates.drain(..) {
+        match plan_path(task, &path, cfg.duration) {
+            Ok((plan, _)) => {
+                planned = Some((path, plan));
+                break;
+            }
+            Err(e) => last_err = Some(e),
+        }
+    }
+    match planned {
+        Some((path, plan)) => {
+            trial.new_mode = side(&path);
+            trial.new_path = path;
+            ex.switch_plan(plan, cfg.blend)?
+        }
+        None => {
+            trial.error = Some(format!(
+                "new plan: {}",
+                last_err.map_or_else(|| "no candidate".to_string(), |e| e.to_string())
+            ));
             return Ok(trial);
         }
     }
@@ -416,6 +478,56 @@ pub fn switch_trial(
     trial.axis_distance = dmin;
     trial.success = trial.end_error <= task.settings.tolerance && dmin >= SWITCH_MIN_AXIS_DISTANCE;
     Ok(trial)
+}
+
+/// The candidate plans of a switch with several modes (see
+/// [`switch_trial`]), in the order they are tried.
+fn switch_candidates(
+    task: &ArmTask,
+    query: &ModalQuery<'_>,
+    alts: Vec<crate::modes::Alternative>,
+    after: &ArmEnv,
+    phase: f64,
+    here: [f64; 2],
+    old_mode: Mode,
+) -> Result<Vec<Vec<[f64; 2]>>> {
+    let env = after.to_vec();
+    let shape = query.shape();
+    let from = (phase * (shape.steps - 1) as f64).ceil() as usize;
+    let s = &task.settings;
+    let mut scored = Vec::new();
+    for alt in alts {
+        let p = shape.promp(alt.mean.clone(), alt.var.clone())?.condition(
+            phase,
+            &here,
+            Some(&SWITCH_CONDITION_COV),
+        )?;
+        let traj = p.mean_trajectory();
+        let path = points(&traj);
+        let ahead = &path[from.min(path.len() - 1)..];
+        let clear = ahead
+            .iter()
+            .map(|q| (q[0] - after.obstacle[0]).hypot(q[1] - after.obstacle[1]))
+            .fold(f64::INFINITY, f64::min);
+        let end = path[path.len() - 1];
+        let ok = clear >= s.min_axis_distance
+            && (end[0] - after.goal[0]).hypot(end[1] - after.goal[1]) <= s.tolerance;
+        let cost = query.cost(&env, &traj)?;
+        scored.push((alt.mode(), ok, cost, path));
+    }
+    let key = |c: &f64| if c.is_finite() { *c } else { f64::INFINITY };
+    scored.sort_by(|a, b| b.1.cmp(&a.1).then(key(&a.2).total_cmp(&key(&b.2))));
+    // Hysteresis: keep the old plan's side while it is good enough.
+    if let Some(k) = scored.iter().position(|c| c.0 == old_mode) {
+        let (best_ok, best_cost) = (scored[0].1, key(&scored[0].2));
+        let kept = &scored[k];
+        let close = (-s.beta * (key(&kept.2) - best_cost)).exp() >= SWITCH_HYSTERESIS;
+        if k > 0 && kept.1 == best_ok && close {
+            let c = scored.remove(k);
+            scored.insert(0, c);
+        }
+    }
+    Ok(scored.into_iter().map(|(_, _, _, p)| p).collect())
 }
 
 /// Run the whole experiment.
@@ -505,6 +617,8 @@ fn run_from(
             alpha: cfg.alpha,
             ..Default::default()
         },
+        modes: cfg.modes,
+        batch: cfg.batch,
         ..LoopConfig::default()
     };
     let result = run_refine_loop(&task, init, &lc, observer)?;
@@ -514,19 +628,23 @@ fn run_from(
         always_check_kinematics: true,
         ..task.clone()
     };
-    let eval = |map: &Mapping| -> Result<Vec<Metrics>> {
+    let shape = task.shape();
+    let tol = crate::selfimprove::SCORE_FAST_TOL;
+    let q_pro = ModalQuery::fast(&task, &result.mapping, &shape, lc.score, tol)?;
+    let q_only = ModalQuery::fast(&task, &result.baseline, &shape, lc.score, tol)?;
+    let eval = |q: &ModalQuery<'_>| -> Result<Vec<Metrics>> {
         result
             .held_out_envs
             .par_iter()
             .map(|e| {
                 let env = ArmEnv::from_slice(e)?;
-                let p: Vec<f64> = mean_path(&full, map, &env)?.into_iter().flatten().collect();
+                let p: Vec<f64> = mean_path(q, &env)?.into_iter().flatten().collect();
                 Ok(full.metrics(e, &p))
             })
             .collect()
     };
-    let held_out_gpr_pro = eval(&result.mapping)?;
-    let held_out_gpr_only = eval(&result.baseline)?;
+    let held_out_gpr_pro = eval(&q_pro)?;
+    let held_out_gpr_only = eval(&q_only)?;
 
     // Execution: the first held-out environments the GPR+PRO mapping solves.
     let t_exec = std::time::Instant::now();
@@ -541,7 +659,7 @@ fn run_from(
     let executions: Vec<Execution> = picks
         .par_iter()
         .map(|env| {
-            let path = mean_path(&full, &result.mapping, env)?;
+            let path = mean_path(&q_pro, env)?;
             let (plan, waypoints) = plan_path(&full, &path, cfg.duration)?;
             Ok(Execution {
                 env: *env,
@@ -589,7 +707,7 @@ fn run_from(
 
     let switches: Vec<SwitchTrial> = (0..cfg.switch_trials)
         .into_par_iter()
-        .map(|i| switch_trial(&full, &result.mapping, cfg, i))
+        .map(|i| switch_trial(&full, &q_pro, cfg, i))
         .collect::<Result<_>>()?;
     let n_sw = switches.len().max(1) as f64;
     let switching = SwitchingSummary {
@@ -608,6 +726,10 @@ fn run_from(
             .iter()
             .map(|s| s.axis_distance)
             .fold(f64::INFINITY, f64::min),
+        side_changes: switches
+            .iter()
+            .filter(|s| !s.new_path.is_empty() && s.new_mode != s.old_mode)
+            .count(),
     };
     let execution_seconds = t_exec.elapsed().as_secs_f64();
 

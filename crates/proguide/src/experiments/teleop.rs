@@ -161,6 +161,15 @@ impl ArmScene {
 pub trait GuideSource: Sync {
     /// Infer the distribution for `env`.
     fn infer(&self, env: &[f64]) -> Result<ProMp>;
+    /// Every mode's distribution for `env` with its name, the best-scored
+    /// first (a source with one mode: [`GuideSource::infer`]'s).
+    fn infer_modes(&self, env: &[f64]) -> Result<Vec<(crate::mapping::Mode, String, ProMp)>> {
+        Ok(vec![(
+            crate::mapping::Mode::SINGLE,
+            "single".into(),
+            self.infer(env)?,
+        )])
+    }
 }
 
 impl<F: Fn(&[f64]) -> Result<ProMp> + Sync> GuideSource for F {
@@ -170,49 +179,86 @@ impl<F: Fn(&[f64]) -> Result<ProMp> + Sync> GuideSource for F {
 }
 
 /// A mapping model as a [`GuideSource`]: the GP's posterior means (exact,
-/// Eq. 6) and variances of the weights as a diagonal ProMP. The variances
-/// come from the low-rank fast path ([`crate::mapping::FastPath`], relative
-/// trace tolerance [`MappingSource::TOL`]), built once: about 0.1 ms per
-/// inference instead of about 100 ms for the exact variances at `M = 2 000`.
+/// Eq. 6) and variances of the weights as a diagonal ProMP, of every mode
+/// ([`GuideSource::infer_modes`]; [`GuideSource::infer`] gives the best
+/// scored one, [`crate::modes`]). The variances come from the low-rank fast
+/// path ([`crate::mapping::FastPath`], relative trace tolerance
+/// [`MappingSource::TOL`]), built once: about 0.1 ms per inference instead
+/// of about 100 ms for the exact variances at `M = 2 000`.
 #[derive(Debug, Clone)]
 pub struct MappingSource {
     shape: crate::mapping::PrompShape,
-    fast: crate::mapping::FastPath,
+    fast: crate::mapping::ModalFastPath,
+    task: crate::tasks::arm::ArmTask,
+    scorer: crate::modes::Scorer,
+    obstacles: Vec<String>,
 }
 
 impl MappingSource {
     /// Relative trace tolerance of the fast path's pivoted Cholesky.
     pub const TOL: f64 = 1e-8;
 
-    /// Prepare a trained model for inference.
+    /// Prepare a trained arm model for inference.
     pub fn new(model: &MappingModel) -> Result<MappingSource> {
+        let settings = crate::tasks::arm::ArmSettings {
+            steps: model.shape.steps,
+            basis: model.shape.basis.n,
+            ..Default::default()
+        };
         Ok(MappingSource {
             shape: model.shape.clone(),
-            fast: model.mapping.fast_path(Self::TOL)?,
+            fast: model.mapping.fast_paths(Self::TOL)?,
+            task: crate::tasks::arm::ArmTask::new(settings)?,
+            scorer: crate::modes::Scorer::new(&model.shape, Default::default())?,
+            obstacles: model.mapping.obstacles().to_vec(),
         })
     }
 
-    /// Rank of the fast path.
-    pub fn rank(&self) -> usize {
-        self.fast.rank()
+    /// Rank of each mode's fast path.
+    pub fn ranks(&self) -> Vec<usize> {
+        self.fast.modes.iter().map(|(_, f)| f.rank()).collect()
+    }
+
+    /// Every mode's distribution for `env`, scored, best first.
+    pub fn scored_modes(&self, env: &[f64]) -> Result<Vec<(crate::modes::ModeScore, ProMp)>> {
+        let q = self.fast.query(env)?;
+        let cands: Vec<(crate::mapping::Mode, &[f64], &[f64])> =
+            q.iter().map(|(m, mu, v)| (*m, &mu[..], &v[..])).collect();
+        let scores = self.scorer.score(&self.task, env, &cands)?;
+        scores
+            .into_iter()
+            .map(|sc| {
+                let (_, mean, var) = q.iter().find(|x| x.0 == sc.mode).expect("scored mode");
+                Ok((sc, self.shape.promp(mean.clone(), var.clone())?))
+            })
+            .collect()
+    }
+
+    /// The task's obstacle names (the modes' names, [`crate::mapping::Mode::name`]).
+    pub fn obstacles(&self) -> &[String] {
+        &self.obstacles
     }
 }
 
 impl GuideSource for MappingSource {
     fn infer(&self, env: &[f64]) -> Result<ProMp> {
-        let (mean, var) = self.fast.query(env)?;
-        let s = &self.shape;
-        let names = if s.dof_names.len() == s.dofs {
-            s.dof_names.clone()
-        } else {
-            default_dof_names(s.dofs)
-        };
-        ProMp::new(
-            s.basis.clone(),
-            s.steps,
-            names,
-            Gaussian::new(mean, Covariance::Diag(var))?,
-        )
+        if let [(_, f)] = self.fast.modes.as_slice() {
+            let (mean, var) = f.query(env)?;
+            return self.shape.promp(mean, var);
+        }
+        Ok(self.scored_modes(env)?.swap_remove(0).1)
+    }
+
+    fn infer_modes(&self, env: &[f64]) -> Result<Vec<(crate::mapping::Mode, String, ProMp)>> {
+        if self.fast.modes.len() == 1 {
+            let (m, _) = &self.fast.modes[0];
+            return Ok(vec![(*m, m.name(&self.obstacles), self.infer(env)?)]);
+        }
+        Ok(self
+            .scored_modes(env)?
+            .into_iter()
+            .map(|(s, p)| (s.mode, s.mode.name(&self.obstacles), p))
+            .collect())
     }
 }
 
@@ -445,13 +491,20 @@ pub struct TeleopSettings {
     /// of pulling the operator into the cylinder. `None` (default): every
     /// inferred guide is used, as in the paper.
     pub withhold_below: Option<f64>,
-    /// `Some` (default): every inferred distribution whose mean, ahead of
-    /// the tool, passes the cylinder too closely is bent round it on the
-    /// tool's shorter side, and one that leaves the table or winds round
-    /// the target is mended ([`detour`]), before it becomes the guide.
-    /// `None`: the mapping's distribution as it is (the paper's way; the
-    /// `as_inferred` variant, [`TeleopSettings::as_inferred`]).
+    /// `Some`: every inferred distribution whose mean, ahead of the tool,
+    /// passes the cylinder too closely is bent round it on the tool's
+    /// shorter side, and one that leaves the table or winds round the
+    /// target is mended ([`detour`]), before it becomes the guide (the
+    /// `bend` variant). `None` (default): the mapping's distribution as it is.
     pub detour: Option<DetourSettings>,
+    /// `Some` (default): with a multimodal mapping, the guide follows the
+    /// mode the operator is in ([`crate::guide::ModeTracker`]: the
+    /// likelihood of the tool's recent positions under each mode, with
+    /// hysteresis), at the start, after every change and whenever the
+    /// operator moves into another mode; a mode taking over is conditioned
+    /// on the tool and the target ([`take_over`]). `None`: every guide is
+    /// the mapping's best-scored mode (the `as_inferred` variant).
+    pub track_modes: Option<crate::guide::ModeSelect>,
     /// Also run the variants of the guided condition ([`run_variants`]) in
     /// [`run`].
     pub variants: bool,
@@ -483,6 +536,7 @@ impl TeleopSettings {
     pub fn as_inferred(&self) -> TeleopSettings {
         TeleopSettings {
             detour: None,
+            track_modes: None,
             ..self.clone()
         }
     }
@@ -510,7 +564,8 @@ impl Default for TeleopSettings {
             reinfer_latency: 0.05,
             condition_on_tool: true,
             withhold_below: None,
-            detour: Some(DetourSettings::default()),
+            detour: None,
+            track_modes: Some(crate::guide::ModeSelect::default()),
             variants: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
@@ -1150,6 +1205,9 @@ pub struct TeleopTrial {
     pub reinfer_ms: Vec<f64>,
     /// The operator's misperception of the first scene's cylinder (depth, m).
     pub cylinder_depth_error: f64,
+    /// Times the guide moved to another mode within a scene (the operator
+    /// went the other way round, [`TeleopSettings::track_modes`]).
+    pub mode_switches: usize,
 }
 
 /// The robot side of a trial: IK, controller and plant.
@@ -1312,8 +1370,19 @@ pub fn simulate_trial(
         active: false,
     };
     let mut guides = Vec::new();
+    let mut tracker: Option<crate::guide::ModeTracker> = None;
+    let mut mode_switches = 0usize;
     if guided {
-        let mut p = source.infer(&scene.env())?;
+        let alts = source.infer_modes(&scene.env())?;
+        let mut p = match &settings.track_modes {
+            Some(sel) => {
+                let tr = crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, [])?;
+                let p = tr.modes()[tr.current()].promp.clone();
+                tracker = Some(tr);
+                p
+            }
+            None => alts.into_iter().next().expect("at least one mode").2,
+        };
         if let Some(d) = &settings.detour {
             p = detour(&p, 0.0, START, scene.cylinder, scene.target, d)?.0;
         }
@@ -1359,7 +1428,8 @@ pub fn simulate_trial(
     let steps = (settings.time_limit / dt).ceil() as usize;
     let mut next_change = 0usize;
     // Pending: (time, change index) of guide swaps and operator notices.
-    let mut pending_swap: Vec<(f64, usize, ProMp, Guide, f64)> = Vec::new();
+    type Alts = Vec<(crate::mapping::Mode, String, ProMp)>;
+    let mut pending_swap: Vec<(f64, usize, Alts, f64)> = Vec::new();
     let mut pending_notice: Vec<(f64, usize)> = Vec::new();
     let mut changes: Vec<ChangeRecord> = Vec::new();
     let mut reinfer_ms = Vec::new();
@@ -1404,10 +1474,9 @@ pub fn simulate_trial(
                 pending_notice.push((t + change_errs[next_change].1, next_change));
                 if guided {
                     let t0 = Instant::now();
-                    let p = source.infer(&scene.env())?;
-                    let g = Guide::new(&p, None, &settings.guide)?;
+                    let alts = source.infer_modes(&scene.env())?;
                     let el = t0.elapsed().as_secs_f64() * 1e3;
-                    pending_swap.push((t + settings.reinfer_latency, next_change, p, g, el));
+                    pending_swap.push((t + settings.reinfer_latency, next_change, alts, el));
                 }
             }
             changes.push(ChangeRecord {
@@ -1422,10 +1491,29 @@ pub fn simulate_trial(
         }
         // The new guide takes over.
         while let Some(pos) = pending_swap.iter().position(|s| s.0 <= t) {
-            let (_, ci, p, g, el) = pending_swap.remove(pos);
+            let (_, ci, alts, el) = pending_swap.remove(pos);
             let sc = changes[ci].scene;
             let t0 = Instant::now();
             let tool = slave.tool();
+            let (p, g) = match &settings.track_modes {
+                Some(sel) => {
+                    let history: Vec<[f64; 3]> = tracker
+                        .as_ref()
+                        .map(|t| t.history().collect())
+                        .unwrap_or_default();
+                    let tr =
+                        crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, history)?;
+                    let m = &tr.modes()[tr.current()];
+                    let pg = (m.promp.clone(), m.guide().clone());
+                    tracker = Some(tr);
+                    pg
+                }
+                None => {
+                    let p = alts.into_iter().next().expect("at least one mode").2;
+                    let g = Guide::new(&p, None, &settings.guide)?;
+                    (p, g)
+                }
+            };
             let (p, g) = swap_in(settings, p, g, [tool.x, tool.y], &sc)?;
             reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
             let rec = guide_record(t, sc, &p);
@@ -1467,6 +1555,24 @@ pub fn simulate_trial(
         let (cmd, ik_err) = slave.tick(&dev)?;
         max_ik = max_ik.max(ik_err);
         let tool = slave.tool();
+        if let Some(tr) = tracker.as_mut().filter(|_| guided) {
+            if let Some(k) = tr.observe(&[tool.x, tool.y, 0.0]) {
+                tr.take_over(k)?;
+                let m = &tr.modes()[k];
+                let (p, g) = swap_in(
+                    settings,
+                    m.promp.clone(),
+                    m.guide().clone(),
+                    [tool.x, tool.y],
+                    &scene,
+                )?;
+                let rec = guide_record(t, scene, &p);
+                live.guide = usable(settings, &rec, scene.cylinder).then_some(g);
+                live.prev = None;
+                guides.push(rec);
+                mode_switches += 1;
+            }
+        }
         let track = (tool - cmd).norm();
         max_track = max_track.max(track);
         sum_track += track * track;
@@ -1530,6 +1636,7 @@ pub fn simulate_trial(
         max_ik_error: max_ik,
         reinfer_ms,
         cylinder_depth_error,
+        mode_switches,
     })
 }
 

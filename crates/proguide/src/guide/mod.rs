@@ -33,48 +33,24 @@
 //! ```
 
 pub mod force;
+pub mod modal;
 pub mod protocol;
 pub mod server;
 
 pub use force::{Guide, GuideConfig, GuideInput, GuideOutput};
+pub use modal::{conditioned_guide, ModeSelect, ModeTracker, TrackedMode};
 pub use protocol::{ErrorCode, Message};
 pub use server::{
     run_bench, BenchConfig, BenchReport, GuideServer, GuideSource, ServerConfig, ServerHandle,
     ServerStats,
 };
 
-use crate::error::{Error, Result};
-use crate::gaussian::{Covariance, Gaussian};
+use crate::error::Result;
 use crate::mapping::MappingModel;
-use crate::promp::{default_dof_names, ProMp};
+use crate::promp::ProMp;
 
-/// The ProMP a mapping model infers for an environment: the exact GP
-/// posterior mean (paper Eq. 6) and variance (Eq. 7) of every weight, as a
-/// diagonal distribution with the model's basis, steps and DoF names. Errors
-/// when the environment has the wrong length or a non-finite value.
+/// The ProMP a mapping model infers for an environment
+/// ([`MappingModel::infer`]: the exact GP posterior of the best mode).
 pub fn infer_promp(model: &MappingModel, env: &[f64]) -> Result<ProMp> {
-    let e = model.mapping.env_dim();
-    if env.len() != e {
-        return Err(Error::invalid(
-            "env",
-            format!(
-                "the mapping expects {e} environment values, got {}",
-                env.len()
-            ),
-        ));
-    }
-    crate::error::check_finite("env", env)?;
-    let (mean, var) = model.mapping.query(env)?;
-    let shape = &model.shape;
-    let names = if shape.dof_names.len() == shape.dofs {
-        shape.dof_names.clone()
-    } else {
-        default_dof_names(shape.dofs)
-    };
-    ProMp::new(
-        shape.basis.clone(),
-        shape.steps,
-        names,
-        Gaussian::new(mean, Covariance::Diag(var))?,
-    )
+    model.infer(env)
 }

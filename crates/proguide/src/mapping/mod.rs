@@ -80,12 +80,16 @@
 //! for any number of threads.
 
 mod fast;
+mod modal;
 mod model;
 mod packed;
 mod replace;
 
 pub use fast::FastPath;
-pub use model::{MappingModel, PrompShape, TaskInfo, MAPPING_FORMAT};
+pub use modal::{
+    ModalFastPath, ModalInference, ModalMapping, Mode, ModeEstimate, ModeInference, MAX_OBSTACLES,
+};
+pub use model::{MappingModel, PrompShape, TaskInfo, MAPPING_FORMAT, MAPPING_FORMAT_V2};
 pub use replace::StoredInference;
 
 use crate::error::{Error, Result};

@@ -1,6 +1,11 @@
 //! The mapping model file (docs/formats.md, a contract) and its `.npz` export.
+//!
+//! A model with one mode and no obstacles (the paper's single GP) is
+//! written as `proguide.mapping.v1`; a multimodal one as
+//! `proguide.mapping.v2`, which carries the task's obstacle names and, per
+//! mode, its kernel `alpha` and its entries. Both are read.
 
-use super::{GpConfig, Mapping};
+use super::{GpConfig, Mapping, ModalMapping, Mode};
 use crate::basis::Basis;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
@@ -8,8 +13,10 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::path::Path;
 
-/// The `format` string of a mapping model file.
+/// The `format` string of a single-GP mapping model file.
 pub const MAPPING_FORMAT: &str = "proguide.mapping.v1";
+/// The `format` string of a multimodal mapping model file.
+pub const MAPPING_FORMAT_V2: &str = "proguide.mapping.v2";
 
 /// The shape of the ProMPs a mapping produces: the ProMP JSON (docs/formats.md)
 /// without `mean`/`cov`. Weights are DoF-major, `W = dofs * basis.n`.
@@ -30,6 +37,26 @@ impl PrompShape {
     /// Number of weights `D * N`.
     pub fn weights(&self) -> usize {
         self.dofs * self.basis.n
+    }
+
+    /// The DoF names (`x0, x1, ...` when none are recorded).
+    pub fn names(&self) -> Vec<String> {
+        if self.dof_names.len() == self.dofs {
+            self.dof_names.clone()
+        } else {
+            crate::promp::default_dof_names(self.dofs)
+        }
+    }
+
+    /// A ProMP of this shape with weight means `mean` and the diagonal
+    /// variances `var` (a GP inference, Eqs. 6–7).
+    pub fn promp(&self, mean: Vec<f64>, var: Vec<f64>) -> Result<crate::promp::ProMp> {
+        crate::promp::ProMp::new(
+            self.basis.clone(),
+            self.steps,
+            self.names(),
+            crate::gaussian::Gaussian::new(mean, crate::gaussian::Covariance::Diag(var))?,
+        )
     }
 
     /// Check `dofs >= 1`, the sizes against [`crate::limits`], the names, the
@@ -80,6 +107,10 @@ pub struct TaskInfo {
     /// Sampling range `[lo, hi]` of each entry.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub env_ranges: Vec<[f64; 2]>,
+    /// The task file's text, for a task declared in a file: `query` and
+    /// `plan` rebuild the task from it to score the modes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
 }
 
 impl TaskInfo {
@@ -118,16 +149,38 @@ impl TaskInfo {
 }
 
 /// A mapping together with the shape of the ProMPs it produces: the content
-/// of a `proguide.mapping.v1` file (docs/formats.md). The GP state is rebuilt from
-/// the data when loaded.
+/// of a `proguide.mapping.v1` or `.v2` file (docs/formats.md). The GP state
+/// is rebuilt from the data when loaded.
 #[derive(Clone, Debug)]
 pub struct MappingModel {
     /// The ProMP shape (basis, DoFs, steps).
     pub shape: PrompShape,
-    /// The GP mapping.
-    pub mapping: Mapping,
+    /// The GP mapping, one GP per mode.
+    pub mapping: ModalMapping,
     /// What the mapping was trained for, if recorded.
     pub task: Option<TaskInfo>,
+}
+
+#[derive(Serialize)]
+struct ModeOut<'a> {
+    mode: Mode,
+    name: String,
+    alpha: f64,
+    envs: &'a [Vec<f64>],
+    means: &'a [Vec<f64>],
+    vars: &'a [Vec<f64>],
+}
+
+#[derive(Serialize)]
+struct ModelOutV2<'a> {
+    format: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    task: Option<&'a TaskInfo>,
+    alpha: f64,
+    var_floor: f64,
+    promp: &'a PrompShape,
+    obstacles: &'a [String],
+    modes: Vec<ModeOut<'a>>,
 }
 
 #[derive(Serialize)]
@@ -220,7 +273,7 @@ fn matrix(path: &Path, field: &str, v: Option<&Value>) -> Result<Vec<Vec<f64>>> 
 impl MappingModel {
     /// Pair a mapping with its ProMP shape, checking the shape and that the
     /// mapping has `shape.dofs * shape.basis.n` weights.
-    pub fn new(shape: PrompShape, mapping: Mapping) -> Result<MappingModel> {
+    pub fn new(shape: PrompShape, mapping: ModalMapping) -> Result<MappingModel> {
         shape.validate()?;
         if mapping.weights() != shape.weights() {
             return Err(Error::invalid(
@@ -239,21 +292,60 @@ impl MappingModel {
         })
     }
 
-    /// The model as `proguide.mapping.v1` JSON (one line, then a newline).
-    /// Numbers use the shortest representation that round-trips exactly.
+    /// [`MappingModel::new`] for the paper's single GP.
+    pub fn single(shape: PrompShape, mapping: Mapping) -> Result<MappingModel> {
+        Self::new(shape, ModalMapping::single(mapping))
+    }
+
+    /// Whether the model is the paper's single GP (one mode, no obstacles):
+    /// written as `proguide.mapping.v1`.
+    pub fn is_single(&self) -> bool {
+        self.mapping.obstacles().is_empty() && self.mapping.modes().len() == 1
+    }
+
+    /// The model as JSON (one line, then a newline): `proguide.mapping.v1`
+    /// for a single GP, else `proguide.mapping.v2`. Numbers use the shortest
+    /// representation that round-trips exactly.
     pub fn to_json(&self) -> String {
-        let c = self.mapping.config();
-        let out = ModelOut {
-            format: MAPPING_FORMAT,
-            task: self.task.as_ref(),
-            alpha: c.alpha,
-            var_floor: c.var_floor,
-            promp: &self.shape,
-            envs: self.mapping.envs(),
-            means: self.mapping.means(),
-            vars: self.mapping.vars(),
-        };
-        let mut s = serde_json::to_string(&out).expect("model serialization cannot fail");
+        let mut s = if let (true, Some(single)) = (self.is_single(), self.mapping.as_single()) {
+            let c = single.config();
+            let out = ModelOut {
+                format: MAPPING_FORMAT,
+                task: self.task.as_ref(),
+                alpha: c.alpha,
+                var_floor: c.var_floor,
+                promp: &self.shape,
+                envs: single.envs(),
+                means: single.means(),
+                vars: single.vars(),
+            };
+            serde_json::to_string(&out)
+        } else {
+            let c = self.mapping.config();
+            let out = ModelOutV2 {
+                format: MAPPING_FORMAT_V2,
+                task: self.task.as_ref(),
+                alpha: c.alpha,
+                var_floor: c.var_floor,
+                promp: &self.shape,
+                obstacles: self.mapping.obstacles(),
+                modes: self
+                    .mapping
+                    .modes()
+                    .iter()
+                    .map(|(m, g)| ModeOut {
+                        mode: *m,
+                        name: self.mapping.mode_name(*m),
+                        alpha: g.config().alpha,
+                        envs: g.envs(),
+                        means: g.means(),
+                        vars: g.vars(),
+                    })
+                    .collect(),
+            };
+            serde_json::to_string(&out)
+        }
+        .expect("model serialization cannot fail");
         s.push('\n');
         s
     }
@@ -266,23 +358,27 @@ impl MappingModel {
         let obj = v
             .as_object()
             .ok_or_else(|| Error::parse(path, "top level", "expected a JSON object"))?;
-        match obj.get("format") {
-            Some(Value::String(s)) if s == MAPPING_FORMAT => {}
+        let v2 = match obj.get("format") {
+            Some(Value::String(s)) if s == MAPPING_FORMAT => false,
+            Some(Value::String(s)) if s == MAPPING_FORMAT_V2 => true,
             Some(other) => {
                 return Err(field_err(
                     path,
                     "format",
-                    format!("expected \"{MAPPING_FORMAT}\", found {}", type_name(other)),
+                    format!(
+                        "expected \"{MAPPING_FORMAT}\" or \"{MAPPING_FORMAT_V2}\", found {}",
+                        type_name(other)
+                    ),
                 ))
             }
             None => {
                 return Err(field_err(
                     path,
                     "format",
-                    format!("missing (expected \"{MAPPING_FORMAT}\")"),
+                    format!("missing (expected \"{MAPPING_FORMAT}\" or \"{MAPPING_FORMAT_V2}\")"),
                 ))
             }
-        }
+        };
         let d = GpConfig::default();
         let alpha = match obj.get("alpha") {
             Some(x) => number(path, "alpha", x)?,
@@ -300,43 +396,157 @@ impl MappingModel {
             None => return Err(field_err(path, "promp", "missing")),
         };
         shape.validate().map_err(|e| e.in_file(path))?;
-        for (field, rows) in [
-            ("envs", obj.get("envs")),
-            ("means", obj.get("means")),
-            ("vars", obj.get("vars")),
-        ] {
-            if let Some(n) = rows.and_then(|r| r.as_array()).map(|r| r.len()) {
-                crate::limits::check_size(
-                    field,
-                    n,
-                    crate::limits::MAX_ENVIRONMENTS,
-                    "MAX_ENVIRONMENTS",
-                )
-                .map_err(|e| e.in_file(path))?;
-            }
-        }
-        let envs = matrix(path, "envs", obj.get("envs"))?;
-        let means = matrix(path, "means", obj.get("means"))?;
-        let vars = matrix(path, "vars", obj.get("vars"))?;
-        if envs.is_empty() {
-            return Err(field_err(
-                path,
-                "envs",
-                "no environments (need at least one)",
-            ));
-        }
         let w = shape.weights();
-        for (field, rows) in [("means", &means), ("vars", &vars)] {
-            if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != w) {
+        // (prefix for field names, object holding envs/means/vars, mode, alpha)
+        let mut groups: Vec<(String, &serde_json::Map<String, Value>, Mode, f64)> = Vec::new();
+        let mut obstacles: Vec<String> = Vec::new();
+        if v2 {
+            obstacles = match obj.get("obstacles") {
+                Some(o) => serde_json::from_value(o.clone())
+                    .map_err(|e| field_err(path, "obstacles", e.to_string()))?,
+                None => return Err(field_err(path, "obstacles", "missing")),
+            };
+            if obstacles.len() > super::MAX_OBSTACLES {
                 return Err(field_err(
                     path,
-                    field,
+                    "obstacles",
                     format!(
-                        "row {i} has {} values, expected promp.dofs * promp.basis.n = {w}",
-                        r.len()
+                        "{} obstacles, at most {}",
+                        obstacles.len(),
+                        super::MAX_OBSTACLES
                     ),
                 ));
             }
+            let modes = match obj.get("modes") {
+                Some(Value::Array(a)) if !a.is_empty() => a,
+                Some(Value::Array(_)) => {
+                    return Err(field_err(path, "modes", "no modes (need at least one)"))
+                }
+                Some(other) => {
+                    return Err(field_err(
+                        path,
+                        "modes",
+                        format!("expected an array of modes, found {}", type_name(other)),
+                    ))
+                }
+                None => return Err(field_err(path, "modes", "missing")),
+            };
+            let mut seen = std::collections::BTreeSet::new();
+            for (k, m) in modes.iter().enumerate() {
+                let at = format!("modes[{k}]");
+                let o = m.as_object().ok_or_else(|| {
+                    field_err(
+                        path,
+                        &at,
+                        format!("expected an object, found {}", type_name(m)),
+                    )
+                })?;
+                let mode = match o.get("mode").and_then(|x| x.as_u64()) {
+                    Some(b) if b < (1u64 << obstacles.len()) => Mode(b as u32),
+                    Some(b) => {
+                        return Err(field_err(
+                            path,
+                            &format!("{at}.mode"),
+                            format!(
+                                "mode {b} does not exist with {} obstacle(s)",
+                                obstacles.len()
+                            ),
+                        ))
+                    }
+                    None => {
+                        return Err(field_err(
+                            path,
+                            &format!("{at}.mode"),
+                            "missing or not a non-negative integer",
+                        ))
+                    }
+                };
+                if !seen.insert(mode) {
+                    return Err(field_err(
+                        path,
+                        &format!("{at}.mode"),
+                        format!("mode {} appears twice", mode.0),
+                    ));
+                }
+                let a = match o.get("alpha") {
+                    Some(x) => number(path, &format!("{at}.alpha"), x)?,
+                    None => alpha,
+                };
+                GpConfig {
+                    alpha: a,
+                    var_floor,
+                }
+                .validate()
+                .map_err(|e| field_err(path, &format!("{at}.alpha"), e.to_string()))?;
+                groups.push((format!("{at}."), o, mode, a));
+            }
+        } else {
+            groups.push((String::new(), obj, Mode::SINGLE, alpha));
+        }
+        let mut total = 0usize;
+        let (mut envs, mut means, mut vars, mut labels, mut alphas) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (prefix, o, mode, a) in groups {
+            for field in ["envs", "means", "vars"] {
+                if let Some(n) = o.get(field).and_then(|r| r.as_array()).map(|r| r.len()) {
+                    total += if field == "envs" { n } else { 0 };
+                    crate::limits::check_size(
+                        &format!("{prefix}{field}"),
+                        n.max(total),
+                        crate::limits::MAX_ENVIRONMENTS,
+                        "MAX_ENVIRONMENTS",
+                    )
+                    .map_err(|e| e.in_file(path))?;
+                }
+            }
+            let e_rows = matrix(path, &format!("{prefix}envs"), o.get("envs"))?;
+            let m_rows = matrix(path, &format!("{prefix}means"), o.get("means"))?;
+            let v_rows = matrix(path, &format!("{prefix}vars"), o.get("vars"))?;
+            if e_rows.is_empty() {
+                return Err(field_err(
+                    path,
+                    &format!("{prefix}envs"),
+                    "no environments (need at least one)",
+                ));
+            }
+            for (field, rows) in [("means", &m_rows), ("vars", &v_rows)] {
+                if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != w) {
+                    return Err(field_err(
+                        path,
+                        &format!("{prefix}{field}"),
+                        format!(
+                            "row {i} has {} values, expected promp.dofs * promp.basis.n = {w}",
+                            r.len()
+                        ),
+                    ));
+                }
+            }
+            for (field, rows) in [("means", &m_rows), ("vars", &v_rows)] {
+                if rows.len() != e_rows.len() {
+                    return Err(field_err(
+                        path,
+                        &format!("{prefix}{field}"),
+                        format!("{} rows for {} environments", rows.len(), e_rows.len()),
+                    ));
+                }
+            }
+            if let Some(first) = envs.first().map(|e: &Vec<f64>| e.len()) {
+                if let Some(i) = e_rows.iter().position(|e| e.len() != first) {
+                    return Err(field_err(
+                        path,
+                        &format!("{prefix}envs"),
+                        format!(
+                            "row {i} has {} values, the other modes' environments {first}",
+                            e_rows[i].len()
+                        ),
+                    ));
+                }
+            }
+            labels.extend(std::iter::repeat_n(mode, e_rows.len()));
+            alphas.push((mode, a));
+            envs.extend(e_rows);
+            means.extend(m_rows);
+            vars.extend(v_rows);
         }
         let task: Option<TaskInfo> = match obj.get("task") {
             Some(t) => Some(
@@ -349,10 +559,23 @@ impl MappingModel {
             let e = envs[0].len();
             t.validate(e).map_err(|e| e.in_file(path))?;
         }
-        let mapping = Mapping::fit(config, envs, means, vars).map_err(|e| match e {
+        let numerical = |e: Error| match e {
             Error::Numerical(msg) => Error::Numerical(format!("{}: {msg}", path.display())),
             other => other.in_file(path),
-        })?;
+        };
+        let mapping = if v2 {
+            let config_of = |m: Mode| GpConfig {
+                alpha: alphas
+                    .iter()
+                    .find(|(x, _)| *x == m)
+                    .map_or(alpha, |(_, a)| *a),
+                var_floor,
+            };
+            ModalMapping::fit_per_mode(config_of, config, obstacles, envs, means, vars, labels)
+                .map_err(numerical)?
+        } else {
+            ModalMapping::single(Mapping::fit(config, envs, means, vars).map_err(numerical)?)
+        };
         Ok(MappingModel {
             shape,
             mapping,
@@ -389,13 +612,21 @@ impl MappingModel {
         use npyz::WriterBuilder;
         let m = &self.mapping;
         let io = |e: std::io::Error| Error::io(path, e);
+        let (mut envs, mut means, mut vars, mut modes) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (mode, e, mu, v) in m.entries() {
+            envs.push(e);
+            means.push(mu);
+            vars.push(v);
+            modes.push(i64::from(mode.0));
+        }
         let mut cursor = std::io::Cursor::new(Vec::new());
         {
             let mut npz = npyz::npz::NpzWriter::new(&mut cursor);
             for (name, rows, cols) in [
-                ("envs", m.envs(), m.env_dim()),
-                ("means", m.means(), m.weights()),
-                ("vars", m.vars(), m.weights()),
+                ("envs", &envs, m.env_dim()),
+                ("means", &means, m.weights()),
+                ("vars", &vars, m.weights()),
             ] {
                 let mut wr = npz
                     .array::<f64>(name, Default::default())
@@ -404,9 +635,20 @@ impl MappingModel {
                     .shape(&[rows.len() as u64, cols as u64])
                     .begin_nd()
                     .map_err(io)?;
-                for r in rows {
+                for r in rows.iter() {
                     wr.extend(r.iter().copied()).map_err(io)?;
                 }
+                wr.finish().map_err(io)?;
+            }
+            if !self.is_single() {
+                let mut wr = npz
+                    .array::<i64>("modes", Default::default())
+                    .map_err(io)?
+                    .default_dtype()
+                    .shape(&[modes.len() as u64])
+                    .begin_nd()
+                    .map_err(io)?;
+                wr.extend(modes.iter().copied()).map_err(io)?;
                 wr.finish().map_err(io)?;
             }
             npz.zip_writer().finish().map_err(|e| io(e.into()))?;

@@ -266,6 +266,43 @@ impl Packed {
         u
     }
 
+    /// Delete row and column `q` of the factored matrix `A = L L^T`: rows
+    /// before `q` are unchanged, every later row moves up by one and loses
+    /// its entry in column `q`. Returns the removed column below the diagonal,
+    /// `l = L[q+1.., q]`. The trailing block is then `L33` of
+    /// `A' = [[A11, A13], [A31, A33]]` only after the rank-one update
+    /// `L33 L33^T + l l^T` (see [`super::Mapping::remove`]), which this does
+    /// not do. `O((n - q) n)` moves, in place.
+    pub(crate) fn remove_row(&mut self, q: usize) -> Vec<f64> {
+        let n = self.n;
+        assert!(q < n, "remove_row: row {q} of {n}");
+        let mut col = Vec::with_capacity(n - q - 1);
+        let mut write = row_offset(q);
+        for i in q + 1..n {
+            let read = row_offset(i);
+            col.push(self.data[read + q]);
+            // Columns 0..q, then q+1..=i (shifted left by one).
+            self.data.copy_within(read..read + q, write);
+            write += q;
+            self.data.copy_within(read + q + 1..read + i + 1, write);
+            write += i - q;
+        }
+        self.data.truncate(write);
+        self.n = n - 1;
+        col
+    }
+
+    /// Solve `L[p.., p..] v = b` (the trailing block from row and column `p`,
+    /// `b.len() == n - p`) by forward substitution, `O((n - p)^2)`.
+    pub(crate) fn forward_trailing(&self, p: usize, b: &mut [f64]) {
+        assert_eq!(b.len(), self.n - p);
+        for (k, i) in (p..self.n).enumerate() {
+            let r = self.row(i);
+            let s = dot(&r[p..i], &b[..k]);
+            b[k] = (b[k] - s) / r[i];
+        }
+    }
+
     /// `L <- L F` for the structured factor `F` of a rank-one change at row
     /// `f.p` (then `L F (L F)^T = L L^T + a v v^T` for `u = L^-1 v`): rows
     /// before `p` and columns before `p` are unchanged; for row `i >= p`,

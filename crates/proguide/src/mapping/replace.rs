@@ -1,5 +1,5 @@
-//! Inference at a stored environment and replacement of its entry, without
-//! refactorizing (the arm's self-improvement loop, paper §5.3: one inference
+//! Inference at a stored environment, replacement and removal of its entry,
+//! without refactorizing (the arm's self-improvement loop, paper §5.3: one inference
 //! per environment of the initial dataset, a solved result replaces that
 //! environment's entry).
 //!
@@ -27,6 +27,17 @@
 //! If the downdate loses positive definiteness numerically (or a new pivot
 //! is too small), the mapping is refactored from its data with the next
 //! jitter level, as [`Mapping::add`] does.
+//!
+//! # Removing entry `q`
+//! With `L = [[L11, 0, 0], [l21^T, l22, 0], [L31, l32, L33]]` (row `q` in the
+//! middle), deleting row and column `q` of `A` leaves
+//! `[[L11, 0], [L31, L33']]` with `L33' L33'^T = L33 L33^T + l32 l32^T`: a
+//! rank-one *update* of the trailing block, `L33' = L33 F` with `F` the
+//! structured factor of `I + v v^T`, `v = L33^-1 l32` (always positive
+//! definite: no jitter is ever needed). The forward-solved vectors follow as
+//! `f3' = F^-1 (f3 + f_q v)`. `O((M - q) M)` moves and `O((M - q)^2)`
+//! arithmetic per weight (the multimodal mapping moves an entry to another
+//! mode's GP when its mean changes side).
 
 use super::packed::Rank1Factor;
 use super::{check_rows, check_vars, column_means, floor_vars, next_generation, pivot_ok, Mapping};
@@ -212,6 +223,59 @@ impl Mapping {
         for s in &mut self.row_stamp[q..] {
             *s = next_generation();
         }
+        self.invalidate();
+        Ok(())
+    }
+}
+
+impl Mapping {
+    /// Remove stored environment `index` (its environment, mean and
+    /// variance) without refactorizing: see the [module docs](self). The
+    /// entries after it move up by one. Errors if `index` does not exist or
+    /// it is the only entry (a mapping holds at least one environment).
+    pub fn remove(&mut self, index: usize) -> Result<()> {
+        let m = self.len();
+        if index >= m {
+            return Err(Error::invalid(
+                "index",
+                format!("environment {index} does not exist (the mapping holds {m})"),
+            ));
+        }
+        if m == 1 {
+            return Err(Error::invalid(
+                "index",
+                "cannot remove the only environment of a mapping",
+            ));
+        }
+        let q = index;
+        self.gps.par_iter_mut().for_each(|gp| {
+            let mut v = gp.l.remove_row(q);
+            let fy_q = gp.fy.remove(q);
+            let f1_q = gp.f1.remove(q);
+            if v.is_empty() {
+                return;
+            }
+            gp.l.forward_trailing(q, &mut v);
+            for ((fy, f1), vi) in gp.fy[q..].iter_mut().zip(&mut gp.f1[q..]).zip(&v) {
+                *fy += fy_q * vi;
+                *f1 += f1_q * vi;
+            }
+            let f = Rank1Factor::new(q, v, 1.0).expect("a rank-one update stays positive definite");
+            gp.l.multiply_rank1(&f);
+            f.solve(&mut gp.fy);
+            f.solve(&mut gp.f1);
+        });
+        let e = self.env_dim;
+        self.envs.remove(q);
+        self.means.remove(q);
+        self.vars.remove(q);
+        self.env_flat.drain(q * e..(q + 1) * e);
+        self.row_stamp.remove(q);
+        for s in &mut self.row_stamp[q..] {
+            *s = next_generation();
+        }
+        self.prior_mean = column_means(&self.means, self.weights);
+        self.prior_var = column_means(&self.vars, self.weights);
         self.invalidate();
         Ok(())
     }

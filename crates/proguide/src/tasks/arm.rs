@@ -724,6 +724,50 @@ impl crate::task::Task for ArmTask {
         }
     }
 
+    /// One obstacle, the cylinder: a path passes it on the left or the right.
+    fn obstacles(&self) -> Vec<String> {
+        vec!["cylinder".into()]
+    }
+
+    /// The side the tool-tip path passes the cylinder's axis on
+    /// ([`crate::task::side_of`]).
+    fn mode(&self, env: &[f64], traj: &[f64]) -> crate::mapping::Mode {
+        let Ok(e) = ArmEnv::from_slice(env) else {
+            return crate::mapping::Mode::SINGLE;
+        };
+        crate::task::modes_of(
+            traj,
+            2,
+            &[crate::task::PointObstacle {
+                dofs: [0, 1],
+                point: e.obstacle,
+            }],
+        )
+    }
+
+    fn point_obstacles(&self, env: &[f64]) -> Vec<(crate::task::PointObstacle, f64)> {
+        let Ok(e) = ArmEnv::from_slice(env) else {
+            return Vec::new();
+        };
+        vec![(
+            crate::task::PointObstacle {
+                dofs: [0, 1],
+                point: e.obstacle,
+            },
+            self.settings.min_axis_distance,
+        )]
+    }
+
+    /// Closer to the cylinder's axis than the success test's
+    /// `min_axis_distance` (0.10 m).
+    fn through_obstacle(&self, env: &[f64], traj: &[f64]) -> bool {
+        let Ok(e) = ArmEnv::from_slice(env) else {
+            return false;
+        };
+        traj.chunks_exact(2)
+            .any(|p| dist([p[0], p[1]], e.obstacle) < self.settings.min_axis_distance)
+    }
+
     fn value_names(&self) -> Vec<String> {
         [
             "ik_feasible",

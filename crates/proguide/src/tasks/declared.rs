@@ -193,6 +193,11 @@ pub struct DeclaredTask {
     ranges: Vec<[f64; 2]>,
     templates: Vec<Template>,
     objective_names: Vec<String>,
+    /// Indices of the objectives that are obstacles for the modes: every
+    /// `clearance` objective over two DoFs.
+    obstacle_objectives: Vec<usize>,
+    /// The file's text (a model records it so the task can be rebuilt).
+    source: String,
 }
 
 fn is_name(s: &str) -> bool {
@@ -408,7 +413,9 @@ impl DeclaredTask {
             .map(|s| s.to_string_lossy().into_owned())
             .filter(|s| !s.is_empty())
             .unwrap_or_else(|| "task".into());
-        DeclaredTask::from_raw(raw, &stem).map_err(|e| e.in_file(path))
+        let mut task = DeclaredTask::from_raw(raw, &stem).map_err(|e| e.in_file(path))?;
+        task.source = text.to_string();
+        Ok(task)
     }
 
     fn from_raw(raw: Raw, default_name: &str) -> Result<DeclaredTask> {
@@ -626,13 +633,36 @@ impl DeclaredTask {
             ranges,
             templates,
             objective_names: Vec::new(),
+            obstacle_objectives: Vec::new(),
+            source: String::new(),
         };
         // Instantiate once at the middle of the ranges: checks every kind,
         // parameter and DoF index, and fixes the objective names.
         let mid: Vec<f64> = task.ranges.iter().map(|r| 0.5 * (r[0] + r[1])).collect();
         let objs = task.objectives(&mid)?;
         task.objective_names = objs.iter().map(|o| o.name.clone()).collect();
+        task.obstacle_objectives = objs
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| matches!(&o.kind, Kind::Clearance { dofs, .. } if dofs.len() == 2))
+            .map(|(i, _)| i)
+            .collect();
+        if task.obstacle_objectives.len() > crate::mapping::MAX_OBSTACLES {
+            return Err(Error::invalid(
+                "objective",
+                format!(
+                    "{} clearance objectives: at most {} obstacles are supported for the modes",
+                    task.obstacle_objectives.len(),
+                    crate::mapping::MAX_OBSTACLES
+                ),
+            ));
+        }
         Ok(task)
+    }
+
+    /// The text of the file the task was read from.
+    pub fn source(&self) -> &str {
+        &self.source
     }
 
     /// The smallest and largest value each environment entry can take.
@@ -786,6 +816,37 @@ impl Task for DeclaredTask {
 
     fn value_names(&self) -> Vec<String> {
         self.objective_names.clone()
+    }
+
+    /// Every `clearance` objective over two DoFs is an obstacle, named by
+    /// the objective's name.
+    fn obstacles(&self) -> Vec<String> {
+        self.obstacle_objectives
+            .iter()
+            .map(|&i| self.objective_names[i].clone())
+            .collect()
+    }
+
+    /// The side of each obstacle's point the trajectory passes on, in the
+    /// objective's two DoFs ([`crate::task::side_of`]).
+    fn mode(&self, env: &[f64], traj: &[f64]) -> crate::mapping::Mode {
+        let Ok(objs) = self.objectives(env) else {
+            return crate::mapping::Mode::SINGLE;
+        };
+        let obstacles: Vec<crate::task::PointObstacle> = self
+            .obstacle_objectives
+            .iter()
+            .filter_map(|&i| match &objs[i].kind {
+                Kind::Clearance { point, dofs, .. } if dofs.len() == 2 && point.len() == 2 => {
+                    Some(crate::task::PointObstacle {
+                        dofs: [dofs[0], dofs[1]],
+                        point: [point[0], point[1]],
+                    })
+                }
+                _ => None,
+            })
+            .collect();
+        crate::task::modes_of(traj, self.dofs, &obstacles)
     }
 }
 

@@ -1,0 +1,349 @@
+//! A guide over the modes of a multimodal mapping: every mode's
+//! distribution for the current environment, and the one the operator is
+//! in (docs/guide-protocol.md, "Modes").
+//!
+//! A multimodal mapping ([`crate::mapping::ModalMapping`]) gives one
+//! distribution per way past the obstacles. The guide should pull the
+//! operator along the way they are already going, not across the obstacle
+//! to another. [`ModeTracker`] keeps the device's recent positions (one
+//! every [`ModeSelect::every`] evaluations, the last
+//! [`ModeSelect::window`]) and scores each mode by their log-likelihood under
+//! that mode's distribution at the phase closest to each position:
+//! `sum_k log N(x_k; mu(z_k), Sigma_p(z_k) + s^2 I)` with `s` =
+//! [`ModeSelect::obs_sd`]. The tracked mode changes only when another mode's
+//! log-likelihood exceeds the current one's by [`ModeSelect::hysteresis`],
+//! so that it does not flip back and forth between modes that explain the
+//! positions about equally well (at the start, where every mode begins at
+//! the same place, the mapping's best-scored mode is kept).
+//!
+//! The caller conditions the chosen mode's distribution on the device's
+//! position when it takes over (a server: at the phase closest to the
+//! device; the teleoperation study: on the tool and the target) and builds
+//! the guide that acts ([`ModeTracker::take_over`]).
+
+use super::{Guide, GuideConfig};
+use crate::error::{Error, Result};
+use crate::mapping::Mode;
+use crate::pose::PoseFrame;
+use crate::promp::ProMp;
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// Settings of the mode choice ([`ModeTracker`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModeSelect {
+    /// Recent positions in the likelihood (default 30).
+    pub window: usize,
+    /// A position is recorded every this many evaluations (default 10: at
+    /// 1 kHz one every 10 ms, so the window spans 0.3 s); the mode choice
+    /// runs then too.
+    pub every: usize,
+    /// Standard deviation added to each mode's position spread, in the
+    /// guide's units (default 0.005: 5 mm for the arm): a position a few
+    /// millimetres off a tight mean is not counted as impossible.
+    pub obs_sd: f64,
+    /// Log-likelihood margin another mode needs over the current one to
+    /// take over (default `ln 1000 ~ 6.9`).
+    pub hysteresis: f64,
+}
+
+impl Default for ModeSelect {
+    fn default() -> Self {
+        ModeSelect {
+            window: 30,
+            every: 10,
+            obs_sd: 0.005,
+            hysteresis: 1000f64.ln(),
+        }
+    }
+}
+
+impl ModeSelect {
+    /// Check every field (errors name it).
+    pub fn validate(&self) -> Result<()> {
+        if self.window == 0 || self.window > 100_000 {
+            return Err(Error::invalid(
+                "window",
+                format!(
+                    "must be between 1 and 100000 positions, got {}",
+                    self.window
+                ),
+            ));
+        }
+        if self.every == 0 || self.every > 1_000_000 {
+            return Err(Error::invalid(
+                "every",
+                format!(
+                    "must be between 1 and 1000000 evaluations, got {}",
+                    self.every
+                ),
+            ));
+        }
+        if !(self.obs_sd.is_finite() && self.obs_sd > 0.0) {
+            return Err(Error::invalid(
+                "obs_sd",
+                format!("must be a positive number, got {}", self.obs_sd),
+            ));
+        }
+        if !(self.hysteresis.is_finite() && self.hysteresis >= 0.0) {
+            return Err(Error::invalid(
+                "hysteresis",
+                format!("must be a finite number >= 0, got {}", self.hysteresis),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One mode of a [`ModeTracker`].
+#[derive(Debug, Clone)]
+pub struct TrackedMode {
+    /// The mode.
+    pub mode: Mode,
+    /// Its name ([`Mode::name`]).
+    pub name: String,
+    /// The mode's distribution as the mapping inferred it.
+    pub promp: ProMp,
+    /// Its guide (unconditioned): what the likelihood is computed with.
+    guide: Guide,
+    /// Log-likelihood terms of the recorded positions, oldest first.
+    terms: VecDeque<f64>,
+    /// Their sum.
+    sum: f64,
+    /// Phase of the last recorded position (for the windowed search).
+    prev: Option<f64>,
+}
+
+impl TrackedMode {
+    /// The mode's (unconditioned) guide.
+    pub fn guide(&self) -> &Guide {
+        &self.guide
+    }
+
+    /// The window's log-likelihood under this mode.
+    pub fn log_likelihood(&self) -> f64 {
+        self.sum
+    }
+}
+
+/// Every mode's distribution for one environment and the mode the
+/// operator is in (see the [module documentation](self)).
+#[derive(Debug, Clone)]
+pub struct ModeTracker {
+    select: ModeSelect,
+    modes: Vec<TrackedMode>,
+    current: usize,
+    /// The recorded positions, oldest first (kept across environments).
+    history: VecDeque<[f64; 3]>,
+    calls: usize,
+}
+
+/// `log N(x; m, S + s^2 I)` over the first `p` coordinates.
+fn log_normal(x: &[f64; 3], m: &[f64; 3], s: &[[f64; 3]; 3], p: usize, obs: f64) -> f64 {
+    let mut a = [[0.0f64; 3]; 3];
+    for i in 0..p {
+        for j in 0..p {
+            a[i][j] = s[i][j] + if i == j { obs * obs } else { 0.0 };
+        }
+    }
+    let e = [x[0] - m[0], x[1] - m[1], x[2] - m[2]];
+    // Cholesky of the p x p block (positive definite: obs > 0).
+    let mut l = [[0.0f64; 3]; 3];
+    for i in 0..p {
+        for j in 0..=i {
+            let mut v = a[i][j];
+            for (lik, ljk) in l[i][..j].iter().zip(&l[j][..j]) {
+                v -= lik * ljk;
+            }
+            l[i][j] = if i == j {
+                v.max(1e-300).sqrt()
+            } else {
+                v / l[j][j]
+            };
+        }
+    }
+    let mut y = [0.0f64; 3];
+    let mut logdet = 0.0;
+    for i in 0..p {
+        let mut v = e[i];
+        for k in 0..i {
+            v -= l[i][k] * y[k];
+        }
+        y[i] = v / l[i][i];
+        logdet += 2.0 * l[i][i].ln();
+    }
+    let q: f64 = y[..p].iter().map(|v| v * v).sum();
+    -0.5 * (q + logdet + p as f64 * (2.0 * std::f64::consts::PI).ln())
+}
+
+impl ModeTracker {
+    /// Track the modes `alternatives` (mode, name and distribution, the
+    /// mapping's best-scored first), with the guide settings `config` and
+    /// the reference orientation `frame` of 6-D guides. `history` holds
+    /// positions recorded before (e.g. under the previous environment's
+    /// tracker, [`ModeTracker::history`]): the initial mode is the first
+    /// alternative unless another explains them better by the hysteresis.
+    pub fn new(
+        alternatives: Vec<(Mode, String, ProMp)>,
+        frame: Option<PoseFrame>,
+        config: &GuideConfig,
+        select: ModeSelect,
+        history: impl IntoIterator<Item = [f64; 3]>,
+    ) -> Result<ModeTracker> {
+        select.validate()?;
+        if alternatives.is_empty() {
+            return Err(Error::invalid("modes", "need at least one mode"));
+        }
+        let modes = alternatives
+            .into_iter()
+            .map(|(mode, name, promp)| {
+                Ok(TrackedMode {
+                    guide: Guide::new(&promp, frame, config)?,
+                    mode,
+                    name,
+                    promp,
+                    terms: VecDeque::with_capacity(select.window),
+                    sum: 0.0,
+                    prev: None,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut t = ModeTracker {
+            select,
+            modes,
+            current: 0,
+            history: VecDeque::with_capacity(select.window),
+            calls: 0,
+        };
+        let hist: Vec<[f64; 3]> = history.into_iter().collect();
+        let skip = hist.len().saturating_sub(select.window);
+        for x in &hist[skip..] {
+            t.record(x);
+        }
+        t.current = t.leader(0);
+        Ok(t)
+    }
+
+    /// The modes, in the order given.
+    pub fn modes(&self) -> &[TrackedMode] {
+        &self.modes
+    }
+
+    /// Index of the mode the operator is taken to be in.
+    pub fn current(&self) -> usize {
+        self.current
+    }
+
+    /// The recorded positions, oldest first.
+    pub fn history(&self) -> impl Iterator<Item = [f64; 3]> + '_ {
+        self.history.iter().copied()
+    }
+
+    /// The mode that leads `from` by more than the hysteresis, else `from`.
+    fn leader(&self, from: usize) -> usize {
+        let cur = self.modes[from].sum;
+        let (mut best, mut val) = (from, cur);
+        for (k, m) in self.modes.iter().enumerate() {
+            if m.sum > val {
+                best = k;
+                val = m.sum;
+            }
+        }
+        if best != from && val - cur > self.select.hysteresis {
+            best
+        } else {
+            from
+        }
+    }
+
+    /// Record one position (each mode's likelihood term at its closest phase).
+    fn record(&mut self, x: &[f64; 3]) {
+        if self.history.len() == self.select.window {
+            self.history.pop_front();
+        }
+        self.history.push_back(*x);
+        for m in &mut self.modes {
+            let p = m.guide.positions();
+            let z = m.guide.closest_phase(x, m.prev);
+            m.prev = Some(z);
+            let term = log_normal(
+                x,
+                &m.guide.mean_position(z),
+                &m.guide.position_covariance(z),
+                p,
+                self.select.obs_sd,
+            );
+            if m.terms.len() == self.select.window {
+                if let Some(old) = m.terms.pop_front() {
+                    m.sum -= old;
+                }
+            }
+            m.terms.push_back(term);
+            m.sum += term;
+        }
+        // Re-sum now and then so rounding does not accumulate.
+        if self.calls.is_multiple_of(64 * self.select.every) {
+            for m in &mut self.modes {
+                m.sum = m.terms.iter().sum();
+            }
+        }
+    }
+
+    /// Note one device position (call once per guide evaluation): every
+    /// [`ModeSelect::every`] calls it is recorded and the mode choice runs.
+    /// Returns the index of a mode that should take over, if the operator
+    /// has moved into another mode (then call [`ModeTracker::take_over`]).
+    /// Non-finite positions are ignored.
+    pub fn observe(&mut self, x: &[f64; 3]) -> Option<usize> {
+        if x.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        self.calls += 1;
+        if !self.calls.is_multiple_of(self.select.every) {
+            return None;
+        }
+        self.record(x);
+        let next = self.leader(self.current);
+        (next != self.current).then_some(next)
+    }
+
+    /// Make mode `k` the current one (the caller builds its acting guide,
+    /// e.g. conditioned on the device's position).
+    pub fn take_over(&mut self, k: usize) -> Result<()> {
+        if k >= self.modes.len() {
+            return Err(Error::invalid(
+                "mode",
+                format!("mode {k} does not exist ({} modes)", self.modes.len()),
+            ));
+        }
+        self.current = k;
+        Ok(())
+    }
+}
+
+/// The acting guide of a mode taking over from a device at `x`: the mode's
+/// distribution conditioned on `x` at the phase of its mean closest to it
+/// (at most `max_phase`, so the end of the mean stays where it was), with
+/// observation variance `var` per position DoF, then its guide.
+pub fn conditioned_guide(
+    mode: &TrackedMode,
+    x: &[f64; 3],
+    max_phase: f64,
+    var: f64,
+    frame: Option<PoseFrame>,
+    config: &GuideConfig,
+) -> Result<(ProMp, Guide)> {
+    let p = mode.guide.positions();
+    let z = mode.guide.closest_phase(x, None).min(max_phase);
+    let d = mode.promp.dofs;
+    let mut y = mode.promp.mean_trajectory_at(z);
+    y[..p].copy_from_slice(&x[..p]);
+    let mut cov = vec![0.0; d * d];
+    for k in 0..d {
+        // DoFs beyond the positions (orientations) are left free.
+        cov[k * d + k] = if k < p { var } else { 1e6 };
+    }
+    let promp = mode.promp.condition(z, &y, Some(&cov))?;
+    let guide = Guide::new(&promp, frame, config)?;
+    Ok((promp, guide))
+}

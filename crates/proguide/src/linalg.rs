@@ -86,6 +86,64 @@ pub fn psd_sqrt(sigma: &[f64], n: usize, what: &str) -> Result<Vec<f64>> {
     Ok(a)
 }
 
+/// Relative pivot tolerance of [`psd_cholesky`]: a pivot at most this times
+/// its diagonal entry counts as 0 (a direction without variance).
+pub const PSD_PIVOT_TOL: f64 = 1e-12;
+
+/// Lower Cholesky factor `L` (row-major `n x n`, `L L^T = Sigma`) of a symmetric
+/// positive **semi**-definite `Sigma`, for full-covariance PRO (docs/math.md).
+///
+/// Where the pivot of column `j` (its conditional variance given the
+/// earlier weights) is at most [`PSD_PIVOT_TOL`] times `Sigma_jj`, the
+/// direction has no variance: column `j` of `L` is set to 0 and `active[j]`
+/// is false. A rank-deficient covariance (few demonstrations) therefore
+/// factors without jitter. A pivot below `-1e-8 * Sigma_jj` means the matrix
+/// is not positive semi-definite: an error naming `what`. Only the lower
+/// triangle of `Sigma` is read. `n^3 / 3` multiply-adds.
+pub fn psd_cholesky(sigma: &[f64], n: usize, what: &str) -> Result<(Vec<f64>, Vec<bool>)> {
+    assert_eq!(sigma.len(), n * n, "psd_cholesky: expected an n x n matrix");
+    let mut l = vec![0.0; n * n];
+    let mut active = vec![false; n];
+    for j in 0..n {
+        let sjj = sigma[j * n + j];
+        let lj = &l[j * n..j * n + j];
+        let d = sjj - lj.iter().map(|x| x * x).sum::<f64>();
+        if !d.is_finite() {
+            return Err(Error::Numerical(format!(
+                "{what}: covariance entry ({j}, {j}) gives a non-finite pivot"
+            )));
+        }
+        if d <= PSD_PIVOT_TOL * sjj.abs() {
+            if d < -1e-8 * sjj.abs() || sjj < 0.0 {
+                return Err(Error::Numerical(format!(
+                    "{what}: covariance is not positive semi-definite (pivot {d:.3e} of weight {j}, variance {sjj:.3e})"
+                )));
+            }
+            continue; // column j stays 0
+        }
+        let ljj = d.sqrt();
+        l[j * n + j] = ljj;
+        active[j] = true;
+        for i in (j + 1)..n {
+            let (head, tail) = l.split_at_mut(i * n);
+            let li = &tail[..j];
+            let lj = &head[j * n..j * n + j];
+            let dot: f64 = li.iter().zip(lj).map(|(a, b)| a * b).sum();
+            tail[j] = (sigma[i * n + j] - dot) / ljj;
+        }
+    }
+    Ok((l, active))
+}
+
+/// `y = L x` for a row-major lower-triangular `L` (`n x n`): `n^2 / 2`
+/// multiply-adds.
+pub fn lower_mat_vec(l: &[f64], n: usize, x: &[f64], y: &mut [f64]) {
+    for i in 0..n {
+        let row = &l[i * n..i * n + i + 1];
+        y[i] = row.iter().zip(x).map(|(a, b)| a * b).sum();
+    }
+}
+
 /// `y = A x` for row-major `A` (`rows x cols`).
 pub fn mat_vec(a: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
     for i in 0..rows {
@@ -104,6 +162,48 @@ mod tests {
         let x = spd_solve(&[4.0, 2.0, 2.0, 3.0], 2, &[2.0, 1.0], 1, "t").unwrap();
         assert!((x[0] - 0.5).abs() < 1e-14 && x[1].abs() < 1e-14);
         assert!(spd_solve(&[1.0, 2.0, 2.0, 1.0], 2, &[1.0, 1.0], 1, "t").is_err());
+    }
+
+    fn gram(l: &[f64], n: usize) -> Vec<f64> {
+        (0..n * n)
+            .map(|k| {
+                (0..n)
+                    .map(|m| l[(k / n) * n + m] * l[(k % n) * n + m])
+                    .sum()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn psd_cholesky_matches_hand_factor_and_handles_rank_deficiency() {
+        // [[4, 2], [2, 5]] = L L^T with L = [[2, 0], [1, 2]].
+        let (l, act) = psd_cholesky(&[4.0, 2.0, 2.0, 5.0], 2, "t").unwrap();
+        assert_eq!(l, vec![2.0, 0.0, 1.0, 2.0]);
+        assert_eq!(act, vec![true, true]);
+        // Rank 1 plus a zero-variance weight: v v^T (v = (1, 2, 3)) bordered by a zero row/column.
+        let v = [1.0, 2.0, 0.0, 3.0];
+        let s: Vec<f64> = (0..16).map(|k| v[k / 4] * v[k % 4]).collect();
+        let (l, act) = psd_cholesky(&s, 4, "t").unwrap();
+        assert_eq!(act, vec![true, false, false, false]);
+        let g = gram(&l, 4);
+        for k in 0..16 {
+            assert!((g[k] - s[k]).abs() < 1e-12, "{k}: {} vs {}", g[k], s[k]);
+        }
+        // Not positive semi-definite: an error naming the matrix.
+        let e = psd_cholesky(&[1.0, 2.0, 2.0, 1.0], 2, "cov").unwrap_err();
+        assert!(
+            e.to_string().contains("cov") && e.to_string().contains("semi-definite"),
+            "{e}"
+        );
+        assert!(psd_cholesky(&[-1.0], 1, "cov").is_err());
+    }
+
+    #[test]
+    fn lower_mat_vec_reads_only_the_lower_triangle() {
+        let l = [2.0, 99.0, 1.0, 3.0];
+        let mut y = [0.0; 2];
+        lower_mat_vec(&l, 2, &[1.0, -1.0], &mut y);
+        assert_eq!(y, [2.0, -2.0]);
     }
 
     #[test]

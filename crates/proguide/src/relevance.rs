@@ -55,6 +55,8 @@ pub struct RelevanceWorkspace {
     samples: Vec<f64>,
     values: Vec<f64>,
     eval: Vec<f64>,
+    /// Whitened perturbations (full-covariance PRO).
+    xi: Vec<f64>,
 }
 
 /// Pearson correlation of every column of `w` (row-major `s x dim`) with `o`
@@ -266,6 +268,251 @@ fn relevance_core<R: rand::Rng + ?Sized>(
         return Err("a relevance is not finite".into());
     }
     Ok(Relevance::Weights(f))
+}
+
+/// Result of Algorithm 1 in whitened coordinates ([`try_direction_into`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum DirectionalRelevance {
+    /// The relevant direction `d` in whitened coordinates: a signed unit
+    /// vector (`|d| = 1`); every direction orthogonal to it has relevance 0.
+    Direction(Vec<f64>),
+    /// No direction is relevant; the objective is skipped this iteration.
+    Skipped(SkipReason),
+}
+
+/// Algorithm 1 in whitened coordinates, for full-covariance PRO
+/// (docs/math.md, "Full-covariance PRO").
+///
+/// `factor` is a lower-triangular `L` with `L L^T = Sigma` (row-major, from
+/// [`crate::linalg::psd_cholesky`]; `active[n]` false where column `n` is 0).
+/// Draws `S_rel` perturbations `w = mu + eps L xi`, `xi ~ N(0, I)`, with
+/// `eps^2 = sigma_rel^2 W / trace(Sigma)` (so for `Sigma = s^2 I` they are
+/// exactly Algorithm 1's `N(mu, sigma_rel^2 I)`), evaluates objective `k`,
+/// and computes the signed Pearson correlation `rho_n` of each whitened
+/// coordinate `xi_n` with the objective (Eq. 1). Coordinates without
+/// variance (`active[n]` false) get 0; with `z_rel > 0`, every `|rho_n| <
+/// z_rel / sqrt(S_rel)` is set to 0. The relevant direction is
+/// `d = rho / |rho|`: the correlation of the objective with `d' . xi` for a
+/// unit `d'` is `d' . rho`, largest along `d` and 0 orthogonal to it.
+///
+/// Non-finite samples or values are errors naming the objective; zero
+/// spread or no correlation left gives `Skipped`.
+#[allow(clippy::too_many_arguments)]
+pub fn try_direction_into<R: rand::Rng + ?Sized>(
+    model: &dyn CostModel,
+    k: usize,
+    mean: &[f64],
+    factor: &[f64],
+    active: &[bool],
+    cfg: &RelevanceConfig,
+    rng: &mut R,
+    ws: &mut RelevanceWorkspace,
+) -> Result<DirectionalRelevance> {
+    direction_core(model, k, mean, factor, active, cfg, rng, ws).map_err(|msg| {
+        let name = model
+            .objective_names()
+            .get(k)
+            .cloned()
+            .unwrap_or_else(|| format!("#{k}"));
+        Error::Numerical(format!("objective {name:?}: relevance: {msg}"))
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn direction_core<R: rand::Rng + ?Sized>(
+    model: &dyn CostModel,
+    k: usize,
+    mean: &[f64],
+    factor: &[f64],
+    active: &[bool],
+    cfg: &RelevanceConfig,
+    rng: &mut R,
+    ws: &mut RelevanceWorkspace,
+) -> std::result::Result<DirectionalRelevance, String> {
+    let dim = mean.len();
+    assert_eq!(factor.len(), dim * dim, "factor must be dim x dim");
+    assert_eq!(active.len(), dim, "active must have dim entries");
+    let s = cfg.samples;
+    let trace: f64 = factor.iter().map(|x| x * x).sum();
+    if !(trace.is_finite() && trace > 0.0) {
+        return Err(format!(
+            "the covariance has trace {trace:e}: no variance to perturb"
+        ));
+    }
+    let eps = (cfg.sigma2 * dim as f64 / trace).sqrt();
+    ws.xi.resize(s * dim, 0.0);
+    ws.samples.resize(s * dim, 0.0);
+    ws.values.resize(s, 0.0);
+    crate::rng::fill_normal(rng, &mut ws.xi);
+    for (row, xi) in ws
+        .samples
+        .chunks_exact_mut(dim)
+        .zip(ws.xi.chunks_exact(dim))
+    {
+        crate::linalg::lower_mat_vec(factor, dim, xi, row);
+        for (x, m) in row.iter_mut().zip(mean) {
+            *x = m + eps * *x;
+        }
+    }
+    if let Some(i) = ws.samples.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "perturbed weight {} (sample {}) is not finite",
+            ws.samples[i],
+            i / dim.max(1)
+        ));
+    }
+    model.evaluate(k, &ws.samples, &mut ws.values, &mut ws.eval);
+    if let Some(i) = ws.values.iter().position(|v| !v.is_finite()) {
+        return Err(format!(
+            "the value {} on sample {i} is not finite: the trajectories or the objective's parameters are too large",
+            ws.values[i]
+        ));
+    }
+    let p = active.iter().filter(|&&a| a).count();
+    if s < p + 2 {
+        return Err(format!(
+            "{s} relevance samples cannot resolve {p} directions: full-covariance PRO needs \
+             relevance_samples of at least the number of weights with variance plus 2 ({})",
+            p + 2
+        ));
+    }
+    Ok(regression_direction(
+        &ws.xi, dim, &ws.values, active, cfg.z_rel,
+    ))
+}
+
+/// Relative floor of the residual sum of squares in [`regression_direction`]'s
+/// t-statistics (`1e-12`: residuals below a millionth of the objective's
+/// spread count as exact).
+pub const RSS_FLOOR: f64 = 1e-12;
+
+/// The most relevant whitened direction, from perturbations `xi` (row-major
+/// `S x dim`, standard normal) and the objective's values `o` on them
+/// (docs/math.md, "Full-covariance PRO").
+///
+/// Eq. 1 applied to a projection `d . xi` gives the relevance of the
+/// direction `d`; the direction with the largest sample correlation is the
+/// least-squares fit of `o` on the columns of `xi` (with an intercept):
+/// `beta = A^-1 c`, `A` the centered cross-product matrix of the active
+/// columns, `c` their centered cross-products with `o` (solved by
+/// Cholesky). Every direction whose projection is uncorrelated with the
+/// fit in the sample has sample correlation exactly 0. With `z_rel > 0`, a
+/// coefficient whose t-statistic `|beta_n| / se_n` is below `z_rel` is set to
+/// 0 (the multiple-regression form of Algorithm 1's `|rho| < z_rel /
+/// sqrt(S_rel)`: both statistics are about standard normal for a weight the
+/// objective does not depend on). Columns with `active[n]` false get 0.
+/// Returns `d = beta / |beta|`, or `Skipped` if `o` has zero spread or no
+/// coefficient is left. `S p^2 / 2 + p^3 / 2` multiply-adds for `p` active
+/// columns (`p^3 / 3` of them only with `z_rel > 0`).
+pub fn regression_direction(
+    xi: &[f64],
+    dim: usize,
+    o: &[f64],
+    active: &[bool],
+    z_rel: f64,
+) -> DirectionalRelevance {
+    let s = o.len();
+    let idx: Vec<usize> = (0..dim).filter(|&n| active[n]).collect();
+    let p = idx.len();
+    let mo = o.iter().sum::<f64>() / s as f64;
+    let scale = o.iter().fold(0.0f64, |m, v| m.max((v - mo).abs()));
+    if !(scale > 0.0 && scale.is_finite()) {
+        return DirectionalRelevance::Skipped(SkipReason::ZeroSpread);
+    }
+    if p == 0 {
+        return DirectionalRelevance::Skipped(SkipReason::NoCorrelation);
+    }
+    // Column means of the active perturbations.
+    let mut xbar = vec![0.0; p];
+    for row in xi.chunks_exact(dim) {
+        for (m, &n) in xbar.iter_mut().zip(&idx) {
+            *m += row[n];
+        }
+    }
+    xbar.iter_mut().for_each(|m| *m /= s as f64);
+    // A = X_c^T X_c (lower triangle), c = X_c^T o_c, with o scaled to at most 1.
+    let mut a = vec![0.0; p * p];
+    let mut c = vec![0.0; p];
+    let mut oo = 0.0;
+    let mut xc = vec![0.0; p];
+    for (row, ov) in xi.chunks_exact(dim).zip(o) {
+        let oc = (ov - mo) / scale;
+        oo += oc * oc;
+        for ((x, &n), m) in xc.iter_mut().zip(&idx).zip(&xbar) {
+            *x = row[n] - m;
+        }
+        for i in 0..p {
+            let xi_ = xc[i];
+            c[i] += xi_ * oc;
+            let ar = &mut a[i * p..i * p + i + 1];
+            for (aij, xj) in ar.iter_mut().zip(&xc) {
+                *aij += xi_ * xj;
+            }
+        }
+    }
+    let Ok((r, ok)) = crate::linalg::psd_cholesky(&a, p, "relevance") else {
+        return DirectionalRelevance::Skipped(SkipReason::NoCorrelation);
+    };
+    // R y = c, R^T beta = y (collinear columns, ok[i] false, get 0).
+    let mut y = vec![0.0; p];
+    for i in 0..p {
+        if ok[i] {
+            let dot: f64 = (0..i).map(|k| r[i * p + k] * y[k]).sum();
+            y[i] = (c[i] - dot) / r[i * p + i];
+        }
+    }
+    let mut beta = vec![0.0; p];
+    for i in (0..p).rev() {
+        if ok[i] {
+            let dot: f64 = ((i + 1)..p).map(|k| r[k * p + i] * beta[k]).sum();
+            beta[i] = (y[i] - dot) / r[i * p + i];
+        }
+    }
+    if z_rel > 0.0 {
+        // Residual variance and the diagonal of A^-1 = R^-T R^-1. The
+        // residual sum of squares is floored at RSS_FLOOR times the
+        // objective's: an exactly linear objective leaves only rounding in
+        // the residuals, and without the floor the rounding-level
+        // coefficients of the weights it does not depend on would look
+        // infinitely significant.
+        let rss = (oo - y.iter().map(|v| v * v).sum::<f64>()).max(RSS_FLOOR * oo);
+        let dof = (s - p - 1).max(1) as f64;
+        let sigma2 = rss / dof;
+        let mut ainv_diag = vec![0.0; p];
+        let mut col = vec![0.0; p];
+        for j in 0..p {
+            if !ok[j] {
+                continue;
+            }
+            // Column j of R^-1 (lower triangular): entries k >= j.
+            col.iter_mut().for_each(|v| *v = 0.0);
+            col[j] = 1.0 / r[j * p + j];
+            for k in (j + 1)..p {
+                if ok[k] {
+                    let dot: f64 = (j..k).map(|m| r[k * p + m] * col[m]).sum();
+                    col[k] = -dot / r[k * p + k];
+                }
+            }
+            // [A^-1]_jj = sum_k (R^-1)_kj^2.
+            ainv_diag[j] = col[j..].iter().map(|v| v * v).sum();
+        }
+        for i in 0..p {
+            let se = (sigma2 * ainv_diag[i]).sqrt();
+            let t = beta[i] / se;
+            if !(t.abs() >= z_rel) {
+                beta[i] = 0.0;
+            }
+        }
+    }
+    let norm = beta.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !(norm > 0.0 && norm.is_finite()) {
+        return DirectionalRelevance::Skipped(SkipReason::NoCorrelation);
+    }
+    let mut d = vec![0.0; dim];
+    for (b, &n) in beta.iter().zip(&idx) {
+        d[n] = b / norm;
+    }
+    DirectionalRelevance::Direction(d)
 }
 
 /// Convenience wrapper of [`relevance_into`] with fresh buffers.

@@ -13,14 +13,15 @@ use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::objective::CostModel;
 use crate::relevance::{
-    try_relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace, SkipReason,
+    try_direction_into, try_relevance_into, DirectionalRelevance, Relevance, RelevanceConfig,
+    RelevanceWorkspace, SkipReason,
 };
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
 pub mod rwpo;
 mod update;
-pub use update::{reward_weights, weighted_update};
+pub use update::{directional_update, reward_weights, weighted_update};
 
 /// Which optimizer to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -46,6 +47,34 @@ impl Algo {
     }
 }
 
+/// Which covariance an optimizer learns: `cov = "diag"` or `"full"` in task
+/// files, `--cov diag|full` on the command line. Maps to
+/// [`OptimConfig::full_covariance`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CovChoice {
+    /// A diagonal covariance (the paper's PRO; the default).
+    #[default]
+    Diag,
+    /// A full covariance (PRO: the relevance of directions, docs/math.md).
+    Full,
+}
+
+impl CovChoice {
+    /// `"diag"` or `"full"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            CovChoice::Diag => "diag",
+            CovChoice::Full => "full",
+        }
+    }
+
+    /// True for [`CovChoice::Full`].
+    pub fn is_full(&self) -> bool {
+        *self == CovChoice::Full
+    }
+}
+
 /// Optimizer settings (docs/math.md defaults).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -64,7 +93,10 @@ pub struct OptimConfig {
     pub window: usize,
     /// Variance floor after Eq. 5 (default `1e-10`).
     pub var_floor: f64,
-    /// RWR only: learn a full covariance instead of a diagonal one.
+    /// Learn a full covariance instead of a diagonal one (PRO and RWR;
+    /// `cov = "full"` in task files, `--cov full` on the command line).
+    /// Default `false`: the diagonal covariance of the paper. RWPO is
+    /// diagonal only (an error).
     pub full_covariance: bool,
     /// Evaluate every objective on the mean after each iteration (for the trace).
     pub trace_mean: bool,
@@ -236,7 +268,8 @@ pub struct TraceRow {
 /// Result of an optimization.
 #[derive(Debug, Clone)]
 pub struct OptimResult {
-    /// The optimized distribution (diagonal for PRO, RWPO and diagonal RWR).
+    /// The optimized distribution (diagonal for PRO, RWPO and RWR unless
+    /// [`OptimConfig::full_covariance`] is set).
     pub distribution: Gaussian,
     /// Iterations run.
     pub iterations: usize,
@@ -348,9 +381,11 @@ pub fn check_batch(model: &dyn CostModel, cfg: &OptimConfig) -> Result<()> {
 
 /// Run an optimizer from `init` on `model`.
 ///
-/// `init` may be full (then PRO, RWPO and diagonal RWR use its diagonal) or
-/// diagonal. Random draws come from `rng` only, in a fixed order, so the same
-/// seed gives bit-identical results whatever the number of threads.
+/// `init` may be full (then PRO, RWPO and RWR use its diagonal unless
+/// [`OptimConfig::full_covariance`] is set; full-covariance PRO and RWR use
+/// the whole matrix, which may be rank-deficient) or diagonal. Random draws
+/// come from `rng` only, in a fixed order, so the same seed gives
+/// bit-identical results whatever the number of threads.
 pub fn optimize(
     model: &dyn CostModel,
     init: &Gaussian,
@@ -376,6 +411,15 @@ pub fn optimize(
     let k_obj = names.len();
     if algo == Algo::Rwr && cfg.full_covariance {
         return optimize_rwr_full(model, init, cfg, rng, observer, &names);
+    }
+    if algo == Algo::Pro && cfg.full_covariance {
+        return optimize_pro_full(model, init, cfg, rng, observer, &names);
+    }
+    if algo == Algo::Rwpo && cfg.full_covariance {
+        return Err(Error::invalid(
+            "cov",
+            "RWPO learns a diagonal covariance only; a full covariance is available with PRO and RWR",
+        ));
     }
     let mut mean = init.mean.clone();
     let mut var: Vec<f64> = init.variances();
@@ -565,6 +609,158 @@ fn record(
     Ok(())
 }
 
+/// PRO with a full covariance (docs/math.md, "Full-covariance PRO"): per
+/// objective, the lower Cholesky factor `L` of `Sigma` ([`crate::linalg::psd_cholesky`]),
+/// Algorithm 1 in whitened coordinates ([`try_direction_into`]) for the
+/// relevant direction `d`, `S` samples `w_i = mu + s_i L d` (one standard
+/// normal `s_i` each) and the rank-one update [`directional_update`].
+/// Directions orthogonal to `d` in whitened coordinates keep their
+/// variance exactly; weights that no objective ever makes relevant (their
+/// whitened correlation cut by `z_rel`, or zero variance) keep their mean,
+/// row and column bit for bit as long as they are uncorrelated with the
+/// others.
+fn optimize_pro_full(
+    model: &dyn CostModel,
+    init: &Gaussian,
+    cfg: &OptimConfig,
+    rng: &mut Rng,
+    observer: &mut dyn Observer,
+    names: &[String],
+) -> Result<OptimResult> {
+    let dim = init.dim();
+    let k_obj = names.len();
+    let mut mean = init.mean.clone();
+    let mut cov = init.full_cov();
+    if (0..dim).all(|i| cov[i * dim + i] == 0.0) {
+        return Err(Error::invalid(
+            "cov",
+            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
+        ));
+    }
+    if let Err(e) = crate::linalg::psd_cholesky(&cov, dim, "cov") {
+        return Err(Error::invalid(
+            "cov",
+            format!("the initial distribution: {e}"),
+        ));
+    }
+    if cfg.relevance.samples < dim + 2 {
+        return Err(Error::invalid(
+            "relevance_samples",
+            format!(
+                "full-covariance PRO fits the relevant direction of each objective by least squares \
+                 over the {dim} weights and needs at least {} relevance samples, got {}",
+                dim + 2,
+                cfg.relevance.samples
+            ),
+        ));
+    }
+    let s = cfg.samples;
+    let mut samples = vec![0.0; s * dim];
+    let mut values = vec![0.0; s];
+    let mut rewards = vec![0.0; s];
+    let mut draws = vec![0.0; s];
+    let mut b = vec![0.0; dim];
+    let mut var = vec![0.0; dim];
+    let mut eval_ws = Vec::new();
+    let mut rel_ws = RelevanceWorkspace::default();
+    let mut window = Window::new(k_obj, cfg.window);
+    let mut trace = Vec::new();
+    let mut steps: Vec<ObjectiveStep> = Vec::with_capacity(k_obj);
+    let mut mean_vals = Vec::with_capacity(k_obj);
+    let mut last_relevance = vec![None; k_obj];
+    let mut stopped = Stopped::MaxIterations;
+    let mut iterations = 0;
+    let mut one = [0.0];
+    for it in 0..cfg.max_iterations {
+        steps.clear();
+        for (k, name) in names.iter().enumerate() {
+            let (l, active) = crate::linalg::psd_cholesky(&cov, dim, name)?;
+            let d = match try_direction_into(
+                model,
+                k,
+                &mean,
+                &l,
+                &active,
+                &cfg.relevance,
+                rng,
+                &mut rel_ws,
+            )? {
+                DirectionalRelevance::Direction(d) => d,
+                DirectionalRelevance::Skipped(reason) => {
+                    model.evaluate(k, &mean, &mut one, &mut eval_ws);
+                    check_values(name, "the value on the mean", it, &one)?;
+                    steps.push(ObjectiveStep {
+                        name: name.clone(),
+                        skipped: Some(reason),
+                        mean_sampled: one[0],
+                        min_sampled: one[0],
+                        max_sampled: one[0],
+                        relevance: None,
+                    });
+                    last_relevance[k] = None;
+                    continue;
+                }
+            };
+            // The sampling distribution N(mu, L d d^T L^T): Eq. 2 with
+            // relevance 1 along d and 0 orthogonal to it.
+            crate::linalg::lower_mat_vec(&l, dim, &d, &mut b);
+            crate::rng::fill_normal(rng, &mut draws);
+            for (row, si) in samples.chunks_exact_mut(dim).zip(&draws) {
+                for n in 0..dim {
+                    row[n] = mean[n] + si * b[n];
+                }
+            }
+            model.evaluate(k, &samples, &mut values, &mut eval_ws);
+            check_values(name, "the sampled value", it, &values)?;
+            let rsum = reward_weights(&values, cfg.beta, &mut rewards, name)?;
+            directional_update(
+                &b,
+                &draws,
+                &rewards,
+                rsum,
+                &mut mean,
+                &mut cov,
+                cfg.var_floor,
+            );
+            check_values(name, "the updated mean", it, &mean)?;
+            check_values(name, "the updated covariance", it, &cov)?;
+            // Reported relevance: each weight's share in the updated direction.
+            let bmax = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            let f: Vec<f64> = b.iter().map(|x| x.abs() / bmax).collect();
+            steps.push(sampled_step(name, &values, Some(f.clone()), k, &mut window));
+            last_relevance[k] = Some(f);
+        }
+        iterations = it + 1;
+        for (i, v) in var.iter_mut().enumerate() {
+            *v = cov[i * dim + i];
+        }
+        record(
+            model,
+            cfg,
+            it,
+            &steps,
+            &mean,
+            &var,
+            &mut mean_vals,
+            &mut eval_ws,
+            &mut trace,
+            observer,
+        )?;
+        if window.converged(cfg.epsilon) {
+            stopped = Stopped::Converged;
+            break;
+        }
+    }
+    Ok(OptimResult {
+        distribution: Gaussian::new(mean, Covariance::Full(cov))?,
+        iterations,
+        stopped,
+        trace,
+        rwpo_relevance: None,
+        last_relevance,
+    })
+}
+
 #[allow(clippy::needless_range_loop)]
 /// RWR with a full covariance: Eq. 4 with full `C` (old mean), sampling from
 /// the full Gaussian (eigendecomposition, so a rank-deficient `C` is fine).
@@ -696,6 +892,90 @@ mod tests {
         assert!((var[0] - (0.5 * 1.0 + 0.5 * 7.0)).abs() < 1e-15);
         // relevance 0: unchanged
         assert_eq!((mean[1], var[1]), (5.0, 2.0));
+    }
+
+    #[test]
+    fn directional_update_along_one_weight_is_the_diagonal_update() {
+        // Diagonal Sigma, relevance on weight 1 only: b = sigma_1 e_1, and the
+        // samples are those of Eq. 2 with f = e_1.
+        let var: Vec<f64> = vec![2.0, 0.5, 3.0];
+        let mean = vec![0.1, -0.4, 2.0];
+        let s = [0.3, -1.2, 0.8, 2.1, -0.5];
+        let r = [0.2, 1.0, 0.05, 0.4, 0.7];
+        let rsum: f64 = r.iter().sum();
+        let sd = var[1].sqrt();
+        let b = [0.0, sd, 0.0];
+        let w: Vec<f64> = s
+            .iter()
+            .flat_map(|si| [mean[0], mean[1] + sd * si, mean[2]])
+            .collect();
+        let (mut m_diag, mut v_diag) = (mean.clone(), var.clone());
+        weighted_update(
+            &w,
+            &r,
+            rsum,
+            &[0.0, 1.0, 0.0],
+            &mut m_diag,
+            &mut v_diag,
+            1e-10,
+        );
+        let mut m_full = mean.clone();
+        let mut c_full = vec![2.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 3.0];
+        directional_update(&b, &s, &r, rsum, &mut m_full, &mut c_full, 1e-10);
+        assert!(
+            (m_full[1] - m_diag[1]).abs() < 1e-15,
+            "{m_full:?} {m_diag:?}"
+        );
+        assert!(
+            (c_full[4] - v_diag[1]).abs() < 1e-15,
+            "{c_full:?} {v_diag:?}"
+        );
+        // The other weights: bit for bit, and no covariance appears.
+        assert_eq!((m_full[0], m_full[2]), (mean[0], mean[2]));
+        assert_eq!(
+            c_full,
+            vec![2.0, 0.0, 0.0, 0.0, c_full[4], 0.0, 0.0, 0.0, 3.0]
+        );
+        // The floor: all reward on s = 0 gives c = 0, floored at var_floor / |b|^2.
+        let mut m = mean.clone();
+        let mut c = vec![2.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 3.0];
+        directional_update(&b, &[0.0, 1.0], &[1.0, 0.0], 1.0, &mut m, &mut c, 1e-6);
+        assert!((c[4] - 1e-6).abs() < 1e-20, "{}", c[4]);
+    }
+
+    #[test]
+    fn full_pro_rejects_rwpo_and_too_few_relevance_samples() {
+        let init = Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![1.0, 1.0])).unwrap();
+        let cfg = OptimConfig {
+            full_covariance: true,
+            ..OptimConfig::default()
+        };
+        let mut rng = crate::rng::stream(0, "pro", 0);
+        let e = optimize(&Line, &init, Algo::Rwpo, &cfg, &mut rng, &mut NoObserver).unwrap_err();
+        assert!(
+            matches!(&e, Error::Invalid { field, .. } if field == "cov"),
+            "{e}"
+        );
+        let few = OptimConfig {
+            relevance: RelevanceConfig {
+                samples: 3,
+                ..RelevanceConfig::default()
+            },
+            ..cfg
+        };
+        let e = optimize(&Line, &init, Algo::Pro, &few, &mut rng, &mut NoObserver).unwrap_err();
+        assert!(
+            matches!(&e, Error::Invalid { field, .. } if field == "relevance_samples"),
+            "{e}"
+        );
+        // An indefinite initial covariance is refused, naming `cov`.
+        let bad =
+            Gaussian::new(vec![0.0, 0.0], Covariance::Full(vec![1.0, 2.0, 2.0, 1.0])).unwrap();
+        let e = optimize(&Line, &bad, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap_err();
+        assert!(
+            e.to_string().contains("cov") && e.to_string().contains("semi-definite"),
+            "{e}"
+        );
     }
 
     #[test]

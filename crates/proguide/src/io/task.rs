@@ -4,7 +4,8 @@
 //! steps = 100
 //! beta = 100.0
 //! relevance_samples = 200     # optional; also sigma_rel2, z_rel, samples,
-//!                             # max_iterations, epsilon, var_floor
+//!                             # max_iterations, epsilon, var_floor,
+//!                             # cov = "diag" | "full"
 //! [[objective]]
 //! kind = "start"
 //! point = [0.1, 0.1]
@@ -25,7 +26,7 @@
 
 use crate::error::{Error, Result};
 use crate::objective::{objectives_from_specs, Objective, ObjectiveSpec};
-use crate::optimizer::OptimConfig;
+use crate::optimizer::{CovChoice, OptimConfig};
 use crate::promp::ProMp;
 use serde::Deserialize;
 use std::path::Path;
@@ -55,6 +56,9 @@ pub struct TaskFile {
     pub epsilon: Option<f64>,
     /// Variance floor after Eq. 5 (default `1e-10`).
     pub var_floor: Option<f64>,
+    /// The covariance `optimize` learns: `"diag"` (default, the paper's) or
+    /// `"full"` (PRO and RWR; docs/math.md, "Full-covariance PRO").
+    pub cov: Option<CovChoice>,
 }
 
 /// 1-based line number of byte `offset` in `text`.
@@ -149,6 +153,9 @@ impl TaskFile {
         }
         if let Some(v) = self.var_floor {
             c.var_floor = v;
+        }
+        if let Some(v) = self.cov {
+            c.full_covariance = v.is_full();
         }
         c
     }

@@ -9,7 +9,8 @@
 //! beta = 20.0
 //! samples = 100
 //! max_iterations = 200
-//! relevance_samples = 100      # optional: sigma_rel2, z_rel, epsilon
+//! relevance_samples = 100      # optional: sigma_rel2, z_rel, epsilon,
+//!                              # cov = "diag" | "full" (PRO's covariance)
 //! alpha = 1e-3                 # the GP kernel's alpha (optional: var_floor)
 //!
 //! [environment]
@@ -85,6 +86,7 @@ struct Raw {
     sigma_rel2: Option<f64>,
     z_rel: Option<f64>,
     epsilon: Option<f64>,
+    cov: Option<crate::optimizer::CovChoice>,
     alpha: Option<f64>,
     var_floor: Option<f64>,
     environment: RawEnv,
@@ -481,6 +483,7 @@ impl DeclaredTask {
             },
             max_iterations: raw.max_iterations.unwrap_or(d.max_iterations),
             epsilon: raw.epsilon.unwrap_or(d.epsilon),
+            full_covariance: raw.cov.is_some_and(|c| c.is_full()),
             trace_mean: false,
             ..d
         };

@@ -410,6 +410,9 @@ pub struct ParticleTask {
     pub ridge: f64,
     /// How demonstrations are resampled to `steps` (sample index or time stamps).
     pub phase: crate::promp::PhaseRule,
+    /// The covariance PRO learns: diagonal (the paper's, default) or full
+    /// (docs/math.md, "Full-covariance PRO"); the loop stores its diagonal.
+    pub cov: crate::optimizer::CovChoice,
 }
 
 impl Default for ParticleTask {
@@ -430,6 +433,7 @@ impl Default for ParticleTask {
             width: None,
             ridge: crate::promp::FitConfig::default().ridge,
             phase: crate::promp::PhaseRule::Index,
+            cov: crate::optimizer::CovChoice::Diag,
         }
     }
 }
@@ -576,6 +580,7 @@ impl crate::task::Task for ParticleTask {
                 z_rel: self.z_rel,
             },
             max_iterations: self.max_iterations,
+            full_covariance: self.cov.is_full(),
             trace_mean: false,
             ..Default::default()
         }

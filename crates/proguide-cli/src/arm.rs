@@ -307,6 +307,9 @@ pub fn train(a: &crate::particle::TrainArgs) -> Result<()> {
     if a.width.is_some() || a.ridge.is_some() || a.phase.is_some() {
         bail!("--width, --ridge and --phase are not offered by --task arm (it uses the default basis width and ridge)");
     }
+    if a.cov.is_some() {
+        bail!("--cov: not offered by --task arm (its PRO is diagonal); use it with --task particle or a task file");
+    }
     let d = ArmSettings::default();
     let settings = ArmSettings {
         basis: a.basis.unwrap_or(d.basis),

@@ -421,13 +421,22 @@ pub fn relevance(a: RelevanceArgs) -> Result<()> {
     output::write_json(&a.out, &out)
 }
 
-/// Covariance learned by RWR.
+/// Covariance learned by PRO or RWR.
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum CovArg {
-    /// Diagonal covariance.
+    /// Diagonal covariance (the paper's PRO).
     Diag,
-    /// Full covariance (RWR only).
+    /// Full covariance (PRO: the relevance of directions; RWR).
     Full,
+}
+
+impl From<CovArg> for proguide::optimizer::CovChoice {
+    fn from(c: CovArg) -> Self {
+        match c {
+            CovArg::Diag => proguide::optimizer::CovChoice::Diag,
+            CovArg::Full => proguide::optimizer::CovChoice::Full,
+        }
+    }
 }
 
 /// Optimizer choice.
@@ -452,9 +461,9 @@ pub struct OptimizeArgs {
     /// Optimizer.
     #[arg(long, value_enum, default_value_t = AlgoArg::Pro)]
     pub algo: AlgoArg,
-    /// Covariance learned by RWR.
-    #[arg(long, value_enum, default_value_t = CovArg::Diag)]
-    pub cov: CovArg,
+    /// Covariance learned by PRO or RWR (default: the task file's `cov`, else diag).
+    #[arg(long, value_enum)]
+    pub cov: Option<CovArg>,
     /// Maximum iterations (default: task file, else 200).
     #[arg(long)]
     pub iterations: Option<usize>,
@@ -535,11 +544,17 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
         AlgoArg::Rwr => Algo::Rwr,
         AlgoArg::Rwpo => Algo::Rwpo,
     };
-    if a.cov == CovArg::Full {
-        if algo != Algo::Rwr {
-            bail!("--cov full: only RWR learns a full covariance (PRO and RWPO are diagonal, paper §6); use --algo rwr");
+    if let Some(c) = a.cov {
+        cfg.full_covariance = c == CovArg::Full;
+    }
+    if cfg.full_covariance && algo == Algo::Rwpo {
+        if a.cov.is_some() {
+            bail!("--cov full: RWPO learns a diagonal covariance only; use --algo pro or --algo rwr for a full covariance");
         }
-        cfg.full_covariance = true;
+        bail!(
+            "{}: cov = \"full\": RWPO learns a diagonal covariance only; use --algo pro or --algo rwr, or --cov diag",
+            a.task.display()
+        );
     }
     let init = match a.init_var {
         Some(v) => Gaussian::new(
@@ -553,8 +568,16 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
         quiet: a.quiet,
         every: 10,
     };
-    let r = proguide::optimize(&cost, &init, algo, &cfg, &mut rng, &mut obs)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
+    let r = proguide::optimize(&cost, &init, algo, &cfg, &mut rng, &mut obs).map_err(|e| match e {
+        proguide::Error::Invalid { ref field, ref message } if field == "relevance_samples" => {
+            if a.relevance_samples.is_some() {
+                anyhow::anyhow!("--relevance-samples: {message}")
+            } else {
+                anyhow::anyhow!("{}: relevance_samples: {message} (set relevance_samples or --relevance-samples)", a.task.display())
+            }
+        }
+        e => anyhow::anyhow!("{}: {e}", a.promp.display()),
+    })?;
     let mut out = p.clone();
     out.weights = r.distribution.clone();
     let trace: Vec<Value> = r

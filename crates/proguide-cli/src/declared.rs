@@ -37,6 +37,8 @@ pub struct Run<'a> {
     pub phase: Option<proguide::PhaseRule>,
     /// Variance floor for single-demonstration environments.
     pub init_var: Option<f64>,
+    /// PRO's covariance override (`--cov`).
+    pub cov: Option<proguide::optimizer::CovChoice>,
 }
 
 /// Read the task file and apply the command line's fit overrides.
@@ -70,6 +72,9 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
     }
     if let Some(phase) = r.phase {
         task.phase = phase;
+    }
+    if let Some(cov) = r.cov {
+        task.optim.full_covariance = cov.is_full();
     }
     Ok(task)
 }

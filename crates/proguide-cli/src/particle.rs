@@ -416,6 +416,11 @@ pub struct TrainArgs {
     /// distance to the hole center, the paper's text).
     #[arg(long, default_value = "walls")]
     pub objective: String,
+    /// The covariance PRO learns in the loop: `diag` (the paper's, default)
+    /// or `full` (the relevance of directions); particle task and task files
+    /// (overrides the file's `cov`). The loop stores its diagonal.
+    #[arg(long, value_enum)]
+    pub cov: Option<crate::commands::CovArg>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -456,6 +461,7 @@ fn particle_task(a: &TrainArgs) -> Result<ParticleTask> {
         ridge: a.ridge.unwrap_or(d.ridge),
         steps: a.steps.unwrap_or(d.steps),
         phase: a.phase.map_or(d.phase, Into::into),
+        cov: a.cov.map_or(d.cov, Into::into),
         ..d
     };
     task.validate()
@@ -501,6 +507,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
             steps: a.steps,
             phase: a.phase.map(Into::into),
             init_var: a.init_var,
+            cov: a.cov.map(Into::into),
         });
     }
     match a.task.as_deref().unwrap_or_default() {

@@ -180,6 +180,127 @@ fn fit_sample_condition_relevance_optimize_on_lasa() {
     }
 }
 
+/// Symmetric and positive semi-definite (smallest eigenvalue at least
+/// `-1e-12` times the trace), from the JSON rows of a `cov`.
+fn assert_symmetric_psd(cov: &serde_json::Value) -> Vec<f64> {
+    let rows = cov.as_array().unwrap();
+    let n = rows.len();
+    let c: Vec<f64> = rows
+        .iter()
+        .flat_map(|r| {
+            let r = r.as_array().unwrap();
+            assert_eq!(r.len(), n);
+            r.iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>()
+        })
+        .collect();
+    for i in 0..n {
+        for j in 0..n {
+            assert_eq!(c[i * n + j], c[j * n + i], "cov ({i}, {j})");
+        }
+    }
+    let trace: f64 = (0..n).map(|i| c[i * n + i]).sum();
+    let (vals, _) = proguide::linalg::sym_eigen(&c, n).unwrap();
+    assert!(
+        vals[0] >= -1e-12 * trace,
+        "eigenvalue {} (trace {trace})",
+        vals[0]
+    );
+    c
+}
+
+#[test]
+fn optimize_pro_with_a_full_covariance_on_lasa() {
+    let d = tmp("pro-full");
+    let promp = d.join("promp.json");
+    ok(&run(bin()
+        .args(["fit", "--demos"])
+        .arg(lasa("Angle"))
+        .args(["--basis", "10", "-o"])
+        .arg(&promp)));
+    let task = d.join("task.toml");
+    std::fs::write(&task, TASK).unwrap();
+    let optimize = |task: &Path, extra: &[&str], out: &Path| {
+        run(bin()
+            .arg("optimize")
+            .arg(&promp)
+            .arg("--task")
+            .arg(task)
+            .args(extra)
+            .args(["--quiet", "-o"])
+            .arg(out))
+    };
+    // From the demonstrations' (rank-deficient) full covariance and from --init-var.
+    for (name, extra) in [
+        ("fitted", vec!["--cov", "full"]),
+        ("init-var", vec!["--cov", "full", "--init-var", "1"]),
+    ] {
+        let res = d.join(format!("full-{name}.json"));
+        ok(&optimize(&task, &extra, &res));
+        let v = json(&res);
+        assert_eq!(v["algo"], "pro");
+        let last = &v["trace"].as_array().unwrap().last().unwrap()["mean_trajectory_objectives"];
+        assert!(last["via"].as_f64().unwrap() < 1.0, "{name}: {last}");
+        assert!(last["end"].as_f64().unwrap() < 1.0, "{name}: {last}");
+        let p = &v["promp"];
+        assert!(
+            p.get("var").is_none(),
+            "{name}: a full covariance is written as `cov`"
+        );
+        let c = assert_symmetric_psd(&p["cov"]);
+        assert_eq!(c.len(), 400);
+        // The ProMP reads back (docs/formats.md) with the same covariance.
+        let back = d.join(format!("back-{name}.json"));
+        std::fs::write(&back, serde_json::to_string(p).unwrap()).unwrap();
+        let q = proguide::io::read_promp(&back).unwrap();
+        assert_eq!(q.weights.full_cov(), c);
+    }
+    // The task file's `cov = "full"` is the same run as the flag; `--cov diag` overrides it.
+    let task_full = d.join("task-full.toml");
+    std::fs::write(&task_full, format!("cov = \"full\"\n{TASK}")).unwrap();
+    let from_file = d.join("from-file.json");
+    ok(&optimize(&task_full, &[], &from_file));
+    assert_eq!(
+        std::fs::read_to_string(&from_file).unwrap(),
+        std::fs::read_to_string(d.join("full-fitted.json")).unwrap()
+    );
+    let diag = d.join("diag.json");
+    ok(&optimize(&task_full, &["--cov", "diag"], &diag));
+    assert_eq!(json(&diag)["promp"]["var"].as_array().unwrap().len(), 20);
+    // Errors: one line each.
+    fails_with(
+        &optimize(&task_full, &["--algo", "rwpo"], &d.join("x.json")),
+        "task-full.toml: cov = \"full\": RWPO",
+    );
+    fails_with(
+        &optimize(
+            &task,
+            &["--cov", "full", "--relevance-samples", "10"],
+            &d.join("x.json"),
+        ),
+        "--relevance-samples: full-covariance PRO",
+    );
+    let few = d.join("few.toml");
+    std::fs::write(
+        &few,
+        TASK.replace("relevance_samples = 200", "relevance_samples = 12"),
+    )
+    .unwrap();
+    fails_with(
+        &optimize(&few, &["--cov", "full"], &d.join("x.json")),
+        "few.toml: relevance_samples",
+    );
+    let bad = d.join("bad-cov.toml");
+    std::fs::write(&bad, format!("cov = \"fulll\"\n{TASK}")).unwrap();
+    let o = optimize(&bad, &[], &d.join("x.json"));
+    fails_with(&o, "bad-cov.toml: line 1");
+    fails_with(&o, "fulll");
+    fails_with(
+        &optimize(&task, &["--cov", "fulll"], &d.join("x.json")),
+        "fulll",
+    );
+    assert!(!d.join("x.json").exists());
+}
+
 #[test]
 fn bad_inputs_give_one_clear_error() {
     let d = tmp("errors");
@@ -265,7 +386,7 @@ fn bad_inputs_give_one_clear_error() {
             .arg(d.join("r.json"))),
         "steps",
     );
-    // --cov full with PRO.
+    // --cov full with RWPO (diagonal only).
     std::fs::write(
         &task,
         "steps = 100\nbeta = 10.0\n[[objective]]\nkind = \"end\"\npoint = [0.0, 0.0]\n",
@@ -277,9 +398,9 @@ fn bad_inputs_give_one_clear_error() {
             .arg(&promp)
             .arg("--task")
             .arg(&task)
-            .args(["--cov", "full", "-o"])
+            .args(["--algo", "rwpo", "--cov", "full", "-o"])
             .arg(d.join("r.json"))),
-        "--cov full",
+        "--cov full: RWPO",
     );
     // A negative parameter on the command line.
     fails_with(

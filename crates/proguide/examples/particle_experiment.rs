@@ -3,10 +3,15 @@
 //! `summary.json` and the wall time.
 //!
 //! ```text
-//! cargo run --release -p proguide --example particle_experiment [ITERATIONS] [SEED] [walls|hole_center]
+//! cargo run --release -p proguide --example particle_experiment [ITERATIONS] [SEED] [walls|hole_center] [diag|full]
 //! ```
+//!
+//! `diag|full` is the covariance PRO learns (`ParticleTask::cov`); with the
+//! environment variable `PARTICLE_UNSOLVED` set, the unsolved environments
+//! and their metrics are listed on stderr.
 
 use proguide::experiments::particle;
+use proguide::optimizer::CovChoice;
 use proguide::selfimprove::EnvRecord;
 use proguide::tasks::particle::{ParticleObjective, ParticleTask};
 
@@ -21,8 +26,13 @@ fn main() {
         Some("hole_center") => ParticleObjective::HoleCenter,
         _ => ParticleObjective::Walls,
     };
+    let cov = match args.next().as_deref() {
+        Some("full") => CovChoice::Full,
+        _ => CovChoice::Diag,
+    };
     let task = ParticleTask {
         objective,
+        cov,
         ..ParticleTask::default()
     };
     let t0 = std::time::Instant::now();
@@ -49,4 +59,20 @@ fn main() {
         serde_json::to_string_pretty(&out.summary).expect("serialize")
     );
     println!("wall time: {:.2} s", t0.elapsed().as_secs_f64());
+    if std::env::var_os("PARTICLE_UNSOLVED").is_some() {
+        for r in out.result.records.iter().filter(|r| !r.solved) {
+            eprintln!(
+                "unsolved {:4} env {:?}: start {:.3} end {:.3} clearance {:.3} (pre: {:.3} {:.3} {:.3}) {:?}",
+                r.index,
+                r.env.iter().map(|v| format!("{v:.2}")).collect::<Vec<_>>(),
+                r.optimized.start_error,
+                r.optimized.end_error,
+                r.optimized.clearance,
+                r.gpr_pro.start_error,
+                r.gpr_pro.end_error,
+                r.gpr_pro.clearance,
+                r.pro_error
+            );
+        }
+    }
 }

@@ -66,7 +66,7 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
         let s = p.sample_trajectories(samples, &mut rng)?;
         let mut panel = unit_panel(&format!(
             "{}: {} iterations",
-            ["B: PRO", "C: RWR", "D: RWPO"][i.min(2)],
+            ["B: PRO", "C: RWR", "D: RWPO", "E: PRO, full covariance"][i.min(3)],
             r.iterations
         ));
         distribution_into(

@@ -14,7 +14,8 @@ pub fn run(dir: &Path) -> Result<()> {
 
 fn run_into(dir: &Path) -> Result<()> {
     crate::output::note(format!(
-        "fig3: 2 lines x 3 variants x {SEEDS} seeds, 50 iterations each ..."
+        "fig3: 2 lines x {} variants x {SEEDS} seeds, 50 iterations each ...",
+        exp::VARIANTS.len()
     ));
     let t0 = std::time::Instant::now();
     let (summary, runs) = exp::run(SEEDS)?;
@@ -23,7 +24,16 @@ fn run_into(dir: &Path) -> Result<()> {
     output::write_csv(
         &dir.join("runs.csv"),
         &[
-            "line", "variant", "seed", "mean_w1", "mean_w2", "var_w1", "var_w2",
+            "line",
+            "variant",
+            "seed",
+            "mean_w1",
+            "mean_w2",
+            "var_w1",
+            "var_w2",
+            "cov_w1w2",
+            "var_along_line",
+            "line_distance",
         ],
         runs.iter().map(|r| {
             vec![
@@ -34,6 +44,9 @@ fn run_into(dir: &Path) -> Result<()> {
                 f(r.mean[1]),
                 f(r.var[0]),
                 f(r.var[1]),
+                f(r.cov_w1w2),
+                f(r.var_along_line()),
+                f(r.line_distance()),
             ]
         }),
     )?;
@@ -70,10 +83,13 @@ fn run_into(dir: &Path) -> Result<()> {
     crate::plot::fig3::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
     write_report(dir, &summary, seconds)?;
     crate::output::note(format!(
-        "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {} ({:.2} s)",
+        "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {}; rotated line, \
+         median variance along the line: pro_full {} pro_threshold {} ({:.2} s)",
         g(summary.vertical.pro_threshold.var[1]),
         g(summary.vertical.pro_paper.var[1]),
         g(summary.vertical.rwr.var[1]),
+        g(summary.rotated.pro_full.var_along_line),
+        g(summary.rotated.pro_threshold.var_along_line),
         seconds
     ));
     Ok(())
@@ -81,11 +97,14 @@ fn run_into(dir: &Path) -> Result<()> {
 
 fn row(name: &str, m: &Moments) -> String {
     format!(
-        "| {name} | {} | {} | {} | {} |\n",
+        "| {name} | {} | {} | {} | {} | {} | {} | {} |\n",
         g(m.mean[0]),
         g(m.mean[1]),
         g(m.var[0]),
-        g(m.var[1])
+        g(m.var[1]),
+        g(m.cov_w1w2),
+        g(m.var_along_line),
+        g(m.line_distance)
     )
 }
 
@@ -109,7 +128,7 @@ fn write_report(dir: &Path, s: &Fig3Summary, seconds: f64) -> Result<()> {
         ),
     ] {
         r.push_str(&format!(
-            "## {title}\n\n| method | m1 | m2 | var(w1) | var(w2) |\n|---|---|---|---|---|\n"
+            "## {title}\n\n| method | m1 | m2 | var(w1) | var(w2) | cov(w1, w2) | var along the line | distance of the mean to the line |\n|---|---|---|---|---|---|---|---|\n"
         ));
         r.push_str(&row("PRO, `z_rel = 3` (`pro_threshold`)", &l.pro_threshold));
         r.push_str(&row(
@@ -117,6 +136,15 @@ fn write_report(dir: &Path, s: &Fig3Summary, seconds: f64) -> Result<()> {
             &l.pro_paper,
         ));
         r.push_str(&row("RWR, diagonal (`rwr`)", &l.rwr));
+        r.push_str(&row(
+            "PRO, full covariance, `z_rel = 3` (`pro_full`, beyond the paper)",
+            &l.pro_full,
+        ));
+        r.push_str(&row(
+            "PRO, full covariance, `z_rel = 0` (`pro_full_paper`)",
+            &l.pro_full_paper,
+        ));
+        r.push_str(&row("RWR, full covariance (`rwr_full`)", &l.rwr_full));
         r.push('\n');
     }
     r.push_str(&format!(
@@ -135,16 +163,32 @@ self-improvement loop relies on it (`docs/choices.md`).\n\
 median `var(w_2)` = {}.\n\
 - **Rotated line:** all three collapse (median `var(w_1)`, `var(w_2)` between {} and {}). A diagonal \
 Gaussian cannot represent variance *along* a slanted line, and both weights are relevant. This is the \
-limitation the paper states in §6.\n\n",
+limitation the paper states in §6.\n\
+- **Full covariance (beyond the paper):** `pro_full` learns the relevance of *directions*: per iteration it \
+fits the direction in which the objective changes (least squares in whitened coordinates) and updates the \
+variance along it only, keeping every orthogonal direction (`docs/math.md`). On the rotated line the median \
+variance along the line stays at {} (`pro_full`) and {} (`pro_full_paper`), with `var(w_1)` = {}, `var(w_2)` = {} \
+and `cov(w_1, w_2)` = {}: the variance across the line is gone, the variance along it kept; on the vertical line `var(w_2)` \
+stays at {} and {}. Full-covariance RWR has no relevance and collapses both lines (median variance along the \
+rotated line {}): a full covariance alone is not enough.\n\n",
         g(s.vertical.pro_threshold.var[1]),
         g(s.vertical.pro_paper.var[1]),
         g(s.vertical.rwr.var[1]),
         g([s.rotated.pro_threshold.var, s.rotated.pro_paper.var, s.rotated.rwr.var].iter().flatten().cloned().fold(f64::INFINITY, f64::min)),
         g([s.rotated.pro_threshold.var, s.rotated.pro_paper.var, s.rotated.rwr.var].iter().flatten().cloned().fold(0.0, f64::max)),
+        g(s.rotated.pro_full.var_along_line),
+        g(s.rotated.pro_full_paper.var_along_line),
+        g(s.rotated.pro_full.var[0]),
+        g(s.rotated.pro_full.var[1]),
+        g(s.rotated.pro_full.cov_w1w2),
+        g(s.vertical.pro_full.var[1]),
+        g(s.vertical.pro_full_paper.var[1]),
+        g(s.rotated.rwr_full.var_along_line),
     ));
     r.push_str("![samples before and after](fig3_samples.png)\n\n");
     r.push_str(&format!(
-        "Files: `summary.json` (medians), `runs.csv` (every seed), `samples.csv` (the scatter data, seed 0). \
+        "Files: `summary.json` (medians), `runs.csv` (every seed, with the covariance, the variance along the line \
+and the mean's distance to the line), `samples.csv` (the scatter data, seed 0). \
 Computed in {seconds:.2} s.\n"
     ));
     output::write(&dir.join("report.md"), r.as_bytes())

@@ -13,7 +13,9 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
 }
 
 fn run_into(dir: &Path, seed: u64) -> Result<()> {
-    crate::output::note("fig4: PRO, RWR and RWPO on five demonstrations that miss the window ...");
+    crate::output::note(
+        "fig4: PRO, RWR, RWPO and full-covariance PRO on five demonstrations that miss the window ...",
+    );
     let out = exp::run(seed, 200)?;
     output::write_json(&dir.join("summary.json"), &out.summary)?;
     write_csvs(dir, &out, seed)?;
@@ -150,13 +152,25 @@ the sampled values of the last 5 iterations span at most `1e-3`; PRO uses 200 re
     r.push_str(&row("PRO", &s.pro));
     r.push_str(&row("RWR (diagonal)", &s.rwr));
     r.push_str(&row("RWPO", &s.rwpo));
+    r.push_str(&row(
+        "PRO, full covariance (beyond the paper; `pro_full`)",
+        &s.pro_full,
+    ));
     r.push('\n');
     r.push_str(&format!(
-        "All three errors below 0.01: PRO {}, RWR {}, RWPO {}.\n\n",
+        "All three errors below 0.01: PRO {}, RWR {}, RWPO {}, full-covariance PRO {}.\n\n",
         if ok(&s.pro) { "yes" } else { "**no**" },
         if ok(&s.rwr) { "yes" } else { "**no**" },
         if ok(&s.rwpo) { "yes" } else { "**no**" },
+        if ok(&s.pro_full) { "yes" } else { "**no**" },
     ));
+    r.push_str(
+        "Full-covariance PRO (`docs/math.md`, \"Full-covariance PRO\") starts from the same variances as PRO \
+and updates, per objective and iteration, only the direction the objective's relevance points at; the \
+variance of every other direction is kept. It reaches the three targets more closely, but its sampled \
+values rarely settle within `1e-3` over five iterations (only the relevant directions shrink), so it \
+usually runs to the iteration limit.\n\n",
+    );
     r.push_str(&format!(
         "## Relevance timing\n\n\
 | | this run (Rust, release) | paper (Python) |\n|---|---|---|\n\
@@ -175,7 +189,7 @@ RWPO's iterative relevance learning (here by a factor of {:.0}).\n\n",
     r.push_str(
         "## Plots\n\n\
 ![demonstrations and optimized distributions](fig4_trajectories.png)\n\n\
-Panel A: the five demonstrations; B-D: 20 samples and the mean of each optimized distribution over the wall.\n\n\
+Panel A: the five demonstrations; B-E: 20 samples and the mean of each optimized distribution over the wall.\n\n\
 ![relevance per weight](fig4_relevance.png)\n\n\
 Relevance of each of the 10 weights of x and of y to each objective, for PRO (Pearson correlations at \
 the initial mean, as in Fig. 4D) and RWPO (learned sigmoid relevance, Fig. 4C). PRO finds the start \

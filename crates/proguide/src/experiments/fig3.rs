@@ -3,8 +3,10 @@
 //! Parameter space `w in R^2`, initial `N(0, I)`, objective `o(w) = |w_1 - 2|`
 //! (vertical line) or `|w_1 + w_2 - 2| / sqrt 2` (rotated line), `beta = 10`,
 //! `S = 20`, 100 relevance samples, exactly 50 iterations (no early stop),
-//! seeds 0–19. Three variants: PRO with `z_rel = 3`, PRO with the paper's
-//! exact relevance (`z_rel = 0`) and diagonal RWR.
+//! seeds 0–19. The paper's three variants: PRO with `z_rel = 3`, PRO with
+//! the paper's exact relevance (`z_rel = 0`) and diagonal RWR; beyond the
+//! paper (its §6), full-covariance PRO with `z_rel = 3` and `z_rel = 0`,
+//! and full-covariance RWR.
 
 use crate::error::Result;
 use crate::gaussian::{Covariance, Gaussian};
@@ -43,13 +45,24 @@ impl CostModel for LineObjective {
     }
 }
 
-/// The three variants compared.
-pub const VARIANTS: [&str; 3] = ["pro_threshold", "pro_paper", "rwr"];
+/// The variants compared: the paper's three, then the full-covariance ones.
+pub const VARIANTS: [&str; 6] = [
+    "pro_threshold",
+    "pro_paper",
+    "rwr",
+    "pro_full",
+    "pro_full_paper",
+    "rwr_full",
+];
 
 /// Settings of one variant.
 pub fn variant_config(variant: &str) -> (Algo, OptimConfig) {
-    let z_rel = if variant == "pro_threshold" { 3.0 } else { 0.0 };
-    let algo = if variant == "rwr" {
+    let z_rel = if matches!(variant, "pro_threshold" | "pro_full") {
+        3.0
+    } else {
+        0.0
+    };
+    let algo = if variant.starts_with("rwr") {
         Algo::Rwr
     } else {
         Algo::Pro
@@ -67,6 +80,7 @@ pub fn variant_config(variant: &str) -> (Algo, OptimConfig) {
             max_iterations: 50,
             // Fig. 3 runs exactly 50 iterations: disable the convergence stop.
             epsilon: f64::MIN_POSITIVE,
+            full_covariance: variant.contains("full"),
             ..OptimConfig::default()
         },
     )
@@ -79,6 +93,17 @@ pub struct Moments {
     pub mean: [f64; 2],
     /// Median of the final variances `[v1, v2]`.
     pub var: [f64; 2],
+    /// Median of the final covariance of `w_1` and `w_2` (0 for the
+    /// diagonal variants).
+    pub cov_w1w2: f64,
+    /// Median of the final variance along the line (`u^T Sigma u`, `u` the
+    /// line's unit direction: `(0, 1)` or `(1, -1) / sqrt 2`); it starts at 1.
+    pub var_along_line: f64,
+    /// Median of the final variance across the line (`n^T Sigma n`, `n`
+    /// the unit normal); it starts at 1.
+    pub var_across_line: f64,
+    /// Median of the objective on the final mean (its distance to the line).
+    pub line_distance: f64,
 }
 
 /// One line's results.
@@ -90,6 +115,12 @@ pub struct LineResults {
     pub pro_paper: Moments,
     /// Diagonal RWR.
     pub rwr: Moments,
+    /// Full-covariance PRO with `z_rel = 3` (beyond the paper).
+    pub pro_full: Moments,
+    /// Full-covariance PRO with `z_rel = 0`.
+    pub pro_full_paper: Moments,
+    /// Full-covariance RWR.
+    pub rwr_full: Moments,
 }
 
 /// `summary.json` of `reproduce fig3` (keys documented in docs/experiments.md).
@@ -116,6 +147,44 @@ pub struct Fig3Run {
     pub mean: [f64; 2],
     /// Final variances.
     pub var: [f64; 2],
+    /// Final covariance of `w_1` and `w_2`.
+    pub cov_w1w2: f64,
+}
+
+impl Fig3Run {
+    /// The line's unit direction and unit normal.
+    fn axes(&self) -> ([f64; 2], [f64; 2]) {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        if self.line == "rotated" {
+            ([h, -h], [h, h])
+        } else {
+            ([0.0, 1.0], [1.0, 0.0])
+        }
+    }
+
+    fn quad(&self, u: [f64; 2]) -> f64 {
+        u[0] * u[0] * self.var[0] + 2.0 * u[0] * u[1] * self.cov_w1w2 + u[1] * u[1] * self.var[1]
+    }
+
+    /// Variance along the line.
+    pub fn var_along_line(&self) -> f64 {
+        self.quad(self.axes().0)
+    }
+
+    /// Variance across the line.
+    pub fn var_across_line(&self) -> f64 {
+        self.quad(self.axes().1)
+    }
+
+    /// The objective on the final mean.
+    pub fn line_distance(&self) -> f64 {
+        let mut o = [0.0];
+        LineObjective {
+            rotated: self.line == "rotated",
+        }
+        .evaluate(0, &self.mean, &mut o, &mut Vec::new());
+        o[0]
+    }
 }
 
 /// Run one variant on one line with one seed; returns the final distribution.
@@ -157,6 +226,7 @@ pub fn run(seeds: u64) -> Result<(Fig3Summary, Vec<Fig3Run>)> {
                 seed,
                 mean: [g.mean[0], g.mean[1]],
                 var: [v[0], v[1]],
+                cov_w1w2: g.full_cov()[1],
             })
         })
         .collect::<Result<_>>()?;
@@ -171,12 +241,19 @@ pub fn run(seeds: u64) -> Result<(Fig3Summary, Vec<Fig3Run>)> {
         Moments {
             mean: [col(&|r| r.mean[0]), col(&|r| r.mean[1])],
             var: [col(&|r| r.var[0]), col(&|r| r.var[1])],
+            cov_w1w2: col(&|r| r.cov_w1w2),
+            var_along_line: col(&|r| r.var_along_line()),
+            var_across_line: col(&|r| r.var_across_line()),
+            line_distance: col(&|r| r.line_distance()),
         }
     };
     let line = |l: &str| LineResults {
         pro_threshold: moments(l, "pro_threshold"),
         pro_paper: moments(l, "pro_paper"),
         rwr: moments(l, "rwr"),
+        pro_full: moments(l, "pro_full"),
+        pro_full_paper: moments(l, "pro_full_paper"),
+        rwr_full: moments(l, "rwr_full"),
     };
     Ok((
         Fig3Summary {

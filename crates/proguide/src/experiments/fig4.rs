@@ -4,10 +4,12 @@
 //! `x = 0.5` (hole `y in [0.45, 0.55]`), end `(0.9, 0.9)`. Five simulated user
 //! demonstrations that miss the window by 0.08–0.2; `T = 100`, `N = 10` per
 //! DoF; objectives `start`, `via(c)`, `end`; `beta = 100`, `S = 100`, at most
-//! 200 iterations, 200 relevance samples.
+//! 200 iterations, 200 relevance samples. Beyond the paper, full-covariance
+//! PRO (docs/math.md) from the same start as PRO (the fitted ProMP's
+//! variances).
 
 use crate::error::Result;
-use crate::gaussian::Gaussian;
+use crate::gaussian::{Covariance, Gaussian};
 use crate::objective::{CostModel, Kind, Objective, TrajectoryCost};
 use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig, OptimResult};
 use crate::promp::{Demo, FitConfig, ProMp};
@@ -89,6 +91,9 @@ pub struct Fig4Summary {
     pub relevance_timing_calls: usize,
     /// Seed of the demonstrations and optimizers.
     pub seed: u64,
+    /// Full-covariance PRO (beyond the paper), started from the fitted
+    /// ProMP's variances like PRO.
+    pub pro_full: MethodSummary,
 }
 
 /// Everything `reproduce fig4` needs for its files and plots.
@@ -100,7 +105,7 @@ pub struct Fig4Output {
     pub demos: Vec<Vec<[f64; 2]>>,
     /// The ProMP fitted to them.
     pub initial: ProMp,
-    /// Optimized distributions per method (`pro`, `rwr`, `rwpo`).
+    /// Optimized distributions per method (`pro`, `rwr`, `rwpo`, `pro_full`).
     pub results: Vec<(&'static str, ProMp, OptimResult)>,
     /// PRO's relevance at the initial mean, per objective (Fig. 4D).
     pub pro_relevance: Vec<Vec<f64>>,
@@ -166,17 +171,30 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
     let mut results = Vec::new();
     let mut rows = Vec::new();
     let mut rwpo_relevance = Vec::new();
-    for (algo, name) in [(Algo::Pro, "pro"), (Algo::Rwr, "rwr"), (Algo::Rwpo, "rwpo")] {
-        let mut rng = crate::rng::stream(seed, "fig4-optimize", algo as u64);
+    // Full-covariance PRO starts from the variances PRO uses (the fitted
+    // covariance of five demonstrations has rank 4 at most).
+    let diag_start = Gaussian::new(
+        initial.weights.mean.clone(),
+        Covariance::Diag(initial.weights.variances()),
+    )?;
+    let full_cfg = OptimConfig {
+        full_covariance: true,
+        ..cfg.clone()
+    };
+    for (algo, name, stream_index) in [
+        (Algo::Pro, "pro", Algo::Pro as u64),
+        (Algo::Rwr, "rwr", Algo::Rwr as u64),
+        (Algo::Rwpo, "rwpo", Algo::Rwpo as u64),
+        (Algo::Pro, "pro_full", 3),
+    ] {
+        let mut rng = crate::rng::stream(seed, "fig4-optimize", stream_index);
+        let (start, c) = if name == "pro_full" {
+            (&diag_start, &full_cfg)
+        } else {
+            (&initial.weights, &cfg)
+        };
         let t0 = Instant::now();
-        let r = optimize(
-            &cost,
-            &initial.weights,
-            algo,
-            &cfg,
-            &mut rng,
-            &mut NoObserver,
-        )?;
+        let r = optimize(&cost, start, algo, c, &mut rng, &mut NoObserver)?;
         let seconds = t0.elapsed().as_secs_f64();
         let mut p = initial.clone();
         p.weights = Gaussian::new(r.distribution.mean.clone(), r.distribution.cov.clone())?;
@@ -199,6 +217,7 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
         });
         results.push((name, p, r));
     }
+    let pro_full = rows.pop().expect("pro_full");
     let rwpo = rows.pop().expect("rwpo");
     let rwr = rows.pop().expect("rwr");
     let pro = rows.pop().expect("pro");
@@ -212,6 +231,7 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
             relevance_seconds_all_median: super::median(&all_times),
             relevance_timing_calls: timing_calls,
             seed,
+            pro_full,
         },
         demos,
         initial,

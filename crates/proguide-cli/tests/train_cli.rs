@@ -163,6 +163,68 @@ fn a_task_file_gives_the_built_in_particle_results_on_the_same_data() {
 }
 
 #[test]
+fn train_cov_full_runs_full_covariance_pro_in_the_loop() {
+    let d = tmp("covfull");
+    ok(&train_particle(&d.join("diag"), &[]));
+    ok(&train_particle(&d.join("full"), &["--cov", "full"]));
+    let diag = json(&d.join("diag/model.json"));
+    let full = json(&d.join("full/model.json"));
+    // The same demonstrations, a different PRO: the stored results differ.
+    let m = |v: &serde_json::Value| v["means"].as_array().unwrap().len();
+    assert_eq!(
+        m(&diag),
+        30 + json(&d.join("diag/summary.json"))["solved"]
+            .as_u64()
+            .unwrap() as usize
+    );
+    assert_eq!(
+        m(&full),
+        30 + json(&d.join("full/summary.json"))["solved"]
+            .as_u64()
+            .unwrap() as usize
+    );
+    assert_eq!(
+        diag["means"].as_array().unwrap()[..30],
+        full["means"].as_array().unwrap()[..30]
+    );
+    assert_ne!(diag["means"], full["means"]);
+    // A task file with cov = "full" is the same run on the same data, and
+    // --cov diag on the command line overrides it back to the diagonal.
+    let ds = d.join("diag/demonstrations.json");
+    let file = d.join("particle_full.toml");
+    let text = std::fs::read_to_string(task_file("particle.toml")).unwrap();
+    std::fs::write(&file, format!("cov = \"full\"\n{text}")).unwrap();
+    let train_file = |out: &str, extra: &[&str]| {
+        run(bin()
+            .args(["train", "--task-file"])
+            .arg(&file)
+            .arg("--demos")
+            .arg(&ds)
+            .args(["--iterations", "20", "--quiet"])
+            .args(extra)
+            .arg("--out-dir")
+            .arg(d.join(out)))
+    };
+    ok(&train_file("file_full", &[]));
+    assert_eq!(
+        json(&d.join("file_full/model.json"))["means"],
+        full["means"]
+    );
+    ok(&train_file("file_diag", &["--cov", "diag"]));
+    assert_eq!(
+        json(&d.join("file_diag/model.json"))["means"],
+        diag["means"]
+    );
+    // Not offered by the arm task.
+    fails_with(
+        &run(bin()
+            .args(["train", "--task", "arm", "--cov", "full", "--out-dir"])
+            .arg(d.join("arm"))),
+        "--cov: not offered by --task arm",
+    );
+}
+
+#[test]
 fn result_folders_are_replaced_as_a_unit() {
     let d = tmp("unit");
     let out = d.join("m");

@@ -872,6 +872,18 @@ fn task_reads_and_fills_config() {
         (2.0, 1e-4, 0.0, 30, 40)
     );
     assert_eq!((c.max_iterations, c.epsilon, c.var_floor), (7, 0.5, 1e-8));
+    assert!(!c.full_covariance, "diagonal unless cov = \"full\"");
+    // cov = "full" | "diag" (PRO's covariance); anything else names the line.
+    for (v, want) in [("full", true), ("diag", false)] {
+        let text = format!("cov = \"{v}\"\n{full}");
+        let t = TaskFile::parse(&text, Path::new("cov.toml")).unwrap();
+        assert_eq!(t.optim_config().full_covariance, want, "{v}");
+    }
+    task_err(
+        "task_cov",
+        &format!("cov = \"dense\"\n{full}"),
+        &["line 1", "dense", "diag", "full"],
+    );
 }
 
 #[test]

@@ -872,6 +872,30 @@ success_max = 0.1
     }
 
     #[test]
+    fn cov_full_matches_the_particle_task_with_a_full_covariance() {
+        use crate::optimizer::CovChoice;
+        use crate::tasks::particle::ParticleTask;
+        let text = format!("cov = \"full\"\n{PARTICLE}");
+        let t = DeclaredTask::parse(&text, Path::new("particle.toml")).unwrap();
+        assert!(t.optim_config().full_covariance);
+        let b = ParticleTask {
+            cov: CovChoice::Full,
+            ..ParticleTask::default()
+        };
+        assert_eq!(t.optim_config(), b.optim_config());
+        // The default stays diagonal, and a bad value names the line.
+        let d = DeclaredTask::parse(PARTICLE, Path::new("particle.toml")).unwrap();
+        assert!(!d.optim_config().full_covariance);
+        let e = DeclaredTask::parse(&format!("cov = \"dense\"\n{PARTICLE}"), Path::new("p.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("p.toml") && e.contains("line 1") && e.contains("dense"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn dependent_bounds_and_names() {
         let text = PARTICLE
             .replace(

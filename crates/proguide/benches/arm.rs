@@ -2,7 +2,9 @@
 //! at most 50 iterations of 100 samples, `T = 100`) from a direct-path
 //! ProMP with the demonstrations' average variance, and the success test
 //! of one inferred mean (IK warm-started along 100 steps, link and tool
-//! capsules against the cylinder). The GP replacement at `M = 2024` is in
+//! capsules against the cylinder); one PRO iteration of the task with the
+//! diagonal and with the full covariance (`W = 20`; target: full at most 3x
+//! diagonal), and the same forced to 50 iterations (setup amortized). The GP replacement at `M = 2024` is in
 //! `benches/gp.rs` (`infer_and_replace_m2024`), the IK step in `benches/robot.rs`.
 //!
 //! `cargo bench --bench arm`
@@ -10,7 +12,7 @@
 use divan::{black_box, Bencher};
 use proguide::gaussian::{Covariance, Gaussian};
 use proguide::objective::TrajectoryCost;
-use proguide::optimizer::{optimize, Algo, NoObserver};
+use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, ArmSettings, ArmTask};
 
@@ -43,6 +45,67 @@ fn pro_run(b: Bencher) {
         k += 1;
         let mut rng = proguide::rng::stream(0, "bench-arm-pro", k);
         black_box(optimize(&cost, &start, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap())
+    });
+}
+
+#[divan::bench(args = ["diag", "full"])]
+fn pro_iteration(b: Bencher, cov: &str) {
+    let task = ArmTask::new(ArmSettings::default()).unwrap();
+    let fit = task.settings.fit_config();
+    let fitter = proguide::promp::WeightFitter::new(&fit).unwrap();
+    let w = fitter
+        .weights(&proguide::promp::Demo::from_points2(&ENV.direct_path(100)))
+        .unwrap();
+    let start = Gaussian::new(w, Covariance::Diag(vec![1e-4; 20])).unwrap();
+    let cost = TrajectoryCost::new(
+        &task.basis_functions().unwrap(),
+        100,
+        2,
+        task.objectives(&ENV.to_vec()).unwrap(),
+    )
+    .unwrap();
+    let cfg = OptimConfig {
+        max_iterations: 1,
+        full_covariance: cov == "full",
+        ..task.optim_config()
+    };
+    let mut k = 0u64;
+    b.bench_local(|| {
+        k += 1;
+        let mut rng = proguide::rng::stream(0, "bench-arm-pro", k);
+        black_box(optimize(&cost, &start, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap())
+    });
+}
+
+#[divan::bench(args = ["diag", "full"], sample_count = 30)]
+fn pro_50_iterations(b: Bencher, cov: &str) {
+    let task = ArmTask::new(ArmSettings::default()).unwrap();
+    let fit = task.settings.fit_config();
+    let fitter = proguide::promp::WeightFitter::new(&fit).unwrap();
+    let w = fitter
+        .weights(&proguide::promp::Demo::from_points2(&ENV.direct_path(100)))
+        .unwrap();
+    let start = Gaussian::new(w, Covariance::Diag(vec![1e-4; 20])).unwrap();
+    let cost = TrajectoryCost::new(
+        &task.basis_functions().unwrap(),
+        100,
+        2,
+        task.objectives(&ENV.to_vec()).unwrap(),
+    )
+    .unwrap();
+    let cfg = OptimConfig {
+        max_iterations: 50,
+        epsilon: 1e-300,
+        full_covariance: cov == "full",
+        ..task.optim_config()
+    };
+    let mut k = 0u64;
+    b.bench_local(|| {
+        k += 1;
+        let mut rng = proguide::rng::stream(0, "bench-arm-pro", k);
+        let r = optimize(&cost, &start, Algo::Pro, &cfg, &mut rng, &mut NoObserver).unwrap();
+        assert_eq!(r.iterations, 50);
+        black_box(r)
     });
 }
 

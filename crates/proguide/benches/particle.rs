@@ -5,6 +5,12 @@
 //!   from the GP inference of the demonstrations for the first environment
 //!   of seed 0;
 //! - `pro_run_default`: the same run with the default convergence test;
+//! - `pro_iteration`: one PRO iteration (3 objectives, 100 relevance samples
+//!   and 100 samples each, `W = 20`) with the diagonal covariance and with
+//!   the full one (target: full at most 3x diagonal; this includes the
+//!   run's setup, which `pro_50_iterations`, forced to 50 iterations,
+//!   amortizes); `pro_run_full_cov`:
+//!   the full-covariance run forced to 200 iterations;
 //! - `relevance_fig4_via`: one Algorithm-1 call in the `fig4` setting (via
 //!   objective, 200 samples, `T = 100`, `N = 10`; target <= 50 µs);
 //! - the pieces of a PRO iteration: batched evaluation of each particle
@@ -92,6 +98,78 @@ fn pro_run_default(b: Bencher) {
             &mut NoObserver,
         )
         .unwrap()
+    });
+}
+
+#[divan::bench(args = ["diag", "full"])]
+fn pro_iteration(b: Bencher, cov: &str) {
+    let s = &*PARTICLE;
+    let cfg = OptimConfig {
+        max_iterations: 1,
+        full_covariance: cov == "full",
+        ..s.cfg.clone()
+    };
+    let mut k = 0u64;
+    b.bench_local(|| {
+        k += 1;
+        optimize(
+            &s.cost,
+            &s.init,
+            Algo::Pro,
+            &cfg,
+            &mut stream(0, "pro", k),
+            &mut NoObserver,
+        )
+        .unwrap()
+    });
+}
+
+#[divan::bench(args = ["diag", "full"], sample_count = 30)]
+fn pro_50_iterations(b: Bencher, cov: &str) {
+    let s = &*PARTICLE;
+    let cfg = OptimConfig {
+        max_iterations: 50,
+        epsilon: 1e-300,
+        full_covariance: cov == "full",
+        ..s.cfg.clone()
+    };
+    let mut k = 0u64;
+    b.bench_local(|| {
+        k += 1;
+        let r = optimize(
+            &s.cost,
+            &s.init,
+            Algo::Pro,
+            &cfg,
+            &mut stream(0, "pro", k),
+            &mut NoObserver,
+        )
+        .unwrap();
+        assert_eq!(r.iterations, 50);
+        r
+    });
+}
+
+#[divan::bench(sample_count = 20)]
+fn pro_run_full_cov(b: Bencher) {
+    let s = &*PARTICLE;
+    let cfg = OptimConfig {
+        epsilon: 1e-300,
+        full_covariance: true,
+        ..s.cfg.clone()
+    };
+    b.bench(|| {
+        let r = optimize(
+            &s.cost,
+            &s.init,
+            Algo::Pro,
+            &cfg,
+            &mut stream(0, "pro", 0),
+            &mut NoObserver,
+        )
+        .unwrap();
+        assert_eq!(r.iterations, 200);
+        r
     });
 }
 

@@ -288,12 +288,13 @@ pub enum DirectionalRelevance {
 /// Draws `S_rel` perturbations `w = mu + eps L xi`, `xi ~ N(0, I)`, with
 /// `eps^2 = sigma_rel^2 W / trace(Sigma)` (so for `Sigma = s^2 I` they are
 /// exactly Algorithm 1's `N(mu, sigma_rel^2 I)`), evaluates objective `k`,
-/// and computes the signed Pearson correlation `rho_n` of each whitened
-/// coordinate `xi_n` with the objective (Eq. 1). Coordinates without
-/// variance (`active[n]` false) get 0; with `z_rel > 0`, every `|rho_n| <
-/// z_rel / sqrt(S_rel)` is set to 0. The relevant direction is
-/// `d = rho / |rho|`: the correlation of the objective with `d' . xi` for a
-/// unit `d'` is `d' . rho`, largest along `d` and 0 orthogonal to it.
+/// and returns the whitened direction whose projection `d . xi` correlates
+/// most with the objective (Eq. 1 on a projection), found by least squares
+/// ([`regression_direction`], with the `z_rel` threshold on its
+/// t-statistics). Every whitened direction orthogonal to `d` (in the
+/// sample's metric) has correlation 0. Coordinates without variance
+/// (`active[n]` false) get 0. Needs `S_rel` at least the number of active
+/// coordinates plus 2 (an error otherwise).
 ///
 /// Non-finite samples or values are errors naming the objective; zero
 /// spread or no correlation left gives `Skipped`.
@@ -339,6 +340,14 @@ fn direction_core<R: rand::Rng + ?Sized>(
             "the covariance has trace {trace:e}: no variance to perturb"
         ));
     }
+    let p = active.iter().filter(|&&a| a).count();
+    if s < p + 2 {
+        return Err(format!(
+            "{s} relevance samples cannot resolve {p} directions: full-covariance PRO needs \
+             relevance_samples of at least the number of weights with variance plus 2 ({})",
+            p + 2
+        ));
+    }
     let eps = (cfg.sigma2 * dim as f64 / trace).sqrt();
     ws.xi.resize(s * dim, 0.0);
     ws.samples.resize(s * dim, 0.0);
@@ -366,14 +375,6 @@ fn direction_core<R: rand::Rng + ?Sized>(
         return Err(format!(
             "the value {} on sample {i} is not finite: the trajectories or the objective's parameters are too large",
             ws.values[i]
-        ));
-    }
-    let p = active.iter().filter(|&&a| a).count();
-    if s < p + 2 {
-        return Err(format!(
-            "{s} relevance samples cannot resolve {p} directions: full-covariance PRO needs \
-             relevance_samples of at least the number of weights with variance plus 2 ({})",
-            p + 2
         ));
     }
     Ok(regression_direction(

@@ -674,7 +674,9 @@ fn optimize_pro_full(
     for it in 0..cfg.max_iterations {
         steps.clear();
         for (k, name) in names.iter().enumerate() {
-            let (l, active) = crate::linalg::psd_cholesky(&cov, dim, name)?;
+            let (l, active) = crate::linalg::psd_cholesky(&cov, dim, "cov").map_err(|e| {
+                Error::Numerical(format!("objective {name:?} (iteration {it}): {e}"))
+            })?;
             let d = match try_direction_into(
                 model,
                 k,

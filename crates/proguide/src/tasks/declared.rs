@@ -9,7 +9,8 @@
 //! beta = 20.0
 //! samples = 100
 //! max_iterations = 200
-//! relevance_samples = 100      # optional: sigma_rel2, z_rel, epsilon
+//! relevance_samples = 100      # optional: sigma_rel2, z_rel, epsilon,
+//!                              # cov = "diag" | "full" (PRO's covariance)
 //! alpha = 1e-3                 # the GP kernel's alpha (optional: var_floor)
 //!
 //! [environment]
@@ -85,6 +86,7 @@ struct Raw {
     sigma_rel2: Option<f64>,
     z_rel: Option<f64>,
     epsilon: Option<f64>,
+    cov: Option<crate::optimizer::CovChoice>,
     alpha: Option<f64>,
     var_floor: Option<f64>,
     environment: RawEnv,
@@ -488,6 +490,7 @@ impl DeclaredTask {
             },
             max_iterations: raw.max_iterations.unwrap_or(d.max_iterations),
             epsilon: raw.epsilon.unwrap_or(d.epsilon),
+            full_covariance: raw.cov.is_some_and(|c| c.is_full()),
             trace_mean: false,
             ..d
         };
@@ -927,6 +930,30 @@ success_max = 0.1
         assert_eq!(mt.clearance, mb.clearance);
         assert_eq!(mt.values.len(), 3);
         assert_eq!(t.value_names(), ["start", "walls", "end"]);
+    }
+
+    #[test]
+    fn cov_full_matches_the_particle_task_with_a_full_covariance() {
+        use crate::optimizer::CovChoice;
+        use crate::tasks::particle::ParticleTask;
+        let text = format!("cov = \"full\"\n{PARTICLE}");
+        let t = DeclaredTask::parse(&text, Path::new("particle.toml")).unwrap();
+        assert!(t.optim_config().full_covariance);
+        let b = ParticleTask {
+            cov: CovChoice::Full,
+            ..ParticleTask::default()
+        };
+        assert_eq!(t.optim_config(), b.optim_config());
+        // The default stays diagonal, and a bad value names the line.
+        let d = DeclaredTask::parse(PARTICLE, Path::new("particle.toml")).unwrap();
+        assert!(!d.optim_config().full_covariance);
+        let e = DeclaredTask::parse(&format!("cov = \"dense\"\n{PARTICLE}"), Path::new("p.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("p.toml") && e.contains("line 1") && e.contains("dense"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -1,0 +1,46 @@
+//! Python bindings of proguide: the native module `proguide._native`, which
+//! the pure-Python package `proguide` (python/proguide) wraps. See
+//! docs/python.md.
+//!
+//! Every entry point runs inside [`convert::guard`], so a Rust panic becomes
+//! a `RuntimeError` rather than crossing into Python; library errors become
+//! `ValueError` (shapes, values, malformed files) or `OSError` (files) with
+//! the library's message. Long computations release the GIL.
+
+#![warn(missing_docs)]
+
+use pyo3::prelude::*;
+
+mod convert;
+mod guide;
+mod mapping;
+mod optimize;
+mod promp;
+mod robot;
+
+/// Panic inside the guard (for the test that no panic reaches Python).
+#[pyfunction]
+fn _panic_for_test() -> PyResult<()> {
+    convert::guard(|| -> PyResult<()> { panic!("a deliberate panic for the test suite") })
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<promp::PyProMp>()?;
+    m.add_class::<mapping::PyMapping>()?;
+    m.add_class::<robot::PyRobot>()?;
+    m.add_class::<guide::PyGuide>()?;
+    m.add_function(wrap_pyfunction!(promp::read_demos, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::optimize, m)?)?;
+    m.add_function(wrap_pyfunction!(mapping::train_particle, m)?)?;
+    m.add_function(wrap_pyfunction!(mapping::train_arm, m)?)?;
+    m.add_function(wrap_pyfunction!(mapping::train_declared, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
+    m.add(
+        "ObjectiveError",
+        m.py().get_type::<optimize::ObjectiveError>(),
+    )?;
+    Ok(())
+}

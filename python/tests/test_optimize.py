@@ -1,0 +1,202 @@
+"""optimize: built-in objectives against the command line, Python objectives
+against built-in ones computing the same cost, batching, the GIL, errors."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import proguide
+from proguide import objectives as O
+from conftest import LASA, read_csv_demos, read_json, run_cli
+
+
+@pytest.fixture(scope="module")
+def angle():
+    _, demos, _ = read_csv_demos(LASA / "Angle.csv")
+    return proguide.ProMP.fit(demos, n_basis=10, steps=100)
+
+
+TASK = """steps = 100
+beta = 2.0
+max_iterations = 40
+[[objective]]
+kind = "start"
+point = [-40.0, 0.0]
+[[objective]]
+kind = "via"
+point = [-20.0, 20.0]
+add = [{ kind = "length", weight = 0.01 }]
+[[objective]]
+kind = "end"
+point = [0.0, 0.0]
+"""
+
+
+def test_built_in_objectives_equal_the_command_line(tmp_path, angle):
+    f = tmp_path / "p.json"
+    angle.save(f)
+    (tmp_path / "task.toml").write_text(TASK)
+    out = tmp_path / "r.json"
+    run_cli("optimize", f, "--task", tmp_path / "task.toml", "--seed", "3", "-o", out, "--quiet")
+    cli = read_json(out)
+    objs = [
+        O.Start([-40.0, 0.0]),
+        O.Via([-20.0, 20.0]).plus(0.01, O.Length()),
+        {"kind": "end", "point": [0.0, 0.0]},
+    ]
+    r = proguide.optimize(angle, objs, beta=2.0, iterations=40, seed=3)
+    assert r.names == ("start", "via", "end")
+    assert r.iterations == cli["iterations"]
+    assert r.converged == (cli["stopped"] == "converged")
+    p = r.promp
+    assert p.is_diagonal
+    assert p.weight_mean.tolist() == cli["promp"]["mean"]
+    assert p.weight_var.tolist() == cli["promp"]["var"]
+    trace = np.array([[row["objectives"][n] for n in r.names] for row in cli["trace"]])
+    assert np.array_equal(r.trace, trace)
+    trace_mean = np.array([[row["mean_trajectory_objectives"][n] for n in r.names] for row in cli["trace"]])
+    assert np.array_equal(r.trace_mean, trace_mean)
+
+
+def end_cost(point):
+    p = np.asarray(point)
+
+    def end(tr):
+        return np.sqrt(((tr[:, -1, :] - p) ** 2).sum(axis=1))
+
+    return end
+
+
+def length_cost(tr):
+    return np.sqrt((np.diff(tr, axis=1) ** 2).sum(axis=2)).sum(axis=1)
+
+
+@pytest.mark.parametrize("algo", ["pro", "rwr", "rwpo"])
+def test_python_objective_gives_the_built_in_result(angle, algo):
+    kw = dict(algo=algo, beta=5.0, iterations=30, seed=11)
+    goal = [-5.0, 10.0]
+    # (RWPO learns its relevance with 10 000 evaluations of every objective
+    # per objective: one objective keeps the test short.)
+    builtin = [O.End(goal).plus(0.01, O.Length()), O.Length()]
+
+    def end_and_length(tr):
+        return end_cost(goal)(tr) + 0.01 * length_cost(tr)
+
+    python = [end_and_length, length_cost]
+    k = 1 if algo == "rwpo" else 2
+    a = proguide.optimize(angle, builtin[:k], **kw)
+    b = proguide.optimize(angle, python[:k], **kw)
+    assert b.names == ("end_and_length", "length_cost")[:k]
+    assert a.iterations == b.iterations
+    # The costs agree to rounding (the built-in kernels sum in another
+    # order), so the runs agree to rounding too.
+    scale = np.abs(a.promp.weight_mean).max()
+    assert np.abs(a.promp.weight_mean - b.promp.weight_mean).max() <= 1e-9 * scale
+    assert np.allclose(a.promp.weight_var, b.promp.weight_var, rtol=1e-7, atol=0)
+    assert np.allclose(a.trace, b.trace, rtol=1e-9, atol=1e-12)
+    # And the optimization did something: the end moved towards the target
+    # (RWPO, whose relevance is learned once, barely moves in 30 iterations).
+    before = np.linalg.norm(angle.mean_trajectory()[-1] - goal)
+    after = np.linalg.norm(b.promp.mean_trajectory()[-1] - goal)
+    assert after < (0.5 if algo != "rwpo" else 1.0) * before
+
+
+def test_mixing_built_in_and_python_objectives(angle):
+    a = proguide.optimize(angle, [O.Start([-40.0, 0.0]), O.End([0.0, 0.0])], beta=2.0, iterations=25, seed=5)
+    b = proguide.optimize(
+        angle, [O.Start([-40.0, 0.0]), O.Custom(end_cost([0.0, 0.0]), name="goal")], beta=2.0, iterations=25, seed=5
+    )
+    assert b.names == ("start", "goal")
+    assert a.iterations == b.iterations
+    assert np.allclose(a.promp.weight_mean, b.promp.weight_mean, rtol=1e-9, atol=1e-9)
+
+
+def test_callables_get_whole_batches(angle):
+    shapes = []
+
+    def cost(tr):
+        shapes.append(tr.shape)
+        return end_cost([0.0, 0.0])(tr)
+
+    r = proguide.optimize(angle, [cost], beta=2.0, samples=37, iterations=6, seed=0, relevance_samples=23)
+    # Per iteration: one batch of relevance samples, one of samples, one mean.
+    assert len(shapes) == 3 * r.iterations
+    assert set(shapes) == {(23, 100, 2), (37, 100, 2), (1, 100, 2)}
+    # The batch is the trajectories of the samples: the mean's batch is the
+    # mean trajectory of the iteration's distribution.
+    assert r.trace.shape == (r.iterations, 1)
+
+
+def test_the_gil_is_released(angle):
+    # A long optimization with built-in objectives only runs without the GIL:
+    # this thread keeps running Python while it is under way.
+    done = threading.Event()
+    result = {}
+
+    def work():
+        result["r"] = proguide.optimize(
+            angle, [O.Via([-20.0, 20.0]), O.Jerk()], beta=1.0, iterations=400, samples=400, seed=0, epsilon=1e-12
+        )
+        done.set()
+
+    t = threading.Thread(target=work)
+    t.start()
+    ticks = 0
+    while not done.is_set():
+        ticks += 1
+    t.join()
+    assert result["r"].iterations == 400
+    assert ticks > 100_000
+
+
+def test_a_raising_objective_is_named(angle):
+    def broken(tr):
+        raise KeyError("no such thing")
+
+    with pytest.raises(proguide.ObjectiveError, match=r'objective "broken".*KeyError') as e:
+        proguide.optimize(angle, [O.End([0.0, 0.0]), broken], iterations=5)
+    assert isinstance(e.value.__cause__, KeyError)
+
+
+def test_a_wrong_shape_is_named(angle):
+    with pytest.raises(ValueError, match=r'objective "flat".*shape \(100, 1\).*expected \(100,\)'):
+        proguide.optimize(angle, [O.Custom(lambda tr: np.zeros((len(tr), 1)), name="flat")], iterations=3)
+    with pytest.raises(ValueError, match=r'objective "callable_0".*not an array of numbers'):
+        proguide.optimize(angle, [lambda tr: "cheap"], iterations=3)
+
+
+def test_a_nan_cost_is_named(angle):
+    def nan_sometimes(tr):
+        c = end_cost([0.0, 0.0])(tr)
+        c[len(c) // 2] = np.nan
+        return c
+
+    with pytest.raises(ValueError, match=r'objective "nan_sometimes".*returned NaN for trajectory 50'):
+        proguide.optimize(angle, [nan_sometimes], iterations=3)
+
+
+def test_bad_settings_and_specs(angle):
+    with pytest.raises(ValueError, match=r"objectives\[1\] \(end\)\.point: expected 2 coordinates, got 3"):
+        proguide.optimize(angle, [O.Start([0.0, 0.0]), O.End([0.0, 0.0, 0.0])])
+    with pytest.raises(ValueError, match=r"objectives\[0\]: unknown field `pont`"):
+        proguide.optimize(angle, [{"kind": "end", "pont": [0, 0]}])
+    with pytest.raises(ValueError, match=r'objectives\[0\]\.kind: unknown objective kind "teleport"'):
+        proguide.optimize(angle, [{"kind": "teleport"}])
+    with pytest.raises(ValueError, match="beta: must be a positive number"):
+        proguide.optimize(angle, [O.End([0.0, 0.0])], beta=-1.0)
+    with pytest.raises(ValueError, match="iterations: must be at least 1"):
+        proguide.optimize(angle, [O.End([0.0, 0.0])], iterations=0)
+    with pytest.raises(ValueError, match='algo: unknown optimizer "cma"'):
+        proguide.optimize(angle, [O.End([0.0, 0.0])], algo="cma")
+    with pytest.raises(TypeError, match="unexpected keyword argument 'sigma'"):
+        proguide.optimize(angle, [O.End([0.0, 0.0])], sigma=1.0)
+    with pytest.raises(ValueError, match='name "end" is used twice'):
+        proguide.optimize(angle, [O.End([0.0, 0.0]), O.Custom(end_cost([0, 0]), name="end")])
+    with pytest.raises(TypeError, match=r"objectives\[0\]: expected an objective"):
+        proguide.optimize(angle, [42])
+    one = proguide.ProMP.fit([read_csv_demos(LASA / "Angle.csv")[1][0]], n_basis=5, steps=20)
+    with pytest.raises(ValueError, match=r"zero variance.*init_var="):
+        proguide.optimize(one, [O.End([0.0, 0.0])])
+    r = proguide.optimize(one, [O.End([0.0, 0.0])], init_var=1.0, beta=1.0, iterations=50, seed=1)
+    assert np.linalg.norm(r.promp.mean_trajectory()[-1]) < np.linalg.norm(one.mean_trajectory()[-1])

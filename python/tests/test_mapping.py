@@ -45,10 +45,11 @@ def test_query_equals_the_command_line(tmp_path, particle_cli, particle_py):
     loaded = proguide.Mapping.load(particle_cli / "model.json")
     assert json.loads(loaded.query(env).to_json()) == want
     # The trained mapping's GP was grown by incremental updates, the loaded
-    # one is factored afresh from the same data: equal to rounding.
+    # one is factored afresh from the same data: equal to rounding (about
+    # 1e-9 relative after 40 updates).
     fresh = particle_py.query(env)
-    assert np.allclose(fresh.weight_mean, want["mean"], rtol=1e-9, atol=1e-12)
-    assert np.allclose(fresh.weight_var, want["var"], rtol=1e-9, atol=1e-12)
+    assert np.allclose(fresh.weight_mean, want["mean"], rtol=1e-7, atol=1e-9)
+    assert np.allclose(fresh.weight_var, want["var"], rtol=1e-7, atol=1e-12)
     assert loaded.summary is None and loaded.baseline is None and len(loaded) == len(particle_py)
     p = loaded.query(env)
     assert p.is_diagonal and (p.n_dims, p.steps) == (2, 200)

@@ -2,16 +2,16 @@
 //!
 //! A Python objective is a [`CostModel`] entry like the built-in ones: the
 //! optimizer hands it a batch of weight vectors, the batch becomes one
-//! `(S, steps, D)` array of trajectories (the same matrix products as
-//! [`TrajectoryCost`]), and the callable is called once for the whole batch
+//! `(S, steps, D)` array of trajectories (one matrix product `Phi W` for all
+//! samples and DoFs), and the callable is called once for the whole batch
 //! with the GIL re-acquired for that call only. Its first failure (an
 //! exception, a wrong shape, a non-finite cost) is kept, every later
 //! evaluation returns NaN without calling Python, the optimizer stops on the
 //! NaN, and the kept failure is raised instead of the optimizer's message.
 
-use crate::convert::{arr2, arr3, err, err_named, guard, value_error};
+use crate::convert::{arr2, err, err_named, guard, value_error};
 use crate::promp::PyProMp;
-use numpy::{AllowTypeChange, PyArrayLikeDyn, PyUntypedArrayMethods};
+use numpy::{AllowTypeChange, PyArray3, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
 use proguide::objective::{objectives_from_specs, CostModel, ObjectiveSpec, TrajectoryCost};
 use proguide::optimizer::{optimize as run, Algo, NoObserver, OptimConfig, Stopped};
 use proguide::{Covariance, Gaussian};
@@ -62,43 +62,60 @@ impl MixedCost {
         }
     }
 
-    /// The trajectories of `s` weight vectors, row-major `(s, steps, dofs)`.
-    fn trajectories(&self, samples: &[f64], s: usize) -> Vec<f64> {
+    /// The positions of `s` weight vectors (row-major `s x (dofs n)`) in
+    /// `cols`, laid out `(s, dofs, steps)`: the samples are the `n x (s
+    /// dofs)` column-major matrix whose column `i * dofs + d` holds sample
+    /// `i`'s weights of DoF `d`, so one product `Phi W` computes them all.
+    fn positions(&self, samples: &[f64], s: usize, cols: &mut Vec<f64>) {
         let (n, t_, d_) = (self.n, self.steps, self.dofs);
-        let w = d_ * n;
-        let mut planes = vec![0.0; d_ * s * t_];
+        cols.clear();
+        cols.resize(t_ * s * d_, 0.0);
         let phi = faer::MatRef::from_row_major_slice(&self.design, t_, n);
-        for d in 0..d_ {
-            let dst = faer::MatMut::from_column_major_slice_mut(
-                &mut planes[d * s * t_..(d + 1) * s * t_],
-                t_,
-                s,
-            );
-            let rhs = faer::MatRef::from_column_major_slice_with_stride(&samples[d * n..], n, s, w);
-            faer::linalg::matmul::matmul(dst, faer::Accum::Replace, phi, rhs, 1.0, faer::Par::Seq);
-        }
-        let mut out = vec![0.0; s * t_ * d_];
-        for d in 0..d_ {
-            let plane = &planes[d * s * t_..(d + 1) * s * t_];
-            for (i, col) in plane.chunks_exact(t_).enumerate() {
-                for (t, v) in col.iter().enumerate() {
-                    out[(i * t_ + t) * d_ + d] = *v;
-                }
-            }
-        }
-        out
+        let w = faer::MatRef::from_column_major_slice(samples, n, s * d_);
+        let dst = faer::MatMut::from_column_major_slice_mut(cols, t_, s * d_);
+        faer::linalg::matmul::matmul(dst, faer::Accum::Replace, phi, w, 1.0, faer::Par::Seq);
     }
 
-    fn eval_python(&self, k: usize, f: &Py<PyAny>, samples: &[f64], out: &mut [f64]) {
+    fn eval_python(
+        &self,
+        k: usize,
+        f: &Py<PyAny>,
+        samples: &[f64],
+        out: &mut [f64],
+        cols: &mut Vec<f64>,
+    ) {
         out.fill(f64::NAN);
         if self.failed() {
             return;
         }
         let s = out.len();
-        let traj = self.trajectories(samples, s);
+        let (t_, d_) = (self.steps, self.dofs);
+        self.positions(samples, s, cols);
         let name = &self.names[k];
         let r = Python::attach(|py| -> PyResult<()> {
-            let batch = arr3(py, traj, s, self.steps, self.dofs)?;
+            // The batch (s, steps, dofs), written straight into the array
+            // handed to Python (a fresh one per call: the callable may keep it).
+            let batch = PyArray3::<f64>::zeros(py, [s, t_, d_], false);
+            {
+                let mut rw = batch.readwrite();
+                let dst = rw
+                    .as_slice_mut()
+                    .map_err(|e| PyRuntimeError::new_err(format!("internal error: {e}")))?;
+                for (blk_out, blk_in) in dst
+                    .chunks_exact_mut(t_ * d_)
+                    .zip(cols.chunks_exact(t_ * d_))
+                {
+                    if d_ == 1 {
+                        blk_out.copy_from_slice(blk_in);
+                        continue;
+                    }
+                    for (d, src) in blk_in.chunks_exact(t_).enumerate() {
+                        for (o, v) in blk_out[d..].iter_mut().step_by(d_).zip(src) {
+                            *o = *v;
+                        }
+                    }
+                }
+            }
             let ret = f
                 .bind(py)
                 .call1((batch,))
@@ -194,7 +211,7 @@ impl CostModel for MixedCost {
                 Some(b) => b.evaluate(*j, samples, out, workspace),
                 None => out.fill(f64::NAN),
             },
-            Slot::Python(f) => self.eval_python(k, f, samples, out),
+            Slot::Python(f) => self.eval_python(k, f, samples, out, workspace),
         }
     }
 
@@ -204,7 +221,7 @@ impl CostModel for MixedCost {
 
     fn values_per_sample(&self) -> usize {
         let b = self.builtin.as_ref().map_or(0, |b| b.values_per_sample());
-        b.max(2 * self.dofs * self.steps)
+        b.max(self.dofs * self.steps)
     }
 }
 

@@ -139,31 +139,7 @@ impl PyProMp {
             }
             let dofs = w / n_basis;
             let cov = match (cov, var) {
-                (Some(c), None) => {
-                    let (c, r, k) = vec2(&c);
-                    if r != w || k != w {
-                        return Err(value_error(
-                            "cov",
-                            format!("expected a {w} x {w} matrix, got {r} x {k}"),
-                        ));
-                    }
-                    finite("cov", &c)?;
-                    let scale = c.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-                    for i in 0..w {
-                        for j in (i + 1)..w {
-                            let (a, b) = (c[i * w + j], c[j * w + i]);
-                            if (a - b).abs() > proguide::io::promp_json::SYMMETRY_TOLERANCE * scale
-                            {
-                                return Err(value_error(
-                                    &format!("cov[{i}][{j}]"),
-                                    format!("the matrix is not symmetric: {a} against cov[{j}][{i}] = {b}"),
-                                ));
-                            }
-                        }
-                    }
-                    proguide::linalg::psd_sqrt(&c, w, "cov").map_err(err)?;
-                    Covariance::Full(c)
-                }
+                (Some(c), None) => full_cov(&c, w)?,
                 (None, Some(v)) => Covariance::Diag(vec1(&v)),
                 _ => {
                     return Err(value_error(
@@ -390,7 +366,7 @@ impl PyProMp {
         guard(|| {
             let cov = match (var, cov) {
                 (Some(v), None) => Covariance::Diag(vec1(&v)),
-                (None, Some(c)) => Covariance::Full(vec2(&c).0),
+                (None, Some(c)) => full_cov(&c, self.p.num_weights())?,
                 _ => return Err(value_error("cov", "give exactly one of var and cov")),
             };
             let mut p = self.p.clone();
@@ -505,6 +481,34 @@ impl PyProMp {
             };
         Ok(PyProMp { p, orientation_ref })
     }
+}
+
+/// A full weight covariance, checked as the ProMP file reader checks one:
+/// `w x w`, finite, symmetric within the file format's tolerance, positive
+/// semi-definite (the sampler's tolerance).
+fn full_cov(c: &PyReadonlyArray2<'_, f64>, w: usize) -> PyResult<Covariance> {
+    let (c, r, k) = vec2(c);
+    if r != w || k != w {
+        return Err(value_error(
+            "cov",
+            format!("expected a {w} x {w} matrix, got {r} x {k}"),
+        ));
+    }
+    finite("cov", &c)?;
+    let scale = c.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    for i in 0..w {
+        for j in (i + 1)..w {
+            let (a, b) = (c[i * w + j], c[j * w + i]);
+            if (a - b).abs() > proguide::io::promp_json::SYMMETRY_TOLERANCE * scale {
+                return Err(value_error(
+                    &format!("cov[{i}][{j}]"),
+                    format!("the matrix is not symmetric: {a} against cov[{j}][{i}] = {b}"),
+                ));
+            }
+        }
+    }
+    proguide::linalg::psd_sqrt(&c, w, "cov").map_err(err)?;
+    Ok(Covariance::Full(c))
 }
 
 /// Check a number of samples against the library's limits.

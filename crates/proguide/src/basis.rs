@@ -95,17 +95,33 @@ impl Basis {
         let mut row = vec![0.0; self.n];
         for t in 0..steps {
             self.activations_into(phase(t, steps), &mut row);
-            let sum: f64 = row.iter().sum();
-            if row.iter().any(|v| !v.is_finite()) || !((sum - 1.0).abs() <= 1e-9) {
-                return Err(Error::invalid(
-                    "basis.width",
-                    format!(
-                        "the activations are not finite at step {t} (phase {}) with width {:e}",
-                        phase(t, steps),
-                        self.width
-                    ),
-                ));
-            }
+            self.check_row(t, steps, &row)?;
+        }
+        Ok(())
+    }
+
+    /// [`Basis::design`] with the checks of [`Basis::check_design`] on the
+    /// rows it computes (one evaluation of the activations instead of two).
+    pub fn checked_design(&self, steps: usize) -> Result<Vec<f64>> {
+        let phi = self.design(steps);
+        for (t, row) in phi.chunks_exact(self.n).enumerate() {
+            self.check_row(t, steps, row)?;
+        }
+        Ok(phi)
+    }
+
+    /// The check of one design row (step `t` of `steps`).
+    fn check_row(&self, t: usize, steps: usize, row: &[f64]) -> Result<()> {
+        let sum: f64 = row.iter().sum();
+        if row.iter().any(|v| !v.is_finite()) || !((sum - 1.0).abs() <= 1e-9) {
+            return Err(Error::invalid(
+                "basis.width",
+                format!(
+                    "the activations are not finite at step {t} (phase {}) with width {:e}",
+                    phase(t, steps),
+                    self.width
+                ),
+            ));
         }
         Ok(())
     }

@@ -266,6 +266,14 @@ impl FitConfig {
     /// allocated; a basis whose activations are finite at every step).
     /// Errors name the field: `basis.n`, `basis.width`, `ridge`, `steps`.
     pub fn validate(&self) -> Result<Basis> {
+        let basis = self.validate_settings()?;
+        basis.check_design(self.steps)?;
+        Ok(basis)
+    }
+
+    /// [`FitConfig::validate`] without the design check (for callers that
+    /// compute the design anyway: [`Basis::checked_design`]).
+    fn validate_settings(&self) -> Result<Basis> {
         if self.steps < 2 {
             return Err(Error::invalid(
                 "steps",
@@ -293,9 +301,7 @@ impl FitConfig {
                 ),
             ));
         }
-        let basis = Basis::new(self.basis, self.width)?;
-        basis.check_design(self.steps)?;
-        Ok(basis)
+        Basis::new(self.basis, self.width)
     }
 }
 
@@ -315,10 +321,10 @@ pub struct WeightFitter {
 impl WeightFitter {
     /// Prepare the regression for a configuration.
     pub fn new(config: &FitConfig) -> Result<Self> {
-        let basis = config.validate()?;
+        let basis = config.validate_settings()?;
         let n = basis.n;
         let steps = config.steps;
-        let phi = basis.design(steps);
+        let phi = basis.checked_design(steps)?;
         let mut gram = vec![0.0; n * n];
         for t in 0..steps {
             let row = &phi[t * n..(t + 1) * n];
@@ -485,6 +491,13 @@ impl ProMp {
 
     /// Check shapes (within [`crate::limits`]) and values.
     pub fn validate(&self) -> Result<()> {
+        self.validate_fields()?;
+        self.basis.check_design(self.steps)
+    }
+
+    /// [`ProMp::validate`] without the design check (for a basis whose
+    /// design over `steps` was checked already).
+    fn validate_fields(&self) -> Result<()> {
         crate::limits::check_promp_shape(
             self.dofs,
             self.basis.n,
@@ -507,7 +520,6 @@ impl ProMp {
                 format!("need at least 2 time steps, got {}", self.steps),
             ));
         }
-        self.basis.check_design(self.steps)?;
         let w = self.dofs * self.basis.n;
         if self.weights.dim() != w {
             return Err(Error::invalid(
@@ -541,12 +553,16 @@ impl ProMp {
         }
         let d = demos[0].dofs;
         let names = dof_names.unwrap_or_else(|| default_dof_names(d));
-        ProMp::new(
-            fitter.basis.clone(),
-            config.steps,
-            names,
-            Gaussian::new(mean, Covariance::Full(cov))?,
-        )
+        // The fitter checked the design over `config.steps` already.
+        let p = ProMp {
+            basis: fitter.basis.clone(),
+            steps: config.steps,
+            dofs: names.len(),
+            dof_names: names,
+            weights: Gaussian::new(mean, Covariance::Full(cov))?,
+        };
+        p.validate_fields()?;
+        Ok(p)
     }
 
     /// Number of weights `D N`.

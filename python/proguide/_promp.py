@@ -47,6 +47,11 @@ def read_demos(file: PathLike) -> Demos:
     return Demos(list(names), list(trajs), list(times))
 
 
+def _is_f64(x: Any, ndim: int) -> bool:
+    """True for a float64 ndarray of ``ndim`` dimensions (no conversion needed)."""
+    return type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == ndim
+
+
 def _trajectories(trajectories: Any) -> List[np.ndarray]:
     if isinstance(trajectories, np.ndarray):
         if trajectories.ndim == 3:
@@ -90,7 +95,7 @@ class ProMP:
     __slots__ = ("_p",)
 
     def __init__(self, native: "_native.ProMP") -> None:
-        if not isinstance(native, _native.ProMP):
+        if type(native) is not _native.ProMP:
             raise TypeError(
                 "ProMP() is built by ProMP.fit, ProMP.from_weight_distribution or ProMP.load"
             )
@@ -243,18 +248,24 @@ class ProMP:
         (Paraschos et al. 2013: ``mu' = mu + L (y - Psi^T mu)``,
         ``Sigma' = Sigma - L Psi^T Sigma``, ``L = Sigma Psi (y_cov + Psi^T Sigma Psi)^-1``,
         solved by Cholesky)."""
-        y = array(y_mean, "y_mean", 1)
-        tm = number(t_max, "t_max")
-        if not (math.isfinite(tm) and tm > 0.0):
-            raise ValueError(f"t_max: must be a positive number, got {tm}")
-        z = number(t, "t") / tm
-        c = None if y_cov is None else array(y_cov, "y_cov")
-        if c is not None and c.ndim == 0:
-            c = c * np.eye(self.n_dims)
-        if c is not None and c.ndim != 2:
-            raise ValueError(
-                f"y_cov: expected a ({self.n_dims}, {self.n_dims}) matrix, got shape {tuple(c.shape)}"
-            )
+        # Float64 arrays and floats go straight through (this is called in
+        # loops); anything else is converted and checked.
+        y = y_mean if _is_f64(y_mean, 1) else array(y_mean, "y_mean", 1)
+        z = t if type(t) is float else number(t, "t")
+        if t_max != 1.0:
+            tm = number(t_max, "t_max")
+            if not (math.isfinite(tm) and tm > 0.0):
+                raise ValueError(f"t_max: must be a positive number, got {tm}")
+            z = z / tm
+        c = y_cov
+        if c is not None and not _is_f64(c, 2):
+            c = array(y_cov, "y_cov")
+            if c.ndim == 0:
+                c = c * np.eye(self.n_dims)
+            if c.ndim != 2:
+                raise ValueError(
+                    f"y_cov: expected a ({self.n_dims}, {self.n_dims}) matrix, got shape {tuple(c.shape)}"
+                )
         return ProMP(self._p.condition_position(y, z, c))
 
     def with_weights(

@@ -128,6 +128,26 @@ def test_callables_get_whole_batches(angle):
     assert r.trace.shape == (r.iterations, 1)
 
 
+def test_a_batch_the_callable_keeps_is_never_overwritten(angle):
+    # Batch arrays are reused between calls only when the callable kept no
+    # reference (nor a view): kept ones keep their contents.
+    kept = []
+
+    def keeper(tr):
+        kept.append((tr, tr.copy(), tr[:, -1, :]))
+        return end_cost([0.0, 0.0])(tr)
+
+    a = proguide.optimize(angle, [keeper], beta=2.0, iterations=8, seed=2)
+    assert len(kept) == 3 * a.iterations
+    assert len({id(t) for t, _, _ in kept}) == len(kept)
+    for tr, copy, view in kept:
+        assert np.array_equal(tr, copy) and np.array_equal(view, copy[:, -1, :])
+    # Reused or not, the same numbers.
+    b = proguide.optimize(angle, [end_cost([0.0, 0.0])], beta=2.0, iterations=8, seed=2)
+    assert np.array_equal(a.promp.weight_mean, b.promp.weight_mean)
+    assert np.array_equal(a.trace, b.trace)
+
+
 def test_the_gil_is_released(angle):
     # A long optimization with built-in objectives only runs without the GIL:
     # this thread keeps running Python while it is under way.

@@ -94,13 +94,15 @@ def test_samples_are_the_command_lines_draws(tmp_path):
     out = tmp_path / "s.csv"
     run_cli("sample", f, "--n", "4", "--seed", "7", "-o", out)
     _, cli, _ = read_csv_demos(out)
-    s = proguide.ProMP.load(f).sample_trajectories(4, seed=7)
-    assert s.shape == (4, 30, 2)
-    # The CSV prints shortest round-trip decimals: the same doubles.
-    assert np.array_equal(s, np.stack(cli))
-    w = proguide.ProMP.load(f).sample_weights(4, seed=7)
     p = proguide.ProMP.load(f)
-    assert np.allclose(np.stack([p.trajectory(x) for x in w]), s, rtol=0, atol=1e-12)
+    # The same weight draws: their trajectories one by one are the CSV's
+    # numbers exactly (it prints shortest round-trip decimals).
+    w = p.sample_weights(4, seed=7)
+    assert np.array_equal(np.stack([p.trajectory(x) for x in w]), np.stack(cli))
+    # sample_trajectories computes them in one matrix product: equal to rounding.
+    s = p.sample_trajectories(4, seed=7)
+    assert s.shape == (4, 30, 2)
+    assert np.abs(s - np.stack(cli)).max() <= 1e-13 * np.abs(s).max()
 
 
 def test_sample_moments_approach_the_distribution():

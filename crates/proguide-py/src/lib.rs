@@ -11,6 +11,7 @@
 
 use pyo3::prelude::*;
 
+mod batch;
 mod convert;
 mod guide;
 mod mapping;

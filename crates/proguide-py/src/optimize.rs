@@ -9,7 +9,7 @@
 //! evaluation returns NaN without calling Python, the optimizer stops on the
 //! NaN, and the kept failure is raised instead of the optimizer's message.
 
-use crate::convert::{arr2, err, err_named, guard, value_error};
+use crate::convert::{arr2, arr3, err, err_named, guard, value_error};
 use crate::promp::PyProMp;
 use numpy::{AllowTypeChange, PyArray3, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
 use proguide::objective::{objectives_from_specs, CostModel, ObjectiveSpec, TrajectoryCost};
@@ -47,6 +47,9 @@ struct MixedCost {
     names: Vec<String>,
     /// The first failure of a Python objective.
     failure: Mutex<Option<PyErr>>,
+    /// Batch arrays handed to Python that nobody else holds any more: reused
+    /// (refilled) instead of allocating a new one per call.
+    spare: Mutex<Vec<Py<PyArray3<f64>>>>,
 }
 
 impl MixedCost {
@@ -62,18 +65,21 @@ impl MixedCost {
         }
     }
 
-    /// The positions of `s` weight vectors (row-major `s x (dofs n)`) in
-    /// `cols`, laid out `(s, dofs, steps)`: the samples are the `n x (s
-    /// dofs)` column-major matrix whose column `i * dofs + d` holds sample
-    /// `i`'s weights of DoF `d`, so one product `Phi W` computes them all.
-    fn positions(&self, samples: &[f64], s: usize, cols: &mut Vec<f64>) {
-        let (n, t_, d_) = (self.n, self.steps, self.dofs);
-        cols.clear();
-        cols.resize(t_ * s * d_, 0.0);
-        let phi = faer::MatRef::from_row_major_slice(&self.design, t_, n);
-        let w = faer::MatRef::from_column_major_slice(samples, n, s * d_);
-        let dst = faer::MatMut::from_column_major_slice_mut(cols, t_, s * d_);
-        faer::linalg::matmul::matmul(dst, faer::Accum::Replace, phi, w, 1.0, faer::Par::Seq);
+    /// A spare batch array of `shape` that only the pool refers to.
+    fn spare_array<'py>(
+        &self,
+        py: Python<'py>,
+        shape: [usize; 3],
+    ) -> Option<Bound<'py, PyArray3<f64>>> {
+        let mut spare = self.spare.lock().ok()?;
+        let i = spare.iter().position(|a| {
+            let b = a.bind(py);
+            // SAFETY: `b` is a live object (the pool owns a reference) and
+            // the GIL is held; reading its reference count is a plain load.
+            let refs = unsafe { pyo3::ffi::Py_REFCNT(b.as_ptr()) };
+            refs == 1 && b.shape() == shape
+        })?;
+        Some(spare.swap_remove(i).into_bound(py))
     }
 
     fn eval_python(
@@ -90,36 +96,33 @@ impl MixedCost {
         }
         let s = out.len();
         let (t_, d_) = (self.steps, self.dofs);
-        self.positions(samples, s, cols);
+        crate::batch::positions(&self.design, t_, self.n, d_, samples, s, cols);
         let name = &self.names[k];
         let r = Python::attach(|py| -> PyResult<()> {
-            // The batch (s, steps, dofs), written straight into the array
-            // handed to Python (a fresh one per call: the callable may keep it).
-            let batch = PyArray3::<f64>::zeros(py, [s, t_, d_], false);
-            {
-                let mut rw = batch.readwrite();
-                let dst = rw
-                    .as_slice_mut()
-                    .map_err(|e| PyRuntimeError::new_err(format!("internal error: {e}")))?;
-                for (blk_out, blk_in) in dst
-                    .chunks_exact_mut(t_ * d_)
-                    .zip(cols.chunks_exact(t_ * d_))
-                {
-                    if d_ == 1 {
-                        blk_out.copy_from_slice(blk_in);
-                        continue;
-                    }
-                    for (d, src) in blk_in.chunks_exact(t_).enumerate() {
-                        for (o, v) in blk_out[d..].iter_mut().step_by(d_).zip(src) {
-                            *o = *v;
-                        }
-                    }
-                }
-            }
+            // The batch (s, steps, dofs). An array from an earlier call is
+            // refilled if only this pool still refers to it (the callable
+            // kept no reference, not even a view, and left it writeable);
+            // otherwise a new one gets the buffer.
+            let len = s * t_ * d_;
+            let batch = self.spare_array(py, [s, t_, d_]).and_then(|a| {
+                let mut rw = a.try_readwrite().ok()?;
+                crate::batch::to_rows(cols, t_, d_, rw.as_slice_mut().ok()?);
+                drop(rw);
+                Some(a)
+            });
+            let batch = match batch {
+                Some(a) => a,
+                None => arr3(py, crate::batch::rows_vec(cols, len, t_, d_), s, t_, d_)?,
+            };
             let ret = f
                 .bind(py)
-                .call1((batch,))
+                .call1((&batch,))
                 .map_err(|e| raised(py, name, e))?;
+            if let Ok(mut spare) = self.spare.lock() {
+                if spare.len() < 8 {
+                    spare.push(batch.unbind());
+                }
+            }
             let costs: PyArrayLikeDyn<'_, f64, AllowTypeChange> = ret.extract().map_err(|e| {
                 PyValueError::new_err(format!(
                     "objective {name:?}: the callable returned {} which is not an array of numbers \
@@ -370,6 +373,7 @@ pub fn optimize<'py>(
                 .collect(),
             names,
             failure: Mutex::new(None),
+            spare: Mutex::new(Vec::new()),
         };
         let mut cfg = OptimConfig {
             beta,

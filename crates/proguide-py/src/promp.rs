@@ -66,7 +66,6 @@ impl PyProMp {
                 steps,
                 phase: phase_rule(phase)?,
             };
-            cfg.validate().map_err(|e| err_named(e, FIT_NAMES))?;
             if let Some(t) = &times {
                 if t.len() != demos.len() {
                     return Err(value_error(
@@ -277,7 +276,9 @@ impl PyProMp {
     }
 
     /// `n` trajectories `(n, steps, D)` from the seeded stream `proguide
-    /// sample --seed` uses (the same draws).
+    /// sample --seed` uses (the same weight draws; the trajectories by one
+    /// matrix product per chunk of samples, equal to the command line's to
+    /// rounding).
     fn sample_trajectories<'py>(
         &self,
         py: Python<'py>,
@@ -287,13 +288,21 @@ impl PyProMp {
         guard(|| {
             let (steps, dofs) = (self.p.steps, self.p.dofs);
             check_count(n, steps * dofs)?;
-            let trajs = py
+            let p = &self.p;
+            let flat = py
                 .detach(|| {
                     let mut rng = proguide::rng::stream(seed, "cli-sample", 0);
-                    self.p.sample_trajectories(n, &mut rng)
+                    let w = p.sample_weights(n, &mut rng)?;
+                    Ok::<_, proguide::Error>(crate::batch::trajectories(
+                        &p.design(),
+                        steps,
+                        p.basis.n,
+                        dofs,
+                        &w,
+                        n,
+                    ))
                 })
                 .map_err(err)?;
-            let flat: Vec<f64> = trajs.into_iter().flatten().collect();
             arr3(py, flat, n, steps, dofs)
         })
     }

@@ -564,10 +564,43 @@ struct ProOutcome {
     cost: f64,
 }
 
+/// The task of a loop: borrowed from the caller, or shared (for a
+/// [`LoopState`] that outlives the caller's frame, e.g. in the Python
+/// package).
+#[derive(Clone)]
+pub enum TaskRef<'a> {
+    /// A task the caller owns.
+    Borrowed(&'a dyn Task),
+    /// A task shared by reference counting.
+    Shared(std::sync::Arc<dyn Task>),
+}
+
+impl TaskRef<'_> {
+    /// The task.
+    pub fn get(&self) -> &dyn Task {
+        match self {
+            TaskRef::Borrowed(t) => *t,
+            TaskRef::Shared(t) => t.as_ref(),
+        }
+    }
+}
+
+impl<'a> From<&'a dyn Task> for TaskRef<'a> {
+    fn from(t: &'a dyn Task) -> Self {
+        TaskRef::Borrowed(t)
+    }
+}
+
+impl From<std::sync::Arc<dyn Task>> for TaskRef<'static> {
+    fn from(t: std::sync::Arc<dyn Task>) -> Self {
+        TaskRef::Shared(t)
+    }
+}
+
 /// The fixed parts of a loop run: the PRO settings, the mean-trajectory
 /// computation, the mode scorer and the initial (GPR-only) mapping.
 struct Setup<'a> {
-    task: &'a dyn Task,
+    task: TaskRef<'a>,
     shape: PrompShape,
     optim: OptimConfig,
     traj: Trajectories,
@@ -582,11 +615,12 @@ struct Setup<'a> {
 }
 
 fn setup<'a>(
-    task: &'a dyn Task,
+    task_ref: TaskRef<'a>,
     init: Dataset,
     cfg: &LoopConfig,
     timing: &mut LoopTiming,
 ) -> Result<Setup<'a>> {
+    let task = task_ref.get();
     cfg.validate()?;
     let shape = task.shape();
     shape.validate()?;
@@ -644,7 +678,7 @@ fn setup<'a>(
     timing.fit = t.elapsed().as_secs_f64();
     let scorer = Scorer::new(&shape, cfg.score)?;
     Ok(Setup {
-        task,
+        task: task_ref.clone(),
         shape,
         optim,
         traj,
@@ -671,7 +705,7 @@ impl Setup<'_> {
             (self.modal && cfg.mode_start > 0.0)
                 .then(|| {
                     crate::modes::bend_into_mode(
-                        self.task,
+                        self.task.get(),
                         &self.shape,
                         env,
                         cands[k].0,
@@ -689,10 +723,10 @@ impl Setup<'_> {
             purpose: purpose.into(),
         };
         let (pre, runs) = if cands.len() == 1 {
-            let pre = self.task.metrics(env, &self.traj.of(cands[0].1));
+            let pre = self.task.get().metrics(env, &self.traj.of(cands[0].1));
             (pre, vec![run(0, cands[0].1.to_vec(), "pro")])
         } else {
-            let scored = self.scorer.score(self.task, env, cands)?;
+            let scored = self.scorer.score(self.task.get(), env, cands)?;
             let at = |m: Mode| {
                 cands
                     .iter()
@@ -762,15 +796,15 @@ impl Setup<'_> {
             });
         }
         let traj = self.traj.of(&o.mean);
-        let post = self.task.metrics(env, &traj);
-        let solved = self.task.solved(&post);
+        let post = self.task.get().metrics(env, &traj);
+        let solved = self.task.get().solved(&post);
         let mode = if self.modal {
-            self.task.mode(env, &traj)
+            self.task.get().mode(env, &traj)
         } else {
             Mode::SINGLE
         };
         let cost = if with_cost {
-            self.scorer.cost(self.task, env, &traj)?
+            self.scorer.cost(self.task.get(), env, &traj)?
         } else {
             f64::NAN
         };
@@ -890,7 +924,12 @@ impl Setup<'_> {
             let mode = map.modes()[0].0;
             let ms: Vec<Metrics> = seq
                 .par_iter()
-                .map(|e| Ok(self.task.metrics(e, &self.traj.of(&single.query_mean(e)?))))
+                .map(|e| {
+                    Ok(self
+                        .task
+                        .get()
+                        .metrics(e, &self.traj.of(&single.query_mean(e)?)))
+                })
                 .collect::<Result<_>>()?;
             return Ok((ms, vec![mode; seq.len()]));
         }
@@ -901,7 +940,10 @@ impl Setup<'_> {
                 let q = fast.query(e)?;
                 let cands: Vec<(Mode, &[f64], &[f64])> =
                     q.iter().map(|(m, mu, v)| (*m, &mu[..], &v[..])).collect();
-                let best = self.scorer.score(self.task, e, &cands)?.swap_remove(0);
+                let best = self
+                    .scorer
+                    .score(self.task.get(), e, &cands)?
+                    .swap_remove(0);
                 Ok((best.metrics, best.mode))
             })
             .collect::<Result<_>>()?;
@@ -919,7 +961,8 @@ impl Setup<'_> {
         jitter_events: usize,
         t_start: Instant,
     ) -> Result<LoopResult> {
-        let task = self.task;
+        let task_ref = self.task.clone();
+        let task = task_ref.get();
         let t = Instant::now();
         let held_out_envs: Vec<Vec<f64>> = (0..cfg.held_out)
             .map(|i| task.sample_env(&mut stream(cfg.held_out_seed, "held-out", i as u64)))
@@ -1013,7 +1056,7 @@ pub struct LoopState<'a> {
 impl std::fmt::Debug for LoopState<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LoopState")
-            .field("task", &self.su.task.name())
+            .field("task", &self.su.task.get().name())
             .field("done", &self.records.len())
             .field("total", &self.seq.len())
             .finish_non_exhaustive()
@@ -1023,10 +1066,15 @@ impl std::fmt::Debug for LoopState<'_> {
 impl<'a> LoopState<'a> {
     /// Set up the loop of [`run_loop`]: validate, fit the initial mapping,
     /// draw the environment sequence and compute the GPR-only baseline.
-    pub fn new(task: &'a dyn Task, init: Dataset, cfg: &LoopConfig) -> Result<LoopState<'a>> {
+    pub fn new(
+        task: impl Into<TaskRef<'a>>,
+        init: Dataset,
+        cfg: &LoopConfig,
+    ) -> Result<LoopState<'a>> {
         let t_start = Instant::now();
         let mut timing = LoopTiming::default();
-        let su = setup(task, init, cfg, &mut timing)?;
+        let su = setup(task.into(), init, cfg, &mut timing)?;
+        let task = su.task.get();
         let mapping = su.baseline.clone();
         // The environment sequence, shared by both methods.
         let seq: Vec<Vec<f64>> = (0..cfg.iterations)
@@ -1270,7 +1318,7 @@ pub fn run_refine_loop(
     let t_start = Instant::now();
     let mut timing = LoopTiming::default();
     let init_envs = init.0.clone();
-    let su = setup(task, init, cfg, &mut timing)?;
+    let su = setup(task.into(), init, cfg, &mut timing)?;
     let mut mapping = su.baseline.clone();
     let m = init_envs.len();
     // Where each initial entry lives: the modal fit keeps each mode's

@@ -206,13 +206,14 @@ fn write_report(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
         "A KUKA LBR iiwa 14 (base at the table's origin) moves a tool pointing down, tip 0.25 m above \
 the table, from `s = (0.45, -0.30)` to a target around a cylinder (radius 0.04 m, height 0.30 m), \
 environment `e = (x_p, y_p, x_g, y_g)` over the table region `x in [0.40, 0.70]`, `y in [-0.35, 0.35]` \
-(paper §5.3; see `docs/arm.md`). The GP (one per weight, `alpha = 1`) starts from **{} environments**: \
+(paper §5.3; see `docs/arm.md`). The GP (one per weight, {}) starts from **{} environments**: \
 {} demonstrated ({}) and {} prior-knowledge entries on a 7 x 7 x 7 x 7 grid (pairs closer than 0.1 m \
 and cylinders within 0.1 m of the start excluded; the paper had 2 004 + 20) whose mean is the direct \
 path and whose variance is the demonstrations' average. The refinement loop made **{} inferences** \
 (one per stored environment in a seeded random order; PRO with `o1 = |tau(0) - s| + d`, \
 `o2 = max(-min_t |tau(t) - p|, -0.2) + d`, `o3 = |tau(T) - g| + d`, `beta = 200`, 100 samples, at most \
 50 iterations, {:.1} on average); **{} solved** results replaced their entry.\n\n",
+        output::alpha_text(s.kernel.as_ref(), &out.result.mapping),
         s.environments,
         s.demonstrated_environments,
         s.data.describe(),
@@ -264,6 +265,7 @@ wherever the direct path already clears the cylinder.\n\n",
 switching {:.1} s).\n\n",
         s.seconds, s.timing.pro, s.timing.infer, s.timing.add, s.execution_seconds
     ));
+    r.push_str(&output::alpha_history_table(s.kernel.as_ref()));
     r.push_str(
         "![learning curves](learning_curves.png)\n\n![held-out tables](held_out.png)\n\n\
 ![executed plan](execution.png)\n\n![arm poses](poses.png)\n\n![switching](switching.png)\n\n\
@@ -280,10 +282,13 @@ pub fn reproduce(
     quick: bool,
     quiet: bool,
     modes: proguide::selfimprove::ModeSetting,
+    alpha: Option<proguide::mapping::AlphaSetting>,
 ) -> Result<()> {
+    let d = ArmConfig::new(seed, quick);
     let cfg = ArmConfig {
         modes,
-        ..ArmConfig::new(seed, quick)
+        alpha: alpha.unwrap_or(d.alpha),
+        ..d
     };
     output::note(format!(
         "arm: refinement loop ({} inferences), 200 held-out, {} switching trials ...",
@@ -327,10 +332,12 @@ pub fn train(a: &crate::particle::TrainArgs) -> Result<()> {
         ..d
     };
     settings.validate().map_err(|e| anyhow::anyhow!("--{e}"))?;
+    let d = ArmConfig::new(a.seed, false);
     let cfg = ArmConfig {
         inferences: a.iterations,
         settings,
-        ..ArmConfig::new(a.seed, false)
+        alpha: a.alpha.unwrap_or(d.alpha),
+        ..d
     };
     let out = run_experiment(&cfg, a.demos.as_deref(), a.init_var, a.quiet)?;
     write_outputs(&a.out_dir, &out, "Training the arm mapping")?;

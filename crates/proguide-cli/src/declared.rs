@@ -39,6 +39,8 @@ pub struct Run<'a> {
     pub init_var: Option<f64>,
     /// PRO's covariance override (`--cov`).
     pub cov: Option<proguide::optimizer::CovChoice>,
+    /// The kernel's `alpha` override (`--alpha`).
+    pub alpha: Option<proguide::mapping::AlphaSetting>,
 }
 
 /// Read the task file and apply the command line's fit overrides.
@@ -75,6 +77,9 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
     }
     if let Some(cov) = r.cov {
         task.optim.full_covariance = cov.is_full();
+    }
+    if let Some(a) = r.alpha {
+        (task.gp.alpha, task.auto_alpha) = a.split(task.gp.alpha);
     }
     Ok(task)
 }
@@ -211,14 +216,14 @@ fn write_report(dir: &Path, out: &DeclaredOutput) -> Result<()> {
     r.push_str(&format!("# Task `{}` (declared in a file)\n\n", s.task));
     r.push_str(&format!(
         "{} DoFs, `T = {}`, `N = {}` basis functions per DoF; environment `({})`. The GP mapping \
-(one GP per weight, `alpha = {}`) starts from **{}**{}; the self-improvement loop ran **{} iterations** \
+(one GP per weight, {}) starts from **{}**{}; the self-improvement loop ran **{} iterations** \
 (PRO: `beta = {}`, {} samples, at most {} iterations): {} solved, {} unsolved. An environment is solved \
 when every objective with a `success_max` is at most it on the mean trajectory.\n\n",
         t.dofs,
         t.steps,
         t.basis.n,
         t.env_names.join(", "),
-        g(t.gp.alpha),
+        output::alpha_text(s.kernel.as_ref(), &out.result.mapping),
         s.data.describe(),
         if s.data.far_from_start > 0 {
             format!(
@@ -258,10 +263,11 @@ when every objective with a `success_max` is at most it on the mean trajectory.\
         r.push('\n');
     }
     r.push_str(&format!(
-        "\nWall time {:.2} s (PRO {:.2} s). PRO: {:.1} iterations on average.\n\n\
-![learning curves](learning_curves.png)\n\n",
+        "\nWall time {:.2} s (PRO {:.2} s). PRO: {:.1} iterations on average.\n\n",
         s.seconds, s.timing.pro, s.pro_iterations_mean
     ));
+    r.push_str(&output::alpha_history_table(s.kernel.as_ref()));
+    r.push_str("![learning curves](learning_curves.png)\n\n");
     if t.dofs >= 2 {
         r.push_str("![held-out environments](held_out.png)\n\n");
     }

@@ -132,3 +132,78 @@ pub fn note(line: impl std::fmt::Display) {
         eprintln!("{line}");
     }
 }
+
+/// `--alpha A|auto`: a positive number or `auto` (the error names the value).
+pub fn parse_alpha(s: &str) -> std::result::Result<proguide::mapping::AlphaSetting, String> {
+    proguide::mapping::AlphaSetting::parse(s).map_err(|e| match e {
+        proguide::Error::Invalid { message, .. } => message,
+        other => other.to_string(),
+    })
+}
+
+/// How the report describes the kernel's `alpha`: the fixed value, or the
+/// values chosen by leave-one-out per mode (at the start and at the end).
+pub fn alpha_text(
+    kernel: Option<&proguide::mapping::KernelReport>,
+    mapping: &proguide::mapping::ModalMapping,
+) -> String {
+    let Some(k) = kernel else {
+        return format!("`alpha = {}`", g(mapping.config().alpha));
+    };
+    let parts: Vec<String> = k
+        .alpha_chosen
+        .iter()
+        .map(|(name, last)| {
+            let first = k
+                .alpha_history
+                .iter()
+                .find(|r| &r.mode == name && r.iteration.is_none());
+            let shown = if k.alpha_chosen.len() == 1 && name == "single" {
+                String::new()
+            } else {
+                format!("{name}: ")
+            };
+            match first {
+                Some(r) if r.alpha != *last => {
+                    format!(
+                        "{shown}{} at the start, {} at the end",
+                        g(r.alpha),
+                        g(*last)
+                    )
+                }
+                Some(_) => format!("{shown}{} throughout", g(*last)),
+                None => format!("{shown}{} at the end", g(*last)),
+            }
+        })
+        .collect();
+    format!(
+        "`alpha` chosen by leave-one-out (`--alpha auto`, docs/math.md; {} choices, {:.1} s): {}",
+        k.alpha_history.len(),
+        k.alpha_selection_seconds,
+        parts.join("; ")
+    )
+}
+
+/// The report's table of the choices of `alpha` (empty with a fixed `alpha`).
+pub fn alpha_history_table(kernel: Option<&proguide::mapping::KernelReport>) -> String {
+    let Some(k) = kernel else {
+        return String::new();
+    };
+    let mut r = String::from(
+        "## Kernel choices\n\n| mode | after iteration | entries | alpha | before | LOO log-likelihood | candidates |\n|---|---|---|---|---|---|---|\n",
+    );
+    for h in &k.alpha_history {
+        r.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} |\n",
+            h.mode,
+            h.iteration.map_or("start".to_string(), |i| i.to_string()),
+            h.entries,
+            g(h.alpha),
+            h.previous.map_or("-".to_string(), g),
+            g(h.loo_log_likelihood),
+            h.evaluations
+        ));
+    }
+    r.push('\n');
+    r
+}

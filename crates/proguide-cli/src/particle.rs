@@ -6,7 +6,7 @@ use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
-use proguide::mapping::TaskInfo;
+use proguide::mapping::{AlphaSetting, TaskInfo};
 use proguide::mapping::{MappingModel, ModalMapping};
 use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
 use proguide::tasks::particle::{ParticleObjective, ParticleTask, StartLayout};
@@ -64,15 +64,20 @@ pub fn run_experiment(
     iterations: usize,
     demos: Option<&Path>,
     init_var: Option<f64>,
+    alpha: Option<AlphaSetting>,
     quiet: bool,
 ) -> Result<ParticleOutput> {
     let mut progress = LoopProgress::new(iterations, quiet);
+    let mut cfg = exp::loop_config(seed, iterations);
+    if let Some(a) = alpha {
+        (cfg.gp.alpha, cfg.auto_alpha) = a.split(cfg.gp.alpha);
+    }
     let out = match demos {
         None => {
             if task.phase == proguide::PhaseRule::Time {
                 bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
             }
-            exp::run_config(task, &exp::loop_config(seed, iterations), &mut progress)?
+            exp::run_config(task, &cfg, &mut progress)?
         }
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
@@ -83,13 +88,8 @@ pub fn run_experiment(
                 merged_entries: set.merged,
                 init_var,
             };
-            exp::run_with_dataset(
-                task,
-                data,
-                &exp::loop_config(seed, iterations),
-                &mut progress,
-            )
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            exp::run_with_dataset(task, data, &cfg, &mut progress)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
         }
     };
     progress.finish();
@@ -283,11 +283,12 @@ environment `(x_s, y_s, x_c, y_c, x_g, y_g)`, the authors' layout)"
     r.push_str(&format!(
         "Point particle in `[0,10]^2`, {start}, a wall of width 2 with a hole of height 2 \
 at `(x_c, y_c)`, goal `(x_g, y_g)` (paper §5.2; see `docs/experiments.md`). The GP mapping (one GP per weight, \
-`alpha = 1e-3`, Eqs. 6-9) starts from **{}** (demonstration clip fraction {}; {} demonstrations start farther \
+{}, Eqs. 6-9) starts from **{}** (demonstration clip fraction {}; {} demonstrations start farther \
 than {} from their start{}); the self-improvement loop then ran **{} iterations** (random environments, GP \
 inference, PRO with objectives start / `{}` / end, `beta = 20`, 100 samples, at most 200 iterations, success \
 test: start and end error <= 0.1 and clearance >= 0). Solved environments are added to the dataset (their \
 variances capped at the inferred ones): {} solved, {} unsolved.\n\n",
+        output::alpha_text(s.kernel.as_ref(), &out.result.mapping),
         s.data.describe(),
         g(s.demo_clip_fraction),
         s.data.far_from_start,
@@ -331,6 +332,7 @@ needs about 61 s per environment (about 17 hours for 1000).\n\n",
             g(s.final_jitter)
         ));
     }
+    r.push_str(&output::alpha_history_table(s.kernel.as_ref()));
     r.push_str(
         "![learning curves](learning_curves.png)\n\n\
 Pre-optimization metrics of the inferred mean for every environment of the loop, both methods on \
@@ -406,6 +408,12 @@ pub struct TrainArgs {
     /// (overrides the file's `cov`). The loop stores its diagonal.
     #[arg(long, value_enum)]
     pub cov: Option<crate::commands::CovArg>,
+    /// The GP kernel's `alpha`: a positive number (default: the paper's,
+    /// 1e-3 for the particle task, 1 for the arm; a task file's own value) or
+    /// `auto`: chosen per mode by leave-one-out at the start and every 200
+    /// additions (docs/math.md). Overrides a task file's `alpha`.
+    #[arg(long, value_name = "A|auto", value_parser = crate::output::parse_alpha, allow_hyphen_values = true)]
+    pub alpha: Option<AlphaSetting>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -512,6 +520,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
             phase: a.phase.map(Into::into),
             init_var: a.init_var,
             cov: a.cov.map(Into::into),
+            alpha: a.alpha,
         });
     }
     match a.task.as_deref().unwrap_or_default() {
@@ -526,6 +535,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         a.iterations.unwrap_or(1000),
         a.demos.as_deref(),
         a.init_var,
+        a.alpha,
         a.quiet,
     )?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
@@ -602,6 +612,7 @@ pub fn reproduce(
     seed: u64,
     quick: bool,
     quiet: bool,
+    alpha: Option<AlphaSetting>,
 ) -> Result<()> {
     let iterations = if quick { 200 } else { 1000 };
     let name = match start {
@@ -615,7 +626,7 @@ pub fn reproduce(
         start,
         ..ParticleTask::default()
     };
-    let out = run_experiment(task, seed, iterations, None, None, quiet)?;
+    let out = run_experiment(task, seed, iterations, None, None, alpha, quiet)?;
     let title = format!(
         "Point particle, moving wall with a hole{} (paper §5.2, Figs. 7-8){}",
         if start == StartLayout::Free {

@@ -66,6 +66,7 @@
 
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
+use crate::mapping::select::{fit_modal, KernelReport, KernelSelection, KernelTracker};
 use crate::mapping::{
     GpConfig, ModalInference, ModalMapping, Mode, ModeInference, PrompShape, StoredInference,
 };
@@ -140,6 +141,11 @@ pub struct LoopConfig {
     /// runs go in parallel, then the solved results are added in
     /// environment order. Results depend on `batch` and the seed only.
     pub batch: usize,
+    /// Choose the kernel's `alpha` per mode by leave-one-out at the start
+    /// and every [`KernelSelection::every`] additions to a mode
+    /// ([`KernelTracker`]; `gp.alpha` is then only the start of modes too
+    /// small to choose for). `None` (the default): the fixed `gp.alpha`.
+    pub auto_alpha: Option<KernelSelection>,
 }
 
 /// The variances stored for a solved environment (the `sigma^2_{w,m}` of
@@ -183,6 +189,7 @@ impl Default for LoopConfig {
             score: ScoreSettings::default(),
             mode_start: 1.3,
             batch: 1,
+            auto_alpha: None,
         }
     }
 }
@@ -195,6 +202,9 @@ impl LoopConfig {
     /// `0 < mode_margin <= 1`.
     pub fn validate(&self) -> Result<()> {
         self.gp.validate()?;
+        if let Some(k) = &self.auto_alpha {
+            k.validate()?;
+        }
         crate::limits::check_size(
             "iterations",
             self.iterations,
@@ -357,6 +367,8 @@ pub struct LoopResult {
     pub timing: LoopTiming,
     /// Number of times the GP had to raise its jitter level (a refactorization).
     pub jitter_events: usize,
+    /// What the automatic choice of `alpha` did ([`LoopConfig::auto_alpha`]).
+    pub kernel: Option<KernelReport>,
 }
 
 /// Trailing running mean: `out[i]` is the mean of `v[i+1-window ..= i]`
@@ -612,6 +624,8 @@ struct Setup<'a> {
     /// which is kept out of the mapping.
     labels: Vec<Option<Mode>>,
     scorer: Scorer,
+    /// The automatic choice of `alpha` ([`LoopConfig::auto_alpha`]).
+    kernel: Option<KernelTracker>,
 }
 
 fn setup<'a>(
@@ -660,9 +674,10 @@ fn setup<'a>(
             ),
         ));
     }
-    let baseline = if kept == envs.len() {
+    let auto = cfg.auto_alpha.as_ref();
+    let (baseline, kernel) = if kept == envs.len() {
         let modes = labels.iter().map(|l| l.expect("kept")).collect();
-        ModalMapping::fit(cfg.gp, obstacles, envs, means, vars, modes)?
+        fit_modal(auto, cfg.gp, obstacles, envs, means, vars, modes)?
     } else {
         let (mut e2, mut m2, mut v2, mut l2) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (((e, m), v), l) in envs.into_iter().zip(means).zip(vars).zip(&labels) {
@@ -673,7 +688,7 @@ fn setup<'a>(
                 l2.push(*l);
             }
         }
-        ModalMapping::fit(cfg.gp, obstacles, e2, m2, v2, l2)?
+        fit_modal(auto, cfg.gp, obstacles, e2, m2, v2, l2)?
     };
     timing.fit = t.elapsed().as_secs_f64();
     let scorer = Scorer::new(&shape, cfg.score)?;
@@ -686,6 +701,7 @@ fn setup<'a>(
         modal,
         labels,
         scorer,
+        kernel,
     })
 }
 
@@ -963,6 +979,7 @@ impl Setup<'_> {
     ) -> Result<LoopResult> {
         let task_ref = self.task.clone();
         let task = task_ref.get();
+        let kernel = self.kernel.as_ref().map(|k| k.report(&mapping));
         let t = Instant::now();
         let held_out_envs: Vec<Vec<f64>> = (0..cfg.held_out)
             .map(|i| task.sample_env(&mut stream(cfg.held_out_seed, "held-out", i as u64)))
@@ -987,7 +1004,17 @@ impl Setup<'_> {
             seconds: t_start.elapsed().as_secs_f64(),
             timing,
             jitter_events,
+            kernel,
         })
+    }
+
+    /// After an entry of `mode` was added or replaced: the automatic choice
+    /// of `alpha` counts it and re-chooses (refits) that mode when due.
+    fn stored(&mut self, mapping: &mut ModalMapping, mode: Mode, i: usize) -> Result<()> {
+        match self.kernel.as_mut() {
+            Some(k) => k.changed(mapping, mode, i),
+            None => Ok(()),
+        }
     }
 }
 
@@ -1213,6 +1240,7 @@ impl<'a> LoopState<'a> {
                     self.jitter_events += 1;
                 }
                 self.timing.add += t.elapsed().as_secs_f64();
+                self.su.stored(&mut self.mapping, o.mode, i)?;
             }
             let rec = record(
                 i,
@@ -1318,7 +1346,7 @@ pub fn run_refine_loop(
     let t_start = Instant::now();
     let mut timing = LoopTiming::default();
     let init_envs = init.0.clone();
-    let su = setup(task.into(), init, cfg, &mut timing)?;
+    let mut su = setup(task.into(), init, cfg, &mut timing)?;
     let mut mapping = su.baseline.clone();
     let m = init_envs.len();
     // Where each initial entry lives: the modal fit keeps each mode's
@@ -1404,6 +1432,7 @@ pub fn run_refine_loop(
             for mut x in extras {
                 if let Some((mean, var)) = x.store.take() {
                     mapping.add(x.mode, seq[k].clone(), mean, var)?;
+                    su.stored(&mut mapping, x.mode, k)?;
                 }
             }
             if let Some((mean, var)) = o.store.take() {
@@ -1449,6 +1478,7 @@ pub fn run_refine_loop(
                     jitter_events += 1;
                 }
                 timing.add += t.elapsed().as_secs_f64();
+                su.stored(&mut mapping, o.mode, k)?;
             }
             let rec = record(k, &seq[k], pre, gpr_only[k].clone(), o, runs, &mapping);
             observer.on_env(&rec, k + 1, cfg.iterations);

@@ -190,7 +190,7 @@ fn small_refinement_loop_fixes_what_gpr_only_gets_wrong() {
         iterations: m,
         held_out: 4,
         gp: proguide::GpConfig {
-            alpha: ArmConfig::new(0, true).alpha,
+            alpha: ArmConfig::new(0, true).alpha.fixed().unwrap(),
             ..Default::default()
         },
         ..LoopConfig::default()

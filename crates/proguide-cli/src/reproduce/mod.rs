@@ -61,10 +61,23 @@ pub struct ReproduceArgs {
     /// of the cylinder); `1`: the paper's single GP.
     #[arg(long, value_enum, default_value_t = crate::particle::ModesArg::All)]
     pub modes: crate::particle::ModesArg,
+    /// Particle and arm only: the GP kernel's `alpha` (default: the paper's,
+    /// 1e-3 for the particle, 1 for the arm) or `auto` (chosen per mode by
+    /// leave-one-out; docs/math.md). With `all` only `auto` is accepted.
+    #[arg(long, value_name = "A|auto", value_parser = crate::output::parse_alpha, allow_hyphen_values = true)]
+    pub alpha: Option<proguide::mapping::AlphaSetting>,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
     crate::output::set_quiet(a.quiet);
+    match (a.alpha, a.experiment) {
+        (None, _) | (Some(_), Experiment::Particle | Experiment::Arm) => {}
+        (Some(proguide::mapping::AlphaSetting::Auto), Experiment::All) => {}
+        (Some(_), Experiment::All) => anyhow::bail!(
+            "--alpha: with `all` only `auto` is accepted (a fixed value would be the particle's and the arm's at once)"
+        ),
+        (Some(_), _) => anyhow::bail!("--alpha: only for `reproduce particle`, `arm` or `all`"),
+    }
     let t0 = std::time::Instant::now();
     let all = a.experiment == Experiment::All;
     if all || a.experiment == Experiment::Fig3 {
@@ -87,7 +100,14 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             StartArg::Fixed => "particle",
             StartArg::Free => "particle_free",
         };
-        crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
+        crate::particle::reproduce(
+            &a.out_dir.join(sub),
+            s.into(),
+            a.seed,
+            a.quick,
+            a.quiet,
+            a.alpha,
+        )?;
     }
     if all || a.experiment == Experiment::Arm {
         crate::arm::reproduce(
@@ -96,6 +116,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             a.quick,
             a.quiet,
             a.modes.into(),
+            a.alpha,
         )?;
     }
     if all || a.experiment == Experiment::Beam {

@@ -11,7 +11,7 @@
 
 use super::DataInfo;
 use crate::error::{Error, Result};
-use crate::mapping::Mode;
+use crate::mapping::{AlphaSetting, KernelReport, Mode};
 use crate::modes::ModalQuery;
 use crate::robot::{Executor, ExecutorConfig, Plan, Trace, DEFAULT_BLEND};
 use crate::selfimprove::{
@@ -65,8 +65,10 @@ pub struct ArmConfig {
     pub blend: f64,
     /// The task's settings (the paper's by default).
     pub settings: ArmSettings,
-    /// The GP kernel's `alpha` (1, the paper's value).
-    pub alpha: f64,
+    /// The GP kernel's `alpha`: 1 (the paper's value) or chosen from the
+    /// data (`"auto"`, [`crate::mapping::select`]; then per side of the
+    /// cylinder, re-chosen every 200 replacements).
+    pub alpha: AlphaSetting,
     /// One GP per side of the cylinder (the default) or the paper's single GP.
     #[serde(default)]
     pub modes: crate::selfimprove::ModeSetting,
@@ -95,7 +97,7 @@ impl ArmConfig {
             executor: ExecutorConfig::default(),
             blend: DEFAULT_BLEND,
             settings: ArmSettings::default(),
-            alpha: 1.0,
+            alpha: AlphaSetting::Fixed(1.0),
             modes: Default::default(),
             batch: 1,
         }
@@ -225,6 +227,11 @@ pub struct ArmSummary {
     pub timing: LoopTiming,
     /// Seconds of the execution and switching part.
     pub execution_seconds: f64,
+    /// With `alpha` chosen automatically: the keys `alpha_chosen`,
+    /// `alpha_history` and `alpha_selection_seconds` ([`KernelReport`];
+    /// absent with a fixed `alpha`).
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<KernelReport>,
 }
 
 /// One switching trial's record.
@@ -609,14 +616,16 @@ fn run_from(
     t0: std::time::Instant,
 ) -> Result<ArmOutput> {
     let m = init.0.len();
+    let (alpha, auto_alpha) = cfg.alpha.validated()?.split(1.0);
     let lc = LoopConfig {
         iterations: cfg.inferences.unwrap_or(m),
         seed: cfg.seed,
         held_out: cfg.held_out,
         gp: crate::mapping::GpConfig {
-            alpha: cfg.alpha,
+            alpha,
             ..Default::default()
         },
+        auto_alpha,
         modes: cfg.modes,
         batch: cfg.batch,
         ..LoopConfig::default()
@@ -757,6 +766,7 @@ fn run_from(
             / n,
         timing: result.timing,
         execution_seconds,
+        kernel: result.kernel.clone(),
     };
     Ok(ArmOutput {
         summary,

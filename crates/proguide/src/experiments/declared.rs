@@ -105,6 +105,10 @@ pub struct DeclaredSummary {
     pub jitter_events: usize,
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
+    /// With `alpha = "auto"`: the keys `alpha_chosen`, `alpha_history` and
+    /// `alpha_selection_seconds` (absent with a fixed `alpha`).
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<crate::mapping::KernelReport>,
 }
 
 /// Everything `train --task-file` writes.
@@ -120,13 +124,15 @@ pub struct DeclaredOutput {
     pub demos: Vec<(Vec<f64>, Vec<Demo>)>,
 }
 
-/// The loop configuration of a declared task: its GP settings, `iterations`,
+/// The loop configuration of a declared task: its GP settings (and the
+/// automatic choice of `alpha` with `alpha = "auto"`), `iterations`,
 /// `seed`, 200 held-out environments from seed 12345.
 pub fn loop_config(task: &DeclaredTask, seed: u64, iterations: usize) -> LoopConfig {
     LoopConfig {
         iterations,
         seed,
         gp: task.gp,
+        auto_alpha: task.auto_alpha.clone(),
         ..LoopConfig::default()
     }
 }
@@ -234,6 +240,7 @@ pub fn run(
             .count(),
         jitter_events: result.jitter_events,
         timing: result.timing,
+        kernel: result.kernel.clone(),
     };
     Ok(DeclaredOutput {
         summary,

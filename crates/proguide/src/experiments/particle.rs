@@ -33,6 +33,7 @@
 
 use super::{DataInfo, UserData};
 use crate::error::Result;
+use crate::mapping::KernelReport;
 use crate::promp::{Demo, FitConfig};
 use crate::selfimprove::{run_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::tasks::particle::{
@@ -98,6 +99,11 @@ pub struct ParticleSummary {
     pub capped_environments: usize,
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
+    /// With `alpha` chosen automatically: the keys `alpha_chosen`,
+    /// `alpha_history` and `alpha_selection_seconds` ([`KernelReport`];
+    /// absent with a fixed `alpha`).
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub kernel: Option<KernelReport>,
 }
 
 /// The data description of the simulated demonstration set.
@@ -330,5 +336,6 @@ fn summarize(
         pro_errors: r.records.iter().filter(|x| x.pro_error.is_some()).count(),
         capped_environments: r.records.iter().filter(|x| x.capped_weights > 0).count(),
         timing: r.timing,
+        kernel: r.kernel.clone(),
     }
 }

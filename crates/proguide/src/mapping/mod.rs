@@ -84,6 +84,7 @@ mod modal;
 mod model;
 mod packed;
 mod replace;
+pub mod select;
 
 pub use fast::FastPath;
 pub use modal::{
@@ -91,6 +92,10 @@ pub use modal::{
 };
 pub use model::{MappingModel, PrompShape, TaskInfo, MAPPING_FORMAT, MAPPING_FORMAT_V2};
 pub use replace::StoredInference;
+pub use select::{
+    loo_log_likelihood, select_alpha, AlphaGrid, AlphaSetting, KernelReport, KernelSelection,
+    KernelTracker, Selection,
+};
 
 use crate::error::{Error, Result};
 use crate::simd::dispatch_wide;

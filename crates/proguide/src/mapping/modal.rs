@@ -435,6 +435,31 @@ impl ModalMapping {
         gp.remove(index)
     }
 
+    /// Refit the GP of `mode` from its entries with `config` (a new kernel
+    /// `alpha`, [`super::select::KernelTracker`]). The entries keep their
+    /// order; inferences made before are stale and are recomputed when next
+    /// brought up to date ([`Mapping::update_inference`]). On error the
+    /// mapping is unchanged.
+    pub fn refit_mode(&mut self, mode: Mode, config: GpConfig) -> Result<()> {
+        let k = self.index_of(mode).ok_or_else(|| {
+            Error::invalid("mode", format!("mode {} has no data", self.mode_name(mode)))
+        })?;
+        let g = &self.modes[k].1;
+        let fresh = Mapping::fit(
+            config,
+            g.envs().to_vec(),
+            g.means().to_vec(),
+            g.vars().to_vec(),
+        )?;
+        self.modes[k].1 = fresh;
+        Ok(())
+    }
+
+    /// Set the settings modes created from now on start with.
+    pub fn set_new_mode_config(&mut self, config: GpConfig) {
+        self.config = config;
+    }
+
     /// Replace entry `index` of `mode`'s GP ([`Mapping::replace_inferred`]).
     pub fn replace_inferred(
         &mut self,

@@ -11,7 +11,8 @@
 //! max_iterations = 200
 //! relevance_samples = 100      # optional: sigma_rel2, z_rel, epsilon,
 //!                              # cov = "diag" | "full" (PRO's covariance)
-//! alpha = 1e-3                 # the GP kernel's alpha (optional: var_floor)
+//! alpha = 1e-3                 # the GP kernel's alpha, or "auto" (chosen by
+//!                              # leave-one-out; optional: var_floor)
 //!
 //! [environment]
 //! names = ["xc", "yc", "xg", "yg"]
@@ -57,7 +58,7 @@
 use crate::basis::Basis;
 use crate::error::{Error, Result};
 use crate::io::task::line_of_offset;
-use crate::mapping::{GpConfig, PrompShape};
+use crate::mapping::{AlphaSetting, GpConfig, KernelSelection, PrompShape};
 use crate::objective::{objectives_from_specs, Kind, Objective, ObjectiveSpec};
 use crate::optimizer::OptimConfig;
 use crate::relevance::RelevanceConfig;
@@ -87,7 +88,7 @@ struct Raw {
     z_rel: Option<f64>,
     epsilon: Option<f64>,
     cov: Option<crate::optimizer::CovChoice>,
-    alpha: Option<f64>,
+    alpha: Option<AlphaSetting>,
     var_floor: Option<f64>,
     environment: RawEnv,
     #[serde(rename = "objective", default)]
@@ -181,8 +182,12 @@ pub struct DeclaredTask {
     pub phase: crate::promp::PhaseRule,
     /// PRO settings.
     pub optim: OptimConfig,
-    /// GP settings (`alpha`, `var_floor`).
+    /// GP settings (`alpha`, `var_floor`; with `alpha = "auto"`, `alpha`
+    /// is the default `1e-3`, used only by modes too small to choose for).
     pub gp: GpConfig,
+    /// `alpha = "auto"`: the automatic choice of `alpha`
+    /// ([`crate::mapping::select`], default settings); `None` with a number.
+    pub auto_alpha: Option<KernelSelection>,
     /// Names of the environment vector's entries.
     pub env_names: Vec<String>,
     /// Lower sampling bound of each entry.
@@ -496,8 +501,12 @@ impl DeclaredTask {
         };
         optim.validate()?;
         let g = GpConfig::default();
+        let (alpha, auto_alpha) = raw
+            .alpha
+            .unwrap_or(AlphaSetting::Fixed(g.alpha))
+            .split(g.alpha);
         let gp = GpConfig {
-            alpha: raw.alpha.unwrap_or(g.alpha),
+            alpha,
             var_floor: raw.var_floor.unwrap_or(g.var_floor),
         };
         gp.validate()?;
@@ -629,6 +638,7 @@ impl DeclaredTask {
             phase: raw.phase.unwrap_or_default(),
             optim,
             gp,
+            auto_alpha,
             env_names: names,
             low,
             high,

@@ -555,9 +555,14 @@ pub struct QueryArgs {
         required = true
     )]
     pub env: Vec<f64>,
-    /// Output ProMP JSON (mean and `var`); printed to stdout when omitted.
+    /// Output ProMP JSON (mean and `var`) of the best mode; printed to
+    /// stdout when omitted (and no --all-modes).
     #[arg(short, long)]
     pub out: Option<PathBuf>,
+    /// Also write every mode of a multimodal model, best first, with its
+    /// score (`proguide.modes.v1` JSON: docs/formats.md).
+    #[arg(long, value_name = "FILE")]
+    pub all_modes: Option<PathBuf>,
 }
 
 pub fn query(a: QueryArgs) -> Result<()> {
@@ -582,15 +587,45 @@ pub fn query(a: QueryArgs) -> Result<()> {
             a.env.len()
         );
     }
-    let p = model
-        .infer(&a.env)
+    let alts = model
+        .alternatives(&a.env)
         .with_context(|| format!("querying {}", a.model.display()))?;
-    match a.out {
-        Some(path) => proguide::io::write_promp(&path, &p)?,
-        None => println!(
+    let promps = alts
+        .iter()
+        .map(|x| model.shape.promp(x.mean.clone(), x.var.clone()))
+        .collect::<proguide::Result<Vec<_>>>()?;
+    if let Some(path) = &a.all_modes {
+        let single = model.mapping.as_single().is_some();
+        let modes: Vec<serde_json::Value> = alts
+            .iter()
+            .zip(&promps)
+            .map(|(x, p)| {
+                serde_json::json!({
+                    "mode": x.mode().0,
+                    "name": x.name,
+                    "solved": if single { serde_json::Value::Null } else { x.score.solved.into() },
+                    "cost": if x.score.cost.is_finite() { serde_json::json!(x.score.cost) } else { serde_json::Value::Null },
+                    "promp": proguide::io::promp_to_json(p),
+                })
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "format": "proguide.modes.v1",
+            "env": a.env,
+            "obstacles": model.mapping.obstacles(),
+            "best": alts[0].name,
+            "modes": modes,
+        });
+        output::write_json(path, &doc)?;
+    }
+    let best = &promps[0];
+    match (&a.out, &a.all_modes) {
+        (Some(path), _) => proguide::io::write_promp(path, best)?,
+        (None, None) => println!(
             "{}",
-            serde_json::to_string_pretty(&proguide::io::promp_to_json(&p))?
+            serde_json::to_string_pretty(&proguide::io::promp_to_json(best))?
         ),
+        (None, Some(_)) => {}
     }
     Ok(())
 }

@@ -391,3 +391,137 @@ fn busy_polling_and_blocking_servers_answer_every_pose() {
         assert!(stats.poses >= 195 && stats.errors == 0, "{stats:?}");
     }
 }
+
+/// An arm model with both ways round the cylinder: for cylinders on the
+/// line from the start to a target, the noise-free demonstrator's detour
+/// 0.15 m to the left and to the right, each stored in its mode.
+fn two_sided_arm_model() -> MappingModel {
+    use proguide::mapping::{ModalMapping, TaskInfo};
+    use proguide::selfimprove::Task;
+    use proguide::tasks::arm::{ArmEnv, ArmSettings, ArmTask, START};
+    let task = ArmTask::new(ArmSettings::default()).unwrap();
+    let fitter = proguide::promp::WeightFitter::new(&task.settings.fit_config()).unwrap();
+    let demo = proguide::demonstrator::Demonstrator {
+        waypoint_sd: 0.0,
+        endpoint_sd: 0.0,
+        tremor_sd: 0.0,
+        warp: 0.0,
+        ..proguide::tasks::arm::arm_demonstrator()
+    };
+    let mut rng = proguide::rng::stream(0, "two-sided", 0);
+    let (mut envs, mut means, mut vars, mut modes) = (vec![], vec![], vec![], vec![]);
+    let design = task.shape().basis.design(100);
+    for gx in [0.55, 0.6, 0.65] {
+        for gy in [0.2, 0.25, 0.3] {
+            for f in [0.4, 0.5, 0.6] {
+                let g = [gx, gy];
+                let p = [
+                    START[0] + f * (g[0] - START[0]),
+                    START[1] + f * (g[1] - START[1]),
+                ];
+                let d = [g[0] - START[0], g[1] - START[1]];
+                let l = d[0].hypot(d[1]);
+                let n = [-d[1] / l, d[0] / l];
+                let env = ArmEnv {
+                    obstacle: p,
+                    goal: g,
+                };
+                for s in [1.0, -1.0] {
+                    let via = [p[0] + s * 0.15 * n[0], p[1] + s * 0.15 * n[1]];
+                    let pts = demo.demonstrate(&[START, via, g], &mut rng);
+                    let w = fitter.weights(&Demo::from_points2(&pts)).unwrap();
+                    let traj = proguide::promp::trajectory_from_design(&design, 100, 10, 2, &w);
+                    modes.push(task.mode(&env.to_vec(), &traj));
+                    envs.push(env.to_vec());
+                    means.push(w);
+                    vars.push(vec![1e-6; 20]);
+                }
+            }
+        }
+    }
+    let mapping = ModalMapping::fit(
+        GpConfig {
+            alpha: 1.0,
+            var_floor: 1e-10,
+        },
+        vec!["cylinder".into()],
+        envs,
+        means,
+        vars,
+        modes,
+    )
+    .unwrap();
+    assert_eq!(mapping.modes().len(), 2);
+    let mut model = MappingModel::new(task.shape(), mapping).unwrap();
+    model.task = Some(TaskInfo {
+        name: "arm".into(),
+        layout: None,
+        env_names: ["xp", "yp", "xg", "yg"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        env_ranges: vec![],
+        source: None,
+    });
+    model
+}
+
+#[test]
+fn the_served_guide_follows_the_side_the_device_is_on() {
+    // The cylinder on the line from the start (0.45, -0.3) to the target
+    // (0.6, 0.25); a device moving along the left detour, or the right one,
+    // from the start: the served guide follows that side (the force pulls
+    // the device towards it, not across the cylinder to the other).
+    let model = two_sided_arm_model();
+    let env = vec![0.525, -0.025, 0.6, 0.25];
+    let alts = model.alternatives(&env).unwrap();
+    assert_eq!(alts.len(), 2);
+    for (side, sign) in [("left", 1.0), ("right", -1.0)] {
+        let server = GuideServer::bind(
+            "127.0.0.1:0",
+            GuideSource::Mapping {
+                model: Box::new(model.clone()),
+                env: env.clone(),
+                frame: None,
+            },
+            ServerConfig::default(),
+        )
+        .unwrap();
+        let h = server.spawn().unwrap();
+        let c = client(h.addr());
+        // The device's path: the noise-free detour on this side, 0.2 s of
+        // it at 1 kHz (the first 40 % of the way), then a probe 2 cm outside.
+        let (s, g, p): ([f64; 2], [f64; 2], [f64; 2]) =
+            ([0.45, -0.3], [0.6, 0.25], [0.525, -0.025]);
+        let d = [g[0] - s[0], g[1] - s[1]];
+        let l: f64 = d[0].hypot(d[1]);
+        let n = [-d[1] / l, d[0] / l];
+        let via = [p[0] + sign * 0.15 * n[0], p[1] + sign * 0.15 * n[1]];
+        let mut last = [0.0; 2];
+        for k in 0..=400 {
+            let u = k as f64 / 400.0 * 0.8;
+            // start -> via, a straight approach
+            let q = [s[0] + u * (via[0] - s[0]), s[1] + u * (via[1] - s[1])];
+            last = q;
+            let r = reply(ask(&c, &pose(k, [q[0], q[1], 0.0])));
+            assert!(r.force.iter().all(|f| f.is_finite()));
+        }
+        // Offset the device 2 cm further out on its side: the guide pulls it
+        // back in, towards the cylinder's side of its own detour, i.e. the
+        // force points against the offset.
+        let probe = [last[0] + sign * 0.02 * n[0], last[1] + sign * 0.02 * n[1]];
+        let r = reply(ask(&c, &pose(999, [probe[0], probe[1], 0.0])));
+        let along_n = r.force[0] * n[0] + r.force[1] * n[1];
+        assert!(
+            sign * along_n < 0.0,
+            "{side}: the force {:?} does not pull the device back to its side's path",
+            r.force
+        );
+        let stats = h.stop().unwrap();
+        assert_eq!(stats.errors, 0);
+        // The server starts on the best-scored mode; on the other side it
+        // switched once (and only once: hysteresis).
+        let switched = if alts[0].name.ends_with(side) { 0 } else { 1 };
+        assert_eq!(stats.mode_switches, switched, "{side}: {stats:?}");
+    }
+}

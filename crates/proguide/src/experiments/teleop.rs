@@ -163,12 +163,13 @@ pub trait GuideSource: Sync {
     fn infer(&self, env: &[f64]) -> Result<ProMp>;
     /// Every mode's distribution for `env` with its name, the best-scored
     /// first (a source with one mode: [`GuideSource::infer`]'s).
-    fn infer_modes(&self, env: &[f64]) -> Result<Vec<(crate::mapping::Mode, String, ProMp)>> {
-        Ok(vec![(
-            crate::mapping::Mode::SINGLE,
-            "single".into(),
-            self.infer(env)?,
-        )])
+    fn infer_modes(&self, env: &[f64]) -> Result<Vec<crate::guide::ModeCandidate>> {
+        Ok(vec![crate::guide::ModeCandidate {
+            mode: crate::mapping::Mode::SINGLE,
+            name: "single".into(),
+            promp: self.infer(env)?,
+            solved: true,
+        }])
     }
 }
 
@@ -249,15 +250,25 @@ impl GuideSource for MappingSource {
         Ok(self.scored_modes(env)?.swap_remove(0).1)
     }
 
-    fn infer_modes(&self, env: &[f64]) -> Result<Vec<(crate::mapping::Mode, String, ProMp)>> {
+    fn infer_modes(&self, env: &[f64]) -> Result<Vec<crate::guide::ModeCandidate>> {
         if self.fast.modes.len() == 1 {
             let (m, _) = &self.fast.modes[0];
-            return Ok(vec![(*m, m.name(&self.obstacles), self.infer(env)?)]);
+            return Ok(vec![crate::guide::ModeCandidate {
+                mode: *m,
+                name: m.name(&self.obstacles),
+                promp: self.infer(env)?,
+                solved: true,
+            }]);
         }
         Ok(self
             .scored_modes(env)?
             .into_iter()
-            .map(|(s, p)| (s.mode, s.mode.name(&self.obstacles), p))
+            .map(|(s, p)| crate::guide::ModeCandidate {
+                mode: s.mode,
+                name: s.mode.name(&self.obstacles),
+                promp: p,
+                solved: s.solved,
+            })
             .collect())
     }
 }
@@ -684,6 +695,53 @@ pub fn swap_in(
         g = Guide::new(&p, None, &settings.guide)?;
     }
     Ok((p, g))
+}
+
+/// Smallest distance from the cylinder's axis, ahead of the tool, of a
+/// mode's conditioned mean for that mode to take over (the arm task's
+/// success clearance, m).
+pub const MODE_CLEARANCE: f64 = crate::tasks::arm::MIN_SEPARATION;
+
+/// The guide of the mode that takes over from the tool at `tool` in
+/// `scene` ([`TeleopSettings::track_modes`]): the tracker's mode (the one
+/// the operator is in) when its distribution, conditioned on the tool and
+/// the target ([`swap_in`]), keeps [`MODE_CLEARANCE`] from the cylinder's
+/// axis ahead of the tool; else the first other mode whose mean passes the
+/// task's success test, in the mapping's score order, that does; else the
+/// tracker's. Makes the chosen mode the
+/// tracker's current one. Returns the mode's index, the conditioned
+/// distribution and its guide.
+pub fn take_mode(
+    settings: &TeleopSettings,
+    tracker: &mut crate::guide::ModeTracker,
+    tool: [f64; 2],
+    scene: &ArmScene,
+) -> Result<(usize, ProMp, Guide)> {
+    let cur = tracker.current();
+    let order = std::iter::once(cur)
+        .chain((0..tracker.modes().len()).filter(|&k| k != cur && tracker.modes()[k].solved));
+    let mut first = None;
+    for k in order {
+        let m = &tracker.modes()[k];
+        let (p, g) = swap_in(settings, m.promp.clone(), m.guide().clone(), tool, scene)?;
+        let z = g.closest_phase(&[tool[0], tool[1], 0.0], None);
+        let mean = p.mean_trajectory();
+        let steps = mean.len() / 2;
+        let from = (z * (steps - 1) as f64).floor() as usize;
+        let clear = mean
+            .chunks_exact(2)
+            .skip(from)
+            .map(|q| dist2([q[0], q[1]], scene.cylinder))
+            .fold(f64::INFINITY, f64::min);
+        if clear >= MODE_CLEARANCE {
+            tracker.take_over(k)?;
+            return Ok((k, p, g));
+        }
+        first.get_or_insert((k, p, g));
+    }
+    let (k, p, g) = first.expect("at least one mode");
+    tracker.take_over(k)?;
+    Ok((k, p, g))
 }
 
 /// Settings of the environment-aware bend of a guide ([`detour`],
@@ -1376,12 +1434,20 @@ pub fn simulate_trial(
         let alts = source.infer_modes(&scene.env())?;
         let mut p = match &settings.track_modes {
             Some(sel) => {
-                let tr = crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, [])?;
-                let p = tr.modes()[tr.current()].promp.clone();
+                let mut tr = crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, [])?;
+                // At the start the tool is where every mode begins: the
+                // mapping's best-scored mode, unless its mean leads into
+                // the cylinder and another's does not.
+                let ts = TeleopSettings {
+                    condition_on_tool: false,
+                    detour: None,
+                    ..settings.clone()
+                };
+                let (_, p, _) = take_mode(&ts, &mut tr, START, &scene)?;
                 tracker = Some(tr);
                 p
             }
-            None => alts.into_iter().next().expect("at least one mode").2,
+            None => alts.into_iter().next().expect("at least one mode").promp,
         };
         if let Some(d) = &settings.detour {
             p = detour(&p, 0.0, START, scene.cylinder, scene.target, d)?.0;
@@ -1428,7 +1494,7 @@ pub fn simulate_trial(
     let steps = (settings.time_limit / dt).ceil() as usize;
     let mut next_change = 0usize;
     // Pending: (time, change index) of guide swaps and operator notices.
-    type Alts = Vec<(crate::mapping::Mode, String, ProMp)>;
+    type Alts = Vec<crate::guide::ModeCandidate>;
     let mut pending_swap: Vec<(f64, usize, Alts, f64)> = Vec::new();
     let mut pending_notice: Vec<(f64, usize)> = Vec::new();
     let mut changes: Vec<ChangeRecord> = Vec::new();
@@ -1501,20 +1567,18 @@ pub fn simulate_trial(
                         .as_ref()
                         .map(|t| t.history().collect())
                         .unwrap_or_default();
-                    let tr =
+                    let mut tr =
                         crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, history)?;
-                    let m = &tr.modes()[tr.current()];
-                    let pg = (m.promp.clone(), m.guide().clone());
+                    let (_, p, g) = take_mode(settings, &mut tr, [tool.x, tool.y], &sc)?;
                     tracker = Some(tr);
-                    pg
-                }
-                None => {
-                    let p = alts.into_iter().next().expect("at least one mode").2;
-                    let g = Guide::new(&p, None, &settings.guide)?;
                     (p, g)
                 }
+                None => {
+                    let p = alts.into_iter().next().expect("at least one mode").promp;
+                    let g = Guide::new(&p, None, &settings.guide)?;
+                    swap_in(settings, p, g, [tool.x, tool.y], &sc)?
+                }
             };
-            let (p, g) = swap_in(settings, p, g, [tool.x, tool.y], &sc)?;
             reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
             let rec = guide_record(t, sc, &p);
             live.guide = usable(settings, &rec, sc.cylinder).then_some(g);
@@ -1556,21 +1620,17 @@ pub fn simulate_trial(
         max_ik = max_ik.max(ik_err);
         let tool = slave.tool();
         if let Some(tr) = tracker.as_mut().filter(|_| guided) {
-            if let Some(k) = tr.observe(&[tool.x, tool.y, 0.0]) {
-                tr.take_over(k)?;
-                let m = &tr.modes()[k];
-                let (p, g) = swap_in(
-                    settings,
-                    m.promp.clone(),
-                    m.guide().clone(),
-                    [tool.x, tool.y],
-                    &scene,
-                )?;
-                let rec = guide_record(t, scene, &p);
-                live.guide = usable(settings, &rec, scene.cylinder).then_some(g);
-                live.prev = None;
-                guides.push(rec);
-                mode_switches += 1;
+            if let Some(next) = tr.observe(&[tool.x, tool.y, 0.0]) {
+                let before = tr.current();
+                tr.take_over(next)?;
+                let (chosen, p, g) = take_mode(settings, tr, [tool.x, tool.y], &scene)?;
+                if chosen != before {
+                    let rec = guide_record(t, scene, &p);
+                    live.guide = usable(settings, &rec, scene.cylinder).then_some(g);
+                    live.prev = None;
+                    guides.push(rec);
+                    mode_switches += 1;
+                }
             }
         }
         let track = (tool - cmd).norm();
@@ -1840,14 +1900,24 @@ pub fn run_variants(
         withhold_below: Some(WITHHOLD_VARIANT),
         ..plain.clone()
     };
-    let inferred = "every guide as the mapping infers it, without the bend (the paper's way)";
+    let inferred = "every guide the mapping's best-scored mode as it infers it, without tracking the operator's mode or the bend (with a single-GP mapping, the paper's way)";
     let withhold = format!(
         "guides whose mean passes the cylinder's axis closer than {WITHHOLD_VARIANT} m are withheld until the next change"
     );
     let reference = format!(
         "the guide from a hand-built distribution instead of the mapping, without the bend: a smooth detour {REFERENCE_CLEARANCE} m from the cylinder's axis on the shorter side of the line from the start, standard deviation {REFERENCE_SD} m per weight"
     );
-    let runs: [(&str, String, &TeleopSettings, &dyn GuideSource); 4] = [
+    let bent = TeleopSettings {
+        detour: Some(DetourSettings::default()),
+        ..settings.clone()
+    };
+    let runs: [(&str, String, &TeleopSettings, &dyn GuideSource); 5] = [
+        (
+            "bend",
+            "the study's guide (the operator's mode, conditioned on the tool), bent at run time where its mean ahead of the tool passes within 0.10 m of the cylinder, leaves the table or winds round the target".to_string(),
+            &bent,
+            source,
+        ),
         ("as_inferred", inferred.to_string(), &plain, source),
         (
             "as_inferred_withhold_0.06",

@@ -39,11 +39,12 @@ pub struct ModeSelect {
     /// runs then too.
     pub every: usize,
     /// Standard deviation added to each mode's position spread, in the
-    /// guide's units (default 0.005: 5 mm for the arm): a position a few
-    /// millimetres off a tight mean is not counted as impossible.
+    /// guide's units (default 0.01: 1 cm for the arm): a position a
+    /// centimetre off a tight mean is not counted as impossible.
     pub obs_sd: f64,
-    /// Log-likelihood margin another mode needs over the current one to
-    /// take over (default `ln 1000 ~ 6.9`).
+    /// Mean log-likelihood margin per recorded position another mode needs
+    /// over the current one to take over (default 0.5): over a full window
+    /// of 30 positions, 15 nats, a likelihood ratio of about 3 million.
     pub hysteresis: f64,
 }
 
@@ -52,8 +53,8 @@ impl Default for ModeSelect {
         ModeSelect {
             window: 30,
             every: 10,
-            obs_sd: 0.005,
-            hysteresis: 1000f64.ln(),
+            obs_sd: 0.01,
+            hysteresis: 0.5,
         }
     }
 }
@@ -95,6 +96,20 @@ impl ModeSelect {
     }
 }
 
+/// One mode's distribution for an environment, as a multimodal mapping
+/// infers and scores it ([`crate::modes::ModalQuery`]).
+#[derive(Debug, Clone)]
+pub struct ModeCandidate {
+    /// The mode.
+    pub mode: Mode,
+    /// Its name ([`Mode::name`]).
+    pub name: String,
+    /// The distribution.
+    pub promp: ProMp,
+    /// Whether its mean passes the task's success test.
+    pub solved: bool,
+}
+
 /// One mode of a [`ModeTracker`].
 #[derive(Debug, Clone)]
 pub struct TrackedMode {
@@ -104,6 +119,8 @@ pub struct TrackedMode {
     pub name: String,
     /// The mode's distribution as the mapping inferred it.
     pub promp: ProMp,
+    /// Whether its mean passes the task's success test.
+    pub solved: bool,
     /// Its guide (unconditioned): what the likelihood is computed with.
     guide: Guide,
     /// Log-likelihood terms of the recorded positions, oldest first.
@@ -177,14 +194,13 @@ fn log_normal(x: &[f64; 3], m: &[f64; 3], s: &[[f64; 3]; 3], p: usize, obs: f64)
 }
 
 impl ModeTracker {
-    /// Track the modes `alternatives` (mode, name and distribution, the
-    /// mapping's best-scored first), with the guide settings `config` and
+    /// Track the modes `alternatives` (the mapping's best-scored first), with the guide settings `config` and
     /// the reference orientation `frame` of 6-D guides. `history` holds
     /// positions recorded before (e.g. under the previous environment's
     /// tracker, [`ModeTracker::history`]): the initial mode is the first
     /// alternative unless another explains them better by the hysteresis.
     pub fn new(
-        alternatives: Vec<(Mode, String, ProMp)>,
+        alternatives: Vec<ModeCandidate>,
         frame: Option<PoseFrame>,
         config: &GuideConfig,
         select: ModeSelect,
@@ -196,12 +212,13 @@ impl ModeTracker {
         }
         let modes = alternatives
             .into_iter()
-            .map(|(mode, name, promp)| {
+            .map(|c| {
                 Ok(TrackedMode {
-                    guide: Guide::new(&promp, frame, config)?,
-                    mode,
-                    name,
-                    promp,
+                    guide: Guide::new(&c.promp, frame, config)?,
+                    mode: c.mode,
+                    name: c.name,
+                    promp: c.promp,
+                    solved: c.solved,
                     terms: VecDeque::with_capacity(select.window),
                     sum: 0.0,
                     prev: None,
@@ -249,7 +266,8 @@ impl ModeTracker {
                 val = m.sum;
             }
         }
-        if best != from && val - cur > self.select.hysteresis {
+        let n = self.history.len().max(1) as f64;
+        if best != from && val - cur > self.select.hysteresis * n {
             best
         } else {
             from
@@ -305,6 +323,23 @@ impl ModeTracker {
         self.record(x);
         let next = self.leader(self.current);
         (next != self.current).then_some(next)
+    }
+
+    /// Take over the positions `other` recorded (the same environment's
+    /// tracker, e.g. a copy that went to another thread): its history and
+    /// likelihood sums, when its modes are the same.
+    pub fn adopt_history(&mut self, other: &ModeTracker) -> Result<()> {
+        if other.modes.len() != self.modes.len() {
+            return Err(Error::invalid("modes", "the trackers' modes differ"));
+        }
+        self.history = other.history.clone();
+        self.calls = other.calls;
+        for (m, o) in self.modes.iter_mut().zip(&other.modes) {
+            m.terms = o.terms.clone();
+            m.sum = o.sum;
+            m.prev = o.prev;
+        }
+        Ok(())
     }
 
     /// Make mode `k` the current one (the caller builds its acting guide,

@@ -22,6 +22,17 @@
 //!   acknowledges with kind 5 (the new generation and the build time). Poses
 //!   arriving meanwhile use the old guide. A failure is answered with error 10
 //!   and the old guide stays.
+//! * **Modes.** With a multimodal mapping the worker infers every mode
+//!   (scored with the task the model records) and the server follows the
+//!   one the device is in ([`super::ModeTracker`]: the likelihood of the
+//!   device's recent positions under each mode, with hysteresis, recorded
+//!   every [`super::ModeSelect::every`] poses so a pose still costs one guide
+//!   evaluation plus a ring-buffer update). When the device moves into
+//!   another mode, or an environment update arrives, the worker conditions
+//!   the chosen mode's distribution on the device's last position (at the
+//!   phase of its mean closest to it, at most 0.9) and the serving thread
+//!   swaps the new guide in. Poses of all clients feed one tracker: serve
+//!   one device per server when the mapping has modes.
 //! * **Malformed datagrams** (short, long, wrong magic or kind, NaN/inf,
 //!   wrong environment length, ...) are answered with an error (kind 4, codes
 //!   in [`ErrorCode`]); the server keeps serving. A datagram from the server's
@@ -31,7 +42,7 @@ use super::protocol::{
     self, decode_request, encode_env_ack, encode_error, encode_pose, encode_reply, DecodeError,
     EnvAckMsg, ErrorCode, Message, PoseMsg, ReplyMsg, MAX_DATAGRAM,
 };
-use super::{infer_promp, Guide, GuideConfig, GuideInput, GuideOutput};
+use super::{conditioned_guide, Guide, GuideConfig, GuideInput, GuideOutput, ModeTracker};
 use crate::error::{Error, Result};
 use crate::mapping::MappingModel;
 use crate::pose::PoseFrame;
@@ -89,6 +100,8 @@ pub struct ServerConfig {
     /// the device streams; an idle server costs no CPU either way. Whether
     /// it pays depends on the machine: see docs/guide-protocol.md.
     pub spin: Duration,
+    /// How the mode of a multimodal mapping is followed (module docs).
+    pub modes: super::ModeSelect,
 }
 
 impl Default for ServerConfig {
@@ -100,6 +113,7 @@ impl Default for ServerConfig {
             max_pending: 4,
             poll: Duration::from_millis(5),
             spin: Duration::ZERO,
+            modes: super::ModeSelect::default(),
         }
     }
 }
@@ -115,24 +129,46 @@ pub struct ServerStats {
     pub swaps: u64,
     /// Generation of the guide in place at the end.
     pub generation: u64,
+    /// Times the guide moved to another mode of the mapping within one
+    /// environment (the device went the other way round).
+    pub mode_switches: u64,
 }
 
-struct EnvJob {
-    addr: SocketAddr,
-    seq: u64,
-    env: Vec<f64>,
+/// Work for the worker thread.
+enum Job {
+    /// An environment update: infer every mode, choose one from `history`.
+    Env {
+        addr: SocketAddr,
+        seq: u64,
+        env: Vec<f64>,
+        history: Vec<[f64; 3]>,
+    },
+    /// The device moved into mode `mode` of `tracker`: its acting guide.
+    Mode {
+        tracker: Box<ModeTracker>,
+        mode: usize,
+        at: [f64; 3],
+    },
 }
 
-struct EnvDone {
-    addr: SocketAddr,
-    seq: u64,
-    guide: Result<Guide>,
-    seconds: f64,
+/// What the worker did.
+enum Done {
+    Env {
+        addr: SocketAddr,
+        seq: u64,
+        result: Result<(Guide, Option<ModeTracker>)>,
+        seconds: f64,
+    },
+    Mode {
+        tracker: Box<ModeTracker>,
+        mode: usize,
+        guide: Result<Guide>,
+    },
 }
 
 struct Worker {
-    jobs: SyncSender<EnvJob>,
-    done: Receiver<EnvDone>,
+    jobs: SyncSender<Job>,
+    done: Receiver<Done>,
     thread: JoinHandle<()>,
     env_dim: usize,
 }
@@ -143,6 +179,12 @@ pub struct GuideServer {
     guide: Guide,
     config: ServerConfig,
     worker: Option<Worker>,
+    /// The modes of the current environment (a multimodal mapping).
+    tracker: Option<ModeTracker>,
+    /// A mode switch was handed to the worker and is not back yet.
+    switching: bool,
+    /// The last position a pose carried.
+    last: Option<[f64; 3]>,
 }
 
 impl std::fmt::Debug for GuideServer {
@@ -163,20 +205,20 @@ impl GuideServer {
         config: ServerConfig,
     ) -> Result<GuideServer> {
         config.guide.validate()?;
+        config.modes.validate()?;
         if config.max_clients == 0 || config.max_pending == 0 || config.poll.is_zero() {
             return Err(Error::invalid(
                 "server",
                 "max_clients, max_pending and poll must be positive",
             ));
         }
-        let (guide, worker) = match source {
+        let (guide, worker, tracker) = match source {
             GuideSource::Fixed { promp, frame } => {
-                (Guide::new(&promp, frame, &config.guide)?, None)
+                (Guide::new(&promp, frame, &config.guide)?, None, None)
             }
             GuideSource::Mapping { model, env, frame } => {
-                let p = infer_promp(&model, &env)?;
-                let guide = Guide::new(&p, frame, &config.guide)?;
-                (guide, Some(spawn_worker(*model, frame, config)?))
+                let (guide, tracker) = env_guide(&model, &env, frame, &config, Vec::new())?;
+                (guide, Some(spawn_worker(*model, frame, config)?), tracker)
             }
         };
         let socket = UdpSocket::bind(addr).map_err(|e| Error::io("guide server socket", e))?;
@@ -188,7 +230,15 @@ impl GuideServer {
             guide,
             config,
             worker,
+            tracker,
+            switching: false,
+            last: None,
         })
+    }
+
+    /// The modes of the current environment, when the mapping has several.
+    pub fn tracker(&self) -> Option<&ModeTracker> {
+        self.tracker.as_ref()
     }
 
     /// The bound address.
@@ -291,7 +341,7 @@ impl GuideServer {
     }
 
     fn answer_pose(
-        &self,
+        &mut self,
         p: &PoseMsg,
         addr: SocketAddr,
         clients: &mut HashMap<SocketAddr, (f64, Instant)>,
@@ -337,6 +387,20 @@ impl GuideServer {
         };
         // A send failure (e.g. the client went away) is not the server's problem.
         let _ = self.socket.send_to(&encode_reply(&r), addr);
+        self.last = Some(p.position);
+        if let (Some(t), false, Some(w)) = (&mut self.tracker, self.switching, &self.worker) {
+            if let Some(k) = t.observe(&p.position) {
+                let job = Job::Mode {
+                    tracker: Box::new(t.clone()),
+                    mode: k,
+                    at: p.position,
+                };
+                // Full queue: the next recorded position asks again.
+                if w.jobs.try_send(job).is_ok() {
+                    self.switching = true;
+                }
+            }
+        }
         Ok(())
     }
 
@@ -364,7 +428,17 @@ impl GuideServer {
                 ),
             });
         }
-        match w.jobs.try_send(EnvJob { addr, seq, env }) {
+        let history = self
+            .tracker
+            .as_ref()
+            .map(|t| t.history().collect())
+            .unwrap_or_else(|| self.last.into_iter().collect());
+        match w.jobs.try_send(Job::Env {
+            addr,
+            seq,
+            env,
+            history,
+        }) {
             Ok(()) => Ok(()),
             Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => Err(DecodeError {
                 seq,
@@ -386,24 +460,61 @@ impl GuideServer {
                 },
                 None => return,
             };
-            match done.guide {
-                Ok(g) => {
+            match done {
+                Done::Env {
+                    addr,
+                    seq,
+                    result: Ok((g, tracker)),
+                    seconds,
+                } => {
                     self.guide = g;
+                    self.tracker = tracker;
+                    self.switching = false;
                     stats.swaps += 1;
                     let ack = EnvAckMsg {
-                        seq: done.seq,
+                        seq,
                         generation: stats.swaps,
-                        seconds: done.seconds,
+                        seconds,
                     };
-                    let _ = self.socket.send_to(&encode_env_ack(&ack), done.addr);
+                    let _ = self.socket.send_to(&encode_env_ack(&ack), addr);
                 }
-                Err(e) => {
+                Done::Env {
+                    addr,
+                    seq,
+                    result: Err(e),
+                    ..
+                } => {
                     let e = DecodeError {
-                        seq: done.seq,
+                        seq,
                         code: ErrorCode::Inference,
                         message: e.to_string(),
                     };
-                    self.send_error(done.addr, &e, stats);
+                    self.send_error(addr, &e, stats);
+                }
+                Done::Mode {
+                    mut tracker,
+                    mode,
+                    guide,
+                } => {
+                    self.switching = false;
+                    // A newer environment replaced the tracker meanwhile: drop it.
+                    let same = self.tracker.as_ref().is_some_and(|t| {
+                        t.modes().len() == tracker.modes().len()
+                            && t.modes().iter().zip(tracker.modes()).all(|(a, b)| {
+                                a.mode == b.mode && a.promp.weights.mean == b.promp.weights.mean
+                            })
+                    });
+                    if let (true, Ok(g)) = (same, guide) {
+                        if tracker.take_over(mode).is_ok() {
+                            // Keep the positions recorded since the job left.
+                            if let Some(t) = self.tracker.take() {
+                                let _ = tracker.adopt_history(&t);
+                            }
+                            self.tracker = Some(*tracker);
+                            self.guide = g;
+                            stats.mode_switches += 1;
+                        }
+                    }
                 }
             }
         }
@@ -427,26 +538,88 @@ fn evict(clients: &mut HashMap<SocketAddr, (f64, Instant)>, now: Instant, idle: 
     }
 }
 
+/// Condition mode `k` of `tracker` on the device at `at` (at most at
+/// phase 0.9, 0.1 mm observation standard deviation) and build its guide.
+fn mode_guide(
+    tracker: &ModeTracker,
+    k: usize,
+    at: Option<[f64; 3]>,
+    frame: Option<PoseFrame>,
+    config: &ServerConfig,
+) -> Result<Guide> {
+    let m = &tracker.modes()[k];
+    match at {
+        Some(x) => Ok(conditioned_guide(m, &x, 0.9, 1e-8, frame, &config.guide)?.1),
+        None => Guide::new(&m.promp, frame, &config.guide),
+    }
+}
+
+/// The guide for `env` and, when the model has several modes, its tracker
+/// (initial mode from `history`, the guide conditioned on its last position).
+fn env_guide(
+    model: &MappingModel,
+    env: &[f64],
+    frame: Option<PoseFrame>,
+    config: &ServerConfig,
+    history: Vec<[f64; 3]>,
+) -> Result<(Guide, Option<ModeTracker>)> {
+    let alts = model.alternatives(env)?;
+    if alts.len() == 1 {
+        let p = model
+            .shape
+            .promp(alts[0].mean.clone(), alts[0].var.clone())?;
+        return Ok((Guide::new(&p, frame, &config.guide)?, None));
+    }
+    let cands = alts
+        .into_iter()
+        .map(|a| {
+            Ok(super::ModeCandidate {
+                mode: a.mode(),
+                solved: a.score.solved,
+                promp: model.shape.promp(a.mean, a.var)?,
+                name: a.name,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let last = history.last().copied();
+    let t = ModeTracker::new(cands, frame, &config.guide, config.modes, history)?;
+    let g = mode_guide(&t, t.current(), last, frame, config)?;
+    Ok((g, Some(t)))
+}
+
 fn spawn_worker(
     model: MappingModel,
     frame: Option<PoseFrame>,
     config: ServerConfig,
 ) -> Result<Worker> {
-    let (jobs, jobs_rx) = mpsc::sync_channel::<EnvJob>(config.max_pending);
-    let (done_tx, done) = mpsc::channel::<EnvDone>();
+    let (jobs, jobs_rx) = mpsc::sync_channel::<Job>(config.max_pending);
+    let (done_tx, done) = mpsc::channel::<Done>();
     let env_dim = model.mapping.env_dim();
     let thread = std::thread::Builder::new()
         .name("proguide-guide-env".into())
         .spawn(move || {
             while let Ok(job) = jobs_rx.recv() {
-                let t0 = Instant::now();
-                let guide = infer_promp(&model, &job.env)
-                    .and_then(|p| Guide::new(&p, frame, &config.guide));
-                let d = EnvDone {
-                    addr: job.addr,
-                    seq: job.seq,
-                    guide,
-                    seconds: t0.elapsed().as_secs_f64(),
+                let d = match job {
+                    Job::Env {
+                        addr,
+                        seq,
+                        env,
+                        history,
+                    } => {
+                        let t0 = Instant::now();
+                        let result = env_guide(&model, &env, frame, &config, history);
+                        Done::Env {
+                            addr,
+                            seq,
+                            result,
+                            seconds: t0.elapsed().as_secs_f64(),
+                        }
+                    }
+                    Job::Mode { tracker, mode, at } => Done::Mode {
+                        guide: mode_guide(&tracker, mode, Some(at), frame, &config),
+                        tracker,
+                        mode,
+                    },
                 };
                 if done_tx.send(d).is_err() {
                     break;

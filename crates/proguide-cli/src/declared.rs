@@ -37,6 +37,8 @@ pub struct Run<'a> {
     pub phase: Option<proguide::PhaseRule>,
     /// Variance floor for single-demonstration environments.
     pub init_var: Option<f64>,
+    /// One GP per mode or the paper's single GP (`--modes`).
+    pub modes: proguide::selfimprove::ModeSetting,
     /// PRO's covariance override (`--cov`).
     pub cov: Option<proguide::optimizer::CovChoice>,
 }
@@ -83,7 +85,10 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
 pub fn train(r: Run<'_>) -> Result<()> {
     let task = load_task(&r)?;
     let set = proguide::io::read_env_dataset(r.demos)?;
-    let cfg = exp::loop_config(&task, r.seed, r.iterations);
+    let cfg = proguide::selfimprove::LoopConfig {
+        modes: r.modes,
+        ..exp::loop_config(&task, r.seed, r.iterations)
+    };
     let mut progress = LoopProgress::new(r.iterations, r.quiet);
     let source = r.demos.display().to_string();
     let data = proguide::experiments::UserData {

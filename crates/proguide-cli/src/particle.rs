@@ -58,6 +58,19 @@ impl LoopObserver for LoopProgress {
 
 /// Run the particle experiment (demonstrations from the simulated demonstrator,
 /// or a user's environment-tagged JSON dataset) with a progress bar.
+fn loop_config(
+    seed: u64,
+    iterations: usize,
+    modes: proguide::selfimprove::ModeSetting,
+) -> proguide::selfimprove::LoopConfig {
+    proguide::selfimprove::LoopConfig {
+        modes,
+        ..exp::loop_config(seed, iterations)
+    }
+}
+
+/// Run the particle experiment (the simulated demonstrations, or `demos`).
+#[allow(clippy::too_many_arguments)]
 pub fn run_experiment(
     task: ParticleTask,
     seed: u64,
@@ -65,6 +78,7 @@ pub fn run_experiment(
     demos: Option<&Path>,
     init_var: Option<f64>,
     quiet: bool,
+    modes: proguide::selfimprove::ModeSetting,
 ) -> Result<ParticleOutput> {
     let mut progress = LoopProgress::new(iterations, quiet);
     let out = match demos {
@@ -72,7 +86,7 @@ pub fn run_experiment(
             if task.phase == proguide::PhaseRule::Time {
                 bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
             }
-            exp::run_config(task, &exp::loop_config(seed, iterations), &mut progress)?
+            exp::run_config(task, &loop_config(seed, iterations, modes), &mut progress)?
         }
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
@@ -86,7 +100,7 @@ pub fn run_experiment(
             exp::run_with_dataset(
                 task,
                 data,
-                &exp::loop_config(seed, iterations),
+                &loop_config(seed, iterations, modes),
                 &mut progress,
             )
             .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
@@ -409,6 +423,11 @@ pub struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// `all` (default): one GP per way past each of the task's obstacles
+    /// (the arm's cylinder, a task file's clearance objectives); `1`: the
+    /// paper's single GP.
+    #[arg(long, value_enum, default_value_t = ModesArg::All)]
+    pub modes: ModesArg,
 }
 
 /// `--modes`.
@@ -512,6 +531,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
             phase: a.phase.map(Into::into),
             init_var: a.init_var,
             cov: a.cov.map(Into::into),
+            modes: a.modes.into(),
         });
     }
     match a.task.as_deref().unwrap_or_default() {
@@ -527,6 +547,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
         a.demos.as_deref(),
         a.init_var,
         a.quiet,
+        a.modes.into(),
     )?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
@@ -650,7 +671,15 @@ pub fn reproduce(
         start,
         ..ParticleTask::default()
     };
-    let out = run_experiment(task, seed, iterations, None, None, quiet)?;
+    let out = run_experiment(
+        task,
+        seed,
+        iterations,
+        None,
+        None,
+        quiet,
+        proguide::selfimprove::ModeSetting::Task,
+    )?;
     let title = format!(
         "Point particle, moving wall with a hole{} (paper §5.2, Figs. 7-8){}",
         if start == StartLayout::Free {

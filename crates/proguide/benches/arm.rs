@@ -116,3 +116,58 @@ fn success_test_100_steps(b: Bencher) {
     let path = env.direct_path(100);
     b.bench_local(|| black_box(task.check(&env, &path, true)));
 }
+
+/// The multimodal mapping of the arm's initial dataset (`M = 2 010`: 20
+/// demonstrated environments and the prior grid, each entry in the mode of
+/// the side its mean passes the cylinder on) and its fast paths.
+fn modal() -> &'static (ArmTask, proguide::mapping::ModalMapping) {
+    static M: std::sync::OnceLock<(ArmTask, proguide::mapping::ModalMapping)> =
+        std::sync::OnceLock::new();
+    M.get_or_init(|| {
+        let task = ArmTask::new(ArmSettings::default()).unwrap();
+        let fit = task.settings.fit_config();
+        let (envs, means, vars, _, _) = proguide::tasks::arm::arm_initial_dataset(0, &fit).unwrap();
+        let shape = task.shape();
+        let design = shape.basis.design(shape.steps);
+        let modes = envs
+            .iter()
+            .zip(&means)
+            .map(|(e, m)| {
+                let t = proguide::promp::trajectory_from_design(&design, 100, 10, 2, m);
+                task.mode(e, &t)
+            })
+            .collect();
+        let gp = proguide::GpConfig {
+            alpha: 1.0,
+            ..Default::default()
+        };
+        let map = proguide::mapping::ModalMapping::fit(
+            gp,
+            vec!["cylinder".into()],
+            envs,
+            means,
+            vars,
+            modes,
+        )
+        .unwrap();
+        (task, map)
+    })
+}
+
+/// An arm query over every mode with scoring (`M = 2 010`, fast path:
+/// exact means, low-rank variances; each mode's mean and 4 samples costed
+/// with the objectives, the success test on the mean with the IK and
+/// capsules where its tool-tip tests pass). Target: at most 2 ms.
+/// `through`: the cylinder on the direct path (no mode passes the tool-tip
+/// tests: no IK); `clear`: beside it (a mode passes them: 100 IK steps).
+#[divan::bench(args = ["through", "clear"], sample_count = 50)]
+fn modal_query_scored(b: Bencher, case: &str) {
+    let (task, map) = modal();
+    let q = proguide::modes::ModalQuery::fast(task, map, &task.shape(), Default::default(), 1e-8)
+        .unwrap();
+    let env = match case {
+        "through" => vec![0.55, 0.0, 0.60, 0.30],
+        _ => vec![0.65, 0.2, 0.55, 0.30],
+    };
+    b.bench_local(|| black_box(q.alternatives(black_box(&env)).unwrap()));
+}

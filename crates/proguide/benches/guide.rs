@@ -105,3 +105,53 @@ fn construct(bencher: divan::Bencher, dofs: usize) {
     let (p, frame) = promp(dofs);
     bencher.bench_local(|| Guide::new(&p, Some(frame), &GuideConfig::default()).unwrap());
 }
+
+/// One eval of the acting guide plus the mode tracker's bookkeeping (two
+/// modes; a position recorded and the modes' likelihoods updated every 10
+/// calls, [`proguide::guide::ModeSelect`]): the 1 kHz loop of a served
+/// multimodal mapping. Target: at most 5 µs.
+#[divan::bench]
+fn eval_with_mode_tracking(bencher: divan::Bencher) {
+    use proguide::guide::{ModeCandidate, ModeSelect, ModeTracker};
+    use proguide::mapping::Mode;
+    let (p, _) = promp(2);
+    let mut q = p.clone();
+    for (k, w) in q.weights.mean.iter_mut().enumerate() {
+        if k >= p.basis.n {
+            *w += 0.1;
+        }
+    }
+    let cands = vec![
+        ModeCandidate {
+            mode: Mode(0),
+            name: "a".into(),
+            promp: p.clone(),
+            solved: true,
+        },
+        ModeCandidate {
+            mode: Mode(1),
+            name: "b".into(),
+            promp: q,
+            solved: true,
+        },
+    ];
+    let cfg = GuideConfig::default();
+    let mut t = ModeTracker::new(cands, None, &cfg, ModeSelect::default(), []).unwrap();
+    let g = Guide::new(&p, None, &cfg).unwrap();
+    let xs = samples(&g);
+    let mut i = 0usize;
+    let mut prev = None;
+    bencher.bench_local(|| {
+        let mut inp = xs[i % xs.len()];
+        inp.prev_phase = prev;
+        let out = g.eval(divan::black_box(&inp)).unwrap();
+        let _ = t.observe(&inp.position);
+        prev = if i % xs.len() == xs.len() - 1 {
+            None
+        } else {
+            Some(out.phase)
+        };
+        i += 1;
+        out
+    });
+}

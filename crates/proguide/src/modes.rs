@@ -251,6 +251,28 @@ pub fn bend_into_mode(
     changed.then(|| p.weights.mean.clone())
 }
 
+/// A mode of a trained mapping, for summaries: its name and how many
+/// entries its GP holds.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ModeInfo {
+    /// The mode's name ([`Mode::name`]).
+    pub name: String,
+    /// Entries of its GP.
+    pub entries: usize,
+}
+
+/// The modes of a mapping with their entry counts.
+pub fn mode_infos(mapping: &ModalMapping) -> Vec<ModeInfo> {
+    mapping
+        .modes()
+        .iter()
+        .map(|(m, g)| ModeInfo {
+            name: mapping.mode_name(*m),
+            entries: g.len(),
+        })
+        .collect()
+}
+
 /// One mode's inference at an environment with its score ([`ModalQuery`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Alternative {

@@ -225,6 +225,10 @@ pub struct ArmSummary {
     pub timing: LoopTiming,
     /// Seconds of the execution and switching part.
     pub execution_seconds: f64,
+    /// The GPR+PRO mapping's modes and their entries (one, `single`, with
+    /// `--modes 1`).
+    #[serde(default)]
+    pub modes: Vec<crate::modes::ModeInfo>,
 }
 
 /// One switching trial's record.
@@ -757,6 +761,7 @@ fn run_from(
             / n,
         timing: result.timing,
         execution_seconds,
+        modes: crate::modes::mode_infos(&result.mapping),
     };
     Ok(ArmOutput {
         summary,

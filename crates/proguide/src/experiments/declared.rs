@@ -105,6 +105,9 @@ pub struct DeclaredSummary {
     pub jitter_events: usize,
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
+    /// The GPR+PRO mapping's modes and their entries (`single` without
+    /// obstacles or with `--modes 1`).
+    pub modes: Vec<crate::modes::ModeInfo>,
 }
 
 /// Everything `train --task-file` writes.
@@ -234,6 +237,7 @@ pub fn run(
             .count(),
         jitter_events: result.jitter_events,
         timing: result.timing,
+        modes: crate::modes::mode_infos(&result.mapping),
     };
     Ok(DeclaredOutput {
         summary,

@@ -526,6 +526,101 @@ mod mapping {
         assert_eq!(means.shape(), &[20, 6]);
     }
 
+    /// A two-mode model: the v2 file round-trips byte for byte, keeps each
+    /// mode's entries, order and kernel, and queries equal the modes' own
+    /// GPs; a v1 file still reads (one mode); bad v2 fields are named.
+    #[test]
+    fn modal_model_files_round_trip_and_v1_still_reads() {
+        use proguide::mapping::{ModalMapping, Mode};
+        let d = data(23, 30, 6);
+        let modes: Vec<Mode> = (0..30).map(|i| Mode((i % 3 == 0) as u32)).collect();
+        let cfg = GpConfig {
+            alpha: 1e-3,
+            var_floor: 1e-6,
+        };
+        let alpha_of = |m: Mode| GpConfig {
+            alpha: if m.0 == 1 { 2e-3 } else { 1e-3 },
+            ..cfg
+        };
+        let map = ModalMapping::fit_per_mode(
+            alpha_of,
+            cfg,
+            vec!["post".into()],
+            d.envs.clone(),
+            d.means.clone(),
+            d.vars.clone(),
+            modes.clone(),
+        )
+        .unwrap();
+        assert_eq!(map.modes().len(), 2);
+        assert_eq!(map.len(), 30);
+        assert_eq!(map.mode_name(Mode(1)), "post:left");
+        let model = MappingModel::new(shape(6), map).unwrap();
+        assert!(!model.is_single());
+        let (p1, p2) = (tmp("v2a.json"), tmp("v2b.json"));
+        model.save(&p1).unwrap();
+        let loaded = MappingModel::load(&p1).unwrap();
+        loaded.save(&p2).unwrap();
+        let b1 = std::fs::read(&p1).unwrap();
+        assert_eq!(b1, std::fs::read(&p2).unwrap());
+        let v: serde_json::Value = serde_json::from_slice(&b1).unwrap();
+        assert_eq!(v["format"], "proguide.mapping.v2");
+        assert_eq!(v["obstacles"], serde_json::json!(["post"]));
+        assert_eq!(v["modes"][1]["name"], "post:left");
+        assert_eq!(v["modes"][1]["alpha"], 2e-3);
+        assert_eq!(v["modes"][1]["envs"].as_array().unwrap().len(), 10);
+        for (m, g) in loaded.mapping.modes() {
+            let want: Vec<Vec<f64>> = d
+                .envs
+                .iter()
+                .zip(&modes)
+                .filter(|(_, x)| *x == m)
+                .map(|(e, _)| e.clone())
+                .collect();
+            assert_eq!(g.envs(), &want[..], "mode {}", m.0);
+            assert_eq!(g.config().alpha, alpha_of(*m).alpha);
+            let q = [4.0, 3.0, 7.5, 2.0];
+            let own = model.mapping.get(*m).unwrap().query(&q).unwrap();
+            assert_eq!(g.query(&q).unwrap(), own);
+        }
+        // The npz export flattens the modes and labels each entry.
+        let pz = tmp("v2.npz");
+        model.save_npz(&pz).unwrap();
+        let mut npz = npyz::npz::NpzArchive::open(&pz).unwrap();
+        let labels: Vec<i64> = npz.by_name("modes").unwrap().unwrap().into_vec().unwrap();
+        assert_eq!(labels.iter().filter(|&&l| l == 1).count(), 10);
+
+        // A v1 file (a single GP) still reads, as one mode without obstacles.
+        let single = MappingModel::single(shape(6), fit(cfg, &d)).unwrap();
+        let text = single.to_json();
+        assert!(text.contains("\"proguide.mapping.v1\""));
+        let back = MappingModel::from_json(&text, Path::new("v1.json")).unwrap();
+        assert!(back.is_single() && back.mapping.obstacles().is_empty());
+        assert_eq!(back.mapping.len(), 30);
+
+        // Bad v2 fields name themselves.
+        let with = |f: &dyn Fn(&mut serde_json::Value)| {
+            let mut x = v.clone();
+            f(&mut x);
+            load_err(&x.to_string())
+        };
+        let e = with(&|x| x["modes"][0]["mode"] = 2.into());
+        assert!(
+            e.contains("modes[0].mode") && e.contains("does not exist"),
+            "{e}"
+        );
+        let e = with(&|x| x["modes"][1]["mode"] = 0.into());
+        assert!(e.contains("appears twice"), "{e}");
+        let e = with(&|x| x["modes"][1]["means"][0] = serde_json::json!([1.0]));
+        assert!(e.contains("modes[1].means") && e.contains("row 0"), "{e}");
+        let e = with(&|x| {
+            x.as_object_mut().unwrap().remove("obstacles");
+        });
+        assert!(e.contains("obstacles") && e.contains("missing"), "{e}");
+        let e = with(&|x| x["modes"] = serde_json::json!([]));
+        assert!(e.contains("no modes"), "{e}");
+    }
+
     fn load_err(text: &str) -> String {
         let p = Path::new("bad/model.json");
         match MappingModel::from_json(text, p) {

@@ -42,10 +42,12 @@ pub struct ModeSelect {
     /// guide's units (default 0.01: 1 cm for the arm): a position a
     /// centimetre off a tight mean is not counted as impossible.
     pub obs_sd: f64,
-    /// Mean log-likelihood margin per recorded position another mode needs
-    /// over the current one to take over (default 0.5): over a full window
-    /// of 30 positions, 15 nats, a likelihood ratio of about 3 million.
+    /// Log-likelihood margin (over the window) another mode needs over the
+    /// current one to take over (default 10: a likelihood ratio of about
+    /// 22 000).
     pub hysteresis: f64,
+    /// Positions recorded before the choice may change (default 5).
+    pub min_positions: usize,
 }
 
 impl Default for ModeSelect {
@@ -54,7 +56,8 @@ impl Default for ModeSelect {
             window: 30,
             every: 10,
             obs_sd: 0.01,
-            hysteresis: 0.5,
+            hysteresis: 10.0,
+            min_positions: 5,
         }
     }
 }
@@ -68,6 +71,15 @@ impl ModeSelect {
                 format!(
                     "must be between 1 and 100000 positions, got {}",
                     self.window
+                ),
+            ));
+        }
+        if self.min_positions > self.window {
+            return Err(Error::invalid(
+                "min_positions",
+                format!(
+                    "must be at most the window ({}), got {}",
+                    self.window, self.min_positions
                 ),
             ));
         }
@@ -266,8 +278,10 @@ impl ModeTracker {
                 val = m.sum;
             }
         }
-        let n = self.history.len().max(1) as f64;
-        if best != from && val - cur > self.select.hysteresis * n {
+        if best != from
+            && self.history.len() >= self.select.min_positions
+            && val - cur > self.select.hysteresis
+        {
             best
         } else {
             from
@@ -381,4 +395,79 @@ pub fn conditioned_guide(
     let promp = mode.promp.condition(z, &y, Some(&cov))?;
     let guide = Guide::new(&promp, frame, config)?;
     Ok((promp, guide))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gaussian::{Covariance, Gaussian};
+
+    /// A 2-D line from (0, y) to (1, y) with 1 cm standard deviation.
+    fn line(y: f64) -> ProMp {
+        let basis = crate::basis::Basis::new(10, None).unwrap();
+        let mut mean = basis.centers.clone();
+        mean.extend(std::iter::repeat_n(y, 10));
+        ProMp::new(
+            basis,
+            100,
+            vec!["x".into(), "y".into()],
+            Gaussian::new(mean, Covariance::Diag(vec![1e-4; 20])).unwrap(),
+        )
+        .unwrap()
+    }
+
+    fn tracker(history: Vec<[f64; 3]>) -> ModeTracker {
+        let cands = [(0, -0.1), (1, 0.1)]
+            .into_iter()
+            .map(|(m, y)| ModeCandidate {
+                mode: Mode(m),
+                name: format!("m{m}"),
+                promp: line(y),
+                solved: true,
+            })
+            .collect();
+        let select = ModeSelect {
+            every: 1,
+            ..ModeSelect::default()
+        };
+        ModeTracker::new(cands, None, &GuideConfig::default(), select, history).unwrap()
+    }
+
+    #[test]
+    fn the_mode_follows_clear_evidence_once_and_ignores_ambiguity() {
+        // Starts on the first (best-scored) mode without a history.
+        let mut t = tracker(Vec::new());
+        assert_eq!(t.current(), 0);
+        // Positions half way between the modes, wobbling by 1 mm across the
+        // middle: never a switch (hysteresis).
+        for k in 0..200 {
+            let y = if k % 2 == 0 { 0.001 } else { -0.001 };
+            assert_eq!(t.observe(&[k as f64 / 200.0, y, 0.0]), None, "step {k}");
+        }
+        // Positions on the second mode's line: it takes over, once.
+        let mut switches = Vec::new();
+        for k in 0..100 {
+            if let Some(m) = t.observe(&[k as f64 / 100.0, 0.1, 0.0]) {
+                t.take_over(m).unwrap();
+                switches.push((k, m));
+            }
+        }
+        assert_eq!(switches.len(), 1, "{switches:?}");
+        assert_eq!(switches[0].1, 1);
+        // A few positions are enough, not the whole window.
+        assert!(switches[0].0 < 10, "{switches:?}");
+        // A history on the second line picks it from the start.
+        let h: Vec<[f64; 3]> = (0..20).map(|k| [k as f64 / 40.0, 0.1, 0.0]).collect();
+        assert_eq!(tracker(h).current(), 1);
+        // Non-finite positions are ignored.
+        assert_eq!(t.observe(&[f64::NAN, 0.0, 0.0]), None);
+        assert!(ModeSelect {
+            obs_sd: 0.0,
+            ..ModeSelect::default()
+        }
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("obs_sd"));
+    }
 }

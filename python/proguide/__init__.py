@@ -10,7 +10,9 @@ The main entry points:
 * :func:`optimize` — PRO, RWR, RWPO on built-in objectives
   (:mod:`proguide.objectives`) or Python callables;
 * :func:`train` and :class:`Mapping` — the self-improvement loop and the
-  mapping model files of ``proguide train``;
+  mapping model files of ``proguide train`` (one GP per mode: each way past
+  each obstacle); :class:`Trainer` and :func:`run_job` — the batched loop's
+  jobs for any executor or cluster (docs/scale.md);
 * :class:`Robot` — URDF kinematics and dynamics; :class:`Guide` — the
   teleoperation guide.
 
@@ -21,13 +23,14 @@ objective raised), each naming the parameter, file or objective.
 
 from . import objectives
 from ._guide import Guide
-from ._mapping import Mapping, train
+from ._mapping import Alternative, Mapping, Trainer, run_job, train
 from ._native import __version__
 from ._optimize import ObjectiveError, OptimizeResult, optimize
 from ._promp import Demos, ProMP, movement_primitives_width, read_demos
 from ._robot import IkResult, Robot
 
 __all__ = [
+    "Alternative",
     "Demos",
     "Guide",
     "IkResult",
@@ -36,10 +39,12 @@ __all__ = [
     "OptimizeResult",
     "ProMP",
     "Robot",
+    "Trainer",
     "__version__",
     "movement_primitives_width",
     "objectives",
     "optimize",
     "read_demos",
+    "run_job",
     "train",
 ]

@@ -1,11 +1,13 @@
 """train and Mapping: environments -> trajectory distributions (GP
-regression of the ProMP weights with the self-improvement loop, paper §4)."""
+regression of the ProMP weights with the self-improvement loop, paper §4),
+one GP per mode (each way past each obstacle of the task); the batched loop
+on any ``concurrent.futures`` executor (:class:`Trainer`, :func:`run_job`)."""
 
 from __future__ import annotations
 
 import json
 import os
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -16,9 +18,30 @@ from ._util import array, count, jsonable, path
 DemosLike = Union[None, PathLike, Dict[str, Any], Sequence[Tuple[Sequence[float], Sequence[Any]]]]
 
 
+class Alternative(NamedTuple):
+    """One mode's inference at an environment (:meth:`Mapping.alternatives`)."""
+
+    name: str
+    """The mode's name: ``"single"`` for one GP, else ``obstacle:left`` /
+    ``obstacle:right`` per obstacle, e.g. ``"cylinder:left"``."""
+    mode: int
+    """The mode as a bit set: bit ``i`` set when it passes obstacle ``i`` on
+    its left."""
+    solved: bool
+    """Whether its mean trajectory passes the task's success test (False,
+    unscored, for a mapping of one mode)."""
+    cost: float
+    """The sum of the task's objectives averaged over its mean and a few
+    paired samples (lower is better; NaN for a mapping of one mode)."""
+    promp: ProMP
+    """The mode's ProMP (mean and diagonal variance, Eqs. 6-7)."""
+
+
 class Mapping:
-    """A trained mapping from an environment vector to a ProMP (one GP per
-    weight); the content of a ``proguide.mapping.v1`` model file."""
+    """A trained mapping from an environment vector to a ProMP: one GP per
+    weight and per mode of the task (each way past each of its obstacles;
+    one mode for a task without obstacles or ``modes=1``). The content of a
+    ``proguide.mapping.v1`` (one GP) or ``.v2`` (modes) model file."""
 
     __slots__ = ("_m",)
 
@@ -29,7 +52,8 @@ class Mapping:
 
     @classmethod
     def load(cls, file: PathLike) -> "Mapping":
-        """Read a model file (``proguide train``'s ``model.json``)."""
+        """Read a model file (``model.json`` of ``proguide train`` or
+        ``proguide reproduce``; ``proguide.mapping.v1`` or ``.v2``)."""
         return cls(_native.Mapping.load(path(file, "file")))
 
     def save(self, file: PathLike) -> None:
@@ -43,9 +67,32 @@ class Mapping:
 
     def query(self, env: Sequence[float]) -> ProMP:
         """The ProMP the mapping infers for ``env`` (mean and diagonal
-        variance), as ``proguide query`` writes it."""
+        variance), as ``proguide query`` writes it: with several modes, the
+        best one's (:meth:`alternatives`)."""
         e = array(env, "env", 1)
-        return ProMP(self._m.query([float(x) for x in e]))
+        return ProMP(self._m.query(e.tolist()))
+
+    def alternatives(self, env: Sequence[float]) -> List[Alternative]:
+        """Every mode's inference at ``env``, best first: ranked by the task's
+        success test on the mode's mean trajectory, then by the objectives'
+        cost (the model's recorded task scores them; a mapping of one mode
+        gives that mode, unscored)."""
+        e = array(env, "env", 1)
+        return [
+            Alternative(a["name"], a["mode"], a["solved"], a["cost"], ProMP(a["promp"]))
+            for a in self._m.alternatives(e.tolist())
+        ]
+
+    @property
+    def modes(self) -> List[str]:
+        """The names of the modes that have data, in mode order
+        (``["single"]`` for one GP)."""
+        return list(self._m.modes)
+
+    @property
+    def obstacles(self) -> List[str]:
+        """The obstacles the modes refer to (empty for one GP)."""
+        return list(self._m.obstacles)
 
     @property
     def baseline(self) -> Optional["Mapping"]:
@@ -101,7 +148,10 @@ class Mapping:
         return len(self._m)
 
     def __repr__(self) -> str:
-        return f"Mapping(task={self.task!r}, env_dim={self.env_dim}, environments={len(self)})"
+        return (
+            f"Mapping(task={self.task!r}, env_dim={self.env_dim}, environments={len(self)}, "
+            f"modes={self.modes!r})"
+        )
 
 
 def _demos(demos: DemosLike) -> Tuple[Optional[str], Optional[str]]:
@@ -133,11 +183,134 @@ def _demos(demos: DemosLike) -> Tuple[Optional[str], Optional[str]]:
     return None, json.dumps({"environments": envs})
 
 
+def run_job(task_spec: str, job: str, optim: Optional[str] = None) -> str:
+    """Run one job of the batched loop (its PRO runs) and return its outcome:
+    what a worker of an executor calls, in any process that can import
+    proguide. ``task_spec`` is :attr:`Trainer.task_spec` (the worker rebuilds
+    the task from it once), ``job`` one of :meth:`Trainer.take_jobs`,
+    ``optim`` :attr:`Trainer.optim` (None: the task's own PRO settings). All
+    three are strings (JSON), so they pickle and travel anywhere; the
+    outcome depends only on them."""
+    return _native.run_job(task_spec, job, optim)
+
+
+def _modes(modes: Any) -> str:
+    if isinstance(modes, str) and modes == "all":
+        return "task"
+    if not isinstance(modes, bool) and isinstance(modes, int) and modes == 1:
+        return "single"
+    raise ValueError(
+        f'modes: expected "all" (one GP per way past each obstacle) or 1 (the paper\'s single GP), got {modes!r}'
+    )
+
+
+def _task_kind(task: Union[str, PathLike]) -> str:
+    if isinstance(task, str) and task in ("particle", "arm"):
+        return task
+    if isinstance(task, os.PathLike) or (isinstance(task, str) and task.endswith(".toml")):
+        return "file"
+    raise ValueError(
+        f'task: unknown task {task!r}; use "particle", "arm" or the path of a task .toml file'
+    )
+
+
+class Trainer:
+    """The self-improvement loop step by step, for running its PRO jobs
+    elsewhere (what :func:`train` does with ``executor=``)::
+
+        tr = Trainer("particle", iterations=1000, seed=0)
+        while tr.remaining:
+            jobs = tr.take_jobs(8)                      # JSON strings
+            outs = [run_job(tr.task_spec, j, tr.optim) for j in jobs]  # anywhere
+            tr.commit(outs)                             # any order
+        mapping = tr.finish()
+
+    The jobs of one :meth:`take_jobs` are inferred from the same state of
+    the mapping; :meth:`commit` adds the solved ones in environment order.
+    So the result depends on the batch sizes and the seed only, not on who
+    runs the jobs or in which order they come back. Built-in ``particle``
+    and task files (the arm's refinement loop runs in-process only).
+    Arguments as :func:`train`."""
+
+    __slots__ = ("_t",)
+
+    def __init__(
+        self,
+        task: Union[str, PathLike] = "particle",
+        demos: DemosLike = None,
+        iterations: Optional[int] = None,
+        seed: int = 0,
+        *,
+        modes: Any = "all",
+        **options: Any,
+    ) -> None:
+        kind = _task_kind(task)
+        dpath, djson = _demos(demos)
+        options = dict(options, modes=_modes(modes))
+        opts = json.dumps(jsonable(options))
+        s = count(seed, "seed")
+        its = 1000 if iterations is None else count(iterations, "iterations", 1)
+        if kind == "particle":
+            self._t = _native.Trainer.particle(its, s, dpath, djson, opts)
+        elif kind == "file":
+            self._t = _native.Trainer.declared(path(task, "task"), its, s, dpath, djson, opts)
+        else:
+            raise ValueError(
+                "task: the arm's refinement loop runs in-process only (train(\"arm\", batch=B) "
+                "runs a batch's PRO runs in parallel); a Trainer or an executor takes "
+                "\"particle\" or a task file"
+            )
+
+    @property
+    def task_spec(self) -> str:
+        """What a worker rebuilds the task from (JSON: the particle task's
+        settings, or a task file's text)."""
+        return self._t.task_spec
+
+    @property
+    def optim(self) -> str:
+        """The PRO settings of the jobs (JSON)."""
+        return self._t.optim
+
+    @property
+    def remaining(self) -> int:
+        """Environments not yet handed out."""
+        return self._t.remaining
+
+    @property
+    def iterations(self) -> int:
+        """Environments of the loop."""
+        return self._t.iterations
+
+    def take_jobs(self, n: int) -> List[str]:
+        """The next ``n`` environments' jobs (fewer at the end), JSON strings
+        for :func:`run_job`. Commit their outcomes before taking more."""
+        return self._t.take_jobs(count(n, "n", 1))
+
+    def run_jobs(self, jobs: Sequence[str]) -> List[str]:
+        """Run jobs here, in parallel over this machine's cores (equal to
+        :func:`run_job` on each)."""
+        return self._t.run_jobs(list(jobs))
+
+    def commit(self, outcomes: Sequence[str]) -> None:
+        """Add the outcomes of the jobs handed out (in any order)."""
+        self._t.commit(list(outcomes))
+
+    def finish(self) -> "Mapping":
+        """Evaluate on the held-out set: the trained :class:`Mapping` (with
+        its :attr:`~Mapping.baseline` and :attr:`~Mapping.summary`)."""
+        return Mapping(self._t.finish())
+
+
 def train(
     task: Union[str, PathLike] = "particle",
     demos: DemosLike = None,
     iterations: Optional[int] = None,
     seed: int = 0,
+    *,
+    modes: Any = "all",
+    batch: int = 1,
+    executor: Any = None,
     **options: Any,
 ) -> Mapping:
     """Train a mapping environment -> ProMP with the self-improvement loop,
@@ -151,29 +324,52 @@ def train(
     iterations (particle and task files: 1000; arm: inferences, default one
     per stored environment).
 
+    ``modes``: ``"all"`` (default; one GP per way past each obstacle of the
+    task: the arm's cylinder, a task file's ``clearance`` objectives) or
+    ``1`` (the paper's single GP). ``batch``: environments per batch
+    (``--batch``; 1, the default, is the paper's loop): ``B`` environments
+    are inferred from one state of the mapping, their PRO runs go in
+    parallel, then the solved ones are added in order. ``executor``: a
+    ``concurrent.futures.Executor`` (``ProcessPoolExecutor``,
+    ``ThreadPoolExecutor``, one backed by a cluster) that runs each batch's
+    jobs (:func:`run_job`); None runs them in this process. The result
+    depends on ``batch`` and ``seed`` only, not on the executor.
+
     ``options``: fields of the task's settings (particle: ``start``
     ("fixed" | "free"), ``objective`` ("walls" | "hole_center"), ``basis``,
     ``width``, ``ridge``, ``steps``, ``phase``, ``beta``, ``samples``,
     ``max_iterations``, ...; arm: ``basis``, ``steps``, ``beta``, ...,
     ``held_out``, ``switch_trials``, ``duration``, ``alpha``), of the loop
-    (``held_out``, ``held_out_seed``, ``stored_variance``) and ``init_var``
-    (a variance floor that admits single-demonstration environments).
-    Unknown options are a ``TypeError`` listing the known ones.
+    (``held_out``, ``held_out_seed``, ``stored_variance``, ``mode_margin``,
+    ``mode_start``) and ``init_var`` (a variance floor that admits
+    single-demonstration environments). Unknown options are a ``TypeError``
+    listing the known ones.
     """
+    kind = _task_kind(task)
+    b = count(batch, "batch", 1)
+    if executor is not None:
+        if not callable(getattr(executor, "map", None)):
+            raise TypeError(
+                f"executor: expected a concurrent.futures.Executor (with map), got {type(executor).__name__}"
+            )
+        tr = Trainer(task, demos, iterations, seed, modes=modes, batch=b, **options)
+        spec, optim = tr.task_spec, tr.optim
+        while tr.remaining:
+            jobs = tr.take_jobs(b)
+            n = len(jobs)
+            tr.commit(list(executor.map(run_job, [spec] * n, jobs, [optim] * n)))
+        return tr.finish()
     dpath, djson = _demos(demos)
+    options = dict(options, modes=_modes(modes), batch=b)
     opts = json.dumps(jsonable(options))
     s = count(seed, "seed")
     its = None if iterations is None else count(iterations, "iterations", 1)
-    if isinstance(task, str) and task == "particle":
+    if kind == "particle":
         m = _native.train_particle(1000 if its is None else its, s, dpath, djson, opts)
-    elif isinstance(task, str) and task == "arm":
+    elif kind == "arm":
         m = _native.train_arm(its, s, dpath, djson, opts)
-    elif isinstance(task, os.PathLike) or (isinstance(task, str) and task.endswith(".toml")):
+    else:
         m = _native.train_declared(
             path(task, "task"), 1000 if its is None else its, s, dpath, djson, opts
-        )
-    else:
-        raise ValueError(
-            f'task: unknown task {task!r}; use "particle", "arm" or the path of a task .toml file'
         )
     return Mapping(m)

@@ -1,5 +1,7 @@
 """Every example in examples/python runs (with --fast: short loops)."""
 
+import importlib.util
+import os
 import subprocess
 import sys
 
@@ -17,7 +19,13 @@ EXPECT = {
     "optimize_python_objective.py": "after: the mean goes 0.000 into the disc",
     "train_and_query.py": "held-out success without optimization",
     "arm_plan.py": "within the limits: True",
+    "ray_train.py": "equal to the local run: True",
 }
+
+# The Ray example needs ray: skipped where it cannot be imported, unless
+# PROGUIDE_REQUIRE_RAY is set (tools/test installs ray and sets it, so that
+# CI really runs it).
+HAVE_RAY = importlib.util.find_spec("ray") is not None
 
 
 def test_every_example_is_listed():
@@ -26,6 +34,8 @@ def test_every_example_is_listed():
 
 @pytest.mark.parametrize("example", EXAMPLES, ids=lambda p: p.name)
 def test_example_runs(example, tmp_path):
+    if example.name == "ray_train.py" and not HAVE_RAY and not os.environ.get("PROGUIDE_REQUIRE_RAY"):
+        pytest.skip("ray is not installed (pip install ray; PROGUIDE_REQUIRE_RAY=1 makes this a failure)")
     args = [sys.executable, str(example), "--fast"]
     if "--out" in example.read_text():
         out = tmp_path / ("out.json" if example.name == "optimize_python_objective.py" else "out")

@@ -6,9 +6,9 @@ use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use proguide::experiments::arm::{self as exp, ArmConfig, ArmOutput};
-use proguide::mapping::{MappingModel, ModalMapping, TaskInfo};
+use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
-use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask, ENV_NAMES, TABLE};
+use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask, ENV_NAMES};
 use std::path::{Path, PathBuf};
 
 /// Run the arm experiment with a progress bar.
@@ -39,19 +39,6 @@ pub fn run_experiment(
     Ok(out)
 }
 
-/// The model file of a mapping (task `arm`, environment `[xp, yp, xg, yg]`).
-pub fn model_of(task: &ArmTask, mapping: &ModalMapping) -> Result<MappingModel> {
-    let mut model = MappingModel::new(task.shape(), mapping.clone())?;
-    model.task = Some(TaskInfo {
-        name: "arm".into(),
-        layout: None,
-        env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
-        env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
-        source: None,
-    });
-    Ok(model)
-}
-
 /// Write every output of a run into `dir` as a unit.
 pub fn write_outputs(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
     output::write_dir(dir, |d| write_files(d, out, title))
@@ -76,9 +63,9 @@ fn write_files(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
             .collect(),
     };
     proguide::io::write_env_dataset(&dir.join("demonstrations.json"), &set)?;
-    let model = model_of(&out.task, &out.result.mapping)?;
+    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
     model.save(&dir.join("model.json"))?;
-    model_of(&out.task, &out.result.baseline)?.save(&dir.join("model_gpr_only.json"))?;
+    MappingModel::of_task(&out.task, out.result.baseline.clone())?.save(&dir.join("model_gpr_only.json"))?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     write_execution(dir, out)?;
@@ -280,9 +267,11 @@ pub fn reproduce(
     quick: bool,
     quiet: bool,
     modes: proguide::selfimprove::ModeSetting,
+    batch: usize,
 ) -> Result<()> {
     let cfg = ArmConfig {
         modes,
+        batch,
         ..ArmConfig::new(seed, quick)
     };
     output::note(format!(
@@ -330,6 +319,8 @@ pub fn train(a: &crate::particle::TrainArgs) -> Result<()> {
     let cfg = ArmConfig {
         inferences: a.iterations,
         settings,
+        modes: a.modes.into(),
+        batch: a.batch,
         ..ArmConfig::new(a.seed, false)
     };
     let out = run_experiment(&cfg, a.demos.as_deref(), a.init_var, a.quiet)?;

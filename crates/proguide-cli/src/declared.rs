@@ -6,7 +6,7 @@ use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{Context, Result};
 use proguide::experiments::declared::{self as exp, DeclaredOutput};
-use proguide::mapping::{MappingModel, ModalMapping, TaskInfo};
+use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
 use std::path::Path;
@@ -39,6 +39,10 @@ pub struct Run<'a> {
     pub init_var: Option<f64>,
     /// PRO's covariance override (`--cov`).
     pub cov: Option<proguide::optimizer::CovChoice>,
+    /// `--modes`.
+    pub modes: proguide::selfimprove::ModeSetting,
+    /// `--batch`.
+    pub batch: usize,
 }
 
 /// Read the task file and apply the command line's fit overrides.
@@ -83,7 +87,11 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
 pub fn train(r: Run<'_>) -> Result<()> {
     let task = load_task(&r)?;
     let set = proguide::io::read_env_dataset(r.demos)?;
-    let cfg = exp::loop_config(&task, r.seed, r.iterations);
+    let cfg = proguide::selfimprove::LoopConfig {
+        modes: r.modes,
+        batch: r.batch,
+        ..exp::loop_config(&task, r.seed, r.iterations)
+    };
     let mut progress = LoopProgress::new(r.iterations, r.quiet);
     let source = r.demos.display().to_string();
     let data = proguide::experiments::UserData {
@@ -110,24 +118,12 @@ pub fn train(r: Run<'_>) -> Result<()> {
     Ok(())
 }
 
-fn model_of(out: &DeclaredOutput, mapping: &ModalMapping) -> Result<MappingModel> {
-    let mut model = MappingModel::new(out.task.shape(), mapping.clone())?;
-    model.task = Some(TaskInfo {
-        name: out.task.name.clone(),
-        layout: None,
-        env_names: out.task.env_names.clone(),
-        env_ranges: out.task.env_ranges().to_vec(),
-        source: Some(out.task.source().to_string()),
-    });
-    Ok(model)
-}
-
 fn write_files(dir: &Path, out: &DeclaredOutput) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
-    let model = model_of(out, &out.result.mapping)?;
+    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
     model.save(&dir.join("model.json"))?;
     model.save_npz(&dir.join("model.npz"))?;
-    model_of(out, &out.result.baseline)?.save(&dir.join("model_gpr_only.json"))?;
+    MappingModel::of_task(&out.task, out.result.baseline.clone())?.save(&dir.join("model_gpr_only.json"))?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     if out.task.dofs >= 2 {

@@ -6,9 +6,8 @@ use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
-use proguide::mapping::TaskInfo;
-use proguide::mapping::{MappingModel, ModalMapping};
-use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
+use proguide::mapping::MappingModel;
+use proguide::selfimprove::{EnvRecord, LoopObserver};
 use proguide::tasks::particle::{ParticleObjective, ParticleTask, StartLayout};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -58,21 +57,22 @@ impl LoopObserver for LoopProgress {
 
 /// Run the particle experiment (demonstrations from the simulated demonstrator,
 /// or a user's environment-tagged JSON dataset) with a progress bar.
+/// `cfg` is the loop's configuration (`exp::loop_config` with the command
+/// line's `--modes` and `--batch`).
 pub fn run_experiment(
     task: ParticleTask,
-    seed: u64,
-    iterations: usize,
+    cfg: &proguide::selfimprove::LoopConfig,
     demos: Option<&Path>,
     init_var: Option<f64>,
     quiet: bool,
 ) -> Result<ParticleOutput> {
-    let mut progress = LoopProgress::new(iterations, quiet);
+    let mut progress = LoopProgress::new(cfg.iterations, quiet);
     let out = match demos {
         None => {
             if task.phase == proguide::PhaseRule::Time {
                 bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
             }
-            exp::run_config(task, &exp::loop_config(seed, iterations), &mut progress)?
+            exp::run_config(task, cfg, &mut progress)?
         }
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
@@ -83,35 +83,11 @@ pub fn run_experiment(
                 merged_entries: set.merged,
                 init_var,
             };
-            exp::run_with_dataset(
-                task,
-                data,
-                &exp::loop_config(seed, iterations),
-                &mut progress,
-            )
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+            exp::run_with_dataset(task, data, cfg, &mut progress).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
         }
     };
     progress.finish();
     Ok(out)
-}
-
-/// The mapping model file of a result (with the task, its layout and the
-/// environment's names and ranges recorded).
-pub fn model_of(out: &ParticleOutput, mapping: &ModalMapping) -> Result<MappingModel> {
-    let mut shape = out.task.shape();
-    if shape.dof_names.is_empty() {
-        shape.dof_names = vec!["x".into(), "y".into()];
-    }
-    let mut model = MappingModel::new(shape, mapping.clone())?;
-    model.task = Some(TaskInfo {
-        name: "particle".into(),
-        layout: Some(out.task.start.name().into()),
-        env_names: out.task.start.env_names(),
-        env_ranges: out.task.start.env_ranges(),
-        source: None,
-    });
-    Ok(model)
 }
 
 /// Write everything of a particle run into `dir` as a unit: the files go to
@@ -141,10 +117,10 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
             .collect(),
     };
     proguide::io::write_env_dataset(&dir.join("demonstrations.json"), &set)?;
-    let model = model_of(out, &out.result.mapping)?;
+    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
     model.save(&dir.join("model.json"))?;
     model.save_npz(&dir.join("model.npz"))?;
-    model_of(out, &out.result.baseline)?.save(&dir.join("model_gpr_only.json"))?;
+    MappingModel::of_task(&out.task, out.result.baseline.clone())?.save(&dir.join("model_gpr_only.json"))?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     plot::particle::held_out(&dir.join("held_out.png"), out)?;
@@ -406,9 +382,29 @@ pub struct TrainArgs {
     /// (overrides the file's `cov`). The loop stores its diagonal.
     #[arg(long, value_enum)]
     pub cov: Option<crate::commands::CovArg>,
+    /// `all` (default): one GP per way past each obstacle of the task (the
+    /// arm's cylinder, a task file's clearance objectives); `1`: the paper's
+    /// single GP. A task without obstacles has one mode either way.
+    #[arg(long, value_enum, default_value_t = ModesArg::All)]
+    pub modes: ModesArg,
+    /// Environments per batch of the loop (default 1, the paper's loop):
+    /// B environments are inferred from one state of the mapping, their PRO
+    /// runs go in parallel, then the solved ones are added in order. The
+    /// result depends on B and the seed, not on the number of threads.
+    #[arg(long, default_value_t = 1, value_name = "B")]
+    pub batch: usize,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The loop's batch size from `--batch`.
+pub fn check_batch(b: usize) -> Result<usize> {
+    let max = proguide::selfimprove::MAX_BATCH;
+    if b == 0 || b > max {
+        bail!("--batch: environments per batch must be between 1 and {max}, got {b}");
+    }
+    Ok(b)
 }
 
 /// `--modes`.
@@ -488,6 +484,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if a.iterations == Some(0) {
         bail!("--iterations: must be at least 1");
     }
+    check_batch(a.batch)?;
     if let Some(v) = a.init_var {
         if !(v.is_finite() && v > 0.0) {
             bail!("--init-var: must be a positive number, got {v}");
@@ -512,6 +509,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
             phase: a.phase.map(Into::into),
             init_var: a.init_var,
             cov: a.cov.map(Into::into),
+            modes: a.modes.into(),
+            batch: a.batch,
         });
     }
     match a.task.as_deref().unwrap_or_default() {
@@ -520,14 +519,12 @@ pub fn train(a: TrainArgs) -> Result<()> {
         other => bail!("--task: unknown task {other:?}; supported: particle, arm (or --task-file)"),
     }
     let task = particle_task(&a)?;
-    let out = run_experiment(
-        task,
-        a.seed,
-        a.iterations.unwrap_or(1000),
-        a.demos.as_deref(),
-        a.init_var,
-        a.quiet,
-    )?;
+    let cfg = proguide::selfimprove::LoopConfig {
+        modes: a.modes.into(),
+        batch: a.batch,
+        ..exp::loop_config(a.seed, a.iterations.unwrap_or(1000))
+    };
+    let out = run_experiment(task, &cfg, a.demos.as_deref(), a.init_var, a.quiet)?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
     crate::output::note(format!(
@@ -602,6 +599,7 @@ pub fn reproduce(
     seed: u64,
     quick: bool,
     quiet: bool,
+    batch: usize,
 ) -> Result<()> {
     let iterations = if quick { 200 } else { 1000 };
     let name = match start {
@@ -615,7 +613,11 @@ pub fn reproduce(
         start,
         ..ParticleTask::default()
     };
-    let out = run_experiment(task, seed, iterations, None, None, quiet)?;
+    let cfg = proguide::selfimprove::LoopConfig {
+        batch,
+        ..exp::loop_config(seed, iterations)
+    };
+    let out = run_experiment(task, &cfg, None, None, quiet)?;
     let title = format!(
         "Point particle, moving wall with a hole{} (paper §5.2, Figs. 7-8){}",
         if start == StartLayout::Free {

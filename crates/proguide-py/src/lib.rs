@@ -25,12 +25,26 @@ fn _panic_for_test() -> PyResult<()> {
     convert::guard(|| -> PyResult<()> { panic!("a deliberate panic for the test suite") })
 }
 
+/// The id of the process that loaded the module.
+static LOADED_BY: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+
+/// Whether this process is a fork of the one that loaded the module (a
+/// `multiprocessing` worker started by fork): there, rayon's pool may have
+/// been started before the fork and has no threads, so nothing may use it.
+pub(crate) fn forked() -> bool {
+    LOADED_BY
+        .get()
+        .is_some_and(|&pid| pid != std::process::id())
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let _ = LOADED_BY.set(std::process::id());
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<promp::PyProMp>()?;
     m.add_class::<mapping::PyMapping>()?;
+    m.add_class::<mapping::PyTrainer>()?;
     m.add_class::<robot::PyRobot>()?;
     m.add_class::<guide::PyGuide>()?;
     m.add_function(wrap_pyfunction!(promp::read_demos, m)?)?;
@@ -38,6 +52,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mapping::train_particle, m)?)?;
     m.add_function(wrap_pyfunction!(mapping::train_arm, m)?)?;
     m.add_function(wrap_pyfunction!(mapping::train_declared, m)?)?;
+    m.add_function(wrap_pyfunction!(mapping::run_job, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add(
         "ObjectiveError",

@@ -1,22 +1,38 @@
-//! `train` and `Mapping`: the GP mapping from environments to ProMPs, trained
-//! by the library's self-improvement experiments (the same runs as `proguide
-//! train`), read and written as `proguide.mapping.v1` model files.
+//! `train`, `Mapping` and the batched loop's `Trainer`: the multimodal GP
+//! mapping from environments to ProMPs, trained by the library's
+//! self-improvement experiments (the same runs as `proguide train`), read
+//! and written as `proguide.mapping.v1` (one GP) or `.v2` (modes) model
+//! files.
 //!
 //! Kept thin on purpose: every option is a field of a library settings struct
-//! (deserialized onto its defaults), and the only code here that knows the
-//! mapping's internals is [`model_of`] and [`PyMapping::query`].
+//! (deserialized onto its defaults); the model of a run is
+//! [`MappingModel::of_task`], a query [`MappingModel::alternatives_with`].
+//!
+//! The `Trainer` drives the loop step by step ([`LoopState`]) so that the
+//! PRO runs of a batch can go to any `concurrent.futures` executor: jobs and
+//! outcomes cross as JSON text ([`Job`], [`JobOutcome`]), and [`run_job`]
+//! (the module-level function a worker calls) rebuilds the task from a
+//! picklable spec (see [`TaskSpec`]).
 
 use crate::convert::{err, guard, json_to_py, value_error};
 use crate::promp::PyProMp;
+use proguide::experiments::declared::DeclaredRun;
+use proguide::experiments::particle::ParticleRun;
 use proguide::experiments::UserData;
 use proguide::io::EnvDemoSet;
-use proguide::mapping::{Mapping, MappingModel, PrompShape, TaskInfo};
-use proguide::selfimprove::{LoopConfig, NoLoopObserver};
+use proguide::mapping::MappingModel;
+use proguide::optimizer::OptimConfig;
+use proguide::selfimprove::{Job, JobOutcome, LoopConfig, LoopState, NoLoopObserver, Task};
+use proguide::tasks::declared::DeclaredTask;
+use proguide::tasks::particle::ParticleTask;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
 use serde::de::DeserializeOwned;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Take the keys of `opts` that are fields of `T` (as serialized from
 /// `default`), lay them over the defaults and deserialize; errors name the
@@ -123,16 +139,105 @@ fn data_err(e: proguide::Error, source: Option<&str>) -> PyErr {
     }
 }
 
-/// The model file of a trained mapping with its task recorded (what `proguide
-/// train` writes as model.json).
-fn model_of(shape: PrompShape, mapping: &Mapping, info: TaskInfo) -> PyResult<MappingModel> {
-    let mut model = MappingModel::new(shape, mapping.clone()).map_err(err)?;
-    model.task = Some(info);
-    Ok(model)
-}
-
 fn summary_value<T: Serialize>(s: &T) -> PyResult<Value> {
     serde_json::to_value(s).map_err(|e| value_error("summary", e))
+}
+
+/// The user data of a run (borrowing the parsed dataset).
+fn user_data<'a>(set: &'a (EnvDemoSet, String), iv: Option<f64>) -> UserData<'a> {
+    UserData {
+        set: &set.0.envs,
+        source: &set.1,
+        merged_entries: set.0.merged,
+        init_var: iv,
+    }
+}
+
+/// The settings of a particle run from the options.
+struct ParticleSetup {
+    task: ParticleTask,
+    lc: LoopConfig,
+    iv: Option<f64>,
+    data: Option<(EnvDemoSet, String)>,
+}
+
+fn particle_setup(
+    iterations: usize,
+    seed: u64,
+    demos_path: Option<PathBuf>,
+    demos_json: Option<String>,
+    options_json: &str,
+) -> PyResult<ParticleSetup> {
+    use proguide::experiments::particle as exp;
+    let mut opts = options(options_json)?;
+    let mut known = Vec::new();
+    let task: ParticleTask = overlay(&ParticleTask::default(), &mut opts, &[], &mut known)?;
+    let base = exp::loop_config(seed, iterations);
+    let mut lc: LoopConfig = overlay(&base, &mut opts, &["iterations", "seed"], &mut known)?;
+    lc.iterations = iterations;
+    lc.seed = seed;
+    let iv = init_var(&mut opts, &mut known)?;
+    leftover(&opts, &known, "particle")?;
+    task.validate().map_err(err)?;
+    lc.validate().map_err(err)?;
+    let data = dataset(demos_path, demos_json)?;
+    if data.is_none() && task.phase == proguide::PhaseRule::Time {
+        return Err(value_error(
+            "phase",
+            "\"time\": the simulated demonstrations have no time stamps; give demos with \"times\"",
+        ));
+    }
+    Ok(ParticleSetup { task, lc, iv, data })
+}
+
+/// The settings of a run on a task file from the options.
+struct DeclaredSetup {
+    task: DeclaredTask,
+    lc: LoopConfig,
+    iv: Option<f64>,
+    data: (EnvDemoSet, String),
+}
+
+fn declared_setup(
+    task_file: &Path,
+    iterations: usize,
+    seed: u64,
+    demos_path: Option<PathBuf>,
+    demos_json: Option<String>,
+    options_json: &str,
+) -> PyResult<DeclaredSetup> {
+    use proguide::experiments::declared as exp;
+    let mut opts = options(options_json)?;
+    let mut known = Vec::new();
+    let task = DeclaredTask::read(task_file).map_err(err)?;
+    let base = exp::loop_config(&task, seed, iterations);
+    let mut lc: LoopConfig = overlay(&base, &mut opts, &["iterations", "seed", "gp"], &mut known)?;
+    lc.iterations = iterations;
+    lc.seed = seed;
+    let iv = init_var(&mut opts, &mut known)?;
+    leftover(&opts, &known, &task_file.display().to_string())?;
+    lc.validate().map_err(err)?;
+    let Some(data) = dataset(demos_path, demos_json)? else {
+        return Err(value_error(
+            "demos",
+            "a task file needs demonstrations: give demos=PATH (an environment-tagged JSON dataset) or a list of (env, demos)",
+        ));
+    };
+    Ok(DeclaredSetup { task, lc, iv, data })
+}
+
+/// The models of a run's two mappings and its summary.
+fn trained<T: Task, S: Serialize>(
+    task: &T,
+    result: proguide::selfimprove::LoopResult,
+    summary: &S,
+) -> PyResult<PyMapping> {
+    let summary = summary_value(summary)?;
+    PyMapping::trained(
+        MappingModel::of_task(task, result.mapping).map_err(err)?,
+        MappingModel::of_task(task, result.baseline).map_err(err)?,
+        summary,
+    )
 }
 
 /// Train the particle mapping (`proguide train --task particle`).
@@ -147,55 +252,19 @@ pub fn train_particle(
     options_json: &str,
 ) -> PyResult<PyMapping> {
     use proguide::experiments::particle as exp;
-    use proguide::tasks::particle::ParticleTask;
     guard(|| {
-        let mut opts = options(options_json)?;
-        let mut known = Vec::new();
-        let task: ParticleTask = overlay(&ParticleTask::default(), &mut opts, &[], &mut known)?;
-        let base = exp::loop_config(seed, iterations);
-        let mut lc: LoopConfig = overlay(&base, &mut opts, &["iterations", "seed"], &mut known)?;
-        lc.iterations = iterations;
-        lc.seed = seed;
-        let iv = init_var(&mut opts, &mut known)?;
-        leftover(&opts, &known, "particle")?;
-        task.validate().map_err(err)?;
-        let data = dataset(demos_path, demos_json)?;
-        if data.is_none() && task.phase == proguide::PhaseRule::Time {
-            return Err(value_error(
-                "phase",
-                "\"time\": the simulated demonstrations have no time stamps; give demos with \"times\"",
-            ));
-        }
-        let out = py.detach(|| match &data {
-            None => exp::run_config(task, &lc, &mut NoLoopObserver),
-            Some((set, source)) => exp::run_with_dataset(
-                task,
-                UserData {
-                    set: &set.envs,
-                    source,
-                    merged_entries: set.merged,
-                    init_var: iv,
-                },
-                &lc,
+        let s = particle_setup(iterations, seed, demos_path, demos_json, options_json)?;
+        let out = py.detach(|| match &s.data {
+            None => exp::run_config(s.task.clone(), &s.lc, &mut NoLoopObserver),
+            Some(d) => exp::run_with_dataset(
+                s.task.clone(),
+                user_data(d, s.iv),
+                &s.lc,
                 &mut NoLoopObserver,
             ),
         });
-        let out = out.map_err(|e| data_err(e, data.as_ref().map(|d| d.1.as_str())))?;
-        let mut shape = proguide::task::Task::shape(&out.task);
-        if shape.dof_names.is_empty() {
-            shape.dof_names = vec!["x".into(), "y".into()];
-        }
-        let info = TaskInfo {
-            name: "particle".into(),
-            layout: Some(out.task.start.name().into()),
-            env_names: out.task.start.env_names(),
-            env_ranges: out.task.start.env_ranges(),
-        };
-        PyMapping::trained(
-            model_of(shape.clone(), &out.result.mapping, info.clone())?,
-            model_of(shape, &out.result.baseline, info)?,
-            summary_value(&out.summary)?,
-        )
+        let out = out.map_err(|e| data_err(e, s.data.as_ref().map(|d| d.1.as_str())))?;
+        trained(&out.task, out.result, &out.summary)
     })
 }
 
@@ -211,7 +280,7 @@ pub fn train_arm(
     options_json: &str,
 ) -> PyResult<PyMapping> {
     use proguide::experiments::arm::{self as exp, ArmConfig};
-    use proguide::tasks::arm::{ArmSettings, ENV_NAMES, TABLE};
+    use proguide::tasks::arm::ArmSettings;
     guard(|| {
         let mut opts = options(options_json)?;
         let mut known = Vec::new();
@@ -229,33 +298,23 @@ pub fn train_arm(
         let iv = init_var(&mut opts, &mut known)?;
         leftover(&opts, &known, "arm")?;
         cfg.settings.validate().map_err(err)?;
+        if cfg.batch == 0 || cfg.batch > proguide::selfimprove::MAX_BATCH {
+            return Err(value_error(
+                "batch",
+                format!(
+                    "environments per batch must be between 1 and {}, got {}",
+                    proguide::selfimprove::MAX_BATCH,
+                    cfg.batch
+                ),
+            ));
+        }
         let data = dataset(demos_path, demos_json)?;
         let out = py.detach(|| match &data {
             None => exp::run(&cfg, &mut NoLoopObserver),
-            Some((set, source)) => exp::run_with_dataset(
-                UserData {
-                    set: &set.envs,
-                    source,
-                    merged_entries: set.merged,
-                    init_var: iv,
-                },
-                &cfg,
-                &mut NoLoopObserver,
-            ),
+            Some(d) => exp::run_with_dataset(user_data(d, iv), &cfg, &mut NoLoopObserver),
         });
         let out = out.map_err(|e| data_err(e, data.as_ref().map(|d| d.1.as_str())))?;
-        let shape = proguide::task::Task::shape(&out.task);
-        let info = TaskInfo {
-            name: "arm".into(),
-            layout: None,
-            env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
-            env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
-        };
-        PyMapping::trained(
-            model_of(shape.clone(), &out.result.mapping, info.clone())?,
-            model_of(shape, &out.result.baseline, info)?,
-            summary_value(&out.summary)?,
-        )
+        trained(&out.task, out.result, &out.summary)
     })
 }
 
@@ -272,83 +331,435 @@ pub fn train_declared(
     options_json: &str,
 ) -> PyResult<PyMapping> {
     use proguide::experiments::declared as exp;
-    use proguide::tasks::declared::DeclaredTask;
     guard(|| {
-        let mut opts = options(options_json)?;
-        let mut known = Vec::new();
-        let task = DeclaredTask::read(&task_file).map_err(err)?;
-        let base = exp::loop_config(&task, seed, iterations);
-        let mut lc: LoopConfig =
-            overlay(&base, &mut opts, &["iterations", "seed", "gp"], &mut known)?;
-        lc.iterations = iterations;
-        lc.seed = seed;
-        let iv = init_var(&mut opts, &mut known)?;
-        leftover(&opts, &known, &task_file.display().to_string())?;
-        let Some((set, source)) = dataset(demos_path, demos_json)? else {
-            return Err(value_error(
-                "demos",
-                "a task file needs demonstrations: give demos=PATH (an environment-tagged JSON dataset) or a list of (env, demos)",
-            ));
-        };
+        let s = declared_setup(
+            &task_file,
+            iterations,
+            seed,
+            demos_path,
+            demos_json,
+            options_json,
+        )?;
+        let source = s.data.1.clone();
         let out = py
-            .detach(|| {
-                exp::run(
-                    task,
-                    UserData {
-                        set: &set.envs,
-                        source: &source,
-                        merged_entries: set.merged,
-                        init_var: iv,
-                    },
-                    &lc,
-                    &mut NoLoopObserver,
-                )
-            })
+            .detach(|| exp::run(s.task, user_data(&s.data, s.iv), &s.lc, &mut NoLoopObserver))
             .map_err(|e| data_err(e, Some(&source)))?;
-        let shape = proguide::task::Task::shape(&out.task);
-        let info = TaskInfo {
-            name: out.task.name.clone(),
-            layout: None,
-            env_names: out.task.env_names.clone(),
-            env_ranges: out.task.env_ranges().to_vec(),
-        };
-        PyMapping::trained(
-            model_of(shape.clone(), &out.result.mapping, info.clone())?,
-            model_of(shape, &out.result.baseline, info)?,
-            summary_value(&out.summary)?,
-        )
+        trained(&out.task, out.result, &out.summary)
     })
 }
 
-/// A trained mapping environment -> ProMP (a `proguide.mapping.v1` model).
+/// What a worker needs to rebuild a loop's task ([`run_job`]), as JSON:
+/// `{"task": "particle", "settings": {...}}` (the particle task's
+/// settings) or `{"task": "file", "name": "NAME.toml", "text": "..."}` (a
+/// task file's text).
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "task", rename_all = "snake_case", deny_unknown_fields)]
+enum TaskSpec {
+    Particle { settings: ParticleTask },
+    File { name: String, text: String },
+}
+
+impl TaskSpec {
+    fn build(&self) -> proguide::Result<Arc<dyn Task>> {
+        Ok(match self {
+            TaskSpec::Particle { settings } => {
+                settings.validate()?;
+                Arc::new(settings.clone())
+            }
+            TaskSpec::File { name, text } => {
+                Arc::new(DeclaredTask::parse(text, Path::new(name))?)
+            }
+        })
+    }
+}
+
+/// The task of the last spec a process saw (workers run many jobs of one
+/// loop): rebuilt only when the spec changes.
+fn task_of(spec: &str) -> PyResult<Arc<dyn Task>> {
+    static LAST: OnceLock<Mutex<Option<(String, Arc<dyn Task>)>>> = OnceLock::new();
+    let cell = LAST.get_or_init(|| Mutex::new(None));
+    if let Ok(last) = cell.lock() {
+        if let Some((s, t)) = last.as_ref() {
+            if s == spec {
+                return Ok(t.clone());
+            }
+        }
+    }
+    let parsed: TaskSpec = serde_json::from_str(spec).map_err(|e| value_error("task_spec", e))?;
+    let task = parsed.build().map_err(err)?;
+    if let Ok(mut last) = cell.lock() {
+        *last = Some((spec.to_string(), task.clone()));
+    }
+    Ok(task)
+}
+
+/// The PRO settings of a job: given (JSON of the library's settings, what
+/// `Trainer.optim` hands out), or the task's own as the loop uses them.
+fn optim_of(task: &dyn Task, optim_json: Option<&str>) -> PyResult<OptimConfig> {
+    let cfg = match optim_json {
+        Some(text) => serde_json::from_str(text).map_err(|e| value_error("optim", e))?,
+        None => {
+            let mut c = task.optim_config();
+            c.trace_mean = false;
+            c
+        }
+    };
+    cfg.validate().map_err(err)?;
+    Ok(cfg)
+}
+
+/// One job's PRO runs (the library's `selfimprove::run_job`): what a worker
+/// process calls. `task_spec` is `Trainer.task_spec`, `job_json` one of
+/// `Trainer.take_jobs`, `optim_json` `Trainer.optim` (None: the task's
+/// own PRO settings). Returns the outcome as JSON for `Trainer.commit`;
+/// the result depends only on the arguments.
+#[pyfunction]
+#[pyo3(signature = (task_spec, job_json, optim_json=None))]
+pub fn run_job(
+    py: Python<'_>,
+    task_spec: &str,
+    job_json: &str,
+    optim_json: Option<&str>,
+) -> PyResult<String> {
+    guard(|| {
+        let task = task_of(task_spec)?;
+        let optim = optim_of(task.as_ref(), optim_json)?;
+        let job: Job = serde_json::from_str(job_json).map_err(|e| value_error("job", e))?;
+        // In a process forked from one whose rayon pool had started (a
+        // `multiprocessing` worker started by fork), the pool's threads are
+        // gone and a rayon call would wait forever: run the job's runs one
+        // after the other there (the same result).
+        let parallel = !crate::forked();
+        let out = py
+            .detach(|| proguide::selfimprove::run_job_with(task.as_ref(), &optim, &job, parallel))
+            .map_err(err)?;
+        serde_json::to_string(&out).map_err(|e| value_error("outcome", e))
+    })
+}
+
+/// What the trainer summarizes the loop's result with.
+enum Pending {
+    Particle(ParticleRun),
+    Declared(DeclaredRun),
+}
+
+/// The self-improvement loop step by step (the library's [`LoopState`]):
+/// `take_jobs(B)` hands out the next batch as JSON, any executor runs them
+/// with [`run_job`], `commit` adds the outcomes, `finish` evaluates on the
+/// held-out set. The same seed and batch size give the same result
+/// whoever runs the jobs, in whatever order.
+#[pyclass(name = "Trainer", module = "proguide._native")]
+pub struct PyTrainer {
+    state: Option<LoopState<'static>>,
+    task: Arc<dyn Task>,
+    pending: Option<Pending>,
+    cfg: LoopConfig,
+    spec: String,
+    optim: String,
+}
+
+impl PyTrainer {
+    fn new(
+        py: Python<'_>,
+        task: Arc<dyn Task>,
+        spec: TaskSpec,
+        init: proguide::selfimprove::Dataset,
+        pending: Pending,
+        cfg: LoopConfig,
+    ) -> PyResult<Self> {
+        let t = task.clone();
+        let state = py
+            .detach(|| LoopState::new(t, init, &cfg))
+            .map_err(err)?;
+        let optim = serde_json::to_string(state.optim()).map_err(|e| value_error("optim", e))?;
+        Ok(PyTrainer {
+            state: Some(state),
+            task,
+            pending: Some(pending),
+            cfg,
+            spec: serde_json::to_string(&spec).map_err(|e| value_error("task_spec", e))?,
+            optim,
+        })
+    }
+
+    fn state(&mut self) -> PyResult<&mut LoopState<'static>> {
+        self.state
+            .as_mut()
+            .ok_or_else(|| value_error("trainer", "finished: the loop's result was taken"))
+    }
+}
+
+#[pymethods]
+impl PyTrainer {
+    /// The particle loop of `train_particle`, before its first batch.
+    #[staticmethod]
+    #[pyo3(signature = (iterations, seed, demos_path, demos_json, options_json))]
+    fn particle(
+        py: Python<'_>,
+        iterations: usize,
+        seed: u64,
+        demos_path: Option<PathBuf>,
+        demos_json: Option<String>,
+        options_json: &str,
+    ) -> PyResult<Self> {
+        use proguide::experiments::particle as exp;
+        guard(|| {
+            let s = particle_setup(iterations, seed, demos_path, demos_json, options_json)?;
+            let source = s.data.as_ref().map(|d| d.1.clone());
+            let (init, run) = match &s.data {
+                None => exp::prepare(s.task.clone(), &s.lc),
+                Some(d) => exp::prepare_with_dataset(s.task.clone(), user_data(d, s.iv)),
+            }
+            .map_err(|e| data_err(e, source.as_deref()))?;
+            let spec = TaskSpec::Particle {
+                settings: s.task.clone(),
+            };
+            Self::new(
+                py,
+                Arc::new(s.task),
+                spec,
+                init,
+                Pending::Particle(run),
+                s.lc,
+            )
+        })
+    }
+
+    /// The loop of `train_declared` on a task file, before its first batch.
+    #[staticmethod]
+    #[pyo3(signature = (task_file, iterations, seed, demos_path, demos_json, options_json))]
+    fn declared(
+        py: Python<'_>,
+        task_file: PathBuf,
+        iterations: usize,
+        seed: u64,
+        demos_path: Option<PathBuf>,
+        demos_json: Option<String>,
+        options_json: &str,
+    ) -> PyResult<Self> {
+        use proguide::experiments::declared as exp;
+        guard(|| {
+            let s = declared_setup(
+                &task_file,
+                iterations,
+                seed,
+                demos_path,
+                demos_json,
+                options_json,
+            )?;
+            let source = s.data.1.clone();
+            let spec = TaskSpec::File {
+                name: task_file
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| format!("{}.toml", s.task.name)),
+                text: s.task.source().to_string(),
+            };
+            let task: Arc<dyn Task> = Arc::new(s.task.clone());
+            let (init, run) = exp::prepare(s.task, user_data(&s.data, s.iv))
+                .map_err(|e| data_err(e, Some(&source)))?;
+            Self::new(py, task, spec, init, Pending::Declared(run), s.lc)
+        })
+    }
+
+    /// The JSON a worker rebuilds the task from (the first argument of
+    /// `run_job`).
+    #[getter]
+    fn task_spec(&self) -> String {
+        self.spec.clone()
+    }
+
+    /// The PRO settings of the jobs, as JSON (the last argument of `run_job`).
+    #[getter]
+    fn optim(&self) -> String {
+        self.optim.clone()
+    }
+
+    /// Environments not yet handed out.
+    #[getter]
+    fn remaining(&self) -> usize {
+        self.state.as_ref().map_or(0, |s| s.remaining())
+    }
+
+    /// The loop's total number of environments.
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.cfg.iterations
+    }
+
+    /// The next `n` environments' jobs (fewer at the end), all inferred from
+    /// the mapping's current state, as JSON texts. Commit their outcomes
+    /// before taking more.
+    fn take_jobs(&mut self, py: Python<'_>, n: usize) -> PyResult<Vec<String>> {
+        guard(|| {
+            if n == 0 || n > proguide::selfimprove::MAX_BATCH {
+                return Err(value_error(
+                    "n",
+                    format!(
+                        "jobs per batch must be between 1 and {}, got {n}",
+                        proguide::selfimprove::MAX_BATCH
+                    ),
+                ));
+            }
+            let state = self.state()?;
+            let jobs = py.detach(|| state.take_jobs(n)).map_err(err)?;
+            jobs.iter()
+                .map(|j| serde_json::to_string(j).map_err(|e| value_error("job", e)))
+                .collect()
+        })
+    }
+
+    /// Run jobs in this process (in parallel over the machine's cores): the
+    /// outcomes `run_job` gives, in order.
+    fn run_jobs(&self, py: Python<'_>, jobs: Vec<String>) -> PyResult<Vec<String>> {
+        guard(|| {
+            let optim: OptimConfig =
+                serde_json::from_str(&self.optim).map_err(|e| value_error("optim", e))?;
+            let jobs: Vec<Job> = jobs
+                .iter()
+                .enumerate()
+                .map(|(i, j)| serde_json::from_str(j).map_err(|e| value_error(&format!("jobs[{i}]"), e)))
+                .collect::<PyResult<_>>()?;
+            let task = self.task.clone();
+            let one = |j: &Job| proguide::selfimprove::run_job_with(task.as_ref(), &optim, j, true);
+            let outs = py
+                .detach(|| {
+                    if crate::forked() {
+                        jobs.iter()
+                            .map(|j| {
+                                proguide::selfimprove::run_job_with(task.as_ref(), &optim, j, false)
+                            })
+                            .collect::<proguide::Result<Vec<_>>>()
+                    } else {
+                        jobs.par_iter().map(one).collect()
+                    }
+                })
+                .map_err(err)?;
+            outs.iter()
+                .map(|o| serde_json::to_string(o).map_err(|e| value_error("outcome", e)))
+                .collect()
+        })
+    }
+
+    /// Add the outcomes (JSON texts from `run_job`, in any order) of the jobs
+    /// handed out.
+    fn commit(&mut self, py: Python<'_>, outcomes: Vec<String>) -> PyResult<()> {
+        guard(|| {
+            let outs: Vec<JobOutcome> = outcomes
+                .iter()
+                .enumerate()
+                .map(|(i, o)| {
+                    serde_json::from_str(o).map_err(|e| value_error(&format!("outcomes[{i}]"), e))
+                })
+                .collect::<PyResult<_>>()?;
+            let state = self.state()?;
+            py.detach(|| state.commit(outs, &mut NoLoopObserver))
+                .map_err(err)
+        })
+    }
+
+    /// Evaluate both mappings on the held-out set: the trained `Mapping`
+    /// (with its GPR-only baseline and the run's summary).
+    fn finish(&mut self, py: Python<'_>) -> PyResult<PyMapping> {
+        guard(|| {
+            let state = self
+                .state
+                .take()
+                .ok_or_else(|| value_error("trainer", "finish was already called"))?;
+            if state.remaining() > 0 {
+                let left = state.remaining();
+                self.state = Some(state);
+                return Err(value_error(
+                    "trainer",
+                    format!("{left} environments are not handed out yet"),
+                ));
+            }
+            let result = py.detach(|| state.finish()).map_err(err)?;
+            let cfg = &self.cfg;
+            match self.pending.take() {
+                Some(Pending::Particle(run)) => {
+                    let out = run.output(cfg, result);
+                    trained(&out.task, out.result, &out.summary)
+                }
+                Some(Pending::Declared(run)) => {
+                    let out = run.output(cfg, result);
+                    trained(&out.task, out.result, &out.summary)
+                }
+                None => Err(value_error("trainer", "finish was already called")),
+            }
+        })
+    }
+}
+
+/// A trained mapping environment -> ProMP (a `proguide.mapping.v1` or
+/// `.v2` model): one GP per mode.
 #[pyclass(name = "Mapping", module = "proguide._native", frozen)]
 pub struct PyMapping {
     model: MappingModel,
     baseline: Option<MappingModel>,
     summary: Option<Value>,
+    /// The task that scores the modes, rebuilt once from the model's record.
+    scoring: OnceLock<Option<Box<dyn Task>>>,
 }
 
 impl PyMapping {
-    fn trained(model: MappingModel, baseline: MappingModel, summary: Value) -> PyResult<Self> {
-        Ok(PyMapping {
+    fn of(model: MappingModel, baseline: Option<MappingModel>, summary: Option<Value>) -> Self {
+        PyMapping {
             model,
-            baseline: Some(baseline),
-            summary: Some(summary),
-        })
+            baseline,
+            summary,
+            scoring: OnceLock::new(),
+        }
+    }
+
+    fn trained(model: MappingModel, baseline: MappingModel, summary: Value) -> PyResult<Self> {
+        Ok(Self::of(model, Some(baseline), Some(summary)))
+    }
+
+    fn check_env(&self, env: &[f64]) -> PyResult<()> {
+        let e = self.model.mapping.env_dim();
+        if env.len() != e {
+            let what = match &self.model.task {
+                Some(t) => format!(" ({}: {})", t.name, t.env_names.join(", ")),
+                None => String::new(),
+            };
+            return Err(value_error(
+                "env",
+                format!("the mapping{what} expects {e} values, got {}", env.len()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Every mode's inference at `env`, scored, best first.
+    fn alternatives_at(
+        &self,
+        py: Python<'_>,
+        env: &[f64],
+    ) -> PyResult<Vec<proguide::modes::Alternative>> {
+        self.check_env(env)?;
+        if self.scoring.get().is_none() {
+            let t = self.model.scoring_task().map_err(err)?;
+            let _ = self.scoring.set(t);
+        }
+        let task = self.scoring.get().and_then(|t| t.as_deref());
+        py.detach(|| self.model.alternatives_with(task, env))
+            .map_err(err)
     }
 }
 
 #[pymethods]
 impl PyMapping {
-    /// Read a model file (`proguide train`'s model.json).
+    /// Read a model file (`proguide train`'s or `proguide reproduce`'s
+    /// model.json, `proguide.mapping.v1` or `.v2`).
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
         guard(|| {
-            Ok(PyMapping {
-                model: MappingModel::load(&path).map_err(err)?,
-                baseline: None,
-                summary: None,
-            })
+            Ok(PyMapping::of(
+                MappingModel::load(&path).map_err(err)?,
+                None,
+                None,
+            ))
         })
     }
 
@@ -362,37 +773,66 @@ impl PyMapping {
         self.model.to_json()
     }
 
-    /// The ProMP (mean and diagonal variance) the mapping infers for `env`,
-    /// as `proguide query` writes it.
+    /// The ProMP (mean and diagonal variance) the mapping infers for `env`:
+    /// the best mode's, as `proguide query` writes it.
     fn query(&self, py: Python<'_>, env: Vec<f64>) -> PyResult<PyProMp> {
         guard(|| {
-            let e = self.model.mapping.env_dim();
-            if env.len() != e {
-                let what = match &self.model.task {
-                    Some(t) => format!(" ({}: {})", t.name, t.env_names.join(", ")),
-                    None => String::new(),
-                };
-                return Err(value_error(
-                    "env",
-                    format!("the mapping{what} expects {e} values, got {}", env.len()),
-                ));
-            }
-            let p = py
-                .detach(|| proguide::guide::infer_promp(&self.model, &env))
-                .map_err(err)?;
+            let best = self.alternatives_at(py, &env)?.swap_remove(0);
+            let p = self.model.shape.promp(best.mean, best.var).map_err(err)?;
             Ok(PyProMp::new(p))
         })
+    }
+
+    /// Every mode's inference at `env`, best first: dicts with the mode's
+    /// `name`, `mode` (its bit set of sides), `solved` and `cost` (the
+    /// scores that rank them; NaN cost for a model of one mode) and `promp`.
+    fn alternatives<'py>(
+        &self,
+        py: Python<'py>,
+        env: Vec<f64>,
+    ) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        guard(|| {
+            let alts = self.alternatives_at(py, &env)?;
+            alts.into_iter()
+                .map(|a| {
+                    let d = PyDict::new(py);
+                    d.set_item("name", &a.name)?;
+                    d.set_item("mode", a.score.mode.0)?;
+                    d.set_item("solved", a.score.solved)?;
+                    d.set_item("cost", a.score.cost)?;
+                    let p = self.model.shape.promp(a.mean, a.var).map_err(err)?;
+                    d.set_item("promp", PyProMp::new(p))?;
+                    Ok(d)
+                })
+                .collect()
+        })
+    }
+
+    /// The names of the modes with data (`"single"` for one GP; e.g.
+    /// `"cylinder:left"`), in mode order.
+    #[getter]
+    fn modes(&self) -> Vec<String> {
+        self.model
+            .mapping
+            .modes()
+            .iter()
+            .map(|(m, _)| self.model.mapping.mode_name(*m))
+            .collect()
+    }
+
+    /// The obstacles the modes refer to (empty for one GP).
+    #[getter]
+    fn obstacles(&self) -> Vec<String> {
+        self.model.mapping.obstacles().to_vec()
     }
 
     /// The GPR-only mapping (GP on the initial demonstrations, no
     /// self-improvement) of a run, or None for a loaded model.
     #[getter]
     fn baseline(&self) -> Option<PyMapping> {
-        self.baseline.as_ref().map(|b| PyMapping {
-            model: b.clone(),
-            baseline: None,
-            summary: None,
-        })
+        self.baseline
+            .as_ref()
+            .map(|b| PyMapping::of(b.clone(), None, None))
     }
 
     /// The run's summary (as in summary.json), or None for a loaded model.
@@ -407,7 +847,7 @@ impl PyMapping {
         self.model.mapping.env_dim()
     }
 
-    /// Stored environments (the GP's data).
+    /// Stored environments (the GPs' data, all modes).
     fn __len__(&self) -> usize {
         self.model.mapping.len()
     }

@@ -452,8 +452,29 @@ impl crate::mapping::MappingModel {
     /// model's task and sorted best first ([`ModalQuery`]). A model of one
     /// mode gives that mode, unscored (`solved = false`, `cost = NaN`).
     pub fn alternatives(&self, env: &[f64]) -> Result<Vec<Alternative>> {
+        let task = self.scoring_task()?;
+        self.alternatives_with(task.as_deref(), env)
+    }
+
+    /// [`MappingModel::alternatives`] with the scoring task given (what
+    /// [`MappingModel::scoring_task`] returns, built once by a caller that
+    /// queries many times; `None` for a model of one mode).
+    ///
+    /// [`MappingModel::alternatives`]: crate::mapping::MappingModel::alternatives
+    /// [`MappingModel::scoring_task`]: crate::mapping::MappingModel::scoring_task
+    pub fn alternatives_with(
+        &self,
+        task: Option<&dyn Task>,
+        env: &[f64],
+    ) -> Result<Vec<Alternative>> {
         self.check_query_env(env)?;
-        match self.scoring_task()? {
+        if self.mapping.as_single().is_none() && task.is_none() {
+            return Err(crate::Error::invalid(
+                "task",
+                "the model has several modes: give the task to score them",
+            ));
+        }
+        match task.filter(|_| self.mapping.as_single().is_none()) {
             None => {
                 let (mode, single) = &self.mapping.modes()[0];
                 let (mean, var) = single.query(env)?;
@@ -470,7 +491,7 @@ impl crate::mapping::MappingModel {
                 }])
             }
             Some(task) => ModalQuery::exact(
-                task.as_ref(),
+                task,
                 &self.mapping,
                 &self.shape,
                 ScoreSettings::default(),

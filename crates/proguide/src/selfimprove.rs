@@ -502,6 +502,20 @@ pub struct JobOutcome {
 /// outcome (the environment is then unsolved); other errors (bad settings)
 /// are returned.
 pub fn run_job(task: &dyn Task, optim: &OptimConfig, job: &Job) -> Result<JobOutcome> {
+    run_job_with(task, optim, job, true)
+}
+
+/// [`run_job`], with the runs of a job in parallel (`parallel`, on rayon's
+/// pool) or one after the other on the calling thread, with the same
+/// result. The latter is for a process forked from one whose rayon pool
+/// was already running (a `multiprocessing` worker started by fork), where
+/// the pool's threads do not exist.
+pub fn run_job_with(
+    task: &dyn Task,
+    optim: &OptimConfig,
+    job: &Job,
+    parallel: bool,
+) -> Result<JobOutcome> {
     let shape = task.shape();
     let cost = TrajectoryCost::new(
         &shape.basis,
@@ -534,7 +548,7 @@ pub fn run_job(task: &dyn Task, optim: &OptimConfig, job: &Job) -> Result<JobOut
     };
     let runs = match job.runs.as_slice() {
         [a] => vec![one(a)?],
-        [a, b] => {
+        [a, b] if parallel => {
             let (x, y) = rayon::join(|| one(a), || one(b));
             vec![x?, y?]
         }
@@ -1051,6 +1065,9 @@ pub struct LoopState<'a> {
     timing: LoopTiming,
     jitter_events: usize,
     t_start: Instant,
+    /// When the pending jobs were handed out (their PRO time runs until
+    /// they are committed).
+    handed_out: Option<Instant>,
 }
 
 impl std::fmt::Debug for LoopState<'_> {
@@ -1106,6 +1123,7 @@ impl<'a> LoopState<'a> {
             timing,
             jitter_events: 0,
             t_start,
+            handed_out: None,
         })
     }
 
@@ -1154,6 +1172,7 @@ impl<'a> LoopState<'a> {
             self.pending.push((job, inference, pre));
             self.pos += 1;
         }
+        self.handed_out = Some(Instant::now());
         Ok(jobs)
     }
 
@@ -1181,7 +1200,8 @@ impl<'a> LoopState<'a> {
 
     /// Judge the outcomes of the jobs handed out (any order; matched by
     /// index) and add the solved results to the mapping in environment
-    /// order, each to the GP of its mean's mode.
+    /// order, each to the GP of its mean's mode. The time since the jobs
+    /// were handed out counts as PRO time ([`LoopTiming::pro`]).
     pub fn commit(
         &mut self,
         mut outcomes: Vec<JobOutcome>,
@@ -1196,6 +1216,9 @@ impl<'a> LoopState<'a> {
                     self.pending.len()
                 ),
             ));
+        }
+        if let Some(t) = self.handed_out.take() {
+            self.timing.pro += t.elapsed().as_secs_f64();
         }
         outcomes.sort_by_key(|o| o.index);
         let pending = std::mem::take(&mut self.pending);
@@ -1266,7 +1289,6 @@ pub fn run_loop(
     let optim = state.su.optim.clone();
     while state.remaining() > 0 {
         let jobs = state.take_jobs(cfg.batch)?;
-        let t = Instant::now();
         let outcomes = if jobs.len() == 1 {
             // One environment: its PRO run(s) beside the next batch's solves
             // (rayon::join), which are brought up to date just before use.
@@ -1277,7 +1299,6 @@ pub fn run_loop(
                 .map(|j| run_job(task, &optim, j))
                 .collect::<Result<Vec<_>>>()?
         };
-        state.timing.pro += t.elapsed().as_secs_f64();
         state.commit(outcomes, observer)?;
     }
     state.finish()

@@ -6,7 +6,7 @@
 //! (`crate::selfimprove`) uses it. This module imports neither.
 
 use crate::error::Result;
-use crate::mapping::{Mode, PrompShape};
+use crate::mapping::{Mode, PrompShape, TaskInfo};
 use crate::objective::Objective;
 use crate::optimizer::OptimConfig;
 use crate::rng::Rng;
@@ -64,6 +64,12 @@ pub trait Task: Send + Sync {
     fn point_obstacles(&self, env: &[f64]) -> Vec<(PointObstacle, f64)> {
         let _ = env;
         Vec::new()
+    }
+    /// What a mapping model trained for this task records about it (the
+    /// `"task"` object of a model file, [`crate::mapping::MappingModel::of_task`]);
+    /// `None` (the default) records nothing.
+    fn task_info(&self) -> Option<TaskInfo> {
+        None
     }
 }
 

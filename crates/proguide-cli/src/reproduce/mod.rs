@@ -61,11 +61,16 @@ pub struct ReproduceArgs {
     /// of the cylinder); `1`: the paper's single GP.
     #[arg(long, value_enum, default_value_t = crate::particle::ModesArg::All)]
     pub modes: crate::particle::ModesArg,
+    /// Particle and arm: environments per batch of the loop (default 1, the
+    /// paper's loop; see `train --batch`).
+    #[arg(long, default_value_t = 1, value_name = "B")]
+    pub batch: usize,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
     crate::output::set_quiet(a.quiet);
     let t0 = std::time::Instant::now();
+    crate::particle::check_batch(a.batch)?;
     let all = a.experiment == Experiment::All;
     if all || a.experiment == Experiment::Fig3 {
         fig3::run(&a.out_dir.join("fig3"))?;
@@ -87,7 +92,14 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             StartArg::Fixed => "particle",
             StartArg::Free => "particle_free",
         };
-        crate::particle::reproduce(&a.out_dir.join(sub), s.into(), a.seed, a.quick, a.quiet)?;
+        crate::particle::reproduce(
+            &a.out_dir.join(sub),
+            s.into(),
+            a.seed,
+            a.quick,
+            a.quiet,
+            a.batch,
+        )?;
     }
     if all || a.experiment == Experiment::Arm {
         crate::arm::reproduce(
@@ -96,6 +108,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             a.quick,
             a.quiet,
             a.modes.into(),
+            a.batch,
         )?;
     }
     if all || a.experiment == Experiment::Beam {

@@ -192,7 +192,7 @@ fn run(
         },
         &mut observer,
     )?;
-    let model = crate::particle::model_of(&out, &out.result.mapping)?;
+    let model = proguide::mapping::MappingModel::of_task(&out.task, out.result.mapping.clone())?;
     let dir = st.data_dir.join("models");
     std::fs::create_dir_all(&dir)?;
     let file = dir.join(format!("{name}.json"));

@@ -231,7 +231,7 @@ fn default_particle(data_dir: &Path) -> Result<MappingModel> {
             &proguide::experiments::particle::loop_config(0, DEFAULT_ITERATIONS),
             obs,
         )?;
-        crate::particle::model_of(&out, &out.result.mapping)
+        Ok(MappingModel::of_task(&out.task, out.result.mapping)?)
     })
 }
 
@@ -243,7 +243,7 @@ fn default_arm(data_dir: &Path) -> Result<MappingModel> {
     let what = "one self-improvement iteration per stored environment, seed 0; about a minute";
     default_model(data_dir, "arm", what, |obs| {
         let out = proguide::experiments::arm::run(&cfg, obs)?;
-        crate::arm::model_of(&out.task, &out.result.mapping)
+        Ok(MappingModel::of_task(&out.task, out.result.mapping)?)
     })
 }
 

@@ -162,6 +162,31 @@ pub fn run(
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<DeclaredOutput> {
+    let (init, run) = prepare(task, data)?;
+    let result = run_loop(&run.task, init, cfg, observer)?;
+    Ok(run.output(cfg, result))
+}
+
+/// A run of [`run`] before its loop: the task, the demonstrations and
+/// their description ([`prepare`]). Its loop is [`run_loop`] or driven step
+/// by step ([`crate::selfimprove::LoopState`]), then [`DeclaredRun::output`].
+#[derive(Debug, Clone)]
+pub struct DeclaredRun {
+    /// The task.
+    pub task: DeclaredTask,
+    /// The demonstrations per environment (as given).
+    pub demos: Vec<(Vec<f64>, Vec<Demo>)>,
+    /// Where the demonstrations came from.
+    pub data: DataInfo,
+    t0: std::time::Instant,
+}
+
+/// The initial dataset of [`run`] (validated against the task) and the run
+/// before its loop.
+pub fn prepare(
+    task: DeclaredTask,
+    data: UserData<'_>,
+) -> Result<(crate::selfimprove::Dataset, DeclaredRun)> {
     let set = data.set;
     let t0 = std::time::Instant::now();
     let names = task.env_names.join(", ");
@@ -187,7 +212,27 @@ pub fn run(
         merged_entries: data.merged_entries,
         far_from_start: far_from_start(&task, set)?,
     };
-    let result = run_loop(&task, init, cfg, observer)?;
+    Ok((
+        init,
+        DeclaredRun {
+            task,
+            demos: set.to_vec(),
+            data: info,
+            t0,
+        },
+    ))
+}
+
+impl DeclaredRun {
+    /// The output of the loop's `result` (the summary, with the wall time
+    /// since the run was prepared).
+    pub fn output(self, cfg: &LoopConfig, result: LoopResult) -> DeclaredOutput {
+        let DeclaredRun {
+            task,
+            demos,
+            data: info,
+            t0,
+        } = self;
     let n = result.records.len().max(1) as f64;
     let summary = DeclaredSummary {
         task: task.name.clone(),
@@ -235,10 +280,11 @@ pub fn run(
         jitter_events: result.jitter_events,
         timing: result.timing,
     };
-    Ok(DeclaredOutput {
+    DeclaredOutput {
         summary,
         result,
         task,
-        demos: set.to_vec(),
-    })
+        demos,
+    }
+    }
 }

@@ -173,12 +173,70 @@ pub fn run_config(
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
+    let (init, run) = prepare(task, cfg)?;
+    run.finish(init, cfg, observer)
+}
+
+/// A run of the experiment before its loop: the task, the demonstrations
+/// and their description ([`prepare`], [`prepare_with_dataset`]). Its
+/// loop is [`run_loop`] ([`ParticleRun::finish`]) or driven step by step
+/// ([`crate::selfimprove::LoopState`], as the Python package does with
+/// an executor), then [`ParticleRun::output`].
+#[derive(Debug, Clone)]
+pub struct ParticleRun {
+    /// The task settings.
+    pub task: ParticleTask,
+    /// The raw demonstrations.
+    pub demos: ParticleDemoSet,
+    /// Where the demonstrations came from.
+    pub data: DataInfo,
+    t0: std::time::Instant,
+}
+
+/// The simulated demonstrations of [`run_config`] (from `cfg.seed`) and
+/// their initial dataset.
+pub fn prepare(task: ParticleTask, cfg: &LoopConfig) -> Result<(Dataset, ParticleRun)> {
     let t0 = std::time::Instant::now();
     task.validate()?;
     let (envs, means, vars, demos) =
         particle_initial_dataset_layout(cfg.seed, &task.fit_config(), task.start)?;
     let data = simulated_data(&demos, task.tolerance);
-    finish(task, (envs, means, vars), demos, data, cfg, observer, t0)
+    Ok((
+        (envs, means, vars),
+        ParticleRun {
+            task,
+            demos,
+            data,
+            t0,
+        },
+    ))
+}
+
+impl ParticleRun {
+    /// Run the loop from `init` and summarize.
+    pub fn finish(
+        self,
+        init: Dataset,
+        cfg: &LoopConfig,
+        observer: &mut dyn LoopObserver,
+    ) -> Result<ParticleOutput> {
+        let result = run_loop(&self.task, init, cfg, observer)?;
+        Ok(self.output(cfg, result))
+    }
+
+    /// The output of the loop's `result` (the summary, with the wall time
+    /// since the run was prepared).
+    pub fn output(self, cfg: &LoopConfig, result: LoopResult) -> ParticleOutput {
+        let clip = clip_fraction(&self.demos);
+        let seconds = self.t0.elapsed().as_secs_f64();
+        let summary = summarize(&self.task, cfg, &result, clip, self.data, seconds);
+        ParticleOutput {
+            summary,
+            result,
+            demos: self.demos,
+            task: self.task,
+        }
+    }
 }
 
 /// Run the loop from a user's environment-tagged dataset (the JSON dataset,
@@ -194,6 +252,15 @@ pub fn run_with_dataset(
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<ParticleOutput> {
+    let (init, run) = prepare_with_dataset(task, data)?;
+    run.finish(init, cfg, observer)
+}
+
+/// The initial dataset of [`run_with_dataset`] and the run before its loop.
+pub fn prepare_with_dataset(
+    task: ParticleTask,
+    data: UserData<'_>,
+) -> Result<(Dataset, ParticleRun)> {
     let t0 = std::time::Instant::now();
     task.validate()?;
     let (envs, means, vars) =
@@ -212,28 +279,15 @@ pub fn run_with_dataset(
         merged_entries: data.merged_entries,
         ..simulated_data(&demos, task.tolerance)
     };
-    finish(task, (envs, means, vars), demos, info, cfg, observer, t0)
-}
-
-/// Run the loop from an initial dataset and summarize (shared by the entry points).
-fn finish(
-    task: ParticleTask,
-    init: Dataset,
-    demos: ParticleDemoSet,
-    data: DataInfo,
-    cfg: &LoopConfig,
-    observer: &mut dyn LoopObserver,
-    t0: std::time::Instant,
-) -> Result<ParticleOutput> {
-    let clip = clip_fraction(&demos);
-    let result = run_loop(&task, init, cfg, observer)?;
-    let summary = summarize(&task, cfg, &result, clip, data, t0.elapsed().as_secs_f64());
-    Ok(ParticleOutput {
-        summary,
-        result,
-        demos,
-        task,
-    })
+    Ok((
+        (envs, means, vars),
+        ParticleRun {
+            task,
+            demos,
+            data: info,
+            t0,
+        },
+    ))
 }
 
 /// Fraction of demonstrations whose minimum signed distance to the wall is negative.

@@ -292,6 +292,15 @@ impl MappingModel {
         })
     }
 
+    /// The model of a mapping trained for `task`: the task's ProMP shape
+    /// and its record ([`crate::task::Task::task_info`]), what `proguide
+    /// train` writes as `model.json`.
+    pub fn of_task(task: &dyn crate::task::Task, mapping: ModalMapping) -> Result<MappingModel> {
+        let mut model = Self::new(task.shape(), mapping)?;
+        model.task = task.task_info();
+        Ok(model)
+    }
+
     /// [`MappingModel::new`] for the paper's single GP.
     pub fn single(shape: PrompShape, mapping: Mapping) -> Result<MappingModel> {
         Self::new(shape, ModalMapping::single(mapping))

@@ -724,6 +724,17 @@ impl crate::task::Task for ArmTask {
         }
     }
 
+    /// The name `arm` and the environment's names and ranges (the table).
+    fn task_info(&self) -> Option<crate::mapping::TaskInfo> {
+        Some(crate::mapping::TaskInfo {
+            name: "arm".into(),
+            layout: None,
+            env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
+            env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
+            source: None,
+        })
+    }
+
     /// One obstacle, the cylinder: a path passes it on the left or the right.
     fn obstacles(&self) -> Vec<String> {
         vec!["cylinder".into()]

@@ -716,6 +716,18 @@ impl Task for DeclaredTask {
         &self.name
     }
 
+    /// The task's name, the environment's names and ranges, and the file's
+    /// text (to rebuild the task where the model is used).
+    fn task_info(&self) -> Option<crate::mapping::TaskInfo> {
+        Some(crate::mapping::TaskInfo {
+            name: self.name.clone(),
+            layout: None,
+            env_names: self.env_names.clone(),
+            env_ranges: self.ranges.clone(),
+            source: Some(self.source.clone()),
+        })
+    }
+
     fn env_dim(&self) -> usize {
         self.env_names.len()
     }

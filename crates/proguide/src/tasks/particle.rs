@@ -596,6 +596,17 @@ impl crate::task::Task for ParticleTask {
             steps: self.steps,
         }
     }
+
+    /// The name `particle`, the start layout and the environment's names and ranges.
+    fn task_info(&self) -> Option<crate::mapping::TaskInfo> {
+        Some(crate::mapping::TaskInfo {
+            name: "particle".into(),
+            layout: Some(self.start.name().into()),
+            env_names: self.start.env_names(),
+            env_ranges: self.start.env_ranges(),
+            source: None,
+        })
+    }
 }
 
 /// The raw particle demonstration set: per environment, its demonstrations as points.

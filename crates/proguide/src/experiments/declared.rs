@@ -165,6 +165,31 @@ pub fn run(
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<DeclaredOutput> {
+    let (init, run) = prepare(task, data)?;
+    let result = run_loop(&run.task, init, cfg, observer)?;
+    Ok(run.output(cfg, result))
+}
+
+/// A run of [`run`] before its loop: the task, the demonstrations and
+/// their description ([`prepare`]). Its loop is [`run_loop`] or driven step
+/// by step ([`crate::selfimprove::LoopState`]), then [`DeclaredRun::output`].
+#[derive(Debug, Clone)]
+pub struct DeclaredRun {
+    /// The task.
+    pub task: DeclaredTask,
+    /// The demonstrations per environment (as given).
+    pub demos: Vec<(Vec<f64>, Vec<Demo>)>,
+    /// Where the demonstrations came from.
+    pub data: DataInfo,
+    t0: std::time::Instant,
+}
+
+/// The initial dataset of [`run`] (validated against the task) and the run
+/// before its loop.
+pub fn prepare(
+    task: DeclaredTask,
+    data: UserData<'_>,
+) -> Result<(crate::selfimprove::Dataset, DeclaredRun)> {
     let set = data.set;
     let t0 = std::time::Instant::now();
     let names = task.env_names.join(", ");
@@ -190,59 +215,80 @@ pub fn run(
         merged_entries: data.merged_entries,
         far_from_start: far_from_start(&task, set)?,
     };
-    let result = run_loop(&task, init, cfg, observer)?;
-    let n = result.records.len().max(1) as f64;
-    let summary = DeclaredSummary {
-        task: task.name.clone(),
-        iterations: cfg.iterations,
-        seconds: t0.elapsed().as_secs_f64(),
-        solved: result.solved,
-        unsolved: result.unsolved,
-        gpr_pro: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_pro),
-        gpr_only: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_only),
-        success_max: Named(
-            task.objective_names()
+    Ok((
+        init,
+        DeclaredRun {
+            task,
+            demos: set.to_vec(),
+            data: info,
+            t0,
+        },
+    ))
+}
+
+impl DeclaredRun {
+    /// The output of the loop's `result` (the summary, with the wall time
+    /// since the run was prepared).
+    pub fn output(self, cfg: &LoopConfig, result: LoopResult) -> DeclaredOutput {
+        let DeclaredRun {
+            task,
+            demos,
+            data: info,
+            t0,
+        } = self;
+        let n = result.records.len().max(1) as f64;
+        let summary = DeclaredSummary {
+            task: task.name.clone(),
+            iterations: cfg.iterations,
+            seconds: t0.elapsed().as_secs_f64(),
+            solved: result.solved,
+            unsolved: result.unsolved,
+            gpr_pro: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_pro),
+            gpr_only: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_only),
+            success_max: Named(
+                task.objective_names()
+                    .iter()
+                    .zip(task.success_max())
+                    .filter_map(|(n, s)| s.map(|v| (n.clone(), v)))
+                    .collect(),
+            ),
+            seed: cfg.seed,
+            held_out: cfg.held_out,
+            held_out_seed: cfg.held_out_seed,
+            env_names: task.env_names.clone(),
+            data: info,
+            dataset_size: result.mapping.len(),
+            pro_iterations_mean: result
+                .records
                 .iter()
-                .zip(task.success_max())
-                .filter_map(|(n, s)| s.map(|v| (n.clone(), v)))
-                .collect(),
-        ),
-        seed: cfg.seed,
-        held_out: cfg.held_out,
-        held_out_seed: cfg.held_out_seed,
-        env_names: task.env_names.clone(),
-        data: info,
-        dataset_size: result.mapping.len(),
-        pro_iterations_mean: result
-            .records
-            .iter()
-            .map(|x| x.pro_iterations as f64)
-            .sum::<f64>()
-            / n,
-        pro_converged_fraction: result
-            .records
-            .iter()
-            .filter(|x| x.pro_stopped == crate::optimizer::Stopped::Converged)
-            .count() as f64
-            / n,
-        pro_errors: result
-            .records
-            .iter()
-            .filter(|x| x.pro_error.is_some())
-            .count(),
-        capped_environments: result
-            .records
-            .iter()
-            .filter(|x| x.capped_weights > 0)
-            .count(),
-        jitter_events: result.jitter_events,
-        timing: result.timing,
-        modes: crate::modes::mode_infos(&result.mapping),
-    };
-    Ok(DeclaredOutput {
-        summary,
-        result,
-        task,
-        demos: set.to_vec(),
-    })
+                .map(|x| x.pro_iterations as f64)
+                .sum::<f64>()
+                / n,
+            pro_converged_fraction: result
+                .records
+                .iter()
+                .filter(|x| x.pro_stopped == crate::optimizer::Stopped::Converged)
+                .count() as f64
+                / n,
+            pro_errors: result
+                .records
+                .iter()
+                .filter(|x| x.pro_error.is_some())
+                .count(),
+            capped_environments: result
+                .records
+                .iter()
+                .filter(|x| x.capped_weights > 0)
+                .count(),
+            jitter_events: result.jitter_events,
+            timing: result.timing,
+            modes: crate::modes::mode_infos(&result.mapping),
+        };
+        DeclaredOutput {
+            summary,
+            result,
+            task,
+            demos,
+        }
+    }
 }

@@ -6,9 +6,9 @@ use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
-use proguide::mapping::{AlphaSetting, TaskInfo};
-use proguide::mapping::{MappingModel, ModalMapping};
-use proguide::selfimprove::{EnvRecord, LoopObserver, Task};
+use proguide::mapping::AlphaSetting;
+use proguide::mapping::MappingModel;
+use proguide::selfimprove::{EnvRecord, LoopObserver};
 use proguide::tasks::particle::{ParticleObjective, ParticleTask, StartLayout};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -56,28 +56,33 @@ impl LoopObserver for LoopProgress {
     }
 }
 
-/// Run the particle experiment (demonstrations from the simulated demonstrator,
-/// or a user's environment-tagged JSON dataset) with a progress bar.
-pub fn run_experiment(
-    task: ParticleTask,
-    seed: u64,
-    iterations: usize,
-    demos: Option<&Path>,
-    init_var: Option<f64>,
-    alpha: Option<AlphaSetting>,
-    quiet: bool,
-) -> Result<ParticleOutput> {
-    let mut progress = LoopProgress::new(iterations, quiet);
-    let mut cfg = exp::loop_config(seed, iterations);
+/// Apply `--alpha` to a loop configuration: a fixed value replaces
+/// `gp.alpha`, `auto` turns on the choice by leave-one-out (default
+/// settings; `gp.alpha` stays the start of modes too small to choose for).
+pub fn set_alpha(cfg: &mut proguide::selfimprove::LoopConfig, alpha: Option<AlphaSetting>) {
     if let Some(a) = alpha {
         (cfg.gp.alpha, cfg.auto_alpha) = a.split(cfg.gp.alpha);
     }
+}
+
+/// Run the particle experiment (demonstrations from the simulated demonstrator,
+/// or a user's environment-tagged JSON dataset) with a progress bar.
+/// `cfg` is the loop's configuration (`exp::loop_config` with the command
+/// line's `--modes` and `--batch`).
+pub fn run_experiment(
+    task: ParticleTask,
+    cfg: &proguide::selfimprove::LoopConfig,
+    demos: Option<&Path>,
+    init_var: Option<f64>,
+    quiet: bool,
+) -> Result<ParticleOutput> {
+    let mut progress = LoopProgress::new(cfg.iterations, quiet);
     let out = match demos {
         None => {
             if task.phase == proguide::PhaseRule::Time {
                 bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
             }
-            exp::run_config(task, &cfg, &mut progress)?
+            exp::run_config(task, cfg, &mut progress)?
         }
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
@@ -88,30 +93,12 @@ pub fn run_experiment(
                 merged_entries: set.merged,
                 init_var,
             };
-            exp::run_with_dataset(task, data, &cfg, &mut progress)
+            exp::run_with_dataset(task, data, cfg, &mut progress)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
         }
     };
     progress.finish();
     Ok(out)
-}
-
-/// The mapping model file of a result (with the task, its layout and the
-/// environment's names and ranges recorded).
-pub fn model_of(out: &ParticleOutput, mapping: &ModalMapping) -> Result<MappingModel> {
-    let mut shape = out.task.shape();
-    if shape.dof_names.is_empty() {
-        shape.dof_names = vec!["x".into(), "y".into()];
-    }
-    let mut model = MappingModel::new(shape, mapping.clone())?;
-    model.task = Some(TaskInfo {
-        name: "particle".into(),
-        layout: Some(out.task.start.name().into()),
-        env_names: out.task.start.env_names(),
-        env_ranges: out.task.start.env_ranges(),
-        source: None,
-    });
-    Ok(model)
 }
 
 /// Write everything of a particle run into `dir` as a unit: the files go to
@@ -141,10 +128,11 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
             .collect(),
     };
     proguide::io::write_env_dataset(&dir.join("demonstrations.json"), &set)?;
-    let model = model_of(out, &out.result.mapping)?;
+    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
     model.save(&dir.join("model.json"))?;
     model.save_npz(&dir.join("model.npz"))?;
-    model_of(out, &out.result.baseline)?.save(&dir.join("model_gpr_only.json"))?;
+    MappingModel::of_task(&out.task, out.result.baseline.clone())?
+        .save(&dir.join("model_gpr_only.json"))?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     plot::particle::held_out(&dir.join("held_out.png"), out)?;
@@ -414,9 +402,29 @@ pub struct TrainArgs {
     /// additions (docs/math.md). Overrides a task file's `alpha`.
     #[arg(long, value_name = "A|auto", value_parser = crate::output::parse_alpha, allow_hyphen_values = true)]
     pub alpha: Option<AlphaSetting>,
+    /// `all` (default): one GP per way past each obstacle of the task (the
+    /// arm's cylinder, a task file's clearance objectives); `1`: the paper's
+    /// single GP. A task without obstacles has one mode either way.
+    #[arg(long, value_enum, default_value_t = ModesArg::All)]
+    pub modes: ModesArg,
+    /// Environments per batch of the loop (default 1, the paper's loop):
+    /// B environments are inferred from one state of the mapping, their PRO
+    /// runs go in parallel, then the solved ones are added in order. The
+    /// result depends on B and the seed, not on the number of threads.
+    #[arg(long, default_value_t = 1, value_name = "B")]
+    pub batch: usize,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+/// The loop's batch size from `--batch`.
+pub fn check_batch(b: usize) -> Result<usize> {
+    let max = proguide::selfimprove::MAX_BATCH;
+    if b == 0 || b > max {
+        bail!("--batch: environments per batch must be between 1 and {max}, got {b}");
+    }
+    Ok(b)
 }
 
 /// `--modes`.
@@ -496,6 +504,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     if a.iterations == Some(0) {
         bail!("--iterations: must be at least 1");
     }
+    check_batch(a.batch)?;
     if let Some(v) = a.init_var {
         if !(v.is_finite() && v > 0.0) {
             bail!("--init-var: must be a positive number, got {v}");
@@ -521,6 +530,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
             init_var: a.init_var,
             cov: a.cov.map(Into::into),
             alpha: a.alpha,
+            modes: a.modes.into(),
+            batch: a.batch,
         });
     }
     match a.task.as_deref().unwrap_or_default() {
@@ -529,15 +540,13 @@ pub fn train(a: TrainArgs) -> Result<()> {
         other => bail!("--task: unknown task {other:?}; supported: particle, arm (or --task-file)"),
     }
     let task = particle_task(&a)?;
-    let out = run_experiment(
-        task,
-        a.seed,
-        a.iterations.unwrap_or(1000),
-        a.demos.as_deref(),
-        a.init_var,
-        a.alpha,
-        a.quiet,
-    )?;
+    let mut cfg = proguide::selfimprove::LoopConfig {
+        modes: a.modes.into(),
+        batch: a.batch,
+        ..exp::loop_config(a.seed, a.iterations.unwrap_or(1000))
+    };
+    set_alpha(&mut cfg, a.alpha);
+    let out = run_experiment(task, &cfg, a.demos.as_deref(), a.init_var, a.quiet)?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
     crate::output::note(format!(
@@ -565,9 +574,14 @@ pub struct QueryArgs {
         required = true
     )]
     pub env: Vec<f64>,
-    /// Output ProMP JSON (mean and `var`); printed to stdout when omitted.
+    /// Output ProMP JSON (mean and `var`) of the best mode; printed to
+    /// stdout when omitted (and no --all-modes).
     #[arg(short, long)]
     pub out: Option<PathBuf>,
+    /// Also write every mode of a multimodal model, best first, with its
+    /// score (`proguide.modes.v1` JSON: docs/formats.md).
+    #[arg(long, value_name = "FILE")]
+    pub all_modes: Option<PathBuf>,
 }
 
 pub fn query(a: QueryArgs) -> Result<()> {
@@ -592,15 +606,45 @@ pub fn query(a: QueryArgs) -> Result<()> {
             a.env.len()
         );
     }
-    let p = model
-        .infer(&a.env)
+    let alts = model
+        .alternatives(&a.env)
         .with_context(|| format!("querying {}", a.model.display()))?;
-    match a.out {
-        Some(path) => proguide::io::write_promp(&path, &p)?,
-        None => println!(
+    let promps = alts
+        .iter()
+        .map(|x| model.shape.promp(x.mean.clone(), x.var.clone()))
+        .collect::<proguide::Result<Vec<_>>>()?;
+    if let Some(path) = &a.all_modes {
+        let single = model.mapping.as_single().is_some();
+        let modes: Vec<serde_json::Value> = alts
+            .iter()
+            .zip(&promps)
+            .map(|(x, p)| {
+                serde_json::json!({
+                    "mode": x.mode().0,
+                    "name": x.name,
+                    "solved": if single { serde_json::Value::Null } else { x.score.solved.into() },
+                    "cost": if x.score.cost.is_finite() { serde_json::json!(x.score.cost) } else { serde_json::Value::Null },
+                    "promp": proguide::io::promp_to_json(p),
+                })
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "format": "proguide.modes.v1",
+            "env": a.env,
+            "obstacles": model.mapping.obstacles(),
+            "best": alts[0].name,
+            "modes": modes,
+        });
+        output::write_json(path, &doc)?;
+    }
+    let best = &promps[0];
+    match (&a.out, &a.all_modes) {
+        (Some(path), _) => proguide::io::write_promp(path, best)?,
+        (None, None) => println!(
             "{}",
-            serde_json::to_string_pretty(&proguide::io::promp_to_json(&p))?
+            serde_json::to_string_pretty(&proguide::io::promp_to_json(best))?
         ),
+        (None, Some(_)) => {}
     }
     Ok(())
 }
@@ -613,6 +657,7 @@ pub fn reproduce(
     quick: bool,
     quiet: bool,
     alpha: Option<AlphaSetting>,
+    batch: usize,
 ) -> Result<()> {
     let iterations = if quick { 200 } else { 1000 };
     let name = match start {
@@ -626,7 +671,12 @@ pub fn reproduce(
         start,
         ..ParticleTask::default()
     };
-    let out = run_experiment(task, seed, iterations, None, None, alpha, quiet)?;
+    let mut cfg = proguide::selfimprove::LoopConfig {
+        batch,
+        ..exp::loop_config(seed, iterations)
+    };
+    set_alpha(&mut cfg, alpha);
+    let out = run_experiment(task, &cfg, None, None, quiet)?;
     let title = format!(
         "Point particle, moving wall with a hole{} (paper §5.2, Figs. 7-8){}",
         if start == StartLayout::Free {

@@ -48,7 +48,13 @@ fn main() {
         };
         let (e, m, v, _) =
             particle_initial_dataset_layout(seed, &task.fit_config(), layout).unwrap();
-        show(&format!("particle ({} start)", layout.name()), 1e-3, &e, &m, &v);
+        show(
+            &format!("particle ({} start)", layout.name()),
+            1e-3,
+            &e,
+            &m,
+            &v,
+        );
     }
     let task = ArmTask::new(ArmSettings::default()).unwrap();
     let (e, m, v, _, _) = arm_initial_dataset(seed, &task.settings.fit_config()).unwrap();
@@ -58,7 +64,8 @@ fn main() {
     let design = shape.basis.design(shape.steps);
     let mut per: std::collections::BTreeMap<Mode, (Table, Table, Table)> = Default::default();
     for ((env, mu), var) in e.iter().zip(&m).zip(&v) {
-        let traj = proguide::promp::trajectory_from_design(&design, shape.steps, shape.basis.n, 2, mu);
+        let traj =
+            proguide::promp::trajectory_from_design(&design, shape.steps, shape.basis.n, 2, mu);
         if task.through_obstacle(env, &traj) {
             continue;
         }

@@ -251,6 +251,28 @@ pub fn bend_into_mode(
     changed.then(|| p.weights.mean.clone())
 }
 
+/// A mode of a trained mapping, for summaries: its name and how many
+/// entries its GP holds.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ModeInfo {
+    /// The mode's name ([`Mode::name`]).
+    pub name: String,
+    /// Entries of its GP.
+    pub entries: usize,
+}
+
+/// The modes of a mapping with their entry counts.
+pub fn mode_infos(mapping: &ModalMapping) -> Vec<ModeInfo> {
+    mapping
+        .modes()
+        .iter()
+        .map(|(m, g)| ModeInfo {
+            name: mapping.mode_name(*m),
+            entries: g.len(),
+        })
+        .collect()
+}
+
 /// One mode's inference at an environment with its score ([`ModalQuery`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Alternative {
@@ -452,8 +474,29 @@ impl crate::mapping::MappingModel {
     /// model's task and sorted best first ([`ModalQuery`]). A model of one
     /// mode gives that mode, unscored (`solved = false`, `cost = NaN`).
     pub fn alternatives(&self, env: &[f64]) -> Result<Vec<Alternative>> {
+        let task = self.scoring_task()?;
+        self.alternatives_with(task.as_deref(), env)
+    }
+
+    /// [`MappingModel::alternatives`] with the scoring task given (what
+    /// [`MappingModel::scoring_task`] returns, built once by a caller that
+    /// queries many times; `None` for a model of one mode).
+    ///
+    /// [`MappingModel::alternatives`]: crate::mapping::MappingModel::alternatives
+    /// [`MappingModel::scoring_task`]: crate::mapping::MappingModel::scoring_task
+    pub fn alternatives_with(
+        &self,
+        task: Option<&dyn Task>,
+        env: &[f64],
+    ) -> Result<Vec<Alternative>> {
         self.check_query_env(env)?;
-        match self.scoring_task()? {
+        if self.mapping.as_single().is_none() && task.is_none() {
+            return Err(crate::Error::invalid(
+                "task",
+                "the model has several modes: give the task to score them",
+            ));
+        }
+        match task.filter(|_| self.mapping.as_single().is_none()) {
             None => {
                 let (mode, single) = &self.mapping.modes()[0];
                 let (mean, var) = single.query(env)?;
@@ -469,13 +512,10 @@ impl crate::mapping::MappingModel {
                     var,
                 }])
             }
-            Some(task) => ModalQuery::exact(
-                task.as_ref(),
-                &self.mapping,
-                &self.shape,
-                ScoreSettings::default(),
-            )?
-            .alternatives(env),
+            Some(task) => {
+                ModalQuery::exact(task, &self.mapping, &self.shape, ScoreSettings::default())?
+                    .alternatives(env)
+            }
         }
     }
 

@@ -66,6 +66,10 @@ pub struct ReproduceArgs {
     /// leave-one-out; docs/math.md). With `all` only `auto` is accepted.
     #[arg(long, value_name = "A|auto", value_parser = crate::output::parse_alpha, allow_hyphen_values = true)]
     pub alpha: Option<proguide::mapping::AlphaSetting>,
+    /// Particle and arm: environments per batch of the loop (default 1, the
+    /// paper's loop; see `train --batch`).
+    #[arg(long, default_value_t = 1, value_name = "B")]
+    pub batch: usize,
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
@@ -79,6 +83,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         (Some(_), _) => anyhow::bail!("--alpha: only for `reproduce particle`, `arm` or `all`"),
     }
     let t0 = std::time::Instant::now();
+    crate::particle::check_batch(a.batch)?;
     let all = a.experiment == Experiment::All;
     if all || a.experiment == Experiment::Fig3 {
         fig3::run(&a.out_dir.join("fig3"))?;
@@ -107,6 +112,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             a.quick,
             a.quiet,
             a.alpha,
+            a.batch,
         )?;
     }
     if all || a.experiment == Experiment::Arm {
@@ -117,6 +123,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             a.quiet,
             a.modes.into(),
             a.alpha,
+            a.batch,
         )?;
     }
     if all || a.experiment == Experiment::Beam {

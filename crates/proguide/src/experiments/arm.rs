@@ -227,6 +227,10 @@ pub struct ArmSummary {
     pub timing: LoopTiming,
     /// Seconds of the execution and switching part.
     pub execution_seconds: f64,
+    /// The GPR+PRO mapping's modes and their entries (one, `single`, with
+    /// `--modes 1`).
+    #[serde(default)]
+    pub modes: Vec<crate::modes::ModeInfo>,
     /// With `alpha` chosen automatically: the keys `alpha_chosen`,
     /// `alpha_history` and `alpha_selection_seconds` ([`KernelReport`];
     /// absent with a fixed `alpha`).
@@ -766,6 +770,7 @@ fn run_from(
             / n,
         timing: result.timing,
         execution_seconds,
+        modes: crate::modes::mode_infos(&result.mapping),
         kernel: result.kernel.clone(),
     };
     Ok(ArmOutput {

@@ -39,12 +39,15 @@ pub struct ModeSelect {
     /// runs then too.
     pub every: usize,
     /// Standard deviation added to each mode's position spread, in the
-    /// guide's units (default 0.005: 5 mm for the arm): a position a few
-    /// millimetres off a tight mean is not counted as impossible.
+    /// guide's units (default 0.01: 1 cm for the arm): a position a
+    /// centimetre off a tight mean is not counted as impossible.
     pub obs_sd: f64,
-    /// Log-likelihood margin another mode needs over the current one to
-    /// take over (default `ln 1000 ~ 6.9`).
+    /// Log-likelihood margin (over the window) another mode needs over the
+    /// current one to take over (default 10: a likelihood ratio of about
+    /// 22 000).
     pub hysteresis: f64,
+    /// Positions recorded before the choice may change (default 5).
+    pub min_positions: usize,
 }
 
 impl Default for ModeSelect {
@@ -52,8 +55,9 @@ impl Default for ModeSelect {
         ModeSelect {
             window: 30,
             every: 10,
-            obs_sd: 0.005,
-            hysteresis: 1000f64.ln(),
+            obs_sd: 0.01,
+            hysteresis: 10.0,
+            min_positions: 5,
         }
     }
 }
@@ -67,6 +71,15 @@ impl ModeSelect {
                 format!(
                     "must be between 1 and 100000 positions, got {}",
                     self.window
+                ),
+            ));
+        }
+        if self.min_positions > self.window {
+            return Err(Error::invalid(
+                "min_positions",
+                format!(
+                    "must be at most the window ({}), got {}",
+                    self.window, self.min_positions
                 ),
             ));
         }
@@ -95,6 +108,20 @@ impl ModeSelect {
     }
 }
 
+/// One mode's distribution for an environment, as a multimodal mapping
+/// infers and scores it ([`crate::modes::ModalQuery`]).
+#[derive(Debug, Clone)]
+pub struct ModeCandidate {
+    /// The mode.
+    pub mode: Mode,
+    /// Its name ([`Mode::name`]).
+    pub name: String,
+    /// The distribution.
+    pub promp: ProMp,
+    /// Whether its mean passes the task's success test.
+    pub solved: bool,
+}
+
 /// One mode of a [`ModeTracker`].
 #[derive(Debug, Clone)]
 pub struct TrackedMode {
@@ -104,6 +131,8 @@ pub struct TrackedMode {
     pub name: String,
     /// The mode's distribution as the mapping inferred it.
     pub promp: ProMp,
+    /// Whether its mean passes the task's success test.
+    pub solved: bool,
     /// Its guide (unconditioned): what the likelihood is computed with.
     guide: Guide,
     /// Log-likelihood terms of the recorded positions, oldest first.
@@ -177,14 +206,13 @@ fn log_normal(x: &[f64; 3], m: &[f64; 3], s: &[[f64; 3]; 3], p: usize, obs: f64)
 }
 
 impl ModeTracker {
-    /// Track the modes `alternatives` (mode, name and distribution, the
-    /// mapping's best-scored first), with the guide settings `config` and
+    /// Track the modes `alternatives` (the mapping's best-scored first), with the guide settings `config` and
     /// the reference orientation `frame` of 6-D guides. `history` holds
     /// positions recorded before (e.g. under the previous environment's
     /// tracker, [`ModeTracker::history`]): the initial mode is the first
     /// alternative unless another explains them better by the hysteresis.
     pub fn new(
-        alternatives: Vec<(Mode, String, ProMp)>,
+        alternatives: Vec<ModeCandidate>,
         frame: Option<PoseFrame>,
         config: &GuideConfig,
         select: ModeSelect,
@@ -196,12 +224,13 @@ impl ModeTracker {
         }
         let modes = alternatives
             .into_iter()
-            .map(|(mode, name, promp)| {
+            .map(|c| {
                 Ok(TrackedMode {
-                    guide: Guide::new(&promp, frame, config)?,
-                    mode,
-                    name,
-                    promp,
+                    guide: Guide::new(&c.promp, frame, config)?,
+                    mode: c.mode,
+                    name: c.name,
+                    promp: c.promp,
+                    solved: c.solved,
                     terms: VecDeque::with_capacity(select.window),
                     sum: 0.0,
                     prev: None,
@@ -249,7 +278,10 @@ impl ModeTracker {
                 val = m.sum;
             }
         }
-        if best != from && val - cur > self.select.hysteresis {
+        if best != from
+            && self.history.len() >= self.select.min_positions
+            && val - cur > self.select.hysteresis
+        {
             best
         } else {
             from
@@ -307,6 +339,23 @@ impl ModeTracker {
         (next != self.current).then_some(next)
     }
 
+    /// Take over the positions `other` recorded (the same environment's
+    /// tracker, e.g. a copy that went to another thread): its history and
+    /// likelihood sums, when its modes are the same.
+    pub fn adopt_history(&mut self, other: &ModeTracker) -> Result<()> {
+        if other.modes.len() != self.modes.len() {
+            return Err(Error::invalid("modes", "the trackers' modes differ"));
+        }
+        self.history = other.history.clone();
+        self.calls = other.calls;
+        for (m, o) in self.modes.iter_mut().zip(&other.modes) {
+            m.terms = o.terms.clone();
+            m.sum = o.sum;
+            m.prev = o.prev;
+        }
+        Ok(())
+    }
+
     /// Make mode `k` the current one (the caller builds its acting guide,
     /// e.g. conditioned on the device's position).
     pub fn take_over(&mut self, k: usize) -> Result<()> {
@@ -346,4 +395,79 @@ pub fn conditioned_guide(
     let promp = mode.promp.condition(z, &y, Some(&cov))?;
     let guide = Guide::new(&promp, frame, config)?;
     Ok((promp, guide))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gaussian::{Covariance, Gaussian};
+
+    /// A 2-D line from (0, y) to (1, y) with 1 cm standard deviation.
+    fn line(y: f64) -> ProMp {
+        let basis = crate::basis::Basis::new(10, None).unwrap();
+        let mut mean = basis.centers.clone();
+        mean.extend(std::iter::repeat_n(y, 10));
+        ProMp::new(
+            basis,
+            100,
+            vec!["x".into(), "y".into()],
+            Gaussian::new(mean, Covariance::Diag(vec![1e-4; 20])).unwrap(),
+        )
+        .unwrap()
+    }
+
+    fn tracker(history: Vec<[f64; 3]>) -> ModeTracker {
+        let cands = [(0, -0.1), (1, 0.1)]
+            .into_iter()
+            .map(|(m, y)| ModeCandidate {
+                mode: Mode(m),
+                name: format!("m{m}"),
+                promp: line(y),
+                solved: true,
+            })
+            .collect();
+        let select = ModeSelect {
+            every: 1,
+            ..ModeSelect::default()
+        };
+        ModeTracker::new(cands, None, &GuideConfig::default(), select, history).unwrap()
+    }
+
+    #[test]
+    fn the_mode_follows_clear_evidence_once_and_ignores_ambiguity() {
+        // Starts on the first (best-scored) mode without a history.
+        let mut t = tracker(Vec::new());
+        assert_eq!(t.current(), 0);
+        // Positions half way between the modes, wobbling by 1 mm across the
+        // middle: never a switch (hysteresis).
+        for k in 0..200 {
+            let y = if k % 2 == 0 { 0.001 } else { -0.001 };
+            assert_eq!(t.observe(&[k as f64 / 200.0, y, 0.0]), None, "step {k}");
+        }
+        // Positions on the second mode's line: it takes over, once.
+        let mut switches = Vec::new();
+        for k in 0..100 {
+            if let Some(m) = t.observe(&[k as f64 / 100.0, 0.1, 0.0]) {
+                t.take_over(m).unwrap();
+                switches.push((k, m));
+            }
+        }
+        assert_eq!(switches.len(), 1, "{switches:?}");
+        assert_eq!(switches[0].1, 1);
+        // A few positions are enough, not the whole window.
+        assert!(switches[0].0 < 10, "{switches:?}");
+        // A history on the second line picks it from the start.
+        let h: Vec<[f64; 3]> = (0..20).map(|k| [k as f64 / 40.0, 0.1, 0.0]).collect();
+        assert_eq!(tracker(h).current(), 1);
+        // Non-finite positions are ignored.
+        assert_eq!(t.observe(&[f64::NAN, 0.0, 0.0]), None);
+        assert!(ModeSelect {
+            obs_sd: 0.0,
+            ..ModeSelect::default()
+        }
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("obs_sd"));
+    }
 }

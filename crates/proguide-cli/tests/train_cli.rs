@@ -354,3 +354,79 @@ fn user_datasets_merge_repeated_environments_and_single_demonstrations_need_init
         "--phase time",
     );
 }
+
+#[test]
+fn alpha_auto_chooses_the_kernel_and_reports_it() {
+    let d = tmp("alphaauto");
+    ok(&train_particle(&d.join("auto"), &["--alpha", "auto"]));
+    let s = json(&d.join("auto/summary.json"));
+    // 20 iterations: one choice, at the start, for the particle's one mode.
+    let chosen = s["alpha_chosen"]["single"].as_f64().expect("alpha_chosen");
+    assert!(chosen > 0.0 && chosen.is_finite());
+    let h = s["alpha_history"].as_array().unwrap();
+    assert_eq!(h.len(), 1);
+    assert!(h[0]["iteration"].is_null());
+    assert_eq!(h[0]["entries"], 30);
+    assert_eq!(h[0]["alpha"].as_f64().unwrap(), chosen);
+    assert!(h[0]["loo_log_likelihood"].as_f64().unwrap().is_finite());
+    // The chosen value is on the lattice 10^(k/16) and is what the model uses.
+    let k = chosen.log10() * 16.0;
+    assert!((k - k.round()).abs() < 1e-9, "{chosen}");
+    let m = json(&d.join("auto/model.json"));
+    let used = m["modes"]
+        .as_array()
+        .map(|v| v[0]["alpha"].as_f64().unwrap())
+        .unwrap_or_else(|| m["alpha"].as_f64().unwrap());
+    assert_eq!(used, chosen);
+    let report = std::fs::read_to_string(d.join("auto/report.md")).unwrap();
+    assert!(report.contains("chosen by leave-one-out"), "{report}");
+    assert!(report.contains("## Kernel choices"), "{report}");
+    // A fixed alpha writes none of these keys and is the model's alpha.
+    ok(&train_particle(&d.join("fixed"), &["--alpha", "0.01"]));
+    let f = json(&d.join("fixed/summary.json"));
+    assert!(f.get("alpha_chosen").is_none() && f.get("alpha_history").is_none());
+    assert_eq!(json(&d.join("fixed/model.json"))["alpha"], 0.01);
+    // A task file's alpha = "auto" does the same, and --alpha overrides it.
+    let ds = d.join("auto/demonstrations.json");
+    let file = d.join("auto.toml");
+    std::fs::write(
+        &file,
+        std::fs::read_to_string(task_file("particle.toml"))
+            .unwrap()
+            .replace("alpha = 1e-3", "alpha = \"auto\""),
+    )
+    .unwrap();
+    let train_file = |out: &str, extra: &[&str]| {
+        run(bin()
+            .args(["train", "--task-file"])
+            .arg(&file)
+            .arg("--demos")
+            .arg(&ds)
+            .args(["--iterations", "20", "--quiet"])
+            .args(extra)
+            .arg("--out-dir")
+            .arg(d.join(out)))
+    };
+    ok(&train_file("file", &[]));
+    let sf = json(&d.join("file/summary.json"));
+    assert_eq!(sf["alpha_chosen"]["single"].as_f64(), Some(chosen));
+    ok(&train_file("file_fixed", &["--alpha", "1e-3"]));
+    assert!(json(&d.join("file_fixed/summary.json"))
+        .get("alpha_chosen")
+        .is_none());
+    // Bad values are one error naming the flag or the field.
+    for bad in ["0", "-1", "nan", "often"] {
+        fails_with(&train_particle(&d.join("x"), &["--alpha", bad]), "--alpha");
+    }
+    std::fs::write(
+        &file,
+        std::fs::read_to_string(task_file("particle.toml"))
+            .unwrap()
+            .replace("alpha = 1e-3", "alpha = \"sometimes\""),
+    )
+    .unwrap();
+    let o = train_file("x", &[]);
+    fails_with(&o, "auto.toml");
+    fails_with(&o, "alpha");
+    assert!(!d.join("x").exists(), "a refused run wrote its folder");
+}

@@ -1,6 +1,6 @@
 //! Kernel selection benchmarks (BENCHMARKS.md, "Kernel selection"): the
-//! leave-one-out score of one `alpha` and a whole choice at `M = 1000` and
-//! `M = 2000` particle environments, `E = 4`, `W = 20`, beside the GP fit
+//! leave-one-out score of one `alpha` and a whole choice at `M = 250`, 500
+//! and 1000 particle-like environments, `E = 4`, `W = 20`, beside the GP fit
 //! at the same sizes (the baseline of the ratios).
 //!
 //! Run with `cargo bench -p proguide --bench select`.
@@ -45,19 +45,19 @@ fn data(m: usize) -> Data {
     (envs, means, vars)
 }
 
-#[divan::bench(args = [1000, 2000], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = [250, 500, 1000], sample_count = 5, sample_size = 1)]
 fn fit(b: Bencher, m: usize) {
     let (e, mu, v) = data(m);
     b.bench(|| Mapping::fit(GpConfig::default(), e.clone(), mu.clone(), v.clone()).unwrap());
 }
 
-#[divan::bench(args = [1000, 2000], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = [250, 500, 1000], sample_count = 5, sample_size = 1)]
 fn loo_one_alpha(b: Bencher, m: usize) {
     let (e, mu, v) = data(m);
     b.bench(|| loo_log_likelihood(&e, &mu, &v, 1e-2, 1e-10).unwrap());
 }
 
-#[divan::bench(args = [1000, 2000], sample_count = 3, sample_size = 1)]
+#[divan::bench(args = [250, 500, 1000], sample_count = 3, sample_size = 1)]
 fn select(b: Bencher, m: usize) {
     let (e, mu, v) = data(m);
     b.bench(|| select_alpha(&e, &mu, &v, 1e-10, &AlphaGrid::default()).unwrap());
@@ -65,7 +65,7 @@ fn select(b: Bencher, m: usize) {
 
 /// The loop's re-choice: a climb from the chosen value (what every
 /// `KernelSelection::every` additions cost).
-#[divan::bench(args = [1000, 2000], sample_count = 3, sample_size = 1)]
+#[divan::bench(args = [250, 500, 1000], sample_count = 3, sample_size = 1)]
 fn rechoose(b: Bencher, m: usize) {
     let (e, mu, v) = data(m);
     let from = select_alpha(&e, &mu, &v, 1e-10, &AlphaGrid::default())

@@ -1,6 +1,6 @@
 //! The kernel choice by leave-one-out on the initial datasets of the
 //! particle task (fixed and free start) and the arm (per side of the
-//! cylinder), beside the paper's fixed values (docs/choices.md). Run with
+//! cylinder), beside the paper's fixed values (docs/experiments.md). Run with
 //! `cargo run --release -p proguide --example alpha_choice [seed]`.
 
 use proguide::mapping::{select_alpha, AlphaGrid, Mode};

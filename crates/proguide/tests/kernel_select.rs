@@ -60,7 +60,6 @@ mod kernel_select {
         let m = envs.len();
         let w = means[0].len();
         let (mut mu, mut var) = (vec![vec![0.0; w]; m], vec![vec![0.0; w]; m]);
-        let mut ll = 0.0;
         for i in 0..m {
             let keep = |t: &Table| -> Table {
                 t.iter()
@@ -85,10 +84,34 @@ mod kernel_select {
                 let s = vars[i][n].max(floor);
                 mu[i][n] = qm[n];
                 var[i][n] = qv[n] - map.prior_var()[n] + s;
-                let r = means[i][n] - mu[i][n];
-                ll +=
-                    -0.5 * (2.0 * std::f64::consts::PI * var[i][n]).ln() - 0.5 * r * r / var[i][n];
             }
+        }
+        // The log-likelihood of N(mu, s^2 var) summed over the entries,
+        // maximized over s^2 by a golden-section search (an independent
+        // check of the closed form), summed over the weights.
+        let mut ll = 0.0;
+        for n in 0..w {
+            let at = |s2: f64| -> f64 {
+                (0..m)
+                    .map(|i| {
+                        let v = s2 * var[i][n];
+                        let r = means[i][n] - mu[i][n];
+                        -0.5 * (2.0 * std::f64::consts::PI * v).ln() - 0.5 * r * r / v
+                    })
+                    .sum()
+            };
+            let (mut a, mut b) = (-40.0f64, 40.0f64);
+            let g = (5f64.sqrt() - 1.0) / 2.0;
+            for _ in 0..200 {
+                let c = b - g * (b - a);
+                let d = a + g * (b - a);
+                if at(c.exp()) > at(d.exp()) {
+                    b = d;
+                } else {
+                    a = c;
+                }
+            }
+            ll += at(((a + b) / 2.0).exp());
         }
         (mu, var, ll)
     }
@@ -230,6 +253,41 @@ mod kernel_select {
                 sel.alpha
             );
             assert!(r.tried.len() < sel.tried.len());
+        }
+    }
+
+    #[test]
+    fn auto_recovers_alpha_whatever_the_amplitude_of_the_means() {
+        // The kernel has amplitude 1; means 30 times larger than a unit GP
+        // sample with tiny stored variances (as the loop stores them) make
+        // every predictive variance far too small. The profiled score does
+        // not care: the same alpha within a factor 2.
+        for (seed, e, alpha) in [(30, 2, 0.05), (31, 4, 0.02)] {
+            let (envs, means, _) = gp_sample(seed, 150, e, 6, alpha, 1e-4);
+            let big: Table = means
+                .iter()
+                .map(|r| r.iter().map(|v| 30.0 * (v - 3.0)).collect())
+                .collect();
+            let vars = vec![vec![1e-6; 6]; 150];
+            let sel = select_alpha(&envs, &big, &vars, 1e-10, &AlphaGrid::default()).unwrap();
+            let ratio = sel.alpha / alpha;
+            assert!(
+                (0.5..=2.0).contains(&ratio),
+                "true alpha {alpha}, chosen {} (tried {:?})",
+                sel.alpha,
+                sel.tried
+            );
+            let p = loo_predictions(&envs, &big, &vars, sel.alpha, 1e-10).unwrap();
+            // The profiled scale is far above 1 (the variances were far too
+            // small) and the same for the unscaled data is about 1.
+            for s2 in &p.scale {
+                assert!(*s2 > 100.0, "{s2}");
+            }
+            let (_, unit, unit_vars) = gp_sample(seed, 150, e, 6, alpha, 1e-4);
+            let q = loo_predictions(&envs, &unit, &unit_vars, alpha, 1e-10).unwrap();
+            for s2 in &q.scale {
+                assert!((0.5..2.0).contains(s2), "{s2}");
+            }
         }
     }
 

@@ -26,10 +26,22 @@
 //!   constant prior mean `m`, `mu_-i(m) = y_i - [A^-1 (y - m 1)]_i / z_i`;
 //!   with `m` the others' average this is the formula above. The centring
 //!   keeps `c` free of the cancellation in `A^-1 y - m A^-1 1`.)
-//! - `log p_i = -1/2 ln(2 pi) + 1/2 ln z_i - r_i^2 z_i / 2`.
+//! - with the predictive variances scaled by `s^2` (the GP of covariance
+//!   `s^2 A`: the means are unchanged), `log p_i = -1/2 ln(2 pi s^2) +
+//!   1/2 ln z_i - r_i^2 z_i / (2 s^2)`. Summed over `i`, the maximum over
+//!   `s^2` is at `s^2 = (1/M) sum_i r_i^2 z_i`, where it is
+//!   `-M/2 (ln(2 pi) + 1 + ln s^2) + 1/2 sum_i ln z_i` (Rasmussen and
+//!   Williams §5.4.2: the signal variance of the LOO objective has a closed
+//!   form). The kernel of Eq. 7 has amplitude 1 and the stored variances are
+//!   tiny (the loop caps them at the inferred ones), so with `s^2 = 1` the
+//!   predictive variances are often 10^7 times too small for the residuals
+//!   and the score would reward a large `alpha` only for its larger
+//!   variances; the profiled score rates how well `alpha` predicts the means
+//!   relative to how it spreads its uncertainty over the entries. A weight
+//!   whose means are all equal (`s^2 = 0`) scores 0.
 //!
-//! The score of `alpha` is `sum_n sum_i log p_i` over the weights `n` and
-//! entries `i`. One Cholesky `A = L L^T` per weight and candidate
+//! The score of `alpha` is the sum over the weights `n` of their profiled
+//! LOO log-likelihoods. One Cholesky `A = L L^T` per weight and candidate
 //! (`M^3 / 3`), then `L^-1` by a triangular inverse (`M^3 / 3`), whose
 //! squared column norms are `z`; `c` and `d` are two products with `L^-1`
 //! and its transpose (`O(M^2)`). No other inverse is formed.
@@ -69,7 +81,7 @@
 //! The loop's re-choices ([`KernelTracker`]) skip the coarse scan and only
 //! climb from the current `alpha`.
 //!
-//! # Cost (measured, docs/choices.md and BENCHMARKS.md)
+//! # Cost (measured in BENCHMARKS.md, "Kernel selection")
 //! One evaluation is `W` Cholesky factorizations and triangular inverses of
 //! `M x M` matrices, `2 M^3 / 3` flops each, parallel over the weights
 //! (rayon); memory two `M x M` matrices per thread (64 MB at `M = 2000`).
@@ -357,13 +369,17 @@ pub struct Selection {
 /// LOO predictions of every stored entry ([`loo_predictions`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct LooPredictions {
-    /// The LOO log-likelihood summed over entries and weights.
+    /// The score: the LOO log-likelihood with each weight's variance scale
+    /// profiled out, summed over the weights.
     pub log_likelihood: f64,
     /// `mu_-i` per entry and weight (`M x W`).
     pub mean: Vec<Vec<f64>>,
     /// `var_-i` per entry and weight (`M x W`), the left-out entry's own
-    /// noise included.
+    /// noise included (as the refitted mapping predicts it, before `scale`).
     pub var: Vec<Vec<f64>>,
+    /// Per weight, the variance scale `s^2_n = (1/M) sum_i r_i^2 / var_-i`
+    /// that the score profiles out (0 for a weight whose means are all equal).
+    pub scale: Vec<f64>,
     /// The jitter added to the diagonals (0 normally).
     pub jitter: f64,
 }
@@ -487,7 +503,10 @@ fn spread_indices(m: usize, n: usize) -> Vec<usize> {
 
 /// One weight's LOO: `None` if the factorization fails at this jitter
 /// (`Err(())`: the candidate is numerically unreliable).
-type WeightLoo = std::result::Result<Option<(f64, Option<(Vec<f64>, Vec<f64>)>)>, ()>;
+type WeightLoo = std::result::Result<Option<(f64, Option<Prediction>)>, ()>;
+
+/// One weight's LOO means, variances (unscaled) and the scale `s^2`.
+type Prediction = (Vec<f64>, Vec<f64>, f64);
 
 fn loo_weight(kmat: &[f64], m: usize, y: &[f64], s: &[f64], jit: f64, predict: bool) -> WeightLoo {
     let diag = |i: usize| kmat[i * m + i] + s[i] + jit;
@@ -540,7 +559,7 @@ fn loo_weight(kmat: &[f64], m: usize, y: &[f64], s: &[f64], jit: f64, predict: b
         }
     }
     // c = L^-T u, d = L^-T v, z = squared column norms of L^-1.
-    let mut ll = 0.0;
+    let (mut sum_lz, mut sum_q) = (0.0, 0.0);
     let mut pred = predict.then(|| (Vec::with_capacity(m), Vec::with_capacity(m)));
     let scale = 1.0 / (m as f64 - 1.0);
     for j in 0..m {
@@ -556,26 +575,33 @@ fn loo_weight(kmat: &[f64], m: usize, y: &[f64], s: &[f64], jit: f64, predict: b
             return Err(());
         }
         let r = (c + yc[j] * d * scale) / z;
-        ll += -0.5 * (2.0 * std::f64::consts::PI).ln() + 0.5 * z.ln() - 0.5 * r * r * z;
+        sum_lz += z.ln();
+        sum_q += r * r * z;
         if let Some((mu, vv)) = pred.as_mut() {
             mu.push(y[j] - r);
             vv.push(var);
         }
     }
+    // The scale s^2 of the predictive variances that maximizes the LOO
+    // log-likelihood, in closed form (module docs); a weight whose means are
+    // all equal (every residual exactly 0) says nothing about alpha.
+    let mf = m as f64;
+    let s2 = sum_q / mf;
+    let ll = if s2 > 0.0 {
+        -0.5 * mf * ((2.0 * std::f64::consts::PI).ln() + 1.0 + s2.ln()) + 0.5 * sum_lz
+    } else {
+        0.0
+    };
     if !ll.is_finite() {
         return Err(());
     }
-    Ok(Some((ll, pred)))
+    Ok(Some((ll, pred.map(|(mu, v)| (mu, v, s2)))))
 }
 
 /// Score `alpha` on `data`: `Some((log-likelihood, predictions, jitter))`,
 /// `None` when rejected (see the module docs).
 #[allow(clippy::type_complexity)]
-fn score(
-    data: &Data,
-    alpha: f64,
-    predict: bool,
-) -> Option<(f64, Vec<Option<(Vec<f64>, Vec<f64>)>>, f64)> {
+fn score(data: &Data, alpha: f64, predict: bool) -> Option<(f64, Vec<Option<Prediction>>, f64)> {
     let m = data.m;
     let kmat = data.kmat(alpha);
     for &jit in JITTER_LEVELS.iter() {
@@ -642,8 +668,10 @@ pub fn loo_predictions(
     let w = preds.len();
     let mut mean = vec![vec![0.0; w]; m];
     let mut var = vec![vec![0.0; w]; m];
+    let mut scale = vec![0.0; w];
     for (n, p) in preds.into_iter().enumerate() {
-        let (mu, v) = p.expect("predictions requested");
+        let (mu, v, s2) = p.expect("predictions requested");
+        scale[n] = s2;
         for i in 0..m {
             mean[i][n] = mu[i];
             var[i][n] = v[i];
@@ -653,6 +681,7 @@ pub fn loo_predictions(
         log_likelihood: ll,
         mean,
         var,
+        scale,
         jitter,
     })
 }

@@ -390,3 +390,27 @@ fn fit_phase_time_uses_the_time_stamps() {
         &["--phase time", "NPY", "no time stamps"],
     );
 }
+
+#[test]
+fn reproduce_alpha_is_refused_where_it_means_nothing() {
+    let d = tmp("reproalpha");
+    let out = d.join("r");
+    let o = out.to_str().unwrap();
+    fails(
+        &run(&["reproduce", "fig3", "--alpha", "1e-3", "--out-dir", o]),
+        &["--alpha", "particle"],
+    );
+    fails(
+        &run(&["reproduce", "all", "--alpha", "1e-3", "--out-dir", o]),
+        &["--alpha", "auto"],
+    );
+    fails(
+        &run(&["reproduce", "particle", "--alpha", "0", "--out-dir", o]),
+        &["--alpha"],
+    );
+    fails(
+        &run(&["reproduce", "arm", "--alpha", "sometimes", "--out-dir", o]),
+        &["--alpha", "auto"],
+    );
+    assert!(!out.exists(), "a refused run wrote its folder");
+}

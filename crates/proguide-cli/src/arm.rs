@@ -330,6 +330,7 @@ pub fn train(a: &crate::particle::TrainArgs) -> Result<()> {
     let cfg = ArmConfig {
         inferences: a.iterations,
         settings,
+        modes: a.modes.into(),
         ..ArmConfig::new(a.seed, false)
     };
     let out = run_experiment(&cfg, a.demos.as_deref(), a.init_var, a.quiet)?;

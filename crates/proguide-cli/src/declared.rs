@@ -39,6 +39,8 @@ pub struct Run<'a> {
     pub init_var: Option<f64>,
     /// PRO's covariance override (`--cov`).
     pub cov: Option<proguide::optimizer::CovChoice>,
+    /// One GP per mode or the single GP (`--modes`).
+    pub modes: proguide::selfimprove::ModeSetting,
 }
 
 /// Read the task file and apply the command line's fit overrides.
@@ -83,7 +85,10 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
 pub fn train(r: Run<'_>) -> Result<()> {
     let task = load_task(&r)?;
     let set = proguide::io::read_env_dataset(r.demos)?;
-    let cfg = exp::loop_config(&task, r.seed, r.iterations);
+    let cfg = proguide::selfimprove::LoopConfig {
+        modes: r.modes,
+        ..exp::loop_config(&task, r.seed, r.iterations)
+    };
     let mut progress = LoopProgress::new(r.iterations, r.quiet);
     let source = r.demos.display().to_string();
     let data = proguide::experiments::UserData {
@@ -192,12 +197,21 @@ fn write_held_out(dir: &Path, out: &DeclaredOutput) -> Result<()> {
         header.extend(names.iter().map(|n| format!("{method}_{n}")));
         header.push(format!("{method}_solved"));
     }
+    // With modes: the one GPR+PRO chose (bit i set: obstacle i passed on
+    // the left).
+    let modal = !r.mapping.obstacles().is_empty();
+    if modal {
+        header.push("gpr_pro_mode".into());
+    }
     let header_ref: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
     let rows = r.held_out_envs.iter().enumerate().map(|(i, e)| {
         let mut row: Vec<String> = e.iter().map(|v| f(*v)).collect();
         for m in [&r.held_out_gpr_pro[i], &r.held_out_gpr_only[i]] {
             row.extend(m.values.iter().map(|v| f(*v)));
             row.push((out.task.solved(m) as u8).to_string());
+        }
+        if modal {
+            row.push(r.held_out_modes[i].0.to_string());
         }
         row
     });
@@ -256,6 +270,32 @@ when every objective with a `success_max` is at most it on the mean trajectory.\
             r.push_str(&format!(" {} |", g(*v)));
         }
         r.push('\n');
+    }
+    if !t.obstacles().is_empty() {
+        if s.modes.len() == 1 && s.modes[0].name == "single" {
+            r.push_str(&format!(
+                "\nOne GP for every way past the obstacles ({}; `--modes 1`).\n",
+                t.obstacles().join(", ")
+            ));
+        } else {
+            r.push_str(&format!(
+                "\nModes (which side of each obstacle, {}): one GP each; entries from the \
+demonstrations -> after the loop, and the held-out environments where the mode was the best:\n\n",
+                t.obstacles().join(", ")
+            ));
+            for m in &s.modes {
+                r.push_str(&format!(
+                    "- `{}`: {} -> {} entries, best on {}\n",
+                    m.name, m.initial_entries, m.entries, m.held_out
+                ));
+            }
+            if s.initial_through > 0 {
+                r.push_str(&format!(
+                    "\n{} demonstrated environments were kept out: their mean goes through an obstacle.\n",
+                    s.initial_through
+                ));
+            }
+        }
     }
     r.push_str(&format!(
         "\nWall time {:.2} s (PRO {:.2} s). PRO: {:.1} iterations on average.\n\n\

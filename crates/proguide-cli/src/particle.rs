@@ -406,6 +406,12 @@ pub struct TrainArgs {
     /// (overrides the file's `cov`). The loop stores its diagonal.
     #[arg(long, value_enum)]
     pub cov: Option<crate::commands::CovArg>,
+    /// One GP per mode of the task (`all`, the default: each way past each
+    /// obstacle, i.e. a task file's clearance objectives or the arm's
+    /// cylinder) or the paper's single GP (`1`). The particle task has one
+    /// mode either way.
+    #[arg(long, value_enum, default_value_t = ModesArg::All)]
+    pub modes: ModesArg,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -512,6 +518,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
             phase: a.phase.map(Into::into),
             init_var: a.init_var,
             cov: a.cov.map(Into::into),
+            modes: a.modes.into(),
         });
     }
     match a.task.as_deref().unwrap_or_default() {

@@ -188,7 +188,8 @@ impl Scorer {
 /// Paraschos et al.) at the phase of the mean's closest approach onto a via
 /// point `factor * c` from the obstacle, square to the mean's start-to-end
 /// direction on the mode's side (observation standard deviation 5 % of
-/// `c` in the obstacle's two DoFs, the other DoFs free).
+/// `c` in the obstacle's two DoFs, the other DoFs free). An obstacle with
+/// no positive clearance is left as it is.
 #[allow(clippy::too_many_arguments)]
 pub fn bend_into_mode(
     task: &dyn Task,
@@ -207,6 +208,12 @@ pub fn bend_into_mode(
     let d = shape.dofs;
     let mut changed = false;
     for (i, (o, c)) in obstacles.into_iter().enumerate() {
+        // An obstacle the success test asks no clearance of (a task file's
+        // clearance objective without a negative success_max) is not bent
+        // around: there is no distance to put the via point at.
+        if !(c > 0.0 && c.is_finite()) {
+            continue;
+        }
         let traj = p.mean_trajectory();
         let steps = traj.len() / d;
         let [a, b] = o.dofs;

@@ -105,6 +105,46 @@ pub struct DeclaredSummary {
     pub jitter_events: usize,
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
+    /// The GPR+PRO mapping's modes, in mode order: one per way past the
+    /// obstacles that has data (one `"single"` mode for a task without
+    /// obstacles or with `--modes 1`).
+    pub modes: Vec<ModeSummary>,
+    /// Initial entries (environments of the dataset) kept out of the
+    /// mapping because their mean goes through an obstacle
+    /// ([`Task::through_obstacle`]; 0 with one mode).
+    pub initial_through: usize,
+}
+
+/// One mode of a trained mapping in `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeSummary {
+    /// The mode's name (`obstacle:left`, ...; [`crate::mapping::Mode::name`]).
+    pub name: String,
+    /// Its bits (bit `i` set: obstacle `i` passed on the left).
+    pub mode: u32,
+    /// Entries of the demonstrations in its GP.
+    pub initial_entries: usize,
+    /// Entries in its GP after the loop.
+    pub entries: usize,
+    /// Held-out environments where it was the best mode.
+    pub held_out: usize,
+}
+
+/// The modes of the loop's result ([`DeclaredSummary::modes`]).
+fn mode_summaries(result: &LoopResult) -> Vec<ModeSummary> {
+    let initial = |m: crate::mapping::Mode| result.baseline.get(m).map_or(0, |g| g.len());
+    result
+        .mapping
+        .modes()
+        .iter()
+        .map(|(m, gp)| ModeSummary {
+            name: result.mapping.mode_name(*m),
+            mode: m.0,
+            initial_entries: initial(*m),
+            entries: gp.len(),
+            held_out: result.held_out_modes.iter().filter(|h| *h == m).count(),
+        })
+        .collect()
 }
 
 /// Everything `train --task-file` writes.
@@ -187,6 +227,7 @@ pub fn run(
         merged_entries: data.merged_entries,
         far_from_start: far_from_start(&task, set)?,
     };
+    let initial_entries = init.0.len();
     let result = run_loop(&task, init, cfg, observer)?;
     let n = result.records.len().max(1) as f64;
     let summary = DeclaredSummary {
@@ -234,6 +275,8 @@ pub fn run(
             .count(),
         jitter_events: result.jitter_events,
         timing: result.timing,
+        modes: mode_summaries(&result),
+        initial_through: initial_entries.saturating_sub(result.baseline.len()),
     };
     Ok(DeclaredOutput {
         summary,

@@ -198,6 +198,9 @@ pub struct DeclaredTask {
     /// Indices of the objectives that are obstacles for the modes: every
     /// `clearance` objective over two DoFs.
     obstacle_objectives: Vec<usize>,
+    /// Per obstacle (in the order of `obstacle_objectives`): the clearance
+    /// the success test asks of it ([`DeclaredTask::obstacle_clearances`]).
+    obstacle_clearance: Vec<f64>,
     /// The file's text (a model records it so the task can be rebuilt).
     source: String,
 }
@@ -637,6 +640,7 @@ impl DeclaredTask {
             templates,
             objective_names: Vec::new(),
             obstacle_objectives: Vec::new(),
+            obstacle_clearance: Vec::new(),
             source: String::new(),
         };
         // Instantiate once at the middle of the ranges: checks every kind,
@@ -650,6 +654,27 @@ impl DeclaredTask {
             .filter(|(_, o)| matches!(&o.kind, Kind::Clearance { dofs, .. } if dofs.len() == 2))
             .map(|(i, _)| i)
             .collect();
+        // A clearance objective's value is at least -clip: a success_max
+        // below that can never be met.
+        for (i, (o, t)) in objs.iter().zip(&task.templates).enumerate() {
+            if let (Kind::Clearance { clip, .. }, Some(max)) = (&o.kind, t.success_max) {
+                if o.add.is_empty() && max < -clip {
+                    return Err(Error::invalid(
+                        format!("objective[{i}].success_max"),
+                        format!(
+                            "{max} can never be met: a clearance objective's value is at least \
+                             -clip = {}; raise `clip` to at least {} or `success_max` to at least {}",
+                            -clip, -max, -clip
+                        ),
+                    ));
+                }
+            }
+        }
+        task.obstacle_clearance = task
+            .obstacle_objectives
+            .iter()
+            .map(|&i| clearance_of(&objs[i], task.templates[i].success_max))
+            .collect();
         if task.obstacle_objectives.len() > crate::mapping::MAX_OBSTACLES {
             return Err(Error::invalid(
                 "objective",
@@ -661,6 +686,141 @@ impl DeclaredTask {
             ));
         }
         Ok(task)
+    }
+
+    /// The clearance each obstacle ([`Task::obstacles`], in order) asks of
+    /// a trajectory: `-success_max` of its `clearance` objective when that
+    /// is negative and the objective has no additive terms (the objective's
+    /// value `max(-min_t |tau(t) - p|, -clip)` is then at most
+    /// `success_max` exactly when the trajectory keeps at least
+    /// `-success_max` from the point); otherwise 0: the success test asks
+    /// nothing of that obstacle, so no trajectory goes through it and it
+    /// only sorts trajectories by side (docs/tasks.md, "Modes").
+    pub fn obstacle_clearances(&self) -> &[f64] {
+        &self.obstacle_clearance
+    }
+
+    /// The obstacles at `env` as points (after environment substitution)
+    /// with their clearances ([`DeclaredTask::obstacle_clearances`]), in
+    /// the order of [`Task::obstacles`]; empty when `env` does not fit.
+    fn obstacle_points(&self, env: &[f64]) -> Vec<(crate::task::PointObstacle, f64)> {
+        let Ok(objs) = self.objectives(env) else {
+            return Vec::new();
+        };
+        self.obstacle_objectives
+            .iter()
+            .zip(&self.obstacle_clearance)
+            .filter_map(|(&i, &c)| match &objs[i].kind {
+                Kind::Clearance { point, dofs, .. } if dofs.len() == 2 && point.len() == 2 => {
+                    Some((
+                        crate::task::PointObstacle {
+                            dofs: [dofs[0], dofs[1]],
+                            point: [point[0], point[1]],
+                        },
+                        c,
+                    ))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Simulated demonstrations past the task's obstacles, the example
+    /// datasets' generator (`crates/proguide/examples/obstacle_demos.rs`):
+    /// `envs` environments drawn from the task's ranges (from
+    /// `stream(seed, "obstacle-demos-env", i)`), `demos` demonstrations of
+    /// `demonstrator` in each (from `stream(seed, "obstacle-demos", i)`),
+    /// from the first `start` objective's point to the first `end`
+    /// objective's point through one waypoint beside each obstacle, in the
+    /// order they lie along the start-to-goal direction: `clearance + extra`
+    /// from its point ([`DeclaredTask::obstacle_clearances`]), square to that
+    /// direction, on a side drawn per environment and obstacle with
+    /// probability 1/2 (a human goes either way; one environment's
+    /// demonstrations go the same way, since they are averaged into one
+    /// entry of the mapping). Environment values and points are rounded to
+    /// 3 decimals, as the example files store them. Errors unless the task
+    /// is 2-D with obstacles and 2-D `start` and `end` objectives.
+    pub fn demonstrations_past_obstacles(
+        &self,
+        demonstrator: &crate::demonstrator::Demonstrator,
+        envs: usize,
+        demos: usize,
+        extra: f64,
+        seed: u64,
+    ) -> Result<Vec<(Vec<f64>, Vec<crate::promp::Demo>)>> {
+        use rand::RngExt as _;
+        demonstrator.validate()?;
+        if self.dofs != 2 || self.obstacle_objectives.is_empty() {
+            return Err(Error::invalid(
+                "task",
+                "demonstrations past obstacles need a 2-D task with clearance objectives",
+            ));
+        }
+        if !(extra.is_finite() && extra >= 0.0) {
+            return Err(Error::invalid(
+                "extra",
+                format!("must be a finite number >= 0, got {extra}"),
+            ));
+        }
+        let round = |v: f64| (v * 1e3).round() / 1e3;
+        let mut out = Vec::with_capacity(envs);
+        for i in 0..envs as u64 {
+            let env: Vec<f64> = self
+                .sample_env(&mut crate::rng::stream(seed, "obstacle-demos-env", i))
+                .into_iter()
+                .map(round)
+                .collect();
+            let objs = self.objectives(&env)?;
+            let point = |start: bool| {
+                objs.iter().find_map(|o| match (&o.kind, start) {
+                    (Kind::Start { point }, true) | (Kind::End { point }, false) => {
+                        Some([point[0], point[1]])
+                    }
+                    _ => None,
+                })
+            };
+            let (Some(s), Some(g)) = (point(true), point(false)) else {
+                return Err(Error::invalid(
+                    "objective",
+                    "demonstrations past obstacles need a start and an end objective",
+                ));
+            };
+            let d = [g[0] - s[0], g[1] - s[1]];
+            let l = d[0].hypot(d[1]);
+            if !(l > 0.0) {
+                return Err(Error::invalid(
+                    "objective",
+                    format!("environment {env:?}: the start and the goal coincide"),
+                ));
+            }
+            let n = [-d[1] / l, d[0] / l];
+            let mut obstacles = self.obstacle_points(&env);
+            let along = |o: &crate::task::PointObstacle| {
+                (o.point[0] - s[0]) * d[0] + (o.point[1] - s[1]) * d[1]
+            };
+            obstacles.sort_by(|a, b| along(&a.0).total_cmp(&along(&b.0)));
+            let mut rng = crate::rng::stream(seed, "obstacle-demos", i);
+            let mut waypoints = vec![s];
+            for (o, c) in &obstacles {
+                let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                let r = sign * (c + extra);
+                waypoints.push([o.point[0] + r * n[0], o.point[1] + r * n[1]]);
+            }
+            waypoints.push(g);
+            let set = (0..demos)
+                .map(|_| crate::promp::Demo {
+                    dofs: 2,
+                    points: demonstrator
+                        .demonstrate(&waypoints, &mut rng)
+                        .into_iter()
+                        .flat_map(|p| [round(p[0]), round(p[1])])
+                        .collect(),
+                    times: None,
+                })
+                .collect();
+            out.push((env, set));
+        }
+        Ok(out)
     }
 
     /// The text of the file the task was read from.
@@ -833,23 +993,43 @@ impl Task for DeclaredTask {
     /// The side of each obstacle's point the trajectory passes on, in the
     /// objective's two DoFs ([`crate::task::side_of`]).
     fn mode(&self, env: &[f64], traj: &[f64]) -> crate::mapping::Mode {
-        let Ok(objs) = self.objectives(env) else {
-            return crate::mapping::Mode::SINGLE;
-        };
         let obstacles: Vec<crate::task::PointObstacle> = self
-            .obstacle_objectives
-            .iter()
-            .filter_map(|&i| match &objs[i].kind {
-                Kind::Clearance { point, dofs, .. } if dofs.len() == 2 && point.len() == 2 => {
-                    Some(crate::task::PointObstacle {
-                        dofs: [dofs[0], dofs[1]],
-                        point: [point[0], point[1]],
-                    })
-                }
-                _ => None,
-            })
+            .obstacle_points(env)
+            .into_iter()
+            .map(|(o, _)| o)
             .collect();
         crate::task::modes_of(traj, self.dofs, &obstacles)
+    }
+
+    /// Each obstacle's point at `env` with the clearance its objective's
+    /// `success_max` asks for ([`DeclaredTask::obstacle_clearances`]; 0 for
+    /// an obstacle the success test asks nothing of, which is then never
+    /// bent around).
+    fn point_obstacles(&self, env: &[f64]) -> Vec<(crate::task::PointObstacle, f64)> {
+        self.obstacle_points(env)
+    }
+
+    /// Closer to an obstacle's point than its clearance
+    /// ([`DeclaredTask::obstacle_clearances`]) at some time step: the
+    /// obstacle's objective then fails its `success_max`.
+    fn through_obstacle(&self, env: &[f64], traj: &[f64]) -> bool {
+        let d = self.dofs;
+        self.obstacle_points(env).iter().any(|(o, c)| {
+            let [a, b] = o.dofs;
+            *c > 0.0
+                && traj.chunks_exact(d).any(|q| {
+                    (q[a] - o.point[0]).hypot(q[b] - o.point[1]) < *c
+                })
+        })
+    }
+}
+
+/// The clearance a `clearance` objective with `success_max` asks for (see
+/// [`DeclaredTask::obstacle_clearances`]).
+fn clearance_of(o: &Objective, success_max: Option<f64>) -> f64 {
+    match (&o.kind, success_max) {
+        (Kind::Clearance { .. }, Some(max)) if o.add.is_empty() && max < 0.0 => -max,
+        _ => 0.0,
     }
 }
 

@@ -258,6 +258,50 @@ pub fn bend_into_mode(
     changed.then(|| p.weights.mean.clone())
 }
 
+/// A mode of a trained mapping, for summaries (`summary.json`): its name,
+/// its bits, how many entries its GP held before and after the loop, and on
+/// how many held-out environments it was the chosen mode.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct ModeInfo {
+    /// The mode's name ([`Mode::name`]).
+    pub name: String,
+    /// Its bits (bit `i` set: obstacle `i` passed on the left; 0 for the
+    /// single mode).
+    #[serde(default)]
+    pub mode: u32,
+    /// Entries of its GP before the loop (from the demonstrations).
+    #[serde(default)]
+    pub initial_entries: usize,
+    /// Entries of its GP after the loop.
+    pub entries: usize,
+    /// Held-out environments for which it was the chosen (best-scoring)
+    /// mode.
+    #[serde(default)]
+    pub held_out: usize,
+}
+
+/// The modes of a trained `mapping` with their entry counts, those of the
+/// `initial` mapping (the loop's baseline: the demonstrations only) and how
+/// often each is among `held_out_modes` (the chosen mode per held-out
+/// environment).
+pub fn mode_infos(
+    mapping: &ModalMapping,
+    initial: &ModalMapping,
+    held_out_modes: &[Mode],
+) -> Vec<ModeInfo> {
+    mapping
+        .modes()
+        .iter()
+        .map(|(m, g)| ModeInfo {
+            name: mapping.mode_name(*m),
+            mode: m.0,
+            initial_entries: initial.get(*m).map_or(0, |g| g.len()),
+            entries: g.len(),
+            held_out: held_out_modes.iter().filter(|h| *h == m).count(),
+        })
+        .collect()
+}
+
 /// One mode's inference at an environment with its score ([`ModalQuery`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Alternative {
@@ -459,8 +503,29 @@ impl crate::mapping::MappingModel {
     /// model's task and sorted best first ([`ModalQuery`]). A model of one
     /// mode gives that mode, unscored (`solved = false`, `cost = NaN`).
     pub fn alternatives(&self, env: &[f64]) -> Result<Vec<Alternative>> {
+        let task = self.scoring_task()?;
+        self.alternatives_with(task.as_deref(), env)
+    }
+
+    /// [`MappingModel::alternatives`] with the scoring task given (what
+    /// [`MappingModel::scoring_task`] returns, built once by a caller that
+    /// queries many times; `None` for a model of one mode).
+    ///
+    /// [`MappingModel::alternatives`]: crate::mapping::MappingModel::alternatives
+    /// [`MappingModel::scoring_task`]: crate::mapping::MappingModel::scoring_task
+    pub fn alternatives_with(
+        &self,
+        task: Option<&dyn Task>,
+        env: &[f64],
+    ) -> Result<Vec<Alternative>> {
         self.check_query_env(env)?;
-        match self.scoring_task()? {
+        if self.mapping.as_single().is_none() && task.is_none() {
+            return Err(crate::Error::invalid(
+                "task",
+                "the model has several modes: give the task to score them",
+            ));
+        }
+        match task.filter(|_| self.mapping.as_single().is_none()) {
             None => {
                 let (mode, single) = &self.mapping.modes()[0];
                 let (mean, var) = single.query(env)?;
@@ -476,13 +541,10 @@ impl crate::mapping::MappingModel {
                     var,
                 }])
             }
-            Some(task) => ModalQuery::exact(
-                task.as_ref(),
-                &self.mapping,
-                &self.shape,
-                ScoreSettings::default(),
-            )?
-            .alternatives(env),
+            Some(task) => {
+                ModalQuery::exact(task, &self.mapping, &self.shape, ScoreSettings::default())?
+                    .alternatives(env)
+            }
         }
     }
 

@@ -106,45 +106,14 @@ pub struct DeclaredSummary {
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
     /// The GPR+PRO mapping's modes, in mode order: one per way past the
-    /// obstacles that has data (one `"single"` mode for a task without
-    /// obstacles or with `--modes 1`).
-    pub modes: Vec<ModeSummary>,
+    /// obstacles that has data (one `single` mode for a task without
+    /// obstacles or with `--modes 1`), with their entries before and after
+    /// the loop and the held-out environments each was chosen for.
+    pub modes: Vec<crate::modes::ModeInfo>,
     /// Initial entries (environments of the dataset) kept out of the
     /// mapping because their mean goes through an obstacle
-    /// ([`Task::through_obstacle`]; 0 with one mode).
+    /// ([`crate::task::Task::through_obstacle`]; 0 with one mode).
     pub initial_through: usize,
-}
-
-/// One mode of a trained mapping in `summary.json`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ModeSummary {
-    /// The mode's name (`obstacle:left`, ...; [`crate::mapping::Mode::name`]).
-    pub name: String,
-    /// Its bits (bit `i` set: obstacle `i` passed on the left).
-    pub mode: u32,
-    /// Entries of the demonstrations in its GP.
-    pub initial_entries: usize,
-    /// Entries in its GP after the loop.
-    pub entries: usize,
-    /// Held-out environments where it was the best mode.
-    pub held_out: usize,
-}
-
-/// The modes of the loop's result ([`DeclaredSummary::modes`]).
-fn mode_summaries(result: &LoopResult) -> Vec<ModeSummary> {
-    let initial = |m: crate::mapping::Mode| result.baseline.get(m).map_or(0, |g| g.len());
-    result
-        .mapping
-        .modes()
-        .iter()
-        .map(|(m, gp)| ModeSummary {
-            name: result.mapping.mode_name(*m),
-            mode: m.0,
-            initial_entries: initial(*m),
-            entries: gp.len(),
-            held_out: result.held_out_modes.iter().filter(|h| *h == m).count(),
-        })
-        .collect()
 }
 
 /// Everything `train --task-file` writes.
@@ -202,6 +171,33 @@ pub fn run(
     cfg: &LoopConfig,
     observer: &mut dyn LoopObserver,
 ) -> Result<DeclaredOutput> {
+    let (init, run) = prepare(task, data)?;
+    let result = run_loop(&run.task, init, cfg, observer)?;
+    Ok(run.output(cfg, result))
+}
+
+/// A run of [`run`] before its loop: the task, the demonstrations and
+/// their description ([`prepare`]). Its loop is [`run_loop`] or driven step
+/// by step ([`crate::selfimprove::LoopState`]), then [`DeclaredRun::output`].
+#[derive(Debug, Clone)]
+pub struct DeclaredRun {
+    /// The task.
+    pub task: DeclaredTask,
+    /// The demonstrations per environment (as given).
+    pub demos: Vec<(Vec<f64>, Vec<Demo>)>,
+    /// Where the demonstrations came from.
+    pub data: DataInfo,
+    /// Entries of the initial dataset (before modes sort them).
+    initial_entries: usize,
+    t0: std::time::Instant,
+}
+
+/// The initial dataset of [`run`] (validated against the task) and the run
+/// before its loop.
+pub fn prepare(
+    task: DeclaredTask,
+    data: UserData<'_>,
+) -> Result<(crate::selfimprove::Dataset, DeclaredRun)> {
     let set = data.set;
     let t0 = std::time::Instant::now();
     let names = task.env_names.join(", ");
@@ -228,60 +224,87 @@ pub fn run(
         far_from_start: far_from_start(&task, set)?,
     };
     let initial_entries = init.0.len();
-    let result = run_loop(&task, init, cfg, observer)?;
-    let n = result.records.len().max(1) as f64;
-    let summary = DeclaredSummary {
-        task: task.name.clone(),
-        iterations: cfg.iterations,
-        seconds: t0.elapsed().as_secs_f64(),
-        solved: result.solved,
-        unsolved: result.unsolved,
-        gpr_pro: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_pro),
-        gpr_only: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_only),
-        success_max: Named(
-            task.objective_names()
+    Ok((
+        init,
+        DeclaredRun {
+            task,
+            demos: set.to_vec(),
+            data: info,
+            initial_entries,
+            t0,
+        },
+    ))
+}
+
+impl DeclaredRun {
+    /// The output of the loop's `result` (the summary, with the wall time
+    /// since the run was prepared).
+    pub fn output(self, cfg: &LoopConfig, result: LoopResult) -> DeclaredOutput {
+        let DeclaredRun {
+            task,
+            demos,
+            data: info,
+            initial_entries,
+            t0,
+        } = self;
+        let n = result.records.len().max(1) as f64;
+        let summary = DeclaredSummary {
+            task: task.name.clone(),
+            iterations: cfg.iterations,
+            seconds: t0.elapsed().as_secs_f64(),
+            solved: result.solved,
+            unsolved: result.unsolved,
+            gpr_pro: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_pro),
+            gpr_only: DeclaredHeldOut::from_metrics(&task, &result.held_out_gpr_only),
+            success_max: Named(
+                task.objective_names()
+                    .iter()
+                    .zip(task.success_max())
+                    .filter_map(|(n, s)| s.map(|v| (n.clone(), v)))
+                    .collect(),
+            ),
+            seed: cfg.seed,
+            held_out: cfg.held_out,
+            held_out_seed: cfg.held_out_seed,
+            env_names: task.env_names.clone(),
+            data: info,
+            dataset_size: result.mapping.len(),
+            pro_iterations_mean: result
+                .records
                 .iter()
-                .zip(task.success_max())
-                .filter_map(|(n, s)| s.map(|v| (n.clone(), v)))
-                .collect(),
-        ),
-        seed: cfg.seed,
-        held_out: cfg.held_out,
-        held_out_seed: cfg.held_out_seed,
-        env_names: task.env_names.clone(),
-        data: info,
-        dataset_size: result.mapping.len(),
-        pro_iterations_mean: result
-            .records
-            .iter()
-            .map(|x| x.pro_iterations as f64)
-            .sum::<f64>()
-            / n,
-        pro_converged_fraction: result
-            .records
-            .iter()
-            .filter(|x| x.pro_stopped == crate::optimizer::Stopped::Converged)
-            .count() as f64
-            / n,
-        pro_errors: result
-            .records
-            .iter()
-            .filter(|x| x.pro_error.is_some())
-            .count(),
-        capped_environments: result
-            .records
-            .iter()
-            .filter(|x| x.capped_weights > 0)
-            .count(),
-        jitter_events: result.jitter_events,
-        timing: result.timing,
-        modes: mode_summaries(&result),
-        initial_through: initial_entries.saturating_sub(result.baseline.len()),
-    };
-    Ok(DeclaredOutput {
-        summary,
-        result,
-        task,
-        demos: set.to_vec(),
-    })
+                .map(|x| x.pro_iterations as f64)
+                .sum::<f64>()
+                / n,
+            pro_converged_fraction: result
+                .records
+                .iter()
+                .filter(|x| x.pro_stopped == crate::optimizer::Stopped::Converged)
+                .count() as f64
+                / n,
+            pro_errors: result
+                .records
+                .iter()
+                .filter(|x| x.pro_error.is_some())
+                .count(),
+            capped_environments: result
+                .records
+                .iter()
+                .filter(|x| x.capped_weights > 0)
+                .count(),
+            jitter_events: result.jitter_events,
+            timing: result.timing,
+            modes: crate::modes::mode_infos(
+                &result.mapping,
+                &result.baseline,
+                &result.held_out_modes,
+            ),
+            initial_through: initial_entries.saturating_sub(result.baseline.len()),
+        };
+        DeclaredOutput {
+            summary,
+            result,
+            task,
+            demos,
+        }
+    }
 }

@@ -355,14 +355,17 @@ fn user_datasets_merge_repeated_environments_and_single_demonstrations_need_init
     );
 }
 
-/// `train --task-file` on an example task with obstacles and its dataset.
-fn train_example(name: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+/// `train --task-file` on an example task with obstacles and its dataset,
+/// `iterations` iterations.
+fn train_example(name: &str, out: &Path, iterations: u32, extra: &[&str]) -> std::process::Output {
     run(bin()
         .args(["train", "--task-file"])
         .arg(task_file(&format!("{name}.toml")))
         .arg("--demos")
         .arg(task_file(&format!("{name}.json")))
-        .args(["--iterations", "10", "--quiet"])
+        .arg("--iterations")
+        .arg(iterations.to_string())
+        .arg("--quiet")
         .args(extra)
         .arg("--out-dir")
         .arg(out))
@@ -372,18 +375,22 @@ fn train_example(name: &str, out: &Path, extra: &[&str]) -> std::process::Output
 fn task_files_with_obstacles_keep_a_gp_per_mode_and_modes_1_one() {
     use proguide::selfimprove::Task;
     let d = tmp("obstacles");
-    ok(&train_example("one_obstacle", &d.join("one"), &[]));
+    ok(&train_example("one_obstacle", &d.join("one"), 10, &[]));
     let s = json(&d.join("one/summary.json"));
     let modes = s["modes"].as_array().unwrap();
     let names: Vec<&str> = modes.iter().map(|m| m["name"].as_str().unwrap()).collect();
     assert_eq!(names, ["obstacle:right", "obstacle:left"]);
-    let count = |key: &str| -> Vec<u64> { modes.iter().map(|m| m[key].as_u64().unwrap()).collect() };
+    let count =
+        |key: &str| -> Vec<u64> { modes.iter().map(|m| m[key].as_u64().unwrap()).collect() };
     // The dataset's 15 environments go either way, none through the obstacle.
     assert_eq!(count("initial_entries"), [4, 11]);
     assert_eq!(s["initial_through"], 0);
     let solved = s["solved"].as_u64().unwrap();
     assert!(count("entries").iter().sum::<u64>() >= 15 + solved);
-    assert!(count("entries").iter().zip(count("initial_entries")).all(|(a, b)| *a >= b));
+    assert!(count("entries")
+        .iter()
+        .zip(count("initial_entries"))
+        .all(|(a, b)| *a >= b));
     assert_eq!(count("held_out").iter().sum::<u64>(), 200);
     let model = json(&d.join("one/model.json"));
     assert_eq!(model["format"], "proguide.mapping.v2");
@@ -407,30 +414,47 @@ fn task_files_with_obstacles_keep_a_gp_per_mode_and_modes_1_one() {
         .arg("query")
         .arg(d.join("one/model.json"))
         .arg("--env")
-        .arg(env.iter().map(|v| v.to_string()).collect::<Vec<_>>().join(","))
+        .arg(
+            env.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(","),
+        )
         .arg("-o")
         .arg(&promp)));
     let traj = proguide::io::read_promp(&promp).unwrap().mean_trajectory();
-    let task = proguide::tasks::declared::DeclaredTask::read(&task_file("one_obstacle.toml")).unwrap();
+    let task =
+        proguide::tasks::declared::DeclaredTask::read(&task_file("one_obstacle.toml")).unwrap();
     assert!(task.solved(&task.metrics(&env, &traj)));
     let mode: u32 = row[col("gpr_pro_mode")].parse().unwrap();
     assert_eq!(task.mode(&env, &traj).0, mode);
 
     // --modes 1: the paper's single GP, a v1 model, no mode column.
-    ok(&train_example("one_obstacle", &d.join("single"), &["--modes", "1"]));
+    ok(&train_example(
+        "one_obstacle",
+        &d.join("single"),
+        10,
+        &["--modes", "1"],
+    ));
     let s1 = json(&d.join("single/summary.json"));
     assert_eq!(s1["modes"].as_array().unwrap().len(), 1);
     assert_eq!(s1["modes"][0]["name"], "single");
     assert_eq!(s1["modes"][0]["initial_entries"], 15);
-    assert_eq!(json(&d.join("single/model.json"))["format"], "proguide.mapping.v1");
+    assert_eq!(
+        json(&d.join("single/model.json"))["format"],
+        "proguide.mapping.v1"
+    );
     let csv1 = std::fs::read_to_string(d.join("single/held_out.csv")).unwrap();
     assert!(!csv1.lines().next().unwrap().contains("gpr_pro_mode"));
     let r1 = std::fs::read_to_string(d.join("single/report.md")).unwrap();
-    assert!(r1.contains("One GP for every way past the obstacles"), "{r1}");
+    assert!(
+        r1.contains("One GP for every way past the obstacles"),
+        "{r1}"
+    );
 
     // Two obstacles: the dataset's three ways round (none passes both on
     // the right), named per obstacle.
-    ok(&train_example("two_obstacles", &d.join("two"), &["--iterations", "5"]));
+    ok(&train_example("two_obstacles", &d.join("two"), 5, &[]));
     let s2 = json(&d.join("two/summary.json"));
     let with_data: Vec<&str> = s2["modes"]
         .as_array()
@@ -449,7 +473,7 @@ fn task_files_with_obstacles_keep_a_gp_per_mode_and_modes_1_one() {
     );
     assert_eq!(s2["env_names"].as_array().unwrap().len(), 6);
     fails_with(
-        &train_example("one_obstacle", &d.join("bad"), &["--modes", "2"]),
+        &train_example("one_obstacle", &d.join("bad"), 10, &["--modes", "2"]),
         "--modes",
     );
 }

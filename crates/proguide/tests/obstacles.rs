@@ -207,8 +207,12 @@ fn the_clearance_comes_from_a_negative_success_max_only() {
     assert_eq!(at.obstacle_clearances(), [1.2]);
     // A clearance objective over one DoF is not an obstacle.
     let one_dof = parse(
-        &ONE.replacen("point = [\"xo\", \"yo\"]", "point = [\"xo\"]\ndofs = [0]", 1)
-            .replacen("success_max = -1.0", "success_max = -0.5", 1),
+        &ONE.replacen(
+            "point = [\"xo\", \"yo\"]",
+            "point = [\"xo\"]\ndofs = [0]",
+            1,
+        )
+        .replacen("success_max = -1.0", "success_max = -0.5", 1),
     )
     .unwrap();
     assert!(one_dof.obstacles().is_empty());
@@ -262,11 +266,19 @@ fn per_mode_means_clear_the_obstacle_where_the_single_gp_goes_through_it() {
         set.push((e, demos_beside(&env, k % 2 == 0, 3, k)));
     }
     let stats = environment_statistics(&set, &t.fit_config()).unwrap();
-    let traj_of = |w: &[f64]| shape.promp(w.to_vec(), vec![0.0; w.len()]).unwrap().mean_trajectory();
+    let traj_of = |w: &[f64]| {
+        shape
+            .promp(w.to_vec(), vec![0.0; w.len()])
+            .unwrap()
+            .mean_trajectory()
+    };
     let (mut envs, mut means, mut vars, mut modes) = (vec![], vec![], vec![], vec![]);
     for (e, m, v) in stats {
         let tr = traj_of(&m);
-        assert!(!t.through_obstacle(&e, &tr), "a demonstrated mean goes through");
+        assert!(
+            !t.through_obstacle(&e, &tr),
+            "a demonstrated mean goes through"
+        );
         modes.push(t.mode(&e, &tr));
         envs.push(e);
         means.push(m);
@@ -335,7 +347,10 @@ fn a_start_through_the_obstacle_is_bent_into_either_mode() {
         let bt = shape.promp(bent, var.clone()).unwrap().mean_trajectory();
         assert_eq!(t.mode(&env, &bt), mode);
         let d = min_dist(&bt, [5.0, 5.2]);
-        assert!(d >= 1.0 && d <= 1.5, "bent into {mode:?}: {d} from the point");
+        assert!(
+            (1.0..=1.5).contains(&d),
+            "bent into {mode:?}: {d} from the point"
+        );
     }
     // Without a clearance there is nothing to bend around.
     let free = DeclaredTask::parse(
@@ -366,13 +381,23 @@ fn a_few_dozen_iterations_give_both_modes_data_and_means_that_clear_the_obstacle
         gp: t.gp,
         ..LoopConfig::default()
     };
-    let modal = run_loop(&t, init.clone(), &cfg(ModeSetting::Task), &mut NoLoopObserver).unwrap();
+    let modal = run_loop(
+        &t,
+        init.clone(),
+        &cfg(ModeSetting::Task),
+        &mut NoLoopObserver,
+    )
+    .unwrap();
     let single = run_loop(&t, init, &cfg(ModeSetting::Single), &mut NoLoopObserver).unwrap();
     // Both modes have data, from the demonstrations and from PRO.
     assert_eq!(modal.mapping.modes().len(), 2);
     for (m, gp) in modal.mapping.modes() {
         let before = modal.baseline.get(*m).map_or(0, |g| g.len());
-        assert!(before >= 3 && gp.len() > before, "{m:?}: {before} -> {}", gp.len());
+        assert!(
+            before >= 3 && gp.len() > before,
+            "{m:?}: {before} -> {}",
+            gp.len()
+        );
     }
     assert!(single.mapping.as_single().is_some());
     // The chosen mode's mean clears the obstacle on most held-out

@@ -761,11 +761,7 @@ fn run_from(
             / n,
         timing: result.timing,
         execution_seconds,
-        modes: crate::modes::mode_infos(
-            &result.mapping,
-            &result.baseline,
-            &result.held_out_modes,
-        ),
+        modes: crate::modes::mode_infos(&result.mapping, &result.baseline, &result.held_out_modes),
     };
     Ok(ArmOutput {
         summary,

@@ -1029,9 +1029,9 @@ impl Task for DeclaredTask {
         self.obstacle_points(env).iter().any(|(o, c)| {
             let [a, b] = o.dofs;
             *c > 0.0
-                && traj.chunks_exact(d).any(|q| {
-                    (q[a] - o.point[0]).hypot(q[b] - o.point[1]) < *c
-                })
+                && traj
+                    .chunks_exact(d)
+                    .any(|q| (q[a] - o.point[0]).hypot(q[b] - o.point[1]) < *c)
         })
     }
 }

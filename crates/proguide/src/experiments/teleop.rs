@@ -495,7 +495,8 @@ pub struct TeleopSettings {
     /// [`CONDITION_MAX_PHASE`]) and on the target at its end, so that the new
     /// guide starts where the operator is instead of pulling it straight
     /// across to a mean that may lie on the cylinder's other side, and still
-    /// ends at the target.
+    /// ends at the target; the first guide is conditioned on the target at
+    /// its end too.
     pub condition_on_tool: bool,
     /// `Some(d)`: a guide whose mean passes closer than `d` to the (tracked)
     /// cylinder's axis is withheld (no force) until the next change, instead
@@ -1449,6 +1450,11 @@ pub fn simulate_trial(
             }
             None => alts.into_iter().next().expect("at least one mode").promp,
         };
+        if settings.condition_on_tool {
+            // The target is known from the start: the first guide ends on
+            // it, as every guide that takes over later does ([`take_over`]).
+            p = p.condition(1.0, &scene.target, Some(&CONDITION_COV))?;
+        }
         if let Some(d) = &settings.detour {
             p = detour(&p, 0.0, START, scene.cylinder, scene.target, d)?.0;
         }

@@ -92,13 +92,21 @@ pub fn write_dir(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<(
         .with_context(|| format!("{}: cannot create staging folder", stage.display()))?;
     if let Err(e) = fill(&stage) {
         let _ = std::fs::remove_dir_all(&stage);
-        return Err(e);
+        // Name the folder the user asked for, not the staging folder.
+        let msg =
+            format!("{e:#}").replace(&stage.display().to_string(), &dir.display().to_string());
+        return Err(anyhow::anyhow!(msg));
     }
     let old = sibling(dir);
     let had_old = dir.exists();
     if had_old {
-        std::fs::rename(dir, &old)
-            .with_context(|| format!("{}: cannot replace the folder", dir.display()))?;
+        if let Err(e) = std::fs::rename(dir, &old) {
+            let _ = std::fs::remove_dir_all(&stage);
+            anyhow::bail!(
+                "{}: cannot replace the folder (nothing was written): {e}",
+                dir.display()
+            );
+        }
     }
     if let Err(e) = std::fs::rename(&stage, dir) {
         if had_old {
@@ -130,5 +138,54 @@ pub fn quiet() -> bool {
 pub fn note(line: impl std::fmt::Display) {
     if !quiet() {
         eprintln!("{line}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn leftovers(d: &Path) -> Vec<String> {
+        std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(".pg-"))
+            .collect()
+    }
+
+    #[test]
+    fn a_failed_fill_names_the_folder_asked_for_and_leaves_no_staging_folder() {
+        let d = std::env::temp_dir().join(format!("pg-write-dir-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let out = d.join("results");
+        std::fs::create_dir(&out).unwrap();
+        std::fs::write(out.join("old.txt"), "old").unwrap();
+        // A file that cannot be written inside the staging folder (its
+        // parent is missing): the error names `results/...`, not `.pg-*`.
+        let err = write_dir(&out, |stage| {
+            write_json(&stage.join("sub").join("summary.json"), &1)?;
+            Ok(())
+        })
+        .unwrap_err();
+        let msg = format!("{err:#}");
+        assert!(
+            msg.contains(&out.join("sub").display().to_string()),
+            "{msg}"
+        );
+        assert!(!msg.contains(".pg-"), "{msg}");
+        assert!(leftovers(&d).is_empty(), "{:?}", leftovers(&d));
+        assert_eq!(std::fs::read_to_string(out.join("old.txt")).unwrap(), "old");
+        // A successful fill replaces the folder as a unit.
+        write_dir(&out, |stage| write_json(&stage.join("summary.json"), &2)).unwrap();
+        assert!(!out.join("old.txt").exists());
+        assert_eq!(
+            std::fs::read_to_string(out.join("summary.json"))
+                .unwrap()
+                .trim(),
+            "2"
+        );
+        assert!(leftovers(&d).is_empty());
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }

@@ -222,37 +222,51 @@ fn the_variants_run_on_the_studys_trials() {
     // `as_inferred` variant replays `reference_guide` and
     // `as_inferred_withhold_0.06` replays `reference_guide_withhold_0.06`:
     // equal summaries show the variants reuse the study's scenes, changes
-    // and noise. Without the bend the guided condition is `as_inferred`.
+    // and noise. The `bend` variant is the study's guide with the bend.
     // Without variants the study itself is unchanged.
     let s = TeleopSettings {
         trials: 6,
         time_limit: 6.0,
         ..TeleopSettings::default()
     };
-    assert!(s.detour.is_some(), "the study bends its guides");
+    assert!(s.detour.is_none(), "the study does not bend its guides");
+    assert!(
+        s.track_modes.is_some(),
+        "the study tracks the operator's mode"
+    );
     let out = run(&s, &reference_guide, 3).unwrap();
     let v = &out.summary.variants;
     let names: Vec<&str> = v.iter().map(|v| v.name.as_str()).collect();
     assert_eq!(
         names,
         [
+            "bend",
             "as_inferred",
             "as_inferred_withhold_0.06",
             "reference_guide",
             "reference_guide_withhold_0.06"
         ]
     );
-    assert_eq!(v[0].guided, v[2].guided);
     assert_eq!(v[1].guided, v[3].guided);
+    assert_eq!(v[2].guided, v[4].guided);
     let plain = TeleopSettings {
         variants: false,
         ..s.as_inferred()
     };
     let plain = run(&plain, &reference_guide, 3).unwrap();
-    assert_eq!(plain.summary.guided, v[0].guided);
+    assert_eq!(plain.summary.guided, v[1].guided);
     assert_eq!(
         plain.summary.collision_rate_ratio.to_bits(),
-        v[0].collision_rate_ratio.to_bits()
+        v[1].collision_rate_ratio.to_bits()
+    );
+    let bent = TeleopSettings {
+        variants: false,
+        detour: Some(DetourSettings::default()),
+        ..s.clone()
+    };
+    assert_eq!(
+        run(&bent, &reference_guide, 3).unwrap().summary.guided,
+        v[0].guided
     );
     let off = run(
         &TeleopSettings {
@@ -708,11 +722,13 @@ fn the_detour_puts_the_end_of_the_mean_on_the_target() {
 fn with_a_trained_mapping_the_bent_guide_beats_the_guide_as_inferred() {
     // The study's pipeline end to end on a mapping trained here (the arm
     // task's initial dataset improved by 150 self-improvement iterations,
-    // the `--quick` mapping): every guide as the mapping infers it leads
-    // the operator into the cylinder more often than no guide; bent at run
-    // time it leads it there less often, at a completion rate at least as
-    // high. Measured (seed 0, 60 trials): collision / completion unguided
-    // 0.283 / 1.00, bent 0.133 / 1.00, as inferred 0.467 / 0.983.
+    // the `--quick` mapping, one GP per side of the cylinder): bent at run
+    // time the guide leads the operator into the cylinder less often than
+    // no guide and than the best-scored mode as inferred, at a completion
+    // rate at least as high. Measured (seed 0, 60 trials): collision /
+    // completion unguided 0.283 / 1.00, bent 0.167 / 1.00, as inferred
+    // 0.217 / 1.00, the served guide (the operator's mode, no bend) 0.283 /
+    // 0.967.
     let (model, _, _) = train_mapping(0, 150).unwrap();
     let source = MappingSource::new(&model).unwrap();
     let n = 60;
@@ -726,19 +742,28 @@ fn with_a_trained_mapping_the_bent_guide_beats_the_guide_as_inferred() {
         summarize(&run_trials(s, &chain, &source, 0, n, guided).unwrap())
     };
     let u = run(&s, false);
-    let bent = run(&s, true);
+    let served = run(&s, true);
+    let bent = run(
+        &TeleopSettings {
+            detour: Some(DetourSettings::default()),
+            ..s.clone()
+        },
+        true,
+    );
     let plain = run(&s.as_inferred(), true);
     println!(
-        "collision / completion: unguided {} / {}, bent {} / {}, as inferred {} / {}",
+        "collision / completion: unguided {} / {}, served {} / {}, bent {} / {}, as inferred {} / {}",
         u.collision_rate,
         u.completion_rate,
+        served.collision_rate,
+        served.completion_rate,
         bent.collision_rate,
         bent.completion_rate,
         plain.collision_rate,
         plain.completion_rate
     );
-    assert!(plain.collision_rate > u.collision_rate);
-    assert!(bent.collision_rate <= plain.collision_rate / 3.0);
     assert!(bent.collision_rate < u.collision_rate);
+    assert!(bent.collision_rate < plain.collision_rate);
     assert!(bent.completion_rate >= u.completion_rate);
+    assert!(plain.collision_rate < u.collision_rate);
 }

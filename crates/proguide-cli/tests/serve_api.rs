@@ -601,3 +601,279 @@ fn binding_elsewhere_warns_and_models_need_task_info() {
         "{err}"
     );
 }
+
+/// The mean of a query's mode as points.
+fn points(v: &Value) -> Vec<[f64; 2]> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect()
+}
+
+/// The signed distance of `q` from the cylinder along the left normal of
+/// the straight start-to-target line (positive: left of the cylinder).
+fn leftward(env: &[f64; 4], q: [f64; 2]) -> f64 {
+    let n = left_normal([env[2], env[3]]);
+    (q[0] - env[0]) * n[0] + (q[1] - env[1]) * n[1]
+}
+
+#[test]
+fn query_returns_every_mode_best_first() {
+    let dir = tmp("modes");
+    let arm2 = two_sided_arm_model(&dir);
+    let particle = particle_model(&dir);
+    let s = Server::start(&[&arm2, &particle], &dir.join("data"));
+    let a = s.addr;
+    let env = TWO_SIDED_ENV;
+    let v = post(
+        a,
+        "/api/query",
+        &json!({"model": "arm2", "env": env, "samples": 3}),
+    )
+    .json();
+    assert_eq!(v["obstacles"], json!(["cylinder"]));
+    let modes = v["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 2, "{}", v["modes"]);
+    // The independent reference: the model file's exact inference of every
+    // mode, scored by the arm task (ModalQuery::exact), best first.
+    let model = proguide::mapping::MappingModel::load(&arm2).unwrap();
+    let alts = model.alternatives(&env).unwrap();
+    let names: Vec<&str> = modes.iter().map(|m| m["name"].as_str().unwrap()).collect();
+    let want: Vec<&str> = alts.iter().map(|a| a.name.as_str()).collect();
+    assert_eq!(names, want);
+    let mut sorted = names.clone();
+    sorted.sort();
+    assert_eq!(sorted, ["cylinder:left", "cylinder:right"]);
+    for (m, alt) in modes.iter().zip(&alts) {
+        assert_eq!(m["mode"], alt.score.mode.0);
+        assert_eq!(m["solved"], alt.score.solved, "{}", m["name"]);
+        // The served costs use the fast path's variances in the samples.
+        let c = m["cost"].as_f64().unwrap();
+        assert!(
+            (c - alt.score.cost).abs() <= 1e-3 * alt.score.cost.abs().max(1e-9),
+            "{}: cost {c} vs exact {}",
+            m["name"],
+            alt.score.cost
+        );
+        // Each mode's mean is the exact posterior mean's trajectory, and it
+        // passes the cylinder on its side (half way, where the detour is widest).
+        let mean = points(&m["mean"]);
+        let reference = model
+            .shape
+            .promp(alt.mean.clone(), alt.var.clone())
+            .unwrap()
+            .mean_trajectory();
+        assert_eq!(mean.len(), model.shape.steps);
+        for (t, q) in mean.iter().enumerate() {
+            for d in 0..2 {
+                assert!((q[d] - reference[2 * t + d]).abs() < 1e-9, "step {t}");
+            }
+        }
+        let side = leftward(&env, mean[mean.len() / 2]);
+        let left = alt.name.ends_with("left");
+        assert!(
+            if left { side > 0.05 } else { side < -0.05 },
+            "{}: {side} m from the cylinder across the line",
+            alt.name
+        );
+        assert_eq!(m["std"].as_array().unwrap().len(), model.shape.steps);
+    }
+    // The best mode's fields are as before: mean, std, samples and the name.
+    assert_eq!(v["mode"], want[0]);
+    assert_eq!(v["mean"], modes[0]["mean"]);
+    assert_eq!(v["std"], modes[0]["std"]);
+    assert_eq!(v["samples"].as_array().unwrap().len(), 3);
+    // The WebSocket's query answers the same modes.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    let w: Value = rt.block_on(async {
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{a}/ws"))
+            .await
+            .unwrap();
+        let ask = json!({"type": "query", "id": 1, "model": "arm2", "env": env});
+        ws.send(Message::text(ask.to_string())).await.unwrap();
+        serde_json::from_str(ws.next().await.unwrap().unwrap().to_text().unwrap()).unwrap()
+    });
+    assert_eq!(w["type"], "query");
+    assert_eq!(w["modes"], v["modes"]);
+    // A model of one mode: one, unscored.
+    let p = post(
+        a,
+        "/api/query",
+        &json!({"model": "particle", "env": [5.0, 5.0, 8.0, 2.0]}),
+    )
+    .json();
+    assert_eq!(p["obstacles"], json!([]));
+    assert_eq!(p["mode"], "single");
+    let pm = p["modes"].as_array().unwrap();
+    assert_eq!(pm.len(), 1);
+    assert_eq!(pm[0]["name"], "single");
+    assert!(pm[0]["solved"].is_null() && pm[0]["cost"].is_null());
+    assert_eq!(pm[0]["mean"], p["mean"]);
+}
+
+/// A mouse path from the arm's start towards the detour round `env`'s
+/// cylinder on one side (`sign` 1: left, -1: right): `n + 1` points, the
+/// first 80 % of the straight approach to the via point 0.15 m across the line.
+fn detour(env: &[f64; 4], sign: f64, n: usize) -> Vec<[f64; 2]> {
+    let nrm = left_normal([env[2], env[3]]);
+    let via = [env[0] + sign * 0.15 * nrm[0], env[1] + sign * 0.15 * nrm[1]];
+    (0..=n)
+        .map(|k| {
+            let u = 0.8 * k as f64 / n as f64;
+            [0.45 + u * (via[0] - 0.45), -0.30 + u * (via[1] + 0.30)]
+        })
+        .collect()
+}
+
+#[test]
+fn the_guide_follows_the_side_the_mouse_takes() {
+    let dir = tmp("guide-modes");
+    let arm2 = two_sided_arm_model(&dir);
+    let s = Server::start(&[&arm2], &dir.join("data"));
+    let a = s.addr;
+    let env = TWO_SIDED_ENV;
+    let model = proguide::mapping::MappingModel::load(&arm2).unwrap();
+    let best = model.alternatives(&env).unwrap()[0].name.clone();
+    let n = left_normal([env[2], env[3]]);
+    let mut conn = Conn::new(a);
+    let mut ask = |body: Value| -> Value {
+        let r = conn
+            .request("POST", "/api/guide", body.to_string().as_bytes())
+            .unwrap();
+        assert_eq!(r.status, 200, "{}", r.body);
+        r.json()
+    };
+    for (side, sign) in [("left", 1.0), ("right", -1.0)] {
+        // 40 requests along the detour at the page's rate (one per 20 ms of
+        // its loop; the time between them does not matter).
+        let path = detour(&env, sign, 40);
+        let session = format!("test-{side}");
+        let mut modes = Vec::new();
+        let mut phase: Option<f64> = None;
+        for (k, q) in path.iter().enumerate() {
+            let g = ask(
+                json!({"model": "arm2", "env": env, "pos": q, "prev_phase": phase,
+                               "session": session, "reset": k == 0}),
+            );
+            assert!(g["force"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|f| f.as_f64().unwrap().is_finite()));
+            phase = g["phase"].as_f64();
+            modes.push(g["mode"].as_str().unwrap().to_string());
+        }
+        // It starts on the best-scored mode (every mode starts at the start)
+        // and ends on the side taken, switching once at most (hysteresis).
+        assert_eq!(modes[0], best, "{side}");
+        assert!(modes.last().unwrap().ends_with(side), "{side}: {modes:?}");
+        let changes = modes.windows(2).filter(|w| w[0] != w[1]).count();
+        let want = if best.ends_with(side) { 0 } else { 1 };
+        assert_eq!(changes, want, "{side}: {modes:?}");
+        // A probe 2 cm further out on that side: the guide pulls back in
+        // towards its side's path, not across the cylinder to the other.
+        let last = *path.last().unwrap();
+        let probe = [last[0] + sign * 0.02 * n[0], last[1] + sign * 0.02 * n[1]];
+        let g = ask(
+            json!({"model": "arm2", "env": env, "pos": probe, "prev_phase": phase,
+                           "session": session}),
+        );
+        let f = [
+            g["force"][0].as_f64().unwrap(),
+            g["force"][1].as_f64().unwrap(),
+        ];
+        assert!(
+            sign * (f[0] * n[0] + f[1] * n[1]) < 0.0,
+            "{side}: the force {f:?} does not pull the device back to its side's path"
+        );
+        assert_eq!(g["mode_switches"], want as u64);
+        // The guide's mean at the phase is on that side of the cylinder.
+        let m = [
+            g["mean"][0].as_f64().unwrap(),
+            g["mean"][1].as_f64().unwrap(),
+        ];
+        assert!(sign * leftward(&env, m) > 0.05, "{side}: mean {m:?}");
+        // Without a session every request is on the best mode.
+        let g = ask(json!({"model": "arm2", "env": env, "pos": probe}));
+        assert_eq!(g["mode"], best);
+        assert_eq!(g["mode_switches"], 0);
+        // A reset starts the session over on the best mode.
+        let g = ask(
+            json!({"model": "arm2", "env": env, "pos": path[0], "session": session,
+                           "reset": true}),
+        );
+        assert_eq!(g["mode"], best);
+        assert_eq!(g["mode_switches"], 0);
+    }
+    // The master (the mouse) chooses the mode when the guided slave lags:
+    // the slave held at the start, the master along the other side.
+    let other = if best.ends_with("left") { -1.0 } else { 1.0 };
+    let mut last = Value::Null;
+    for (k, q) in detour(&env, other, 40).iter().enumerate() {
+        last = ask(
+            json!({"model": "arm2", "env": env, "pos": [0.45, -0.30], "master": q,
+                          "session": "master", "reset": k == 0}),
+        );
+    }
+    assert_ne!(last["mode"], best);
+    assert_eq!(last["mode_switches"], 1);
+
+    // Over the WebSocket the connection is the session.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(async {
+        let url = format!("ws://{a}/ws");
+        let (mut ws, _) = tokio_tungstenite::connect_async(&url).await.unwrap();
+        let mut mode = Value::Null;
+        for (k, q) in detour(&env, other, 40).iter().enumerate() {
+            let ask = json!({"type": "guide", "id": k, "model": "arm2", "env": env, "pos": q});
+            ws.send(Message::text(ask.to_string())).await.unwrap();
+            let v: Value =
+                serde_json::from_str(ws.next().await.unwrap().unwrap().to_text().unwrap()).unwrap();
+            assert_eq!(v["type"], "guide", "{v}");
+            mode = v["mode"].clone();
+        }
+        assert_ne!(mode, best);
+        // Another connection starts on the best mode (at the start, where
+        // every mode is).
+        let (mut ws2, _) = tokio_tungstenite::connect_async(&url).await.unwrap();
+        let ask = json!({"type": "guide", "id": 0, "model": "arm2", "env": env,
+                         "pos": [0.45, -0.30]});
+        ws2.send(Message::text(ask.to_string())).await.unwrap();
+        let v: Value =
+            serde_json::from_str(ws2.next().await.unwrap().unwrap().to_text().unwrap()).unwrap();
+        assert_eq!(v["mode"], best);
+    });
+
+    // Malformed sessions and master positions.
+    for (body, needle) in [
+        (
+            json!({"model": "arm2", "env": env, "pos": [0.45, -0.3], "session": "../x"}),
+            "session: \"../x\" is not a session name",
+        ),
+        (
+            json!({"model": "arm2", "env": env, "pos": [0.45, -0.3], "session": ""}),
+            "is not a session name",
+        ),
+        (
+            json!({"model": "arm2", "env": env, "pos": [0.45, -0.3], "master": [1.0]}),
+            "master: expected 2 values, got 1",
+        ),
+        (
+            json!({"model": "arm2", "env": env, "pos": [0.45, -0.3], "master": [1.0, 2e300]}),
+            "master[1]: must be a finite number",
+        ),
+        (
+            json!({"model": "arm2", "env": env, "pos": [0.45, -0.3], "reset": "yes"}),
+            "invalid type",
+        ),
+    ] {
+        expect_error(post(a, "/api/guide", &body), 400, needle);
+    }
+}

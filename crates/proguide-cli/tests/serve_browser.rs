@@ -1,9 +1,14 @@
 //! The workbench in a real headless browser (Debian's `chromium` and
 //! `chromium-driver`, driven over WebDriver with fantoccini): drag the hole
-//! and see the band move, drag the arm's cylinder, teleoperate a scripted
-//! mouse path through the wall with the guide on (no collision) and off
-//! (collisions), draw three demonstrations, save them and train.
-//! Screenshots go to `target/browser-artifacts/`.
+//! and see the band move, drag the arm's cylinder, see a two-mode arm
+//! model's other mode drawn faintly and the guide follow a mouse round the
+//! cylinder on that side, teleoperate a scripted mouse path through the
+//! wall with the guide on (no collision) and off (collisions), draw three
+//! demonstrations, save them and train. Screenshots go to
+//! `target/browser-artifacts/`.
+//!
+//! `docs/workbench_modes.png` is taken by the ignored test
+//! `docs_screenshot_of_the_modes` (see there).
 
 mod serve_support;
 
@@ -171,7 +176,11 @@ async fn drag_hole(c: &Client, url: &str, model: &str) -> (Value, Value) {
     (before, after)
 }
 
-async fn teleoperate(c: &Client, guide: bool, goal: [f64; 2]) -> Value {
+/// One teleoperation run: the guide on or off, the master put at `path[0]`,
+/// *Start*, the mouse along `path` (50 ms a move), held at its end for
+/// 0.5 s; the page state once the run is over (at the goal, or stopped
+/// after 8 s).
+async fn teleoperate(c: &Client, guide: bool, path: &[[f64; 2]]) -> Value {
     let checked = c
         .execute("return document.getElementById('guideon').checked;", vec![])
         .await
@@ -185,7 +194,7 @@ async fn teleoperate(c: &Client, guide: bool, goal: [f64; 2]) -> Value {
             .unwrap();
     }
     // Put the master at the start, then press Start.
-    gesture(c, &[[0.5, 5.0], [0.5, 5.0]], 10, false).await;
+    gesture(c, &[path[0], path[0]], 10, false).await;
     c.find(Locator::Id("start"))
         .await
         .unwrap()
@@ -193,9 +202,8 @@ async fn teleoperate(c: &Client, guide: bool, goal: [f64; 2]) -> Value {
         .await
         .unwrap();
     wait_for(c, "the run to start", 5, |s| s["tele"]["running"] == true).await;
-    // A straight mouse path from the start to the goal, through the wall: 3 s.
-    let mut path = line([0.5, 5.0], goal, 60);
-    path.extend(std::iter::repeat_n(goal, 10));
+    let mut path = path.to_vec();
+    path.extend(std::iter::repeat_n(*path.last().unwrap(), 10));
     gesture(c, &path, 50, false).await;
     let s = wait_for(c, "the run to end", 15, |s| {
         s["tele"]["done"] == true || s["tele"]["time"].as_f64().unwrap_or(0.0) > 8.0
@@ -212,23 +220,17 @@ async fn teleoperate(c: &Client, guide: bool, goal: [f64; 2]) -> Value {
     wait_for(c, "the result", 5, |s| s["tele"]["done"] == true).await
 }
 
-#[tokio::test(flavor = "current_thread")]
-async fn workbench_in_headless_chromium() {
-    let t_start = Instant::now();
+/// Headless Chromium under chromedriver (both killed when the driver drops).
+async fn browser() -> (Driver, Client) {
     let (Some(chromium), Some(chromedriver)) = (which("chromium"), which("chromedriver")) else {
         panic!("chromium and chromedriver are needed for the browser tests: install them with `apt-get install -y chromium chromium-driver` (.ci/run does this when they are missing)");
     };
-    let dir = tmp("browser");
-    let model = particle_model(&dir);
-    let arm = arm_model(&dir);
-    let big = particle_model_with(&dir, 1000, "particle-1000");
-    let server = Server::start(&[&model, &arm, &big], &dir.join("data"));
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
         .local_addr()
         .unwrap()
         .port();
-    let _driver = Driver(
+    let driver = Driver(
         Command::new(&chromedriver)
             .arg(format!("--port={port}"))
             .stdout(Stdio::null())
@@ -260,6 +262,31 @@ async fn workbench_in_headless_chromium() {
             }
         }
     };
+    (driver, c)
+}
+
+/// A path from the arm's start round `env`'s cylinder on one side (`sign`
+/// 1: left, -1: right) to the target: straight to a via point 0.15 m across
+/// the start-to-target line from the cylinder, then straight to the target.
+fn round_the_cylinder(env: &[f64], sign: f64, n: usize) -> Vec<[f64; 2]> {
+    let (p, g) = ([env[0], env[1]], [env[2], env[3]]);
+    let nrm = left_normal(g);
+    let via = [p[0] + sign * 0.15 * nrm[0], p[1] + sign * 0.15 * nrm[1]];
+    let mut path = line([0.45, -0.30], via, n);
+    path.extend(line(via, g, n).into_iter().skip(1));
+    path
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn workbench_in_headless_chromium() {
+    let t_start = Instant::now();
+    let dir = tmp("browser");
+    let model = particle_model(&dir);
+    let arm = arm_model(&dir);
+    let arm2 = two_sided_arm_model(&dir);
+    let big = particle_model_with(&dir, 1000, "particle-1000");
+    let server = Server::start(&[&model, &arm, &arm2, &big], &dir.join("data"));
+    let (_driver, c) = browser().await;
     let mut report = Vec::new();
 
     // ---- Adapt: drag the hole up by 2.5; the band follows.
@@ -310,7 +337,88 @@ async fn workbench_in_headless_chromium() {
     })
     .await;
     assert_ne!(a0["mean"], a1["mean"]);
+    // A model of one mode draws no alternative.
+    assert_eq!(a1["modes"].as_array().unwrap().len(), 1);
+    assert_eq!(a1["alternatives_drawn"], 0);
     shot(&c, "arm-adapt.png").await;
+
+    // ---- A two-mode arm model: the best mode drawn, the other faintly,
+    // both named with their scores in the legend.
+    let env2 = TWO_SIDED_ENV;
+    let q: Vec<String> = env2.iter().map(|v| v.to_string()).collect();
+    c.goto(&server.url(&format!(
+        "/?model=arm2&view=adapt&env={}",
+        q.join(",")
+    )))
+    .await
+    .unwrap();
+    let m = wait_for(&c, "the two modes", 10, |s| {
+        s["model"] == "arm2" && s["modes"].as_array().is_some_and(|m| m.len() == 2)
+    })
+    .await;
+    let best = m["modes"][0]["name"].as_str().unwrap().to_string();
+    let other = m["modes"][1]["name"].as_str().unwrap().to_string();
+    assert_eq!(m["alternatives_drawn"], 1, "{}", m["modes"]);
+    assert_eq!(m["active_mode"], best.as_str());
+    assert_eq!(m["mean"], m["modes"][0]["mean"]);
+    assert_ne!(m["modes"][1]["mean"], m["modes"][0]["mean"]);
+    let legend = c
+        .find(Locator::Id("modes"))
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    let lines: Vec<&str> = legend.lines().collect();
+    assert_eq!(lines.len(), 2, "{legend:?}");
+    assert!(
+        lines[0].contains(&best) && lines[0].contains("(best)") && lines[1].contains(&other),
+        "{legend:?}"
+    );
+    assert!(
+        lines.iter().all(|l| l.contains("cost ")
+            && (l.contains(" solved") || l.contains("not solved"))),
+        "{legend:?}"
+    );
+    shot(&c, "arm-modes.png").await;
+    report.push(format!(
+        "two-mode arm model: {best} drawn, {other} faintly; legend {legend:?}"
+    ));
+
+    // ---- Teleoperate it round the cylinder on the other mode's side: the
+    // guide takes that mode over and the page names it.
+    c.goto(&server.url(&format!(
+        "/?model=arm2&view=teleoperate&env={}",
+        q.join(",")
+    )))
+    .await
+    .unwrap();
+    wait_for(&c, "the two modes", 10, |s| {
+        s["modes"].as_array().is_some_and(|m| m.len() == 2)
+    })
+    .await;
+    let sign = if other.ends_with("left") { 1.0 } else { -1.0 };
+    let t = teleoperate(&c, true, &round_the_cylinder(&env2, sign, 25)).await;
+    shot(&c, "arm-modes-teleop.png").await;
+    report.push(format!(
+        "two-mode arm teleoperation round the {other} side: mode {} after {} switch(es), {} collisions in {} s ({})",
+        t["tele"]["mode"], t["tele"]["mode_switches"], t["tele"]["collisions"], t["tele"]["time"],
+        t["tele"]["result"]["reason"]
+    ));
+    assert_eq!(t["tele"]["mode"], other.as_str(), "{}", t["tele"]["result"]);
+    assert_eq!(t["tele"]["mode_switches"], 1);
+    assert_eq!(t["active_mode"], other.as_str());
+    assert_eq!(t["tele"]["collisions"], 0, "{}", t["tele"]["result"]);
+    // The slave went round on that side (half way, past the cylinder).
+    let path = t["tele"]["path"].as_array().unwrap();
+    let widest = path
+        .iter()
+        .map(|p| {
+            let n = left_normal([env2[2], env2[3]]);
+            (p[0].as_f64().unwrap() - env2[0]) * n[0] + (p[1].as_f64().unwrap() - env2[1]) * n[1]
+        })
+        .fold(0.0f64, |a, d| if (sign * d) > (sign * a) { d } else { a });
+    assert!(sign * widest > 0.08, "the slave's widest excursion {widest} m");
 
     // ---- Teleoperate: guide on (collision-free), guide off (collides).
     // An environment of the model's data where the straight line from the
@@ -328,9 +436,11 @@ async fn workbench_in_headless_chromium() {
         s["mean"].as_array().is_some_and(|m| m.len() == 200)
     })
     .await;
-    let on = teleoperate(&c, true, goal).await;
+    // A straight mouse path from the start to the goal, through the wall: 3 s.
+    let path = line([0.5, 5.0], goal, 60);
+    let on = teleoperate(&c, true, &path).await;
     shot(&c, "teleop-guide-on.png").await;
-    let off = teleoperate(&c, false, goal).await;
+    let off = teleoperate(&c, false, &path).await;
     shot(&c, "teleop-guide-off.png").await;
     report.push(format!(
         "teleoperate (env {env:?}): guide on {} collisions in {} s ({}), guide off {} collisions in {} s ({})",
@@ -412,4 +522,51 @@ async fn workbench_in_headless_chromium() {
     ));
     std::fs::write(artifacts().join("report.txt"), report.join("\n") + "\n").unwrap();
     eprintln!("{}", report.join("\n"));
+}
+
+/// The screenshot `docs/workbench_modes.png`: the Adapt view of the default
+/// arm model (the one `proguide serve` trains on its first start) with both
+/// modes round the cylinder. Train and cache the default models first with
+/// the release binary (`proguide serve --data-dir DIR`; stop it once it
+/// prints `listening on`), then
+/// `PROGUIDE_DOCS_DATA=DIR cargo test -p proguide-cli --test serve_browser -- --ignored docs_screenshot`
+/// (`PROGUIDE_DOCS_ENV=xp,yp,xg,yg` for another environment).
+#[tokio::test(flavor = "current_thread")]
+#[ignore = "writes docs/workbench_modes.png from the cached default models in PROGUIDE_DOCS_DATA"]
+async fn docs_screenshot_of_the_modes() {
+    let data = PathBuf::from(
+        std::env::var("PROGUIDE_DOCS_DATA")
+            .expect("PROGUIDE_DOCS_DATA: the data folder of a `proguide serve` that trained the default models"),
+    );
+    assert!(
+        data.join("models/arm.json").exists(),
+        "{}: no models/arm.json (start `proguide serve --data-dir` there once)",
+        data.display()
+    );
+    let env = std::env::var("PROGUIDE_DOCS_ENV").unwrap_or_else(|_| "0.55,0.0,0.6,0.25".into());
+    let server = Server::start(&[], &data);
+    let (_driver, c) = browser().await;
+    c.goto(&server.url(&format!("/?model=arm&view=adapt&env={env}")))
+        .await
+        .unwrap();
+    let s = wait_for(&c, "the arm model's modes", 20, |s| {
+        s["model"] == "arm" && s["modes"].as_array().is_some_and(|m| m.len() >= 2)
+    })
+    .await;
+    // Let the samples and the latency line settle.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let png = c.screenshot().await.unwrap();
+    let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/workbench_modes.png");
+    std::fs::write(&out, png).unwrap();
+    eprintln!(
+        "wrote {}: env {env}, modes {:?}",
+        out.display(),
+        s["modes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| format!("{} solved {} cost {}", m["name"], m["solved"], m["cost"]))
+            .collect::<Vec<_>>()
+    );
+    c.close().await.unwrap();
 }

@@ -235,27 +235,72 @@ pub struct QueryReq {
     pub exact: bool,
 }
 
-/// `POST /api/query` response.
+/// `POST /api/query` response. `mean`, `std` and `samples` are the best
+/// mode's; `modes` has every mode, best first.
 #[derive(Serialize)]
 pub struct QueryResp {
     /// Model name.
     pub model: String,
+    /// The best mode's mean trajectory, one point per step.
+    pub mean: Vec<Vec<f64>>,
+    /// The best mode's standard deviation per step and DoF.
+    pub std: Vec<Vec<f64>>,
+    /// Trajectories sampled from the best mode's distribution.
+    pub samples: Vec<Vec<Vec<f64>>>,
+    /// The best mode's name.
+    pub mode: String,
+    /// Every mode, best first (one for a model of one mode).
+    pub modes: Vec<ModeResp>,
+    /// The task's obstacles, in the order of the modes' sides.
+    pub obstacles: Vec<String>,
+    /// Server-side computation time (microseconds).
+    pub micros: u64,
+}
+
+/// One mode in a [`QueryResp`].
+#[derive(Serialize)]
+pub struct ModeResp {
+    /// Its name (`"cylinder:left"`; `"single"` without obstacles).
+    pub name: String,
+    /// The mode as a number: bit `i` set when obstacle `i` is passed on
+    /// the left.
+    pub mode: u32,
+    /// Whether its mean passes the task's success test (`null`: not
+    /// scored, a model of one mode).
+    pub solved: Option<bool>,
+    /// The task's objectives averaged over its mean and samples; lower is
+    /// better (`null`: not scored, or not finite).
+    pub cost: Option<f64>,
     /// Mean trajectory, one point per step.
     pub mean: Vec<Vec<f64>>,
     /// Standard deviation per step and DoF.
     pub std: Vec<Vec<f64>>,
-    /// Sampled trajectories.
-    pub samples: Vec<Vec<Vec<f64>>>,
-    /// Server-side computation time (microseconds).
-    pub micros: u64,
 }
 
 fn rows(flat: &[f64], d: usize) -> Vec<Vec<f64>> {
     flat.chunks_exact(d).map(|c| c.to_vec()).collect()
 }
 
-/// The ProMP a served model gives for `env` (fast path unless `exact`).
-pub fn promp_for(s: &Served, env: &[f64], exact: bool) -> Result<ProMp, ApiError> {
+/// One mode's distribution for an environment, with its score
+/// ([`modes_for`]).
+pub struct ModeDist {
+    /// The mode.
+    pub mode: proguide::mapping::Mode,
+    /// Its name.
+    pub name: String,
+    /// Whether its mean passes the task's success test (`None`: not scored).
+    pub solved: Option<bool>,
+    /// Its cost (`None`: not scored).
+    pub cost: Option<f64>,
+    /// Its distribution.
+    pub promp: ProMp,
+}
+
+/// Every mode's distribution a served model gives for `env` (the fast
+/// path unless `exact`), best first: a multimodal model's modes scored by
+/// the task ([`proguide::modes::Scorer`]: solved first, then the lower
+/// cost); a model of one mode gives it unscored.
+pub fn modes_for(s: &Served, env: &[f64], exact: bool) -> Result<Vec<ModeDist>, ApiError> {
     check_env(s, env)?;
     let q = if exact {
         s.model.mapping.query(env)
@@ -263,28 +308,52 @@ pub fn promp_for(s: &Served, env: &[f64], exact: bool) -> Result<ProMp, ApiError
         s.fast.query(env)
     }
     .map_err(|e| ApiError::bad(e.to_string()))?;
-    let (mean, var) = match (&s.scoring, q.len()) {
+    let scores = match (&s.scoring, q.len()) {
         (Some(task), n) if n > 1 => {
             let cands: Vec<(proguide::mapping::Mode, &[f64], &[f64])> =
                 q.iter().map(|(m, mu, v)| (*m, &mu[..], &v[..])).collect();
-            let best = s
-                .scorer
-                .score(task.as_ref(), env, &cands)
-                .map_err(|e| ApiError::internal(e.to_string()))?
-                .swap_remove(0)
-                .mode;
-            let (_, mean, var) = q.into_iter().find(|x| x.0 == best).expect("scored mode");
-            (mean, var)
+            Some(
+                s.scorer
+                    .score(task.as_ref(), env, &cands)
+                    .map_err(|e| ApiError::internal(e.to_string()))?,
+            )
         }
-        _ => {
-            let (_, mean, var) = q.into_iter().next().expect("at least one mode");
-            (mean, var)
-        }
+        _ => None,
     };
-    s.model
-        .shape
-        .promp(mean, var)
-        .map_err(|e| ApiError::internal(e.to_string()))
+    let mut q: Vec<Option<(proguide::mapping::Mode, Vec<f64>, Vec<f64>)>> =
+        q.into_iter().map(Some).collect();
+    let order: Vec<(proguide::mapping::Mode, Option<bool>, Option<f64>)> = match scores {
+        Some(sc) => sc
+            .into_iter()
+            .map(|x| (x.mode, Some(x.solved), x.cost.is_finite().then_some(x.cost)))
+            .collect(),
+        None => q
+            .iter()
+            .map(|e| (e.as_ref().expect("all there").0, None, None))
+            .collect(),
+    };
+    order
+        .into_iter()
+        .map(|(mode, solved, cost)| {
+            let (_, mean, var) = q
+                .iter_mut()
+                .find(|e| e.as_ref().is_some_and(|e| e.0 == mode))
+                .and_then(Option::take)
+                .expect("a scored mode was queried");
+            let promp = s
+                .model
+                .shape
+                .promp(mean, var)
+                .map_err(|e| ApiError::internal(e.to_string()))?;
+            Ok(ModeDist {
+                mode,
+                name: s.model.mapping.mode_name(mode),
+                solved,
+                cost,
+                promp,
+            })
+        })
+        .collect()
 }
 
 /// The work of `/api/query` (shared with the WebSocket).
@@ -297,20 +366,35 @@ pub fn do_query(st: &AppState, q: &QueryReq) -> Result<QueryResp, ApiError> {
             q.samples
         )));
     }
-    let p = promp_for(&s, &q.env, q.exact)?;
+    let all = modes_for(&s, &q.env, q.exact)?;
     let d = s.model.shape.dofs;
     let mut rng = proguide::rng::stream(q.seed, "workbench-samples", 0);
-    let samples = p
+    let samples = all[0]
+        .promp
         .sample_trajectories(q.samples, &mut rng)
         .map_err(|e| ApiError::internal(e.to_string()))?
         .iter()
         .map(|t| rows(t, d))
         .collect();
+    let modes: Vec<ModeResp> = all
+        .into_iter()
+        .map(|m| ModeResp {
+            mean: rows(&m.promp.mean_trajectory(), d),
+            std: rows(&m.promp.std_trajectory(), d),
+            name: m.name,
+            mode: m.mode.0,
+            solved: m.solved,
+            cost: m.cost,
+        })
+        .collect();
     Ok(QueryResp {
         model: s.name.clone(),
-        mean: rows(&p.mean_trajectory(), d),
-        std: rows(&p.std_trajectory(), d),
+        mean: modes[0].mean.clone(),
+        std: modes[0].std.clone(),
         samples,
+        mode: modes[0].name.clone(),
+        modes,
+        obstacles: s.model.mapping.obstacles().to_vec(),
         micros: t0.elapsed().as_micros() as u64,
     })
 }
@@ -339,6 +423,21 @@ pub struct GuideReq {
     /// Velocity for damping (optional).
     #[serde(default)]
     pub vel: Option<Vec<f64>>,
+    /// Position of the master device when `pos` is a slave's (the page's
+    /// mouse): in a session, its recent values choose the mode (default:
+    /// `pos`). The force is always for `pos`.
+    #[serde(default)]
+    pub master: Option<Vec<f64>>,
+    /// HTTP: the name of the client's guide session, which follows the
+    /// mode the device is in across requests (none: every request starts
+    /// on the best mode). Over the WebSocket the connection is the session
+    /// and this field is ignored.
+    #[serde(default)]
+    pub session: Option<String>,
+    /// Start the session over: forget the recorded positions, start on
+    /// the best mode (e.g. at the start of a run).
+    #[serde(default)]
+    pub reset: bool,
 }
 
 /// `POST /api/guide` response.
@@ -354,11 +453,20 @@ pub struct GuideResp {
     pub mean: Vec<f64>,
     /// Distance from the mean across its tangent.
     pub distance: f64,
+    /// The name of the mode whose guide acts.
+    pub mode: String,
+    /// Mode changes in the session since it (re)started (0 without one).
+    pub mode_switches: u64,
 }
 
-/// The work of `/api/guide` (shared with the WebSocket). The guide of the
+/// The work of `/api/guide` (shared with the WebSocket, which passes the
+/// connection's session). Without a session, the best mode's guide of the
 /// last environment is cached per model.
-pub fn do_guide(st: &AppState, g: &GuideReq) -> Result<GuideResp, ApiError> {
+pub fn do_guide(
+    st: &AppState,
+    g: &GuideReq,
+    session: Option<&mut super::session::GuideSession>,
+) -> Result<GuideResp, ApiError> {
     let s = st.model(&g.model)?;
     check_env(&s, &g.env)?;
     let p = s.model.shape.dofs.min(3);
@@ -377,30 +485,12 @@ pub fn do_guide(st: &AppState, g: &GuideReq) -> Result<GuideResp, ApiError> {
             )));
         }
     }
-    let key: Vec<u64> = g.env.iter().map(|x| x.to_bits()).collect();
-    let cached = {
-        let c = s.last_guide.lock().expect("guide cache");
-        c.as_ref()
-            .filter(|(k, _)| *k == key)
-            .map(|(_, g)| g.clone())
-    };
-    let guide = match cached {
-        Some(g) => g,
-        None => {
-            if s.model.shape.dofs > 3 {
-                return Err(ApiError::bad(format!(
-                    "the model {:?} has {} DoFs; the workbench guides 2-D or 3-D position models",
-                    s.name, s.model.shape.dofs
-                )));
-            }
-            let promp = promp_for(&s, &g.env, false)?;
-            let guide = Arc::new(
-                Guide::new(&promp, None, &s.guide).map_err(|e| ApiError::bad(e.to_string()))?,
-            );
-            *s.last_guide.lock().expect("guide cache") = Some((key, guide.clone()));
-            guide
-        }
-    };
+    if s.model.shape.dofs > 3 {
+        return Err(ApiError::bad(format!(
+            "the model {:?} has {} DoFs; the workbench guides 2-D or 3-D position models",
+            s.name, s.model.shape.dofs
+        )));
+    }
     let mut input = GuideInput::at(&g.pos)
         .map_err(|e| ApiError::bad(e.to_string()))?
         .with_prev_phase(g.prev_phase);
@@ -416,16 +506,64 @@ pub fn do_guide(st: &AppState, g: &GuideReq) -> Result<GuideResp, ApiError> {
         a[..p].copy_from_slice(v);
         input = input.with_velocity(a);
     }
-    let out = guide
-        .eval(&input)
-        .map_err(|e| ApiError::bad(e.to_string()))?;
-    Ok(GuideResp {
-        force: out.force().to_vec(),
-        phase: out.phase,
-        stiffness: out.stiffness().to_vec(),
-        mean: out.mean[..p].to_vec(),
-        distance: out.distance,
-    })
+    let mut pos = [0.0; 3];
+    pos[..p].copy_from_slice(&g.pos);
+    let mut master = pos;
+    if let Some(m) = &g.master {
+        if m.len() != p {
+            return Err(ApiError::bad(format!(
+                "master: expected {p} values, got {}",
+                m.len()
+            )));
+        }
+        check_values("master", m)?;
+        master[..p].copy_from_slice(m);
+    }
+    let answer = |guide: &Guide, mode: &str, switches: u64| -> Result<GuideResp, ApiError> {
+        let out = guide
+            .eval(&input)
+            .map_err(|e| ApiError::bad(e.to_string()))?;
+        Ok(GuideResp {
+            force: out.force().to_vec(),
+            phase: out.phase,
+            stiffness: out.stiffness().to_vec(),
+            mean: out.mean[..p].to_vec(),
+            distance: out.distance,
+            mode: mode.to_string(),
+            mode_switches: switches,
+        })
+    };
+    if let Some(sess) = session {
+        let f = sess.follow(&s, &g.env, &pos, &master, g.reset)?;
+        return answer(f.guide, f.mode, f.switches);
+    }
+    if let Some(id) = &g.session {
+        let sess = st.sessions.get(id)?;
+        let mut sess = sess.lock().expect("guide session");
+        let f = sess.follow(&s, &g.env, &pos, &master, g.reset)?;
+        return answer(f.guide, f.mode, f.switches);
+    }
+    let key: Vec<u64> = g.env.iter().map(|x| x.to_bits()).collect();
+    let cached = {
+        let c = s.last_guide.lock().expect("guide cache");
+        c.as_ref()
+            .filter(|(k, _, _)| *k == key)
+            .map(|(_, g, n)| (g.clone(), n.clone()))
+    };
+    let (guide, name) = match cached {
+        Some(x) => x,
+        None => {
+            let best = modes_for(&s, &g.env, false)?.swap_remove(0);
+            let guide = Arc::new(
+                Guide::new(&best.promp, None, &s.guide)
+                    .map_err(|e| ApiError::bad(e.to_string()))?,
+            );
+            *s.last_guide.lock().expect("guide cache") =
+                Some((key, guide.clone(), best.name.clone()));
+            (guide, best.name)
+        }
+    };
+    answer(&guide, &name, 0)
 }
 
 /// `POST /api/guide`
@@ -433,7 +571,7 @@ pub async fn guide(
     State(st): State<Arc<AppState>>,
     Body(g): Body<GuideReq>,
 ) -> Result<Json<GuideResp>, ApiError> {
-    do_guide(&st, &g).map(Json)
+    do_guide(&st, &g, None).map(Json)
 }
 
 /// `POST /api/demos` request.

@@ -8,10 +8,11 @@
 
 pub mod api;
 pub mod jobs;
+pub mod session;
 pub mod ws;
 
 use anyhow::{bail, Context, Result};
-use proguide::guide::GuideConfig;
+use proguide::guide::{GuideConfig, ModeSelect};
 use proguide::mapping::{MappingModel, ModalFastPath, TaskInfo};
 use std::collections::BTreeMap;
 use std::net::SocketAddr;
@@ -67,8 +68,12 @@ pub struct Served {
     pub scorer: proguide::modes::Scorer,
     /// Guide settings scaled to the task's world.
     pub guide: GuideConfig,
-    /// Cache of the last guide built (environment bits, guide).
-    pub last_guide: Mutex<Option<(Vec<u64>, Arc<proguide::guide::Guide>)>>,
+    /// How a guide session follows the mode the device is in, scaled to
+    /// the task's world ([`mode_select`]).
+    pub select: ModeSelect,
+    /// Cache of the last guide built for requests without a session
+    /// (environment bits, the best mode's guide and name).
+    pub last_guide: Mutex<Option<(Vec<u64>, Arc<proguide::guide::Guide>, String)>>,
 }
 
 impl Served {
@@ -83,6 +88,7 @@ impl Served {
         let scoring = model.scoring_task()?;
         let scorer = proguide::modes::Scorer::new(&model.shape, Default::default())?;
         let guide = guide_config(&task.name);
+        let select = mode_select(&task.name);
         Ok(Served {
             name,
             task,
@@ -91,6 +97,7 @@ impl Served {
             scoring,
             scorer,
             guide,
+            select,
             last_guide: Mutex::new(None),
         })
     }
@@ -122,6 +129,23 @@ pub fn guide_config(task: &str) -> GuideConfig {
     }
 }
 
+/// How a guide session follows the mode the device is in
+/// ([`proguide::guide::ModeTracker`]). The page asks for the guide once per
+/// 20-ms step of its teleoperation loop, so every evaluation records the
+/// position (`every = 1`) and the window is the last 15 (0.3 s, the span of
+/// the device server's default at 1 kHz); the observation spread `obs_sd`
+/// is the library's 1 cm for the arm (metres) and, like the guide's lengths,
+/// 50 times that in the particle world (10 units wide).
+pub fn mode_select(task: &str) -> ModeSelect {
+    let d = ModeSelect::default();
+    ModeSelect {
+        window: 15,
+        every: 1,
+        obs_sd: if task == "particle" { 0.5 } else { d.obs_sd },
+        ..d
+    }
+}
+
 /// Shared server state.
 pub struct AppState {
     /// Models by name.
@@ -130,6 +154,8 @@ pub struct AppState {
     pub data_dir: PathBuf,
     /// Training jobs and the progress channel.
     pub jobs: jobs::Jobs,
+    /// Guide sessions of HTTP clients (`"session"` in `/api/guide`).
+    pub sessions: session::Sessions,
 }
 
 impl AppState {
@@ -307,6 +333,7 @@ pub fn run(a: ServeArgs) -> Result<()> {
         models: RwLock::new(models),
         data_dir,
         jobs: jobs::Jobs::new(),
+        sessions: session::Sessions::default(),
     });
     if !a.addr.ip().is_loopback() {
         eprintln!(

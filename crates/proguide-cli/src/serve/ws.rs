@@ -3,13 +3,15 @@
 //!
 //! Client messages are JSON text: `{"type": "query", "id": n, ...}` with the
 //! fields of `POST /api/query`, or `{"type": "guide", "id": n, ...}` with
-//! those of `POST /api/guide`. Answers carry the same `type` and `id`; a
+//! those of `POST /api/guide` (the connection is the guide session: it
+//! follows the mode its device is in, [`super::session`]). Answers carry the same `type` and `id`; a
 //! request the API would reject gets `{"type": "error", "id": n, "error":
 //! ...}` and the connection stays open. A frame that is not JSON text, not
 //! an object with a known `type`, over [`MAX_MESSAGE`] bytes, or beyond the
 //! rate limit closes that connection (only).
 
 use super::api::{self, ApiError};
+use super::session::GuideSession;
 use super::AppState;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
@@ -67,7 +69,7 @@ async fn close(mut socket: WebSocket, code: u16, reason: &str) {
 }
 
 /// Answer one client message; `Err` closes the connection.
-fn answer(st: &AppState, text: &str) -> Result<Value, String> {
+fn answer(st: &AppState, guide: &mut GuideSession, text: &str) -> Result<Value, String> {
     let mut v: Value = serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
     let obj = v
         .as_object_mut()
@@ -99,7 +101,7 @@ fn answer(st: &AppState, text: &str) -> Result<Value, String> {
         "guide" => Ok(reply(
             serde_json::from_value::<api::GuideReq>(body)
                 .map_err(|e| ApiError::bad(format!("invalid request: {e}")))
-                .and_then(|g| api::do_guide(st, &g))
+                .and_then(|g| api::do_guide(st, &g, Some(&mut *guide)))
                 .map(|r| serde_json::to_value(r).expect("serializable")),
         )),
         other => Err(format!(
@@ -110,6 +112,8 @@ fn answer(st: &AppState, text: &str) -> Result<Value, String> {
 
 async fn session(mut socket: WebSocket, st: Arc<AppState>) {
     let mut events = st.jobs.events.subscribe();
+    // The connection's guide session: the mode its device is in.
+    let mut guide = GuideSession::new();
     let mut bucket = Bucket {
         tokens: BURST,
         last: Instant::now(),
@@ -133,7 +137,7 @@ async fn session(mut socket: WebSocket, st: Arc<AppState>) {
                 if !bucket.take() {
                     return close(socket, 1008, &format!("more than {RATE} messages per second")).await;
                 }
-                match answer(&st, text.as_str()) {
+                match answer(&st, &mut guide, text.as_str()) {
                     Ok(v) => {
                         if socket.send(Message::Text(v.to_string().into())).await.is_err() {
                             return;

@@ -124,6 +124,105 @@ pub fn arm_model(dir: &Path) -> PathBuf {
     path
 }
 
+/// The environment of [`two_sided_arm_model`]'s tests: the cylinder on the
+/// straight line from the start (0.45, -0.30) to the target (0.6, 0.25),
+/// half way.
+pub const TWO_SIDED_ENV: [f64; 4] = [0.525, -0.025, 0.6, 0.25];
+
+/// The unit normal to the left of the straight line from the arm's start
+/// to `goal`.
+pub fn left_normal(goal: [f64; 2]) -> [f64; 2] {
+    let d = [goal[0] - 0.45, goal[1] + 0.30];
+    let l = d[0].hypot(d[1]);
+    [-d[1] / l, d[0] / l]
+}
+
+/// A two-mode arm model (task "arm", the 7-DoF arm's tool tip on the
+/// table, env = (xp, yp, xg, yg)): at each of 27 environments (targets on a
+/// 3 x 3 grid, the cylinder 40, 50 or 60 % of the way there) one noise-free
+/// demonstration round each side of the cylinder (a via point 0.15 m from
+/// it across the line), fitted into the modes `cylinder:left` and
+/// `cylinder:right` (variances 1e-6); written to `dir/arm2.json`. The arm
+/// task scores the modes (it is rebuilt from the task name).
+pub fn two_sided_arm_model(dir: &Path) -> PathBuf {
+    use proguide::mapping::ModalMapping;
+    use proguide::tasks::arm::{arm_demonstrator, ArmEnv, ArmSettings, ArmTask, START};
+    let task = ArmTask::new(ArmSettings::default()).unwrap();
+    let fitter = proguide::promp::WeightFitter::new(&task.settings.fit_config()).unwrap();
+    let demo = proguide::demonstrator::Demonstrator {
+        waypoint_sd: 0.0,
+        endpoint_sd: 0.0,
+        tremor_sd: 0.0,
+        warp: 0.0,
+        ..arm_demonstrator()
+    };
+    let shape = task.shape();
+    let design = shape.basis.design(shape.steps);
+    let mut rng = proguide::rng::stream(0, "two-sided", 0);
+    let (mut envs, mut means, mut vars, mut modes) = (vec![], vec![], vec![], vec![]);
+    for gx in [0.55, 0.6, 0.65] {
+        for gy in [0.2, 0.25, 0.3] {
+            for f in [0.4, 0.5, 0.6] {
+                let g = [gx, gy];
+                let p = [
+                    START[0] + f * (g[0] - START[0]),
+                    START[1] + f * (g[1] - START[1]),
+                ];
+                let n = left_normal(g);
+                let env = ArmEnv {
+                    obstacle: p,
+                    goal: g,
+                };
+                for s in [1.0, -1.0] {
+                    let via = [p[0] + s * 0.15 * n[0], p[1] + s * 0.15 * n[1]];
+                    let pts = demo.demonstrate(&[START, via, g], &mut rng);
+                    let w = fitter.weights(&proguide::Demo::from_points2(&pts)).unwrap();
+                    let traj = proguide::promp::trajectory_from_design(
+                        &design,
+                        shape.steps,
+                        shape.basis.n,
+                        2,
+                        &w,
+                    );
+                    modes.push(task.mode(&env.to_vec(), &traj));
+                    vars.push(vec![1e-6; w.len()]);
+                    envs.push(env.to_vec());
+                    means.push(w);
+                }
+            }
+        }
+    }
+    let mapping = ModalMapping::fit(
+        GpConfig {
+            alpha: 1.0,
+            var_floor: 1e-10,
+        },
+        vec!["cylinder".into()],
+        envs,
+        means,
+        vars,
+        modes,
+    )
+    .unwrap();
+    assert_eq!(mapping.modes().len(), 2);
+    let mut shape = task.shape();
+    shape.dof_names = vec!["x".into(), "y".into()];
+    let mut model = MappingModel::new(shape, mapping).unwrap();
+    model.task = Some(TaskInfo {
+        name: "arm".into(),
+        layout: None,
+        env_names: ["xp", "yp", "xg", "yg"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        env_ranges: vec![[0.40, 0.70], [-0.35, 0.35], [0.40, 0.70], [-0.35, 0.35]],
+        source: None,
+    });
+    let path = dir.join("arm2.json");
+    model.save(&path).unwrap();
+    path
+}
+
 /// A running `proguide serve`; killed on drop.
 pub struct Server {
     child: Child,

@@ -1,6 +1,6 @@
 // proguide workbench: vanilla JavaScript and a canvas, no libraries.
 // The page's state after every redraw is mirrored as JSON in <pre id="state">
-// (drawn mean path, band, slave path, collisions, latencies) for tests.
+// (drawn mean path, band, the modes drawn, slave path, collisions, latencies) for tests.
 "use strict";
 
 const $ = (id) => document.getElementById(id);
@@ -12,12 +12,14 @@ const S = {
   models: [], model: null, view: params.get("view") || "adapt", env: [],
   dist: null, handles: [], drag: null, ws: null, wsReady: false,
   inflight: null, pending: false, nextId: 1, waiters: new Map(),
-  latencies: [], queries: 0,
+  latencies: [], queries: 0, altDrawn: 0, activeMode: null,
+  // The guide session of this page over HTTP (over the WebSocket the connection is the session).
+  session: "page-" + Math.random().toString(36).slice(2, 12),
   demos: [], drawing: null, saved: null,
   job: null, curve: [],
   tele: { running: false, slave: null, master: null, path: [], collisions: 0, inside: false,
           t: 0, steps: 0, phase: null, force: [0, 0], stiffness: [], guide: true, done: false,
-          awaiting: false, timer: null, result: null },
+          awaiting: false, timer: null, result: null, fresh: true, mode: null, switches: 0 },
 };
 
 // ---------------------------------------------------------------- task views
@@ -152,11 +154,50 @@ function ring(p, r, color) {
   const [x, y] = toPx(p);
   ctx.strokeStyle = color; ctx.lineWidth = 2; ctx.beginPath(); ctx.arc(x, y, r, 0, 2 * Math.PI); ctx.stroke();
 }
-function polyline(pts, color, width) {
+function polyline(pts, color, width, dash) {
   if (pts.length < 2) return;
   ctx.strokeStyle = color; ctx.lineWidth = width; ctx.beginPath();
+  if (dash) ctx.setLineDash(dash);
   pts.forEach((p, i) => { const [x, y] = toPx(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
   ctx.stroke();
+  if (dash) ctx.setLineDash([]);
+}
+// The ±2σ band of a distribution as one polygon: at each step the mean ± twice the
+// standard deviation along the normal of the mean's direction (the variances are per DoF).
+function band(mean, std, ix, iy, fill) {
+  const m = mean.map((p) => [p[ix], p[iy]]), up = [], lo = [];
+  m.forEach((p, t) => {
+    const a = m[Math.max(0, t - 1)], b = m[Math.min(m.length - 1, t + 1)];
+    let tx = b[0] - a[0], ty = b[1] - a[1];
+    const l = Math.hypot(tx, ty) || 1; tx /= l; ty /= l;
+    const nx = -ty, ny = tx, sx = std[t][ix], sy = std[t][iy];
+    const w = 2 * Math.hypot(nx * sx, ny * sy);
+    up.push([p[0] + w * nx, p[1] + w * ny]); lo.push([p[0] - w * nx, p[1] - w * ny]);
+  });
+  ctx.fillStyle = fill;
+  ctx.beginPath();
+  up.concat(lo.reverse()).forEach((p, i) => { const [x, y] = toPx(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
+  ctx.closePath(); ctx.fill();
+}
+// A mode's score in words: solved or not, and its cost.
+function scoreText(m) {
+  if (m.solved === null || m.solved === undefined) return "not scored";
+  return (m.solved ? "solved" : "not solved") + ", cost " + (m.cost === null ? "–" : m.cost.toFixed(2));
+}
+// A label at the point of a mean farthest from its start-to-end line, pushed outwards.
+function modeLabel(mean, ix, iy, text, color) {
+  const m = mean.map((p) => [p[ix], p[iy]]), a = m[0], b = m[m.length - 1];
+  let dx = b[0] - a[0], dy = b[1] - a[1];
+  const l = Math.hypot(dx, dy) || 1; dx /= l; dy /= l;
+  let best = Math.floor(m.length / 2), bd = 0;
+  m.forEach((p, t) => { const d = (p[0] - a[0]) * -dy + (p[1] - a[1]) * dx; if (Math.abs(d) > Math.abs(bd)) { bd = d; best = t; } });
+  const [x, y] = toPx(m[best]);
+  const side = bd >= 0 ? 1 : -1;
+  // World normal (-dy, dx) in pixels: y flips.
+  const px = x + side * -dy * 14, py = y - side * dx * 14;
+  ctx.font = "11px sans-serif"; ctx.fillStyle = color;
+  const w = ctx.measureText(text).width;
+  ctx.fillText(text, px - (side * -dy < 0 ? w : 0), py);
 }
 
 // ------------------------------------------------------------- transport
@@ -222,25 +263,29 @@ function drawAll() {
   V.scene(S.env);
   const d = S.dist;
   const [ix, iy] = dofIndex(S.model);
+  S.altDrawn = 0; S.activeMode = null;
   if (d) {
-    // The ±2σ band as one polygon: at each step the mean ± twice the standard
-    // deviation along the normal of the mean's direction (the variances are per DoF).
-    const m = d.mean.map((p) => [p[ix], p[iy]]), up = [], lo = [];
-    m.forEach((p, t) => {
-      const a = m[Math.max(0, t - 1)], b = m[Math.min(m.length - 1, t + 1)];
-      let tx = b[0] - a[0], ty = b[1] - a[1];
-      const l = Math.hypot(tx, ty) || 1; tx /= l; ty /= l;
-      const nx = -ty, ny = tx, sx = d.std[t][ix], sy = d.std[t][iy];
-      const w = 2 * Math.hypot(nx * sx, ny * sy);
-      up.push([p[0] + w * nx, p[1] + w * ny]); lo.push([p[0] - w * nx, p[1] - w * ny]);
+    // Every mode, best first: the drawn one (the best; in Teleoperate the one the
+    // guide follows) in orange with its samples, the others faint and dashed.
+    const modes = d.modes && d.modes.length ? d.modes : [{ name: d.mode || "single", mean: d.mean, std: d.std, solved: null, cost: null }];
+    const T = S.tele;
+    const active = S.view === "teleoperate" && T.mode && modes.some((m) => m.name === T.mode) ? T.mode : modes[0].name;
+    S.activeMode = active;
+    const alts = modes.filter((m) => m.name !== active), act = modes.find((m) => m.name === active);
+    alts.forEach((m) => band(m.mean, m.std, ix, iy, "rgba(100,100,110,0.10)"));
+    alts.forEach((m) => {
+      polyline(m.mean.map((p) => [p[ix], p[iy]]), "rgba(80,80,90,0.55)", 1.2, [6, 4]);
+      S.altDrawn++;
     });
-    ctx.fillStyle = "rgba(232,163,61,0.30)";
-    ctx.beginPath();
-    up.concat(lo.reverse()).forEach((p, i) => { const [x, y] = toPx(p); i ? ctx.lineTo(x, y) : ctx.moveTo(x, y); });
-    ctx.closePath(); ctx.fill();
-    if ($("showsamples").checked) d.samples.forEach((tr) => polyline(tr.map((p) => [p[ix], p[iy]]), "rgba(80,80,200,0.35)", 1));
-    polyline(d.mean.map((p) => [p[ix], p[iy]]), "#d0641b", 2.5);
+    band(act.mean, act.std, ix, iy, "rgba(232,163,61,0.30)");
+    if ($("showsamples").checked && act === modes[0]) d.samples.forEach((tr) => polyline(tr.map((p) => [p[ix], p[iy]]), "rgba(80,80,200,0.35)", 1));
+    polyline(act.mean.map((p) => [p[ix], p[iy]]), "#d0641b", 2.5);
+    if (modes.length > 1) {
+      alts.forEach((m) => modeLabel(m.mean, ix, iy, m.name + " (" + scoreText(m) + ")", "#555"));
+      modeLabel(act.mean, ix, iy, act.name + " (" + scoreText(act) + ")", "#b0500f");
+    }
   }
+  showModes();
   if (S.view === "demonstrate") {
     S.demos.forEach((dm) => polyline(dm, "#1f5fbf", 2));
     if (S.drawing) polyline(S.drawing, "#4a90e2", 2);
@@ -248,6 +293,21 @@ function drawAll() {
   if (S.view === "teleoperate") drawTele();
   S.handles = V.handles.filter((h) => h.ix >= 0).map((h) => Object.assign({}, h, { p: [S.env[h.ix], S.env[h.iy]] }));
   if (S.view !== "teleoperate") S.handles.forEach((h) => ring(h.p, 10, h.color));
+}
+
+// The modes' legend under the canvas (text nodes: mode names come from the model file).
+function showModes() {
+  const box = $("modes"), d = S.dist;
+  box.textContent = "";
+  if (!d || !d.modes || d.modes.length < 2) return;
+  d.modes.forEach((m, k) => {
+    const line = document.createElement("div");
+    const drawn = m.name === S.activeMode;
+    line.className = drawn ? "mode drawn" : "mode";
+    line.textContent = (drawn ? "━ " : "┄ ") + m.name + ": " + scoreText(m) +
+      (k === 0 ? " (best)" : "") + (drawn ? (S.view === "teleoperate" && S.tele.mode ? " (guiding)" : " (drawn)") : "");
+    box.appendChild(line);
+  });
 }
 
 function drawTele() {
@@ -284,6 +344,11 @@ function publish() {
     mean: d ? d.mean.map((p) => [r4(p[ix]), r4(p[iy])]) : [],
     band: d ? d.std.map((s) => [r4(2 * s[ix]), r4(2 * s[iy])]) : [],
     samples: d ? d.samples.length : 0,
+    // Every mode of the distribution (best first), the one drawn in orange and the
+    // number drawn faintly as alternatives.
+    modes: d && d.modes ? d.modes.map((m) => ({ name: m.name, solved: m.solved, cost: m.cost,
+      mean: m.mean.map((p) => [r4(p[ix]), r4(p[iy])]) })) : [],
+    active_mode: S.activeMode, alternatives_drawn: S.altDrawn,
     handles: S.handles.map((h) => ({ name: h.name, x: h.p[0], y: h.p[1], px: toPx(h.p) })),
     latency_ms: S.latencies.length ? S.latencies[S.latencies.length - 1] : null,
     latency_median_ms: S.latencies.length ? median(S.latencies) : null,
@@ -291,7 +356,7 @@ function publish() {
     demos: S.demos.length, saved: S.saved, job: S.job, curve: S.curve,
     tele: { running: T.running, done: T.done, guide: T.guide, collisions: T.collisions, steps: T.steps,
             time: r4(T.t), path: T.path.map((p) => [r4(p[0]), r4(p[1])]), result: T.result,
-            stiffness: T.stiffness, force: T.force },
+            stiffness: T.stiffness, force: T.force, mode: T.mode, mode_switches: T.switches },
   };
   $("state").textContent = JSON.stringify(st);
 }
@@ -374,7 +439,7 @@ function selectModel(name) {
   S.dist = null;
   buildInputs();
   $("legend").textContent = S.model.name + ": task " + S.model.task + ", " + S.model.environments +
-    " environments, " + S.model.dofs + " DoFs, " + S.model.steps + " steps. Orange: mean and ±2σ band; blue: samples.";
+    " environments, " + S.model.dofs + " DoFs, " + S.model.steps + " steps. Orange: mean and ±2σ band (the best mode); blue: samples; grey dashed: the other modes.";
   requestQuery();
 }
 async function reloadModels() {
@@ -457,7 +522,10 @@ function drawCurve() {
 
 // ------------------------------------------------------------- teleoperate
 // The slave is a first-order (overdamped) point pulled by a spring towards the
-// master (the mouse) plus the guide's force: dx/dt = kc (master - x) + F.
+// master (the mouse) plus the guide's force: dx/dt = kc (master - x) + F. Across the
+// mean (the force's direction) the guide is a spring of the stiffness k the server
+// reports; that component of the step is implicit, / (1 + dt (kc + k)), so the step
+// stays stable for the arm's stiff guides (k up to 1600: explicit needs dt k < 2).
 const KC = 5.0, DT = 0.02;
 $("guideon").addEventListener("change", () => { S.tele.guide = $("guideon").checked; publish(); });
 $("start").addEventListener("click", startTele);
@@ -467,7 +535,7 @@ function startTele() {
   const T = S.tele, s = V.start(S.env) || (S.dist ? S.dist.mean[0].slice(0, 2) : [0, 0]);
   Object.assign(T, { running: true, done: false, slave: s.slice(), master: T.master || s.slice(), path: [s.slice()],
     collisions: 0, inside: false, t: 0, steps: 0, phase: null, force: [0, 0], stiffness: [],
-    guide: $("guideon").checked, awaiting: false, result: null });
+    guide: $("guideon").checked, awaiting: false, result: null, fresh: true, mode: null, switches: 0 });
   $("telemsg").textContent = "running";
   T.timer = setInterval(teleTick, DT * 1000);
   publish();
@@ -476,8 +544,8 @@ function stopTele() { const T = S.tele; if (T.timer) clearInterval(T.timer); T.t
 function finishTele(why) {
   const T = S.tele; if (!T.running) return;
   stopTele(); T.done = true;
-  T.result = { reason: why, collisions: T.collisions, time: Math.round(T.t * 100) / 100, guide: T.guide };
-  $("telemsg").textContent = why + ": " + T.collisions + " collision(s), " + T.t.toFixed(2) + " s, guide " + (T.guide ? "on" : "off");
+  T.result = { reason: why, collisions: T.collisions, time: Math.round(T.t * 100) / 100, guide: T.guide, mode: T.mode };
+  $("telemsg").textContent = why + ": " + T.collisions + " collision(s), " + T.t.toFixed(2) + " s, guide " + (T.guide ? "on" + (T.mode ? " (mode " + T.mode + ")" : "") : "off");
   draw(); publish();
 }
 async function teleTick() {
@@ -487,15 +555,26 @@ async function teleTick() {
   if (T.guide) {
     T.awaiting = true;
     try {
-      const g = await call("guide", { model: S.model.name, env: S.env, pos: T.slave.slice(0, Math.min(3, S.model.dofs)), prev_phase: T.phase });
-      f = g.force; T.phase = g.phase; T.stiffness = g.stiffness;
+      // The slave is where the force acts; the mouse (the master) chooses the mode.
+      const p = Math.min(3, S.model.dofs);
+      const g = await call("guide", { model: S.model.name, env: S.env, pos: T.slave.slice(0, p),
+        master: T.master.slice(0, p), prev_phase: T.phase, session: S.session, reset: T.fresh });
+      f = g.force; T.phase = g.phase; T.stiffness = g.stiffness; T.fresh = false;
+      if (g.mode !== T.mode) { T.mode = g.mode; T.switches = g.mode_switches; draw(); }
     } catch (e) { $("telemsg").textContent = "guide error: " + e.message; }
     T.awaiting = false;
     if (!T.running) return;
   }
   T.force = f;
   const m = T.master;
-  T.slave = [T.slave[0] + DT * (KC * (m[0] - T.slave[0]) + f[0]), T.slave[1] + DT * (KC * (m[1] - T.slave[1]) + f[1])];
+  const v = [KC * (m[0] - T.slave[0]) + f[0], KC * (m[1] - T.slave[1]) + f[1]];
+  const fl = Math.hypot(f[0], f[1]), k = T.guide && T.stiffness.length ? Math.max(...T.stiffness) : 0;
+  if (fl > 0 && k > 0) {
+    const n = [f[0] / fl, f[1] / fl], vn = v[0] * n[0] + v[1] * n[1];
+    const c = vn / (1 + DT * (KC + k)) - vn;
+    v[0] += c * n[0]; v[1] += c * n[1];
+  }
+  T.slave = [T.slave[0] + DT * v[0], T.slave[1] + DT * v[1]];
   T.t += DT; T.steps++;
   T.path.push(T.slave.slice());
   const inside = V.collide(T.slave, S.env);
@@ -504,6 +583,7 @@ async function teleTick() {
   const goal = V.goal(S.env);
   if (goal && Math.hypot(T.slave[0] - goal[0], T.slave[1] - goal[1]) < V.goalRadius) { finishTele("goal reached"); return; }
   $("telemsg").textContent = "running: " + T.t.toFixed(1) + " s, " + T.collisions + " collision(s)" +
+    (T.guide && T.mode ? ", mode " + T.mode : "") +
     (T.guide && T.stiffness.length ? ", stiffness " + T.stiffness.map((k) => k.toFixed(1)).join(", ") : "");
   draw(); publish();
 }

@@ -1,0 +1,239 @@
+//! Guide sessions: the mode a teleoperating client is in.
+//!
+//! A multimodal model gives one distribution per way round the obstacles;
+//! the guide must pull the operator along the way they are going, not
+//! across the obstacle to the best-scored one. A [`GuideSession`] keeps,
+//! for one client, the modes of the model and environment it last asked
+//! about in a [`ModeTracker`] (the device's recent positions choose the
+//! mode, with hysteresis; [`super::mode_select`]) and the acting guide:
+//! the tracked mode's, conditioned on the device's position when the mode
+//! changes (as `proguide guide serve --model` does). A WebSocket
+//! connection is one session; HTTP clients name theirs (`"session"` in
+//! `/api/guide`, kept in [`Sessions`]).
+
+use super::api::{self, ApiError};
+use super::Served;
+use proguide::guide::{conditioned_guide, Guide, ModeCandidate, ModeTracker};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Most HTTP guide sessions kept; beyond, the longest idle is forgotten.
+pub const MAX_SESSIONS: usize = 256;
+/// An HTTP guide session idle for longer is forgotten.
+pub const SESSION_IDLE: Duration = Duration::from_secs(60);
+/// Latest phase at which a mode taking over is conditioned on the device
+/// (the end of its mean stays where it was; the device server's value).
+pub const SWITCH_MAX_PHASE: f64 = 0.9;
+/// Observation variance of that conditioning per position DoF (the
+/// device server's `1e-8`: 0.1 mm on the arm).
+pub const SWITCH_VAR: f64 = 1e-8;
+
+/// The guide state of one model and environment.
+struct Tracking {
+    /// The model (a swapped-in model of the same name is another one).
+    model: Arc<Served>,
+    /// The environment's bits.
+    env: Vec<u64>,
+    /// The modes and the device's recent positions (multimodal models).
+    tracker: Option<ModeTracker>,
+    /// The acting guide.
+    guide: Guide,
+    /// The current mode's name.
+    name: String,
+    /// Mode changes since the session (re)started.
+    switches: u64,
+}
+
+/// One client's guide: the model and environment it last asked about,
+/// its modes and the one the device is in (see the [module
+/// documentation](self)).
+#[derive(Default)]
+pub struct GuideSession {
+    state: Option<Tracking>,
+}
+
+/// What [`GuideSession::follow`] answers with.
+pub struct Followed<'a> {
+    /// The acting guide.
+    pub guide: &'a Guide,
+    /// The current mode's name.
+    pub mode: &'a str,
+    /// Mode changes since the session (re)started.
+    pub switches: u64,
+}
+
+/// The guide of the current mode of `tracker`: its distribution
+/// conditioned on the device at `at` when given (falling back to the
+/// unconditioned one should the conditioning fail), else its own.
+fn mode_guide(s: &Served, tracker: &ModeTracker, at: Option<[f64; 3]>) -> Result<Guide, ApiError> {
+    let m = &tracker.modes()[tracker.current()];
+    if let Some(x) = at {
+        if let Ok((_, g)) = conditioned_guide(m, &x, SWITCH_MAX_PHASE, SWITCH_VAR, None, &s.guide) {
+            return Ok(g);
+        }
+    }
+    Guide::new(&m.promp, None, &s.guide).map_err(|e| ApiError::bad(e.to_string()))
+}
+
+impl GuideSession {
+    /// A new session (no model yet).
+    pub fn new() -> GuideSession {
+        GuideSession::default()
+    }
+
+    fn build(
+        s: &Arc<Served>,
+        env: &[f64],
+        key: Vec<u64>,
+        history: Vec<[f64; 3]>,
+        at: Option<[f64; 3]>,
+        switches: u64,
+    ) -> Result<Tracking, ApiError> {
+        let mut modes = api::modes_for(s, env, false)?;
+        if modes.len() == 1 {
+            let m = modes.swap_remove(0);
+            let guide =
+                Guide::new(&m.promp, None, &s.guide).map_err(|e| ApiError::bad(e.to_string()))?;
+            return Ok(Tracking {
+                model: s.clone(),
+                env: key,
+                tracker: None,
+                guide,
+                name: m.name,
+                switches,
+            });
+        }
+        let cands = modes
+            .into_iter()
+            .map(|m| ModeCandidate {
+                mode: m.mode,
+                name: m.name,
+                promp: m.promp,
+                solved: m.solved.unwrap_or(false),
+            })
+            .collect();
+        let at = at.filter(|_| !history.is_empty());
+        let tracker = ModeTracker::new(cands, None, &s.guide, s.select, history)
+            .map_err(|e| ApiError::bad(e.to_string()))?;
+        let guide = mode_guide(s, &tracker, at)?;
+        let name = tracker.modes()[tracker.current()].name.clone();
+        Ok(Tracking {
+            model: s.clone(),
+            env: key,
+            tracker: Some(tracker),
+            guide,
+            name,
+            switches,
+        })
+    }
+
+    /// The guide for the device at `pos` in `env` of the model `s`, the
+    /// operator's master device at `master` (the same as `pos` for a
+    /// device held in the hand). A new model, or `reset`, starts over: no
+    /// recorded positions, the best-scored mode. A new environment of the
+    /// same model infers and scores its modes and keeps the recorded
+    /// positions (they choose the initial mode; its guide is conditioned on
+    /// `pos`). Then `master` is recorded; when another mode explains the
+    /// recent positions better by the hysteresis, it takes over, its
+    /// distribution conditioned on `pos` (where the guide acts).
+    pub fn follow(
+        &mut self,
+        s: &Arc<Served>,
+        env: &[f64],
+        pos: &[f64; 3],
+        master: &[f64; 3],
+        reset: bool,
+    ) -> Result<Followed<'_>, ApiError> {
+        let key: Vec<u64> = env.iter().map(|x| x.to_bits()).collect();
+        let keep = !reset
+            && self
+                .state
+                .as_ref()
+                .is_some_and(|t| Arc::ptr_eq(&t.model, s));
+        if !(keep && self.state.as_ref().is_some_and(|t| t.env == key)) {
+            let (history, switches) = match (&self.state, keep) {
+                (Some(t), true) => (
+                    t.tracker
+                        .as_ref()
+                        .map(|tr| tr.history().collect())
+                        .unwrap_or_default(),
+                    t.switches,
+                ),
+                _ => (Vec::new(), 0),
+            };
+            // A failed build leaves no state: the next request starts over.
+            self.state = None;
+            self.state = Some(Self::build(s, env, key, history, Some(*pos), switches)?);
+        }
+        let t = self.state.as_mut().expect("built above");
+        if let Some(tr) = &mut t.tracker {
+            if let Some(k) = tr.observe(master) {
+                // A failed conditioning keeps the current mode; the next
+                // recorded position asks again.
+                if let Ok((_, g)) = conditioned_guide(
+                    &tr.modes()[k],
+                    pos,
+                    SWITCH_MAX_PHASE,
+                    SWITCH_VAR,
+                    None,
+                    &s.guide,
+                ) {
+                    if tr.take_over(k).is_ok() {
+                        t.guide = g;
+                        t.name = tr.modes()[k].name.clone();
+                        t.switches += 1;
+                    }
+                }
+            }
+        }
+        Ok(Followed {
+            guide: &t.guide,
+            mode: &t.name,
+            switches: t.switches,
+        })
+    }
+}
+
+/// The HTTP clients' guide sessions by name.
+#[derive(Default)]
+pub struct Sessions {
+    table: Mutex<HashMap<String, (Arc<Mutex<GuideSession>>, Instant)>>,
+}
+
+impl Sessions {
+    /// The session called `id` (created when new): a name of 1 to 64
+    /// letters, digits, `-` or `_`. Sessions idle for [`SESSION_IDLE`] are
+    /// forgotten; at most [`MAX_SESSIONS`] are kept (the longest idle goes).
+    pub fn get(&self, id: &str) -> Result<Arc<Mutex<GuideSession>>, ApiError> {
+        if id.is_empty()
+            || id.len() > 64
+            || !id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+        {
+            return Err(ApiError::bad(format!(
+                "session: {id:?} is not a session name (1 to 64 letters, digits, '-' and '_')"
+            )));
+        }
+        let now = Instant::now();
+        let mut t = self.table.lock().expect("sessions lock");
+        if let Some((s, at)) = t.get_mut(id) {
+            *at = now;
+            return Ok(s.clone());
+        }
+        t.retain(|_, (_, at)| now.duration_since(*at) <= SESSION_IDLE);
+        if t.len() >= MAX_SESSIONS {
+            if let Some(oldest) = t
+                .iter()
+                .min_by_key(|(_, (_, at))| *at)
+                .map(|(k, _)| k.clone())
+            {
+                t.remove(&oldest);
+            }
+        }
+        let s = Arc::new(Mutex::new(GuideSession::new()));
+        t.insert(id.to_string(), (s.clone(), now));
+        Ok(s)
+    }
+}

@@ -346,12 +346,9 @@ async fn workbench_in_headless_chromium() {
     // both named with their scores in the legend.
     let env2 = TWO_SIDED_ENV;
     let q: Vec<String> = env2.iter().map(|v| v.to_string()).collect();
-    c.goto(&server.url(&format!(
-        "/?model=arm2&view=adapt&env={}",
-        q.join(",")
-    )))
-    .await
-    .unwrap();
+    c.goto(&server.url(&format!("/?model=arm2&view=adapt&env={}", q.join(","))))
+        .await
+        .unwrap();
     let m = wait_for(&c, "the two modes", 10, |s| {
         s["model"] == "arm2" && s["modes"].as_array().is_some_and(|m| m.len() == 2)
     })
@@ -376,8 +373,9 @@ async fn workbench_in_headless_chromium() {
         "{legend:?}"
     );
     assert!(
-        lines.iter().all(|l| l.contains("cost ")
-            && (l.contains(" solved") || l.contains("not solved"))),
+        lines
+            .iter()
+            .all(|l| l.contains("cost ") && (l.contains(" solved") || l.contains("not solved"))),
         "{legend:?}"
     );
     shot(&c, "arm-modes.png").await;
@@ -418,7 +416,10 @@ async fn workbench_in_headless_chromium() {
             (p[0].as_f64().unwrap() - env2[0]) * n[0] + (p[1].as_f64().unwrap() - env2[1]) * n[1]
         })
         .fold(0.0f64, |a, d| if (sign * d) > (sign * a) { d } else { a });
-    assert!(sign * widest > 0.08, "the slave's widest excursion {widest} m");
+    assert!(
+        sign * widest > 0.08,
+        "the slave's widest excursion {widest} m"
+    );
 
     // ---- Teleoperate: guide on (collision-free), guide off (collides).
     // An environment of the model's data where the straight line from the
@@ -534,10 +535,9 @@ async fn workbench_in_headless_chromium() {
 #[tokio::test(flavor = "current_thread")]
 #[ignore = "writes docs/workbench_modes.png from the cached default models in PROGUIDE_DOCS_DATA"]
 async fn docs_screenshot_of_the_modes() {
-    let data = PathBuf::from(
-        std::env::var("PROGUIDE_DOCS_DATA")
-            .expect("PROGUIDE_DOCS_DATA: the data folder of a `proguide serve` that trained the default models"),
-    );
+    let data = PathBuf::from(std::env::var("PROGUIDE_DOCS_DATA").expect(
+        "PROGUIDE_DOCS_DATA: the data folder of a `proguide serve` that trained the default models",
+    ));
     assert!(
         data.join("models/arm.json").exists(),
         "{}: no models/arm.json (start `proguide serve --data-dir` there once)",

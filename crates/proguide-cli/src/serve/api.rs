@@ -281,6 +281,9 @@ fn rows(flat: &[f64], d: usize) -> Vec<Vec<f64>> {
     flat.chunks_exact(d).map(|c| c.to_vec()).collect()
 }
 
+/// One mode of a mapping query: the mode, its weights' mean and variance.
+type ModeQuery = (proguide::mapping::Mode, Vec<f64>, Vec<f64>);
+
 /// One mode's distribution for an environment, with its score
 /// ([`modes_for`]).
 pub struct ModeDist {
@@ -320,8 +323,8 @@ pub fn modes_for(s: &Served, env: &[f64], exact: bool) -> Result<Vec<ModeDist>, 
         }
         _ => None,
     };
-    let mut q: Vec<Option<(proguide::mapping::Mode, Vec<f64>, Vec<f64>)>> =
-        q.into_iter().map(Some).collect();
+    // Each mode's (mode, mean, variance), taken out in the scored order.
+    let mut q: Vec<Option<ModeQuery>> = q.into_iter().map(Some).collect();
     let order: Vec<(proguide::mapping::Mode, Option<bool>, Option<f64>)> = match scores {
         Some(sc) => sc
             .into_iter()

@@ -73,8 +73,12 @@ pub struct Served {
     pub select: ModeSelect,
     /// Cache of the last guide built for requests without a session
     /// (environment bits, the best mode's guide and name).
-    pub last_guide: Mutex<Option<(Vec<u64>, Arc<proguide::guide::Guide>, String)>>,
+    pub last_guide: Mutex<Option<CachedGuide>>,
 }
+
+/// The best mode's guide of one environment: the environment's bits, the
+/// guide and the mode's name ([`Served::last_guide`]).
+pub type CachedGuide = (Vec<u64>, Arc<proguide::guide::Guide>, String);
 
 impl Served {
     /// Prepare a model for serving under `name`; it needs task info.

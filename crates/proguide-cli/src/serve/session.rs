@@ -198,14 +198,18 @@ impl GuideSession {
 /// The HTTP clients' guide sessions by name.
 #[derive(Default)]
 pub struct Sessions {
-    table: Mutex<HashMap<String, (Arc<Mutex<GuideSession>>, Instant)>>,
+    /// By name: the session and when it was last used.
+    table: Mutex<HashMap<String, (SharedSession, Instant)>>,
 }
+
+/// A guide session shared between the requests naming it.
+pub type SharedSession = Arc<Mutex<GuideSession>>;
 
 impl Sessions {
     /// The session called `id` (created when new): a name of 1 to 64
     /// letters, digits, `-` or `_`. Sessions idle for [`SESSION_IDLE`] are
     /// forgotten; at most [`MAX_SESSIONS`] are kept (the longest idle goes).
-    pub fn get(&self, id: &str) -> Result<Arc<Mutex<GuideSession>>, ApiError> {
+    pub fn get(&self, id: &str) -> Result<SharedSession, ApiError> {
         if id.is_empty()
             || id.len() > 64
             || !id

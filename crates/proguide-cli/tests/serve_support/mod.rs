@@ -233,9 +233,14 @@ pub struct Server {
 }
 
 impl Server {
-    /// Start the binary with these models on a free loopback port.
+    /// Start the binary with these models on a free loopback port: the
+    /// crate's `proguide`, or the one `PROGUIDE_SERVE_BIN` names (the
+    /// workbench bench's baseline runs against another build).
     pub fn start(models: &[&Path], data_dir: &Path) -> Server {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_proguide"));
+        let bin = std::env::var_os("PROGUIDE_SERVE_BIN")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_proguide")));
+        let mut cmd = Command::new(bin);
         cmd.arg("serve").arg("--addr").arg("127.0.0.1:0");
         for m in models {
             cmd.arg("--model").arg(m);

@@ -6,7 +6,9 @@
 //! cylinder, every one inferred by the fast path and scored by the task):
 //! `/api/query` with 5 samples over HTTP, the same work in-process (fast
 //! path and scoring), and `/api/guide` in a session (the mode tracker
-//! following a path round the obstacle). Run with
+//! following a path round the obstacle) and without one (the best mode's
+//! guide). `PROGUIDE_SERVE_BIN` runs the HTTP benchmarks against another
+//! build of the server (a baseline). Run with
 //! `cargo bench -p proguide-cli --bench workbench`; the first run trains the
 //! default models (a few minutes) and caches them in
 //! `$TMPDIR/proguide-bench-workbench/defaults`.
@@ -197,17 +199,20 @@ fn modes_in_process(bencher: divan::Bencher, model: &str) {
     });
 }
 
-/// `/api/guide` in a session over HTTP, the device moving back and forth
-/// along a path past the obstacle (the arm: round the cylinder on the
-/// side the model does not rank first, so the tracker switches modes).
-#[divan::bench(args = ["particle", "arm"], sample_count = 300)]
-fn http_guide_session(bencher: divan::Bencher, model: &str) {
+/// The device's path of the guide benchmarks, forwards then backwards
+/// (point `i % 100`): past the obstacle (the arm: round the cylinder on
+/// the side the model does not rank first, so a session's tracker switches
+/// modes).
+fn guide_path(model: &str, env: &[f64; 4]) -> Vec<[f64; 2]> {
     let p = prepared(model);
-    let env = default_env(model, 0);
     let path: Vec<[f64; 2]> = match model {
         "arm" => {
-            let alts = p.model.alternatives(&env).unwrap();
-            let sign = if alts[0].name.ends_with("left") { -1.0 } else { 1.0 };
+            let alts = p.model.alternatives(env).unwrap();
+            let sign = if alts[0].name.ends_with("left") {
+                -1.0
+            } else {
+                1.0
+            };
             let (s, g) = ([0.45, -0.30], [env[2], env[3]]);
             let d = [g[0] - s[0], g[1] - s[1]];
             let l = d[0].hypot(d[1]);
@@ -227,15 +232,46 @@ fn http_guide_session(bencher: divan::Bencher, model: &str) {
             })
             .collect(),
     };
+    (0..100)
+        .map(|k| if k <= 50 { path[k] } else { path[100 - k] })
+        .collect()
+}
+
+/// `/api/guide` in a session over HTTP (the mode tracker following the
+/// device along [`guide_path`], a reset at each start of the path).
+#[divan::bench(args = ["particle", "arm"], sample_count = 300)]
+fn http_guide_session(bencher: divan::Bencher, model: &str) {
+    let env = default_env(model, 0);
+    let path = guide_path(model, &env);
     let mut conn = Conn::new(defaults_addr());
     let mut i = 0;
     bencher.bench_local(|| {
-        // Forwards then backwards, a reset at each start.
         let k = i % 100;
-        let q = if k <= 50 { path[k] } else { path[100 - k] };
+        let q = path[k];
         i += 1;
         let body = serde_json::json!({"model": model, "env": env, "pos": q,
                                       "session": "bench", "reset": k == 0});
+        let r = conn
+            .request("POST", "/api/guide", body.to_string().as_bytes())
+            .unwrap();
+        assert_eq!(r.status, 200, "{}", r.body);
+        r
+    });
+}
+
+/// `/api/guide` without a session (the best mode's guide, cached for the
+/// environment: what the Teleoperate view used before it followed the
+/// mode), along the same path.
+#[divan::bench(args = ["particle", "arm"], sample_count = 300)]
+fn http_guide_best(bencher: divan::Bencher, model: &str) {
+    let env = default_env(model, 0);
+    let path = guide_path(model, &env);
+    let mut conn = Conn::new(defaults_addr());
+    let mut i = 0;
+    bencher.bench_local(|| {
+        let q = path[i % 100];
+        i += 1;
+        let body = serde_json::json!({"model": model, "env": env, "pos": q});
         let r = conn
             .request("POST", "/api/guide", body.to_string().as_bytes())
             .unwrap();

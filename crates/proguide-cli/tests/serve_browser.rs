@@ -549,18 +549,31 @@ async fn docs_screenshot_of_the_modes() {
     c.goto(&server.url(&format!("/?model=arm&view=adapt&env={env}")))
         .await
         .unwrap();
-    let s = wait_for(&c, "the arm model's modes", 20, |s| {
+    wait_for(&c, "the arm model's modes", 20, |s| {
         s["model"] == "arm" && s["modes"].as_array().is_some_and(|m| m.len() >= 2)
     })
     .await;
-    // Let the samples and the latency line settle.
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    // The first query of a fresh server is a cold one (lazy set-up, the
+    // page's first WebSocket round trip): ask for the same environment 20
+    // more times, 100 ms apart, so that the latency line shows the warm
+    // round trip (its median over every query).
+    for _ in 0..20 {
+        c.execute("requestQuery();", vec![]).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let s = wait_for(&c, "the queries", 10, |s| {
+        s["queries"].as_u64().is_some_and(|n| n >= 21)
+    })
+    .await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
     let png = c.screenshot().await.unwrap();
     let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/workbench_modes.png");
     std::fs::write(&out, png).unwrap();
     eprintln!(
-        "wrote {}: env {env}, modes {:?}",
+        "wrote {}: env {env}, round trip median {} ms over {} queries, modes {:?}",
         out.display(),
+        s["latency_median_ms"],
+        s["queries"],
         s["modes"]
             .as_array()
             .unwrap()

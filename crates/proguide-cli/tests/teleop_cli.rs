@@ -105,6 +105,7 @@ fn reproduce_teleop_writes_its_folder() {
     assert_eq!(
         names,
         [
+            "bend",
             "as_inferred",
             "as_inferred_withhold_0.06",
             "reference_guide",
@@ -118,10 +119,17 @@ fn reproduce_teleop_writes_its_folder() {
         "{report}"
     );
     assert!(
+        report.contains("| completion rate >= unguided | guided, `bend` |"),
+        "{report}"
+    );
+    assert!(
         report.contains("| completion rate >= unguided | guided |"),
         "{report}"
     );
-    assert_eq!(s["settings"]["detour"]["trigger"], 0.1);
+    // The study tracks the operator's mode and does not bend (the bend is
+    // the `bend` variant).
+    assert!(s["settings"]["detour"].is_null(), "{}", s["settings"]);
+    assert_eq!(s["settings"]["track_modes"]["hysteresis"], 10.0);
     assert_eq!(s["mapping"]["trained_here"], false);
     assert_eq!(s["mapping"]["environments"], 3);
     let trials = std::fs::read_to_string(t.join("trials.csv")).unwrap();

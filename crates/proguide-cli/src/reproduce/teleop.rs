@@ -428,8 +428,13 @@ modelled {} s instead, so results do not depend on the machine.\n\n",
     ));
     r.push_str("| target | condition | measured | met |\n|---|---|---|---|\n");
     let mut targets = vec![("guided", &s.guided, s.collision_rate_ratio)];
-    if let Some(v) = s.variants.iter().find(|v| v.name == "as_inferred") {
-        targets.push(("guided, `as_inferred`", &v.guided, v.collision_rate_ratio));
+    for (name, label) in [
+        ("bend", "guided, `bend`"),
+        ("as_inferred", "guided, `as_inferred`"),
+    ] {
+        if let Some(v) = s.variants.iter().find(|v| v.name == name) {
+            targets.push((label, &v.guided, v.collision_rate_ratio));
+        }
     }
     for (name, c, ratio) in targets {
         r.push_str(&format!(

@@ -188,7 +188,8 @@ impl Scorer {
 /// Paraschos et al.) at the phase of the mean's closest approach onto a via
 /// point `factor * c` from the obstacle, square to the mean's start-to-end
 /// direction on the mode's side (observation standard deviation 5 % of
-/// `c` in the obstacle's two DoFs, the other DoFs free).
+/// `c` in the obstacle's two DoFs, the other DoFs free). An obstacle with
+/// no positive clearance is left as it is.
 #[allow(clippy::too_many_arguments)]
 pub fn bend_into_mode(
     task: &dyn Task,
@@ -207,6 +208,12 @@ pub fn bend_into_mode(
     let d = shape.dofs;
     let mut changed = false;
     for (i, (o, c)) in obstacles.into_iter().enumerate() {
+        // An obstacle the success test asks no clearance of (a task file's
+        // clearance objective without a negative success_max) is not bent
+        // around: there is no distance to put the via point at.
+        if !(c > 0.0 && c.is_finite()) {
+            continue;
+        }
         let traj = p.mean_trajectory();
         let steps = traj.len() / d;
         let [a, b] = o.dofs;
@@ -251,24 +258,46 @@ pub fn bend_into_mode(
     changed.then(|| p.weights.mean.clone())
 }
 
-/// A mode of a trained mapping, for summaries: its name and how many
-/// entries its GP holds.
+/// A mode of a trained mapping, for summaries (`summary.json`): its name,
+/// its bits, how many entries its GP held before and after the loop, and on
+/// how many held-out environments it was the chosen mode.
 #[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ModeInfo {
     /// The mode's name ([`Mode::name`]).
     pub name: String,
-    /// Entries of its GP.
+    /// Its bits (bit `i` set: obstacle `i` passed on the left; 0 for the
+    /// single mode).
+    #[serde(default)]
+    pub mode: u32,
+    /// Entries of its GP before the loop (from the demonstrations).
+    #[serde(default)]
+    pub initial_entries: usize,
+    /// Entries of its GP after the loop.
     pub entries: usize,
+    /// Held-out environments for which it was the chosen (best-scoring)
+    /// mode.
+    #[serde(default)]
+    pub held_out: usize,
 }
 
-/// The modes of a mapping with their entry counts.
-pub fn mode_infos(mapping: &ModalMapping) -> Vec<ModeInfo> {
+/// The modes of a trained `mapping` with their entry counts, those of the
+/// `initial` mapping (the loop's baseline: the demonstrations only) and how
+/// often each is among `held_out_modes` (the chosen mode per held-out
+/// environment).
+pub fn mode_infos(
+    mapping: &ModalMapping,
+    initial: &ModalMapping,
+    held_out_modes: &[Mode],
+) -> Vec<ModeInfo> {
     mapping
         .modes()
         .iter()
         .map(|(m, g)| ModeInfo {
             name: mapping.mode_name(*m),
+            mode: m.0,
+            initial_entries: initial.get(*m).map_or(0, |g| g.len()),
             entries: g.len(),
+            held_out: held_out_modes.iter().filter(|h| *h == m).count(),
         })
         .collect()
 }

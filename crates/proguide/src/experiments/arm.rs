@@ -770,7 +770,7 @@ fn run_from(
             / n,
         timing: result.timing,
         execution_seconds,
-        modes: crate::modes::mode_infos(&result.mapping),
+        modes: crate::modes::mode_infos(&result.mapping, &result.baseline, &result.held_out_modes),
         kernel: result.kernel.clone(),
     };
     Ok(ArmOutput {

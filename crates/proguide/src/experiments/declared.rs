@@ -105,9 +105,15 @@ pub struct DeclaredSummary {
     pub jitter_events: usize,
     /// Timing breakdown in seconds (not deterministic).
     pub timing: LoopTiming,
-    /// The GPR+PRO mapping's modes and their entries (`single` without
-    /// obstacles or with `--modes 1`).
+    /// The GPR+PRO mapping's modes, in mode order: one per way past the
+    /// obstacles that has data (one `single` mode for a task without
+    /// obstacles or with `--modes 1`), with their entries before and after
+    /// the loop and the held-out environments each was chosen for.
     pub modes: Vec<crate::modes::ModeInfo>,
+    /// Initial entries (environments of the dataset) kept out of the
+    /// mapping because their mean goes through an obstacle
+    /// ([`crate::task::Task::through_obstacle`]; 0 with one mode).
+    pub initial_through: usize,
     /// With `alpha = "auto"`: the keys `alpha_chosen`, `alpha_history` and
     /// `alpha_selection_seconds` (absent with a fixed `alpha`).
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
@@ -187,6 +193,8 @@ pub struct DeclaredRun {
     pub demos: Vec<(Vec<f64>, Vec<Demo>)>,
     /// Where the demonstrations came from.
     pub data: DataInfo,
+    /// Entries of the initial dataset (before modes sort them).
+    initial_entries: usize,
     t0: std::time::Instant,
 }
 
@@ -221,12 +229,14 @@ pub fn prepare(
         merged_entries: data.merged_entries,
         far_from_start: far_from_start(&task, set)?,
     };
+    let initial_entries = init.0.len();
     Ok((
         init,
         DeclaredRun {
             task,
             demos: set.to_vec(),
             data: info,
+            initial_entries,
             t0,
         },
     ))
@@ -240,6 +250,7 @@ impl DeclaredRun {
             task,
             demos,
             data: info,
+            initial_entries,
             t0,
         } = self;
         let n = result.records.len().max(1) as f64;
@@ -288,7 +299,12 @@ impl DeclaredRun {
                 .count(),
             jitter_events: result.jitter_events,
             timing: result.timing,
-            modes: crate::modes::mode_infos(&result.mapping),
+            modes: crate::modes::mode_infos(
+                &result.mapping,
+                &result.baseline,
+                &result.held_out_modes,
+            ),
+            initial_through: initial_entries.saturating_sub(result.baseline.len()),
             kernel: result.kernel.clone(),
         };
         DeclaredOutput {

@@ -366,9 +366,7 @@ impl TaskSpec {
                 settings.validate()?;
                 Arc::new(settings.clone())
             }
-            TaskSpec::File { name, text } => {
-                Arc::new(DeclaredTask::parse(text, Path::new(name))?)
-            }
+            TaskSpec::File { name, text } => Arc::new(DeclaredTask::parse(text, Path::new(name))?),
         })
     }
 }
@@ -468,9 +466,7 @@ impl PyTrainer {
         cfg: LoopConfig,
     ) -> PyResult<Self> {
         let t = task.clone();
-        let state = py
-            .detach(|| LoopState::new(t, init, &cfg))
-            .map_err(err)?;
+        let state = py.detach(|| LoopState::new(t, init, &cfg)).map_err(err)?;
         let optim = serde_json::to_string(state.optim()).map_err(|e| value_error("optim", e))?;
         Ok(PyTrainer {
             state: Some(state),
@@ -618,7 +614,9 @@ impl PyTrainer {
             let jobs: Vec<Job> = jobs
                 .iter()
                 .enumerate()
-                .map(|(i, j)| serde_json::from_str(j).map_err(|e| value_error(&format!("jobs[{i}]"), e)))
+                .map(|(i, j)| {
+                    serde_json::from_str(j).map_err(|e| value_error(&format!("jobs[{i}]"), e))
+                })
                 .collect::<PyResult<_>>()?;
             let task = self.task.clone();
             let one = |j: &Job| proguide::selfimprove::run_job_with(task.as_ref(), &optim, j, true);

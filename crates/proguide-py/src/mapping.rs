@@ -374,7 +374,9 @@ impl TaskSpec {
 /// The task of the last spec a process saw (workers run many jobs of one
 /// loop): rebuilt only when the spec changes.
 fn task_of(spec: &str) -> PyResult<Arc<dyn Task>> {
-    static LAST: OnceLock<Mutex<Option<(String, Arc<dyn Task>)>>> = OnceLock::new();
+    /// The spec and the task built from it.
+    type Cached = Option<(String, Arc<dyn Task>)>;
+    static LAST: OnceLock<Mutex<Cached>> = OnceLock::new();
     let cell = LAST.get_or_init(|| Mutex::new(None));
     if let Ok(last) = cell.lock() {
         if let Some((s, t)) = last.as_ref() {
@@ -437,8 +439,8 @@ pub fn run_job(
 
 /// What the trainer summarizes the loop's result with.
 enum Pending {
-    Particle(ParticleRun),
-    Declared(DeclaredRun),
+    Particle(Box<ParticleRun>),
+    Declared(Box<DeclaredRun>),
 }
 
 /// The self-improvement loop step by step (the library's [`LoopState`]):
@@ -515,7 +517,7 @@ impl PyTrainer {
                 Arc::new(s.task),
                 spec,
                 init,
-                Pending::Particle(run),
+                Pending::Particle(Box::new(run)),
                 s.lc,
             )
         })
@@ -554,7 +556,7 @@ impl PyTrainer {
             let task: Arc<dyn Task> = Arc::new(s.task.clone());
             let (init, run) = exp::prepare(s.task, user_data(&s.data, s.iv))
                 .map_err(|e| data_err(e, Some(&source)))?;
-            Self::new(py, task, spec, init, Pending::Declared(run), s.lc)
+            Self::new(py, task, spec, init, Pending::Declared(Box::new(run)), s.lc)
         })
     }
 

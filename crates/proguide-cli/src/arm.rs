@@ -222,14 +222,29 @@ capsule intersecting the cylinder.\n\n",
     r.push_str("| method | success rate | start error (m) | end error (m) | clearance mean (m) | collision rate | IK failure rate |\n|---|---|---|---|---|---|---|\n");
     r.push_str(&method_row("GPR + PRO (refined)", &s.gpr_pro));
     r.push_str(&method_row("GPR only (initial set)", &s.gpr_only));
+    if s.modes.len() > 1 {
+        r.push_str(
+            "\nModes: one GP per side of the cylinder (`--modes 1` trains the paper's single GP, which \
+averages a left and a right detour into a path through it). A query infers both and takes the \
+better-scored; entries before -> after the loop, and the held-out tables where the mode was chosen:\n\n",
+        );
+        for m in &s.modes {
+            r.push_str(&format!(
+                "- `{}`: {} -> {} entries, chosen on {}\n",
+                m.name, m.initial_entries, m.entries, m.held_out
+            ));
+        }
+    }
     r.push_str(&format!(
         "\n## Execution and switching\n\nPlans (IK of the inferred mean, timed over 3 s with zero start \
 and end velocity) executed by computed torque at 1 kHz on a plant with +10 % link masses and \
 0.5 N·m·s/rad viscous friction: over {} held-out plans the tool-tip RMS error is **{} mm**, the maximum \
 **{} mm** (peak torque {} of the effort limits). Switching: {} seeded trials, the target or the cylinder \
-moves once at a phase in [0.2, 0.6], the GP is queried for the new environment and the controller continues \
+moves once at a phase in [0.2, 0.6], the mapping is queried for the new environment (with modes: the best \
+mode from the current state, conditioned on it, with hysteresis) and the controller continues \
 on the new plan from the current phase with a 150 ms blend: **success rate {}** (new target within 0.02 m, \
-tool tip at least 0.06 m from the axis throughout; mean final error {} m, smallest axis distance {} m).\n\n",
+tool tip at least 0.06 m from the axis throughout; mean final error {} m, smallest axis distance {} m; {} \
+new plans on the other side of the cylinder).\n\n",
         s.tracking.plans,
         g(s.tracking.rms_error_m * 1e3),
         g(s.tracking.max_error_m * 1e3),
@@ -238,6 +253,7 @@ tool tip at least 0.06 m from the axis throughout; mean final error {} m, smalle
         g(s.switching.success_rate),
         g(s.switching.end_error_mean),
         g(s.switching.axis_distance_min),
+        s.switching.side_changes,
     ));
     r.push_str(&format!(
         "## Against the paper\n\nThe paper reports Fig. 10's learning curves (GPR + PRO clearly superior to \

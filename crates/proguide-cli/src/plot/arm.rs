@@ -413,7 +413,7 @@ pub fn switching(path: &Path, out: &ArmOutput) -> Result<()> {
     }
     super::render_png(
         path,
-        "Online switching (GP re-queried, 150 ms blend)",
+        "Online switching (best mode re-chosen from the current state, 150 ms blend)",
         &panels,
         panels.len(),
         (600, 800),

@@ -107,7 +107,7 @@ fn run_into(
     let pairs = shown_pairs(&out);
     crate::plot::teleop::fig11(
         &dir.join("teleop_fig11.png"),
-        "Teleoperated arm, top view (like Fig. 11): the guide re-inferred and bent after every change",
+        "Teleoperated arm, top view (like Fig. 11): the guide re-inferred after every change, in the operator's mode",
         &pairs,
     )?;
     if settings.variants {
@@ -341,14 +341,16 @@ controller at 1 kHz on a plant that differs from its model (links +10 %, joint f
 second person moves the cylinder (back into the way) or the target {} to {} times per trial, at times \
 uniform in [{}, {}] s. With the guide, the environment `(x_p, y_p, x_g, y_g)` goes to the GP mapping after \
 every change and the device feels the new virtual guide {} s later (conditioned on the tool's position \
-when it takes over: {}; bent where its mean leads into the cylinder, off the table or round the target: \
-{}). See `docs/teleoperation.md` for the operator model and every choice.\n\n",
+when it takes over: {}; the mode the operator is in, tracked from the tool's recent positions: {}; bent \
+where its mean leads into the cylinder, off the table or round the target: {}). See \
+`docs/teleoperation.md` for the operator model and every choice.\n\n",
         st.script.min_changes,
         st.script.max_changes,
         st.script.window[0],
         st.script.window[1],
         st.reinfer_latency,
         st.condition_on_tool,
+        st.track_modes.is_some(),
         st.detour.is_some()
     ));
     r.push_str(&format!(
@@ -386,10 +388,13 @@ misperceptions and motor noise. Mapping: {} ({} environments{}).\n\n",
             ));
         }
         r.push_str(
-            "\nThe guided condition bends every inferred guide where its mean, ahead of the tool, leads into \
-the cylinder, off the table or round the target (`TeleopSettings::detour`, on by default; `None` gives \
-the paper's way, the `as_inferred` variant). The bend uses what the guide knows at run time and the \
-mapping's inputs do not say: where the tool already is. Withholding is an option a user can turn on \
+            "\nThe guided condition is what `proguide guide serve --model` serves: of the mapping's modes (one \
+GP per side of the cylinder) the one the operator is in, by the likelihood of the tool's recent positions \
+with hysteresis (`TeleopSettings::track_modes`), conditioned on the tool. The `bend` variant also bends \
+every guide where its mean, ahead of the tool, leads into the cylinder, off the table or round the target \
+(`TeleopSettings::detour`, off by default): it uses what the guide knows at run time and the mapping's \
+inputs do not say. The `as_inferred` variant takes the mapping's best-scored mode without tracking \
+(with a single-GP mapping, the paper's way). Withholding is an option a user can turn on \
 (`TeleopSettings::withhold_below`). The reference distribution is not a method but a yardstick: how much the guide itself helps this operator \
 when the distribution is right for the environment, apart from the mapping's errors. Its side of the \
 cylinder is chosen from the start, as a mapping of `(x_p, y_p, x_g, y_g)` must; after a change the tool \
@@ -475,9 +480,8 @@ adapts online to the moved objects) and reports no rates. Here both sides are si
 is a model (its collisions come from misjudged depth, a reaction delay and noticing a moved object late), \
 so the rates measure the model with and without the guide, not people. The guide's force law is the \
 paper's: force towards the mean across it, stiffness inversely proportional to the standard deviation, \
-free along the mean. Its distribution is the mapping's, conditioned on the tool when it takes over and \
-bent round the cylinder where needed; the `as_inferred` variant uses the mapping's distributions as \
-they are.\n\n",
+free along the mean. Its distribution is the mapping's mode the operator is in, conditioned on the tool \
+when it takes over; the `as_inferred` variant uses the mapping's best mode as it is.\n\n",
     );
     r.push_str(&format!(
         "Run time: {} (study {}).\n\nFiles: `summary.json`, `trials.csv` (per trial and condition), \

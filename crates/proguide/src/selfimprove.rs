@@ -31,9 +31,9 @@
 //!   settings, bad data) stop the loop.
 //! - PRO's per-iteration trace (`trace_mean`) is switched off in the loop;
 //!   it changes no result.
-//! - The GPR-only baseline's metrics come from [`Mapping::query_mean`]
+//! - The GPR-only baseline's metrics come from [`Mapping::query_mean`](crate::mapping::Mapping::query_mean)
 //!   (the mean is all the metrics need); GPR+PRO's inference uses
-//!   [`Mapping::infer`], whose mean equals Eq. 6 up to rounding.
+//!   [`Mapping::infer`](crate::mapping::Mapping::infer), whose mean equals Eq. 6 up to rounding.
 //! - `solved` is applied to PRO's optimized mean trajectory (recorded as
 //!   [`EnvRecord::optimized`]); the learning curves use the
 //!   pre-optimization metrics ([`EnvRecord::gpr_pro`],
@@ -49,14 +49,14 @@
 //! # Cost
 //! Each iteration needs the exact inference (one forward substitution per
 //! weight, `O(M^2 W)`), one PRO run and, if solved, one
-//! [`Mapping::add_inferred`], which reuses the inference's forward solves
+//! [`Mapping::add_inferred`](crate::mapping::Mapping::add_inferred), which reuses the inference's forward solves
 //! (`O(M W)`); the mean weights `alpha_n` are never refreshed inside the
 //! loop. The forward substitutions are done for batches of 16 upcoming
 //! environments at once (each factor row is read from memory once per
 //! batch instead of once per environment), spread over the PRO runs of the
 //! previous batch and run beside them on another core
-//! ([`Mapping::advance_inferences`]); just before use, each inference is
-//! extended by the rows appended since ([`Mapping::update_inference`],
+//! ([`Mapping::advance_inferences`](crate::mapping::Mapping::advance_inferences)); just before use, each inference is
+//! extended by the rows appended since ([`Mapping::update_inference`](crate::mapping::Mapping::update_inference),
 //! `O(M)` per row), which makes it bit-identical to inferring on the
 //! current mapping.
 //!

@@ -369,7 +369,7 @@ pub fn execute(task: &ArmTask, plan: Plan, cfg: &ExecutorConfig) -> Result<Trace
 /// With one mode the new plan is the mapping's mean for the new
 /// environment (the paper's way). With several, every mode's distribution
 /// for the new environment is conditioned on the tool's position at the
-/// current phase ([`ArmSwitch`]): candidates whose path ahead passes the
+/// current phase ([`SwitchTrial`]): candidates whose path ahead passes the
 /// cylinder at the success test's clearance and ends on the target come
 /// first, then the lower sum of objectives; the side the old plan passes
 /// the new cylinder on is kept within [`SWITCH_HYSTERESIS`]; the first

@@ -107,7 +107,7 @@ pub struct BeamSettings {
     pub time_limit: f64,
     /// Recorded poses every this many steps.
     pub record_every: usize,
-    /// Also run the sensitivity variants ([`Variant`]s of the optimization,
+    /// Also run the sensitivity variants ([`VariantSummary`] per variant of the optimization,
     /// and the guided study with an operator that never yields).
     pub variants: bool,
 }

@@ -9,7 +9,7 @@ use std::io::Read;
 use std::path::Path;
 
 /// Read a whole input file, refusing files larger than
-/// [`MAX_FILE_BYTES`](crate::limits::MAX_FILE_BYTES) before reading them
+/// [`crate::limits::MAX_FILE_BYTES`] before reading them
 /// (and while reading, for pipes and other files without a known size).
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;

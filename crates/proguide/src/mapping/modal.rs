@@ -66,7 +66,8 @@ impl Mode {
     }
 }
 
-/// One GP per mode (see the [module documentation](self)).
+/// One GP per mode (docs/math.md, "Modes"): a query infers every mode, and
+/// the caller scores them with the task ([`crate::modes`]).
 #[derive(Clone, Debug)]
 pub struct ModalMapping {
     /// The settings a new mode's GP starts with.

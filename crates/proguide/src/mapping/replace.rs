@@ -65,7 +65,7 @@ pub struct StoredInference {
 impl Mapping {
     /// Exact posterior mean (Eq. 6) and variance (Eq. 7) of every weight at
     /// the stored environment `index`, from one forward substitution over the
-    /// trailing rows per weight (see the [module docs](self)); parallel
+    /// trailing rows per weight (docs/math.md, "GP mapping"); parallel
     /// across weights, bit-identical for any number of threads. Agrees with
     /// [`Mapping::query`] at that environment up to rounding.
     pub fn infer_stored(&self, index: usize) -> Result<StoredInference> {
@@ -114,7 +114,7 @@ impl Mapping {
 
     /// Replace the weight means and variances stored for environment
     /// `index` (the environment itself is kept), without refactorizing: see
-    /// the [module docs](self). Errors leave the mapping unchanged.
+    /// docs/math.md, "GP mapping". Errors leave the mapping unchanged.
     pub fn replace(&mut self, index: usize, mean: Vec<f64>, var: Vec<f64>) -> Result<()> {
         let inf = self.infer_stored(index)?;
         self.replace_inferred(inf, mean, var)
@@ -230,7 +230,7 @@ impl Mapping {
 
 impl Mapping {
     /// Remove stored environment `index` (its environment, mean and
-    /// variance) without refactorizing: see the [module docs](self). The
+    /// variance) without refactorizing (docs/math.md, "GP mapping"). The
     /// entries after it move up by one. Errors if `index` does not exist or
     /// it is the only entry (a mapping holds at least one environment).
     pub fn remove(&mut self, index: usize) -> Result<()> {

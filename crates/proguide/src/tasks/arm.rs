@@ -414,7 +414,7 @@ pub struct ArmCheck {
 /// Metrics: the start and end errors of the tool tip, and as `clearance`
 /// the tool's signed distance to the cylinder, `min_t |tau(t) − p| −
 /// (r_cylinder + r_tool)` (negative: the tool hits it). The values
-/// ([`ArmTask::value_names`]): the IK check (1/0), the largest IK position
+/// ([`Task::value_names`](crate::task::Task::value_names)): the IK check (1/0), the largest IK position
 /// error, the largest tool-axis angle, the smallest capsule clearance, and
 /// whether the kinematics were checked. The kinematic part is only computed
 /// when the tool-tip tests pass (a path that fails them fails the success

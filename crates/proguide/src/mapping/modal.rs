@@ -484,23 +484,21 @@ impl ModalMapping {
     /// [`ModalMapping::infer`] for several environments (each mode's
     /// factors streamed once for all, [`Mapping::infer_many`]).
     pub fn infer_many(&self, envs: &[Vec<f64>]) -> Result<Vec<ModalInference>> {
-        let mut out: Vec<ModalInference> = envs
-            .iter()
-            .map(|e| ModalInference {
-                env: e.clone(),
-                modes: Vec::with_capacity(self.modes.len()),
-            })
-            .collect();
-        for (mode, gp) in &self.modes {
-            for (o, inf) in out.iter_mut().zip(gp.infer_many(envs)?) {
-                o.modes.push((*mode, inf));
-            }
-        }
-        Ok(out)
+        self.per_mode(envs, |gp| gp.infer_many(envs))
     }
 
     /// Unfinished inferences of every mode ([`Mapping::start_inferences`]).
     pub fn start_inferences(&self, envs: &[Vec<f64>]) -> Result<Vec<ModalInference>> {
+        self.per_mode(envs, |gp| gp.start_inferences(envs))
+    }
+
+    /// One [`ModalInference`] per environment from `infer(gp)`, the GP's
+    /// inferences of `envs` in order, for every mode in mode order.
+    fn per_mode(
+        &self,
+        envs: &[Vec<f64>],
+        infer: impl Fn(&Mapping) -> Result<Vec<Inference>>,
+    ) -> Result<Vec<ModalInference>> {
         let mut out: Vec<ModalInference> = envs
             .iter()
             .map(|e| ModalInference {
@@ -509,7 +507,7 @@ impl ModalMapping {
             })
             .collect();
         for (mode, gp) in &self.modes {
-            for (o, inf) in out.iter_mut().zip(gp.start_inferences(envs)?) {
+            for (o, inf) in out.iter_mut().zip(infer(gp)?) {
                 o.modes.push((*mode, inf));
             }
         }

@@ -590,15 +590,6 @@ impl PyTrainer {
     /// before taking more.
     fn take_jobs(&mut self, py: Python<'_>, n: usize) -> PyResult<Vec<String>> {
         guard(|| {
-            if n == 0 || n > proguide::selfimprove::MAX_BATCH {
-                return Err(value_error(
-                    "n",
-                    format!(
-                        "jobs per batch must be between 1 and {}, got {n}",
-                        proguide::selfimprove::MAX_BATCH
-                    ),
-                ));
-            }
             let state = self.state()?;
             let jobs = py.detach(|| state.take_jobs(n)).map_err(err)?;
             jobs.iter()

@@ -1170,9 +1170,15 @@ impl<'a> LoopState<'a> {
     }
 
     /// The next `n` environments' jobs (fewer at the end), all inferred from
-    /// the mapping's current state. Commit them with [`LoopState::commit`]
+    /// the mapping's current state (`1 <= n <= MAX_BATCH`). Commit them with [`LoopState::commit`]
     /// before asking for more.
     pub fn take_jobs(&mut self, n: usize) -> Result<Vec<Job>> {
+        if n == 0 || n > MAX_BATCH {
+            return Err(Error::invalid(
+                "n",
+                format!("jobs per batch must be between 1 and {MAX_BATCH}, got {n}"),
+            ));
+        }
         if !self.pending.is_empty() {
             return Err(Error::invalid(
                 "jobs",

@@ -697,3 +697,21 @@ fn refine_loop_replaces_entries_in_a_seeded_order() {
         out.records.iter().map(|r| &r.env).collect::<Vec<_>>()
     );
 }
+
+#[test]
+fn a_loop_driven_step_by_step_hands_out_between_1_and_max_batch_jobs() {
+    use proguide::selfimprove::{LoopState, MAX_BATCH};
+    let task = ParticleTask::default();
+    let (envs, means, vars, _) = particle_initial_dataset(1, &task.fit_config()).unwrap();
+    let cfg = small(1, 3);
+    let mut state = LoopState::new(&task as &dyn Task, (envs, means, vars), &cfg).unwrap();
+    for n in [0, MAX_BATCH + 1] {
+        let e = state.take_jobs(n).unwrap_err().to_string();
+        assert!(
+            e.starts_with("n: jobs per batch must be between 1 and"),
+            "{e}"
+        );
+    }
+    // Fewer at the end: three iterations left, five asked for.
+    assert_eq!(state.take_jobs(5).unwrap().len(), 3);
+}

@@ -73,7 +73,7 @@ pub mod tasks;
 pub mod teleop;
 
 pub use basis::Basis;
-pub use error::{Error, Result};
+pub use error::{Error, Location, Result};
 pub use gaussian::{Covariance, Gaussian};
 pub use mapping::{FastPath, GpConfig, Mapping, MappingModel, PrompShape};
 pub use objective::{CostModel, Kind, Objective, TrajectoryCost};

@@ -5,14 +5,15 @@
 //! across the obstacle to the best-scored one. A [`GuideSession`] keeps,
 //! for one client, the modes of the model and environment it last asked
 //! about in a [`ModeTracker`] (the device's recent positions choose the
-//! mode, with hysteresis; [`super::mode_select`]) and the acting guide:
+//! mode, with hysteresis; [`super::state::mode_select`]) and the acting guide:
 //! the tracked mode's, conditioned on the device's position when the mode
 //! changes (as `proguide guide serve --model` does). A WebSocket
 //! connection is one session; HTTP clients name theirs (`"session"` in
 //! `/api/guide`, kept in [`Sessions`]).
 
-use super::api::{self, ApiError};
-use super::Served;
+use super::error::ApiError;
+use super::modes;
+use super::state::Served;
 use proguide::guide::{conditioned_guide, Guide, ModeCandidate, ModeTracker};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -90,7 +91,7 @@ impl GuideSession {
         at: Option<[f64; 3]>,
         switches: u64,
     ) -> Result<Tracking, ApiError> {
-        let mut modes = api::modes_for(s, env, false)?;
+        let mut modes = modes::modes_for(s, env, false)?;
         if modes.len() == 1 {
             let m = modes.swap_remove(0);
             let guide =

@@ -10,9 +10,11 @@
 //! an object with a known `type`, over [`MAX_MESSAGE`] bytes, or beyond the
 //! rate limit closes that connection (only).
 
-use super::api::{self, ApiError};
+use super::app::AppState;
+use super::error::ApiError;
+use super::guide::{do_guide, GuideReq};
+use super::query::{do_query, QueryReq};
 use super::session::GuideSession;
-use super::AppState;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
 use axum::response::Response;
@@ -93,15 +95,15 @@ fn answer(st: &AppState, guide: &mut GuideSession, text: &str) -> Result<Value, 
     let body = Value::Object(std::mem::take(obj));
     match kind.as_str() {
         "query" => Ok(reply(
-            serde_json::from_value::<api::QueryReq>(body)
+            serde_json::from_value::<QueryReq>(body)
                 .map_err(|e| ApiError::bad(format!("invalid request: {e}")))
-                .and_then(|q| api::do_query(st, &q))
+                .and_then(|q| do_query(st, &q))
                 .map(|r| serde_json::to_value(r).expect("serializable")),
         )),
         "guide" => Ok(reply(
-            serde_json::from_value::<api::GuideReq>(body)
+            serde_json::from_value::<GuideReq>(body)
                 .map_err(|e| ApiError::bad(format!("invalid request: {e}")))
-                .and_then(|g| api::do_guide(st, &g, Some(&mut *guide)))
+                .and_then(|g| do_guide(st, &g, Some(&mut *guide)))
                 .map(|r| serde_json::to_value(r).expect("serializable")),
         )),
         other => Err(format!(

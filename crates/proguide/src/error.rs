@@ -52,7 +52,7 @@ pub enum Error {
     /// Two pieces of data that must agree in size do not (an environment
     /// with the wrong number of values for a mapping, a weight vector of
     /// another ProMP shape).
-    #[error("{what}: expected {expected} {unit}, found {found}")]
+    #[error("{what}: expected {expected} {unit}, got {found}")]
     Dimension {
         /// The data whose size is wrong (e.g. `env`).
         what: String,
@@ -305,7 +305,7 @@ mod tests {
                 ..
             }
         ));
-        assert_eq!(d.to_string(), "env: expected 4 values, found 3");
+        assert_eq!(d.to_string(), "env: expected 4 values, got 3");
         let n = Error::network(
             "guide server socket 127.0.0.1:1",
             std::io::Error::from(std::io::ErrorKind::AddrInUse),

@@ -53,10 +53,7 @@ impl Gaussian {
             }
             Covariance::Diag(v) => {
                 if v.len() != d {
-                    return Err(Error::invalid(
-                        "var",
-                        format!("expected {d} variances, got {}", v.len()),
-                    ));
+                    return Err(Error::dimension("var", d, v.len(), "variances"));
                 }
                 crate::error::check_finite("var", v)?;
                 if let Some(i) = v.iter().position(|&x| x < 0.0) {

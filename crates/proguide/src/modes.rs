@@ -488,12 +488,11 @@ impl crate::mapping::MappingModel {
     fn check_query_env(&self, env: &[f64]) -> Result<()> {
         let e = self.mapping.env_dim();
         if env.len() != e {
-            return Err(crate::Error::invalid(
+            return Err(crate::Error::dimension(
                 "env",
-                format!(
-                    "the mapping expects {e} environment values, got {}",
-                    env.len()
-                ),
+                e,
+                env.len(),
+                "environment values",
             ));
         }
         crate::error::check_finite("env", env)

@@ -9,6 +9,8 @@ use crate::error::{check_finite, Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::linalg;
 
+mod params;
+
 /// One demonstration: `n` samples of `D` DoFs (row-major `n x D`), with
 /// optional time stamps.
 #[derive(Debug, Clone, PartialEq)]

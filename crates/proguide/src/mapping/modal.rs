@@ -387,13 +387,11 @@ impl ModalMapping {
             }
             Err(k) => {
                 if env.len() != self.env_dim {
-                    return Err(Error::invalid(
+                    return Err(Error::dimension(
                         "env",
-                        format!(
-                            "environment has {} values, the mapping expects {}",
-                            env.len(),
-                            self.env_dim
-                        ),
+                        self.env_dim,
+                        env.len(),
+                        "environment values",
                     ));
                 }
                 if mean.len() != self.weights {

@@ -554,4 +554,41 @@ impl crate::mapping::MappingModel {
         let best = self.alternatives(env)?.swap_remove(0);
         self.shape.promp(best.mean, best.var)
     }
+
+    /// Every mode's ProMP for `env`, best first: [`MappingModel::infer`]
+    /// for each mode, with its score (exact inference, Eqs. 6–7). A model of
+    /// one mode gives that mode, unscored (`solved = false`, `cost = NaN`).
+    ///
+    /// [`MappingModel::infer`]: crate::mapping::MappingModel::infer
+    pub fn infer_all(&self, env: &[f64]) -> Result<Vec<InferredMode>> {
+        self.alternatives(env)?
+            .into_iter()
+            .map(|a| {
+                Ok(InferredMode {
+                    promp: self.shape.promp(a.mean, a.var)?,
+                    score: a.score,
+                    name: a.name,
+                })
+            })
+            .collect()
+    }
+}
+
+/// One mode's ProMP for an environment, with its score
+/// ([`crate::mapping::MappingModel::infer_all`]).
+#[derive(Debug, Clone)]
+pub struct InferredMode {
+    /// The mode, whether its mean solves the task, its cost.
+    pub score: ModeScore,
+    /// The mode's name ([`Mode::name`]).
+    pub name: String,
+    /// Its distribution (the GP posterior of Eqs. 6–7, diagonal).
+    pub promp: crate::promp::ProMp,
+}
+
+impl InferredMode {
+    /// The mode.
+    pub fn mode(&self) -> Mode {
+        self.score.mode
+    }
 }

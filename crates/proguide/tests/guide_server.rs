@@ -525,3 +525,31 @@ fn the_served_guide_follows_the_side_the_device_is_on() {
         assert_eq!(stats.mode_switches, switched, "{side}: {stats:?}");
     }
 }
+
+#[test]
+fn infer_all_gives_every_mode_as_a_promp_best_first_and_infer_is_the_first() {
+    // The two-sided arm model: both ways round the cylinder, each as the
+    // ProMP of its GP posterior; the first is what `infer` answers, and
+    // the two detours are on opposite sides of the line start -> target.
+    let model = two_sided_arm_model();
+    let env = vec![0.525, -0.025, 0.6, 0.25];
+    let all = model.infer_all(&env).unwrap();
+    assert_eq!(all.len(), 2);
+    assert_ne!(all[0].mode(), all[1].mode());
+    let best = model.infer(&env).unwrap();
+    assert_eq!(best.weights.mean, all[0].promp.weights.mean);
+    let alts = model.alternatives(&env).unwrap();
+    for (a, m) in alts.iter().zip(&all) {
+        assert_eq!(a.name, m.name);
+        assert_eq!(a.mean, m.promp.weights.mean);
+        assert_eq!(a.var, m.promp.weights.variances());
+    }
+    // Mid-motion, the two means pass the cylinder on opposite sides.
+    let (s, g) = ([0.45, -0.3], [0.6, 0.25]);
+    let side = |p: &ProMp| {
+        let t = p.mean_trajectory();
+        let mid = &t[50 * 2..50 * 2 + 2];
+        (g[0] - s[0]) * (mid[1] - s[1]) - (g[1] - s[1]) * (mid[0] - s[0])
+    };
+    assert!(side(&all[0].promp) * side(&all[1].promp) < 0.0);
+}

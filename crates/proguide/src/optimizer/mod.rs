@@ -19,9 +19,9 @@ use crate::relevance::{
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
-mod run;
+mod runner;
 pub mod rwpo;
-pub use run::Optimizer;
+pub use runner::Optimizer;
 mod update;
 pub use update::{directional_update, reward_weights, weighted_update};
 

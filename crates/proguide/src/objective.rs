@@ -12,7 +12,7 @@
 use crate::basis::{phase, Basis};
 use crate::error::{check_finite, Error, Result};
 use crate::geometry::{WallWithHole, HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
-use crate::simd::dispatch_wide;
+use crate::simd::{dispatch_wide, reduce_lanes, sum_lanes, LANES};
 use serde::{Deserialize, Serialize};
 
 /// The closed set of objective kinds (names are a contract, docs/formats.md).
@@ -264,7 +264,7 @@ dispatch_wide! {
 /// `(1/T) sum_t |(xs[t], ys[t]) - (from + z_t (to - from))|` with
 /// `z_t = t / (T - 1)`: the 2-D `DirectPath` term. The distances are computed
 /// and accumulated 8 lanes at a time (packed square roots, 8 independent
-/// partial sums added pairwise at the end, then the remainder): the same
+/// partial sums combined by [`sum_lanes`], then the remainder): the same
 /// value as the per-step sum up to rounding (a few ulps), and the same bits
 /// on every machine and thread count.
 fn mean_dist_direct_2d(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 = direct_2d_body;
@@ -273,7 +273,7 @@ fn mean_dist_direct_2d(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 
 
 #[inline(always)]
 fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
-    const L: usize = 8;
+    const L: usize = LANES;
     const LANE: [f64; L] = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0];
     let n = xs.len().min(ys.len());
     if n == 0 {
@@ -295,8 +295,7 @@ fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
         }
         base += L as f64;
     }
-    let mut total =
-        ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]));
+    let mut total = sum_lanes(acc);
     for t in n - n % L..n {
         let z = t as f64 * step;
         let dx = xs[t] - (fx + z * gx);
@@ -310,7 +309,7 @@ fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 {
 /// the comparison form compiles to packed minimum instructions).
 #[inline]
 fn min_dist_2d(xs: &[f64], ys: &[f64], p: &[f64]) -> f64 {
-    const L: usize = 8;
+    const L: usize = LANES;
     let (px, py) = (p[0], p[1]);
     let n = xs.len().min(ys.len());
     let (xs, ys) = (&xs[..n], &ys[..n]);
@@ -326,10 +325,9 @@ fn min_dist_2d(xs: &[f64], ys: &[f64], p: &[f64]) -> f64 {
             best[l] = if d < best[l] { d } else { best[l] };
         }
     }
-    let mut b = f64::INFINITY;
-    for v in best {
-        b = if v < b { v } else { b };
-    }
+    // The lanes hold sums of squares (never NaN, never -0.0): any order of
+    // the minimum gives the same bits.
+    let mut b = reduce_lanes(best, |u, v| if v < u { v } else { u });
     for (x, y) in xr.iter().zip(yr) {
         let dx = x - px;
         let dy = y - py;
@@ -378,7 +376,7 @@ fn min_dist2_all(v: &View<'_>, full: usize, p: &[f64]) -> f64 = min_dist2_body;
 
 #[inline(always)]
 fn min_dist2_body(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
-    const L: usize = 8;
+    const L: usize = LANES;
     let mut acc = [f64::INFINITY; L];
     let mut t = 0;
     while t + L <= full {
@@ -396,7 +394,7 @@ fn min_dist2_body(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
         }
         t += L;
     }
-    let mut best = acc.iter().fold(f64::INFINITY, |m, &a| m.min(a));
+    let mut best = reduce_lanes(acc, f64::min);
     for t in t..full {
         best = best.min(dist2_all(v, t, p));
     }

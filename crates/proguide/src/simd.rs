@@ -7,6 +7,10 @@
 //! vector width the compiler may use: `fma` is never enabled, so no
 //! multiply-add is fused and every copy gives the same bits, on every
 //! machine and thread count.
+//!
+//! The hand-vectorized loops keep [`LANES`] independent accumulators and
+//! combine them at the end with [`reduce_lanes`] (or [`sum_lanes`]), the one
+//! place that fixes the order in which lanes are combined.
 
 /// Defines `fn NAME(ARGS) -> RET` that calls `BODY(ARGS)` compiled for the
 /// first of `features` the CPU supports (checked at run time, in the order
@@ -53,6 +57,34 @@ macro_rules! dispatch_wide {
 
 pub(crate) use dispatch_wide;
 
+/// Number of independent accumulators (lanes) of the hand-vectorized loops:
+/// eight `f64` fill one AVX-512 register or two AVX2 registers.
+pub(crate) const LANES: usize = 8;
+
+/// Combines the [`LANES`] accumulators of a hand-vectorized loop with `op`,
+/// always as the same pairwise tree:
+/// `((a0 op a4) op (a1 op a5)) op ((a2 op a6) op (a3 op a7))`.
+///
+/// Lane `k` and lane `k + 4` are combined first (the two halves of an
+/// AVX-512 register, or the two AVX2 registers), then the four partial
+/// results pairwise. For an exact `op` (minimum, maximum) the order only
+/// decides which of two equal values (`-0.0` and `+0.0`) is returned; for
+/// a sum it fixes the rounding, the same on every machine and thread count.
+#[inline(always)]
+pub(crate) fn reduce_lanes(acc: [f64; LANES], op: impl Fn(f64, f64) -> f64) -> f64 {
+    op(
+        op(op(acc[0], acc[4]), op(acc[1], acc[5])),
+        op(op(acc[2], acc[6]), op(acc[3], acc[7])),
+    )
+}
+
+/// The sum of the [`LANES`] partial sums of a hand-vectorized loop, in the
+/// order of [`reduce_lanes`].
+#[inline(always)]
+pub(crate) fn sum_lanes(acc: [f64; LANES]) -> f64 {
+    reduce_lanes(acc, |a, b| a + b)
+}
+
 #[cfg(test)]
 mod tests {
     #[inline(always)]
@@ -63,6 +95,19 @@ mod tests {
     dispatch_wide! {
         /// Sum of squares.
         fn sum_sq(xs: &[f64]) -> f64 = sum_sq_body; features: ["avx512f", "avx2"]
+    }
+
+    #[test]
+    fn lanes_are_combined_in_the_documented_tree() {
+        // Values whose sum depends on the order (1e16 absorbs a lone 1.0):
+        // the tree gives (1e16 + 1) + (-1e16 + 1) = 1e16 - 1e16 = 0, a
+        // left-to-right sum gives 1, pairing lane k with k + 1 gives 2.
+        let acc = [1e16, 1.0, -1e16, 1.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(super::sum_lanes(acc), 0.0);
+        assert_eq!(acc.iter().sum::<f64>(), 1.0);
+        assert_eq!(super::sum_lanes([1.0; 8]), 8.0);
+        let m = super::reduce_lanes([5.0, 3.0, 9.0, -2.0, 7.0, 0.5, 4.0, 1.0], f64::min);
+        assert_eq!(m, -2.0);
     }
 
     #[test]

@@ -135,7 +135,7 @@ crate::simd::dispatch_wide! {
 /// feature-specific copy).
 #[inline(always)]
 fn min_sd_body(w: &WallWithHole, xs: &[f64], ys: &[f64]) -> f64 {
-    const L: usize = 8;
+    const L: usize = crate::simd::LANES;
     let x0 = w.xc - w.half_width;
     let x1 = w.xc + w.half_width;
     let ylo = w.yc - w.hole_half_height;
@@ -170,7 +170,7 @@ fn min_sd_body(w: &WallWithHole, xs: &[f64], ys: &[f64]) -> f64 {
         acc[k] = fast_min(key(x, y, x0, x1, ylo, yhi), acc[k]);
         guard[k] += 0.0 * x + 0.0 * y;
     }
-    let m = acc.iter().fold(f64::INFINITY, |m, &k| fast_min(k, m)) + guard.iter().sum::<f64>();
+    let m = crate::simd::reduce_lanes(acc, fast_min) + crate::simd::sum_lanes(guard);
     if m.is_nan() {
         f64::NAN
     } else if m >= 0.0 {

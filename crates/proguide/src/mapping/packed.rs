@@ -10,27 +10,30 @@
 //! Every kernel here is sequential with a fixed summation order, so results
 //! do not depend on how many threads run them side by side.
 
+use crate::simd::{sum_lanes, LANES};
+
 /// Offset of row `i` in packed row-major lower-triangular storage.
 #[inline]
 pub(crate) fn row_offset(i: usize) -> usize {
     i * (i + 1) / 2
 }
 
-/// Dot product with eight independent accumulators (vectorizes; fixed order).
+/// Dot product with [`LANES`] independent accumulators combined by
+/// [`sum_lanes`], then the remainder (vectorizes; fixed order).
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0f64; 8];
-    let ca = a.chunks_exact(8);
-    let cb = b.chunks_exact(8);
+    let mut acc = [0.0f64; LANES];
+    let ca = a.chunks_exact(LANES);
+    let cb = b.chunks_exact(LANES);
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for k in 0..8 {
+        for k in 0..LANES {
             acc[k] += x[k] * y[k];
         }
     }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+    let mut s = sum_lanes(acc);
     for (x, y) in ra.iter().zip(rb) {
         s += x * y;
     }

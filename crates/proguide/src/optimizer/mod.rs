@@ -1,8 +1,11 @@
 //! PRO (paper Algorithm 2, Eqs. 2, 4, 5) and the RWR and RWPO baselines (docs/math.md).
 //!
-//! The loop lives here; the update rules live beside it and never import
-//! it: [`reward_weights`] and [`weighted_update`] (Eqs. 3–5) in `update`,
-//! the RWPO relevance learner in [`rwpo`].
+//! The types and the entry point [`optimize`] live here; the loop itself
+//! (one driver for every variant) in `run`, the diagonal and
+//! full-covariance PRO steps in `pro`, full-covariance RWR in `rwr`. The
+//! update rules live beside them and never import them:
+//! [`reward_weights`] and [`weighted_update`] (Eqs. 3–5) in `update`, the
+//! RWPO relevance learner in [`rwpo`].
 //!
 //! The loop is small and observable: every iteration produces one
 //! [`IterationRecord`] for an [`Observer`] (the trace, progress bars, plots and
@@ -10,16 +13,16 @@
 //! state, the samples and their costs ([`weighted_update`]).
 
 use crate::error::{Error, Result};
-use crate::gaussian::{Covariance, Gaussian};
+use crate::gaussian::Gaussian;
 use crate::objective::CostModel;
-use crate::relevance::{
-    try_direction_into, try_relevance_into, DirectionalRelevance, Relevance, RelevanceConfig,
-    RelevanceWorkspace, SkipReason,
-};
+use crate::relevance::{RelevanceConfig, SkipReason};
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
+mod pro;
+mod run;
 pub mod rwpo;
+mod rwr;
 mod update;
 pub use update::{directional_update, reward_weights, weighted_update};
 
@@ -283,71 +286,6 @@ pub struct OptimResult {
     pub last_relevance: Vec<Option<Vec<f64>>>,
 }
 
-/// The record of an objective that was sampled this iteration; also feeds the
-/// convergence window with the spread of its values.
-fn sampled_step(
-    name: &str,
-    values: &[f64],
-    relevance: Option<Vec<f64>>,
-    k: usize,
-    window: &mut Window,
-) -> ObjectiveStep {
-    let lo = values.iter().cloned().fold(f64::INFINITY, f64::min);
-    let hi = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    window.push(k, lo, hi);
-    ObjectiveStep {
-        name: name.to_string(),
-        skipped: None,
-        mean_sampled: values.iter().sum::<f64>() / values.len() as f64,
-        min_sampled: lo,
-        max_sampled: hi,
-        relevance,
-    }
-}
-
-/// Convergence window: for each objective, the (min, max) of its sampled values
-/// in the last `window` non-skipped iterations.
-struct Window {
-    per_obj: Vec<std::collections::VecDeque<(f64, f64)>>,
-    window: usize,
-}
-
-impl Window {
-    fn new(k: usize, window: usize) -> Self {
-        Window {
-            per_obj: vec![Default::default(); k],
-            window,
-        }
-    }
-    fn push(&mut self, k: usize, lo: f64, hi: f64) {
-        let q = &mut self.per_obj[k];
-        q.push_back((lo, hi));
-        if q.len() > self.window {
-            q.pop_front();
-        }
-    }
-    /// Converged when every objective that was ever evaluated has `window`
-    /// entries whose overall spread is at most `eps`.
-    fn converged(&self, eps: f64) -> bool {
-        let mut any = false;
-        for q in &self.per_obj {
-            if q.is_empty() {
-                continue;
-            }
-            any = true;
-            if q.len() < self.window {
-                return false;
-            }
-            let lo = q.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
-            let hi = q.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
-            if hi - lo > eps {
-                return false;
-            }
-        }
-        any
-    }
-}
-
 /// An error unless every value is finite; names the objective.
 fn check_values(name: &str, what: &str, it: usize, values: &[f64]) -> Result<()> {
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
@@ -408,12 +346,11 @@ pub fn optimize(
         ));
     }
     let names = model.objective_names();
-    let k_obj = names.len();
     if algo == Algo::Rwr && cfg.full_covariance {
-        return optimize_rwr_full(model, init, cfg, rng, observer, &names);
+        return rwr::optimize_rwr_full(model, init, cfg, rng, observer, &names);
     }
     if algo == Algo::Pro && cfg.full_covariance {
-        return optimize_pro_full(model, init, cfg, rng, observer, &names);
+        return pro::optimize_pro_full(model, init, cfg, rng, observer, &names);
     }
     if algo == Algo::Rwpo && cfg.full_covariance {
         return Err(Error::invalid(
@@ -421,450 +358,13 @@ pub fn optimize(
             "RWPO learns a diagonal covariance only; a full covariance is available with PRO and RWR",
         ));
     }
-    let mut mean = init.mean.clone();
-    let mut var: Vec<f64> = init.variances();
-    if var.iter().all(|&v| v == 0.0) {
-        return Err(Error::invalid(
-            "cov",
-            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
-        ));
-    }
-    let rwpo = if algo == Algo::Rwpo {
-        let t0 = std::time::Instant::now();
-        let rel = rwpo::learn_relevance(model, &mean, &var, rng)?;
-        Some((rel, t0.elapsed().as_secs_f64()))
-    } else {
-        None
-    };
-    let s = cfg.samples;
-    let mut samples = vec![0.0; s * dim];
-    let mut values = vec![0.0; s];
-    let mut rewards = vec![0.0; s];
-    let mut eval_ws = Vec::new();
-    let mut rel_ws = RelevanceWorkspace::default();
-    let mut z = vec![0.0; s * dim];
-    let ones = vec![1.0; dim];
-    let mut window = Window::new(k_obj, cfg.window);
-    let mut trace = Vec::new();
-    let mut steps: Vec<ObjectiveStep> = Vec::with_capacity(k_obj);
-    let mut mean_vals = Vec::with_capacity(k_obj);
-    let mut last_relevance = vec![None; k_obj];
-    let mut stopped = Stopped::MaxIterations;
-    let mut iterations = 0;
-    let mut one = [0.0];
-    for it in 0..cfg.max_iterations {
-        steps.clear();
-        for k in 0..k_obj {
-            let f: Vec<f64> = match algo {
-                Algo::Rwr => ones.clone(),
-                Algo::Rwpo => rwpo.as_ref().expect("rwpo relevance").0[k].clone(),
-                Algo::Pro => {
-                    match try_relevance_into(model, k, &mean, &cfg.relevance, rng, &mut rel_ws)? {
-                        Relevance::Weights(f) => f,
-                        Relevance::Skipped(reason) => {
-                            // Report the objective's value on the current mean.
-                            model.evaluate(k, &mean, &mut one, &mut eval_ws);
-                            check_values(&names[k], "the value on the mean", it, &one)?;
-                            steps.push(ObjectiveStep {
-                                name: names[k].clone(),
-                                skipped: Some(reason),
-                                mean_sampled: one[0],
-                                min_sampled: one[0],
-                                max_sampled: one[0],
-                                relevance: None,
-                            });
-                            last_relevance[k] = None;
-                            continue;
-                        }
-                    }
-                }
-            };
-            if f.iter().all(|&x| x == 0.0) {
-                model.evaluate(k, &mean, &mut one, &mut eval_ws);
-                check_values(&names[k], "the value on the mean", it, &one)?;
-                steps.push(ObjectiveStep {
-                    name: names[k].clone(),
-                    skipped: Some(SkipReason::NoCorrelation),
-                    mean_sampled: one[0],
-                    min_sampled: one[0],
-                    max_sampled: one[0],
-                    relevance: None,
-                });
-                continue;
-            }
-            // Eq. 2: sample from N(mu, diag(sigma^2 f)); weights with f = 0 stay at the mean.
-            let sd: Vec<f64> = var.iter().zip(&f).map(|(v, fi)| (v * fi).sqrt()).collect();
-            // All S x dim standard normals in one call (row-major), then scale.
-            crate::rng::fill_normal(rng, &mut z);
-            for (row, zr) in samples.chunks_exact_mut(dim).zip(z.chunks_exact(dim)) {
-                for n in 0..dim {
-                    row[n] = mean[n] + sd[n] * zr[n];
-                }
-            }
-            model.evaluate(k, &samples, &mut values, &mut eval_ws);
-            check_values(&names[k], "the sampled value", it, &values)?;
-            let rsum = reward_weights(&values, cfg.beta, &mut rewards, &names[k])?;
-            weighted_update(
-                &samples,
-                &rewards,
-                rsum,
-                &f,
-                &mut mean,
-                &mut var,
-                cfg.var_floor,
-            );
-            check_values(&names[k], "the updated mean", it, &mean)?;
-            check_values(&names[k], "the updated variance", it, &var)?;
-            steps.push(sampled_step(
-                &names[k],
-                &values,
-                Some(f.clone()),
-                k,
-                &mut window,
-            ));
-            last_relevance[k] = Some(f);
-        }
-        iterations = it + 1;
-        record(
-            model,
-            cfg,
-            it,
-            &steps,
-            &mean,
-            &var,
-            &mut mean_vals,
-            &mut eval_ws,
-            &mut trace,
-            observer,
-        )?;
-        if window.converged(cfg.epsilon) {
-            stopped = Stopped::Converged;
-            break;
-        }
-    }
-    Ok(OptimResult {
-        distribution: Gaussian::new(mean, Covariance::Diag(var))?,
-        iterations,
-        stopped,
-        trace,
-        rwpo_relevance: rwpo,
-        last_relevance,
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn record(
-    model: &dyn CostModel,
-    cfg: &OptimConfig,
-    it: usize,
-    steps: &[ObjectiveStep],
-    mean: &[f64],
-    var: &[f64],
-    mean_vals: &mut Vec<f64>,
-    eval_ws: &mut Vec<f64>,
-    trace: &mut Vec<TraceRow>,
-    observer: &mut dyn Observer,
-) -> Result<()> {
-    mean_vals.clear();
-    if cfg.trace_mean {
-        let mut one = [0.0];
-        for (k, s) in steps.iter().enumerate() {
-            model.evaluate(k, mean, &mut one, eval_ws);
-            check_values(&s.name, "the value on the mean trajectory", it, &one)?;
-            mean_vals.push(one[0]);
-        }
-    }
-    for s in steps {
-        check_values(
-            &s.name,
-            "the mean sampled value",
-            it,
-            &[s.mean_sampled, s.min_sampled, s.max_sampled],
-        )?;
-    }
-    trace.push(TraceRow {
-        iteration: it,
-        objectives: steps
-            .iter()
-            .map(|s| (s.name.clone(), s.mean_sampled))
-            .collect(),
-        mean_trajectory_objectives: steps
-            .iter()
-            .zip(mean_vals.iter())
-            .map(|(s, v)| (s.name.clone(), *v))
-            .collect(),
-        skipped: steps
-            .iter()
-            .filter(|s| s.skipped.is_some())
-            .map(|s| s.name.clone())
-            .collect(),
-    });
-    observer.on_iteration(&IterationRecord {
-        iteration: it,
-        objectives: steps,
-        mean_objectives: mean_vals,
-        mean,
-        var,
-    });
-    Ok(())
-}
-
-/// PRO with a full covariance (docs/math.md, "Full-covariance PRO"): per
-/// objective, the lower Cholesky factor `L` of `Sigma` ([`crate::linalg::psd_cholesky`]),
-/// Algorithm 1 in whitened coordinates ([`try_direction_into`]) for the
-/// relevant direction `d`, `S` samples `w_i = mu + s_i L d` (one standard
-/// normal `s_i` each) and the rank-one update [`directional_update`].
-/// Directions orthogonal to `d` in whitened coordinates keep their
-/// variance exactly; weights that no objective ever makes relevant (their
-/// whitened correlation cut by `z_rel`, or zero variance) keep their mean,
-/// row and column bit for bit as long as they are uncorrelated with the
-/// others.
-fn optimize_pro_full(
-    model: &dyn CostModel,
-    init: &Gaussian,
-    cfg: &OptimConfig,
-    rng: &mut Rng,
-    observer: &mut dyn Observer,
-    names: &[String],
-) -> Result<OptimResult> {
-    let dim = init.dim();
-    let k_obj = names.len();
-    let mut mean = init.mean.clone();
-    let mut cov = init.full_cov();
-    if (0..dim).all(|i| cov[i * dim + i] == 0.0) {
-        return Err(Error::invalid(
-            "cov",
-            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
-        ));
-    }
-    if let Err(e) = crate::linalg::psd_cholesky(&cov, dim, "cov") {
-        return Err(Error::invalid(
-            "cov",
-            format!("the initial distribution: {e}"),
-        ));
-    }
-    if cfg.relevance.samples < dim + 2 {
-        return Err(Error::invalid(
-            "relevance_samples",
-            format!(
-                "full-covariance PRO fits the relevant direction of each objective by least squares \
-                 over the {dim} weights and needs at least {} relevance samples, got {}",
-                dim + 2,
-                cfg.relevance.samples
-            ),
-        ));
-    }
-    let s = cfg.samples;
-    let mut samples = vec![0.0; s * dim];
-    let mut values = vec![0.0; s];
-    let mut rewards = vec![0.0; s];
-    let mut draws = vec![0.0; s];
-    let mut b = vec![0.0; dim];
-    let mut var = vec![0.0; dim];
-    let mut eval_ws = Vec::new();
-    let mut rel_ws = RelevanceWorkspace::default();
-    let mut window = Window::new(k_obj, cfg.window);
-    let mut trace = Vec::new();
-    let mut steps: Vec<ObjectiveStep> = Vec::with_capacity(k_obj);
-    let mut mean_vals = Vec::with_capacity(k_obj);
-    let mut last_relevance = vec![None; k_obj];
-    let mut stopped = Stopped::MaxIterations;
-    let mut iterations = 0;
-    let mut one = [0.0];
-    for it in 0..cfg.max_iterations {
-        steps.clear();
-        for (k, name) in names.iter().enumerate() {
-            let (l, active) = crate::linalg::psd_cholesky(&cov, dim, "cov").map_err(|e| {
-                Error::Numerical(format!("objective {name:?} (iteration {it}): {e}"))
-            })?;
-            let d = match try_direction_into(
-                model,
-                k,
-                &mean,
-                &l,
-                &active,
-                &cfg.relevance,
-                rng,
-                &mut rel_ws,
-            )? {
-                DirectionalRelevance::Direction(d) => d,
-                DirectionalRelevance::Skipped(reason) => {
-                    model.evaluate(k, &mean, &mut one, &mut eval_ws);
-                    check_values(name, "the value on the mean", it, &one)?;
-                    steps.push(ObjectiveStep {
-                        name: name.clone(),
-                        skipped: Some(reason),
-                        mean_sampled: one[0],
-                        min_sampled: one[0],
-                        max_sampled: one[0],
-                        relevance: None,
-                    });
-                    last_relevance[k] = None;
-                    continue;
-                }
-            };
-            // The sampling distribution N(mu, L d d^T L^T): Eq. 2 with
-            // relevance 1 along d and 0 orthogonal to it.
-            crate::linalg::lower_mat_vec(&l, dim, &d, &mut b);
-            crate::rng::fill_normal(rng, &mut draws);
-            for (row, si) in samples.chunks_exact_mut(dim).zip(&draws) {
-                for n in 0..dim {
-                    row[n] = mean[n] + si * b[n];
-                }
-            }
-            model.evaluate(k, &samples, &mut values, &mut eval_ws);
-            check_values(name, "the sampled value", it, &values)?;
-            let rsum = reward_weights(&values, cfg.beta, &mut rewards, name)?;
-            directional_update(
-                &b,
-                &draws,
-                &rewards,
-                rsum,
-                &mut mean,
-                &mut cov,
-                cfg.var_floor,
-            );
-            check_values(name, "the updated mean", it, &mean)?;
-            check_values(name, "the updated covariance", it, &cov)?;
-            // Reported relevance: each weight's share in the updated direction.
-            let bmax = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-            let f: Vec<f64> = b.iter().map(|x| x.abs() / bmax).collect();
-            steps.push(sampled_step(name, &values, Some(f.clone()), k, &mut window));
-            last_relevance[k] = Some(f);
-        }
-        iterations = it + 1;
-        for (i, v) in var.iter_mut().enumerate() {
-            *v = cov[i * dim + i];
-        }
-        record(
-            model,
-            cfg,
-            it,
-            &steps,
-            &mean,
-            &var,
-            &mut mean_vals,
-            &mut eval_ws,
-            &mut trace,
-            observer,
-        )?;
-        if window.converged(cfg.epsilon) {
-            stopped = Stopped::Converged;
-            break;
-        }
-    }
-    Ok(OptimResult {
-        distribution: Gaussian::new(mean, Covariance::Full(cov))?,
-        iterations,
-        stopped,
-        trace,
-        rwpo_relevance: None,
-        last_relevance,
-    })
-}
-
-#[allow(clippy::needless_range_loop)]
-/// RWR with a full covariance: Eq. 4 with full `C` (old mean), sampling from
-/// the full Gaussian (eigendecomposition, so a rank-deficient `C` is fine).
-/// The diagonal is floored at `var_floor`.
-fn optimize_rwr_full(
-    model: &dyn CostModel,
-    init: &Gaussian,
-    cfg: &OptimConfig,
-    rng: &mut Rng,
-    observer: &mut dyn Observer,
-    names: &[String],
-) -> Result<OptimResult> {
-    let dim = init.dim();
-    let k_obj = names.len();
-    let mut g = Gaussian::new(init.mean.clone(), Covariance::Full(init.full_cov()))?;
-    if g.variances().iter().all(|&v| v == 0.0) {
-        return Err(Error::invalid(
-            "cov",
-            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
-        ));
-    }
-    let s = cfg.samples;
-    let mut samples = vec![0.0; s * dim];
-    let mut values = vec![0.0; s];
-    let mut rewards = vec![0.0; s];
-    let mut eval_ws = Vec::new();
-    let mut z = vec![0.0; dim];
-    let mut window = Window::new(k_obj, cfg.window);
-    let mut trace = Vec::new();
-    let mut steps = Vec::new();
-    let mut mean_vals = Vec::new();
-    let mut stopped = Stopped::MaxIterations;
-    let mut iterations = 0;
-    for it in 0..cfg.max_iterations {
-        steps.clear();
-        for (k, name) in names.iter().enumerate() {
-            let sampler = g.sampler()?;
-            for row in samples.chunks_exact_mut(dim) {
-                sampler.sample_into(rng, &mut z, row);
-            }
-            model.evaluate(k, &samples, &mut values, &mut eval_ws);
-            check_values(name, "the sampled value", it, &values)?;
-            let rsum = reward_weights(&values, cfg.beta, &mut rewards, name)?;
-            let old = g.mean.clone();
-            let mut mean = vec![0.0; dim];
-            for (row, r) in samples.chunks_exact(dim).zip(&rewards) {
-                for n in 0..dim {
-                    mean[n] += r * row[n] / rsum;
-                }
-            }
-            let mut c = vec![0.0; dim * dim];
-            for (row, r) in samples.chunks_exact(dim).zip(&rewards) {
-                for i in 0..dim {
-                    let di = row[i] - old[i];
-                    for j in i..dim {
-                        c[i * dim + j] += r * di * (row[j] - old[j]) / rsum;
-                    }
-                }
-            }
-            for i in 0..dim {
-                for j in 0..i {
-                    c[i * dim + j] = c[j * dim + i];
-                }
-                c[i * dim + i] = c[i * dim + i].max(cfg.var_floor);
-            }
-            check_values(name, "the updated mean", it, &mean)?;
-            check_values(name, "the updated covariance", it, &c)?;
-            g = Gaussian::new(mean, Covariance::Full(c))?;
-            steps.push(sampled_step(name, &values, None, k, &mut window));
-        }
-        iterations = it + 1;
-        let var = g.variances();
-        record(
-            model,
-            cfg,
-            it,
-            &steps,
-            &g.mean,
-            &var,
-            &mut mean_vals,
-            &mut eval_ws,
-            &mut trace,
-            observer,
-        )?;
-        if window.converged(cfg.epsilon) {
-            stopped = Stopped::Converged;
-            break;
-        }
-    }
-    Ok(OptimResult {
-        distribution: g,
-        iterations,
-        stopped,
-        trace,
-        rwpo_relevance: None,
-        last_relevance: vec![None; k_obj],
-    })
+    pro::optimize_diag(model, init, algo, cfg, rng, observer, &names)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gaussian::Covariance;
 
     /// `o(w) = |w_0 - 2|` on R^2 (the Fig. 3 setting).
     struct Line;

@@ -1,5 +1,5 @@
 //! Tests of the kernel selection by leave-one-out (docs/math.md, "Choosing
-//! alpha"; crates/proguide/src/mapping/select.rs).
+//! alpha"; crates/proguide/src/mapping/select/).
 
 // The dense reference code is written with indices on purpose.
 #![allow(clippy::needless_range_loop)]

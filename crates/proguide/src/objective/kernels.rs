@@ -8,7 +8,8 @@ dispatch_wide! {
 /// `(1/T) sum_t |(xs[t], ys[t]) - (from + z_t (to - from))|` with
 /// `z_t = t / (T - 1)`: the 2-D `DirectPath` term. The distances are computed
 /// and accumulated 8 lanes at a time (packed square roots, 8 independent
-/// partial sums combined by [`sum_lanes`], then the remainder): the same
+/// partial sums combined by [`sum_lanes`] in this sum's own lane order, then
+/// the remainder): the same
 /// value as the per-step sum up to rounding (a few ulps), and the same bits
 /// on every machine and thread count.
 pub(super) fn mean_dist_direct_2d(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -> f64 = direct_2d_body;
@@ -39,7 +40,14 @@ pub(super) fn direct_2d_body(xs: &[f64], ys: &[f64], from: &[f64], to: &[f64]) -
         }
         base += L as f64;
     }
-    let mut total = sum_lanes(acc);
+    // Lanes 1 and 2 (and 5 and 6) are handed over swapped, so the helper's
+    // tree adds ((a0 + a4) + (a2 + a6)) + ((a1 + a5) + (a3 + a7)): this
+    // sum's results stay bit for bit what they were. (In the natural lane
+    // order its last bits change, and the arm's self-improvement loop,
+    // which adds this term to every objective, amplifies them.)
+    let mut total = sum_lanes([
+        acc[0], acc[2], acc[1], acc[3], acc[4], acc[6], acc[5], acc[7],
+    ]);
     for t in n - n % L..n {
         let z = t as f64 * step;
         let dx = xs[t] - (fx + z * gx);

@@ -325,19 +325,24 @@ pub fn train(a: &crate::particle::TrainArgs) -> Result<()> {
     if a.start != crate::particle::StartArg::Fixed || a.objective != "walls" {
         bail!("--start and --objective belong to --task particle");
     }
-    if a.width.is_some() || a.ridge.is_some() || a.phase.is_some() {
-        bail!("--width, --ridge and --phase are not offered by --task arm (it uses the default basis width and ridge)");
-    }
     if a.cov.is_some() {
         bail!("--cov: not offered by --task arm (its PRO is diagonal); use it with --task particle or a task file");
     }
     let d = ArmSettings::default();
     let settings = ArmSettings {
-        basis: a.basis.unwrap_or(d.basis),
-        steps: a.steps.unwrap_or(d.steps),
+        fit: proguide::promp::FitConfig {
+            basis: a.basis.unwrap_or(d.fit.basis),
+            width: a.width.or(d.fit.width),
+            ridge: a.ridge.unwrap_or(d.fit.ridge),
+            steps: a.steps.unwrap_or(d.fit.steps),
+            phase: a.phase.map_or(d.fit.phase, Into::into),
+        },
         ..d
     };
     settings.validate().map_err(|e| anyhow::anyhow!("--{e}"))?;
+    if settings.fit.phase == proguide::PhaseRule::Time && a.demos.is_none() {
+        bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
+    }
     let d = ArmConfig::new(a.seed, false);
     let cfg = ArmConfig {
         inferences: a.iterations,
@@ -438,11 +443,7 @@ pub fn plan(a: PlanArgs) -> Result<()> {
         );
     }
     let env = ArmEnv::from_slice(&a.env)?;
-    let settings = ArmSettings {
-        steps: model.shape.steps,
-        basis: model.shape.basis.n,
-        ..ArmSettings::default()
-    };
+    let settings = ArmSettings::for_shape(&model.shape);
     let task = ArmTask::with_robot(settings, ArmRobot::builtin(robot)?)?;
     // Every mode, best first; the first whose path passes the success test
     // (and whose IK gives a plan) is written.

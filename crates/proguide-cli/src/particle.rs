@@ -79,7 +79,7 @@ pub fn run_experiment(
     let mut progress = LoopProgress::new(cfg.iterations, quiet);
     let out = match demos {
         None => {
-            if task.phase == proguide::PhaseRule::Time {
+            if task.fit.phase == proguide::PhaseRule::Time {
                 bail!("--phase time: the simulated demonstrations have no time stamps; give --demos with \"times\"");
             }
             exp::run_config(task, cfg, &mut progress)?
@@ -476,12 +476,17 @@ fn particle_task(a: &TrainArgs) -> Result<ParticleTask> {
     let task = ParticleTask {
         objective,
         start: a.start.into(),
-        basis: a.basis.unwrap_or(d.basis),
-        width: a.width.or(d.width),
-        ridge: a.ridge.unwrap_or(d.ridge),
-        steps: a.steps.unwrap_or(d.steps),
-        phase: a.phase.map_or(d.phase, Into::into),
-        cov: a.cov.map_or(d.cov, Into::into),
+        fit: proguide::promp::FitConfig {
+            basis: a.basis.unwrap_or(d.fit.basis),
+            width: a.width.or(d.fit.width),
+            ridge: a.ridge.unwrap_or(d.fit.ridge),
+            steps: a.steps.unwrap_or(d.fit.steps),
+            phase: a.phase.map_or(d.fit.phase, Into::into),
+        },
+        pro: proguide::settings::ProSettings {
+            cov: a.cov.map_or(d.pro.cov, Into::into),
+            ..d.pro.clone()
+        },
         ..d
     };
     task.validate()

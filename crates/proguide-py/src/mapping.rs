@@ -181,7 +181,7 @@ fn particle_setup(
     task.validate().map_err(err)?;
     lc.validate().map_err(err)?;
     let data = dataset(demos_path, demos_json)?;
-    if data.is_none() && task.phase == proguide::PhaseRule::Time {
+    if data.is_none() && task.fit.phase == proguide::PhaseRule::Time {
         return Err(value_error(
             "phase",
             "\"time\": the simulated demonstrations have no time stamps; give demos with \"times\"",

@@ -30,11 +30,11 @@ fn main() {
         Some("full") => CovChoice::Full,
         _ => CovChoice::Diag,
     };
-    let task = ParticleTask {
+    let mut task = ParticleTask {
         objective,
-        cov,
         ..ParticleTask::default()
     };
+    task.pro.cov = cov;
     let t0 = std::time::Instant::now();
     let mut progress = |rec: &EnvRecord, done: usize, total: usize| {
         if done.is_multiple_of(100) || done == total {

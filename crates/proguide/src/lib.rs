@@ -67,6 +67,7 @@ pub mod relevance;
 pub mod rng;
 pub mod robot;
 pub mod selfimprove;
+pub mod settings;
 mod simd;
 pub mod task;
 pub mod tasks;

@@ -337,10 +337,15 @@ fn bad_task_settings_are_clear_errors() {
             .to_string()
     };
     let d = ParticleTask::default;
-    assert!(bad(ParticleTask { steps: 1, ..d() }).starts_with("steps"));
-    assert!(bad(ParticleTask { basis: 1, ..d() }).starts_with("basis.n"));
-    assert!(bad(ParticleTask { beta: -1.0, ..d() }).starts_with("beta"));
-    assert!(bad(ParticleTask { samples: 0, ..d() }).starts_with("samples"));
+    let with = |f: fn(&mut ParticleTask)| {
+        let mut t = d();
+        f(&mut t);
+        t
+    };
+    assert!(bad(with(|t| t.fit.steps = 1)).starts_with("steps"));
+    assert!(bad(with(|t| t.fit.basis = 1)).starts_with("basis.n"));
+    assert!(bad(with(|t| t.pro.beta = -1.0)).starts_with("beta"));
+    assert!(bad(with(|t| t.pro.samples = 0)).starts_with("samples"));
     assert!(bad(ParticleTask {
         tolerance: f64::NAN,
         ..d()

@@ -532,7 +532,7 @@ fn switch_candidates(
     if let Some(k) = scored.iter().position(|c| c.0 == old_mode) {
         let (best_ok, best_cost) = (scored[0].1, key(&scored[0].2));
         let kept = &scored[k];
-        let close = (-s.beta * (key(&kept.2) - best_cost)).exp() >= SWITCH_HYSTERESIS;
+        let close = (-s.pro.beta * (key(&kept.2) - best_cost)).exp() >= SWITCH_HYSTERESIS;
         if k > 0 && kept.1 == best_ok && close {
             let c = scored.remove(k);
             scored.insert(0, c);

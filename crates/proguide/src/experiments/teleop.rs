@@ -201,11 +201,7 @@ impl MappingSource {
 
     /// Prepare a trained arm model for inference.
     pub fn new(model: &MappingModel) -> Result<MappingSource> {
-        let settings = crate::tasks::arm::ArmSettings {
-            steps: model.shape.steps,
-            basis: model.shape.basis.n,
-            ..Default::default()
-        };
+        let settings = crate::tasks::arm::ArmSettings::for_shape(&model.shape);
         Ok(MappingSource {
             shape: model.shape.clone(),
             fast: model.mapping.fast_paths(Self::TOL)?,

@@ -37,11 +37,7 @@ pub fn from_info(info: &TaskInfo, shape: &PrompShape) -> Result<Option<Box<dyn T
                     format!("an arm model has 2 DoFs, this one {}", shape.dofs),
                 ));
             }
-            let settings = arm::ArmSettings {
-                steps: shape.steps,
-                basis: shape.basis.n,
-                ..Default::default()
-            };
+            let settings = arm::ArmSettings::for_shape(shape);
             Ok(Some(Box::new(arm::ArmTask::new(settings)?)))
         }
         _ => Ok(None),

@@ -51,13 +51,15 @@ pub struct Run<'a> {
 fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
     let mut task = DeclaredTask::read(r.task_file)?;
     if r.basis.is_some() || r.width.is_some() {
-        let n = r.basis.unwrap_or(task.basis.n);
-        let width = r.width.or(if r.basis.is_some() {
-            None
-        } else {
-            Some(task.basis.width)
-        });
-        task.basis = proguide::Basis::new(n, width).map_err(|e| {
+        if let Some(n) = r.basis {
+            task.fit.basis = n;
+            // A new number of basis functions gets its default width.
+            task.fit.width = None;
+        }
+        if r.width.is_some() {
+            task.fit.width = r.width;
+        }
+        task.fit.basis_functions().map_err(|e| {
             anyhow::anyhow!(
                 "--{}: {e}",
                 if r.width.is_some() { "width" } else { "basis" }
@@ -68,19 +70,19 @@ fn load_task(r: &Run<'_>) -> Result<DeclaredTask> {
         if !(ridge.is_finite() && ridge >= 0.0) {
             anyhow::bail!("--ridge: must be a non-negative number, got {ridge}");
         }
-        task.ridge = ridge;
+        task.fit.ridge = ridge;
     }
     if let Some(steps) = r.steps {
         if steps < 2 {
             anyhow::bail!("--steps: need at least 2 time steps, got {steps}");
         }
-        task.steps = steps;
+        task.fit.steps = steps;
     }
     if let Some(phase) = r.phase {
-        task.phase = phase;
+        task.fit.phase = phase;
     }
     if let Some(cov) = r.cov {
-        task.optim.full_covariance = cov.is_full();
+        task.pro.cov = cov;
     }
     if let Some(a) = r.alpha {
         (task.gp.alpha, task.auto_alpha) = a.split(task.gp.alpha);
@@ -226,8 +228,8 @@ fn write_report(dir: &Path, out: &DeclaredOutput) -> Result<()> {
 (PRO: `beta = {}`, {} samples, at most {} iterations): {} solved, {} unsolved. An environment is solved \
 when every objective with a `success_max` is at most it on the mean trajectory.\n\n",
         t.dofs,
-        t.steps,
-        t.basis.n,
+        t.fit.steps,
+        t.fit.basis,
         t.env_names.join(", "),
         output::alpha_text(s.kernel.as_ref(), &out.result.mapping),
         s.data.describe(),
@@ -240,9 +242,9 @@ when every objective with a `success_max` is at most it on the mean trajectory.\
             String::new()
         },
         s.iterations,
-        g(t.optim.beta),
-        t.optim.samples,
-        t.optim.max_iterations,
+        g(t.pro.beta),
+        t.pro.samples,
+        t.pro.max_iterations,
         s.solved,
         s.unsolved
     ));

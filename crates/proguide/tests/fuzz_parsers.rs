@@ -1063,7 +1063,7 @@ fn fuzz_declared_task_toml() {
                     let objs = task
                         .objectives(&e)
                         .map_err(|e| TestCaseError::fail(e.to_string()))?;
-                    let steps = task.steps.min(200);
+                    let steps = task.fit.steps.min(200);
                     let traj: Vec<f64> = (0..steps)
                         .flat_map(|t| {
                             let z = t as f64 / (steps - 1) as f64;

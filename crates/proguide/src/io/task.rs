@@ -28,6 +28,7 @@ use crate::error::{Error, Result};
 use crate::objective::{objectives_from_specs, Objective, ObjectiveSpec};
 use crate::optimizer::{CovChoice, OptimConfig};
 use crate::promp::ProMp;
+use crate::settings::ProSettings;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -126,38 +127,32 @@ impl TaskFile {
         Ok(())
     }
 
-    /// The optimizer settings: the file's values where given, the defaults
-    /// ([`OptimConfig::default`]) otherwise.
+    /// The PRO settings: the file's values where given, the defaults
+    /// ([`ProSettings::default`], those of [`OptimConfig::default`])
+    /// otherwise.
+    pub fn pro_settings(&self) -> ProSettings {
+        ProSettings::from_keys(
+            self.beta,
+            self.samples,
+            self.max_iterations,
+            self.relevance_samples,
+            self.sigma_rel2,
+            self.z_rel,
+            self.epsilon,
+            self.cov,
+        )
+    }
+
+    /// The optimizer settings: [`TaskFile::pro_settings`], the file's
+    /// `var_floor` (default `1e-10`), and the trace of the mean that
+    /// `optimize` reports.
     pub fn optim_config(&self) -> OptimConfig {
-        let mut c = OptimConfig {
-            beta: self.beta,
-            ..OptimConfig::default()
-        };
-        if let Some(v) = self.sigma_rel2 {
-            c.relevance.sigma2 = v;
+        let d = OptimConfig::default();
+        OptimConfig {
+            var_floor: self.var_floor.unwrap_or(d.var_floor),
+            trace_mean: d.trace_mean,
+            ..self.pro_settings().optim_config()
         }
-        if let Some(v) = self.z_rel {
-            c.relevance.z_rel = v;
-        }
-        if let Some(v) = self.samples {
-            c.samples = v;
-        }
-        if let Some(v) = self.relevance_samples {
-            c.relevance.samples = v;
-        }
-        if let Some(v) = self.max_iterations {
-            c.max_iterations = v;
-        }
-        if let Some(v) = self.epsilon {
-            c.epsilon = v;
-        }
-        if let Some(v) = self.var_floor {
-            c.var_floor = v;
-        }
-        if let Some(v) = self.cov {
-            c.full_covariance = v.is_full();
-        }
-        c
     }
 
     /// The named objectives (docs/formats.md naming), without the DoF checks.

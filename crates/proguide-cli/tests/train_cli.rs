@@ -225,6 +225,24 @@ fn train_cov_full_runs_full_covariance_pro_in_the_loop() {
 }
 
 #[test]
+fn the_arm_takes_the_fit_flags_and_names_a_bad_one() {
+    let d = tmp("armfit");
+    // --width, --ridge and --phase reach the arm's settings: their checks
+    // run (and name the flag) before anything is trained or written.
+    let arm = |extra: &[&str]| {
+        run(bin()
+            .args(["train", "--task", "arm", "--quiet"])
+            .args(extra)
+            .arg("--out-dir")
+            .arg(d.join("arm")))
+    };
+    fails_with(&arm(&["--width", "-1"]), "--basis.width");
+    fails_with(&arm(&["--ridge", "-1"]), "--ridge");
+    fails_with(&arm(&["--phase", "time"]), "--phase time: the simulated demonstrations have no time stamps");
+    assert!(!d.join("arm").exists(), "a refused run wrote its folder");
+}
+
+#[test]
 fn result_folders_are_replaced_as_a_unit() {
     let d = tmp("unit");
     let out = d.join("m");

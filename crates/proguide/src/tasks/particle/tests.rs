@@ -298,3 +298,43 @@ fn particle_demos_are_deterministic() {
     let c = particle_demonstrations(&mut ChaCha8Rng::seed_from_u64(2), 4, 3);
     assert_ne!(a[0].0, c[0].0);
 }
+
+#[test]
+fn particle_task_keys_are_unchanged() {
+    let v = serde_json::to_value(ParticleTask::default()).unwrap();
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+    keys.sort();
+    assert_eq!(
+        keys,
+        [
+            "basis",
+            "beta",
+            "cov",
+            "max_iterations",
+            "min_clearance",
+            "objective",
+            "phase",
+            "relevance_samples",
+            "ridge",
+            "samples",
+            "sigma_rel2",
+            "start",
+            "steps",
+            "tolerance",
+            "width",
+            "z_rel"
+        ]
+    );
+    let back: ParticleTask = serde_json::from_value(v).unwrap();
+    assert_eq!(back, ParticleTask::default());
+    // The shared settings give the task's optimizer and shape.
+    use crate::task::Task;
+    let t = ParticleTask::default();
+    let c = t.optim_config();
+    assert_eq!(
+        (c.beta, c.samples, c.max_iterations, c.relevance.sigma2),
+        (20.0, 100, 200, 1e-5)
+    );
+    assert!(!c.trace_mean && !c.full_covariance);
+    assert_eq!((t.shape().steps, t.shape().basis.n), (200, 10));
+}

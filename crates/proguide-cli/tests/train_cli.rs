@@ -238,7 +238,10 @@ fn the_arm_takes_the_fit_flags_and_names_a_bad_one() {
     };
     fails_with(&arm(&["--width", "-1"]), "--basis.width");
     fails_with(&arm(&["--ridge", "-1"]), "--ridge");
-    fails_with(&arm(&["--phase", "time"]), "--phase time: the simulated demonstrations have no time stamps");
+    fails_with(
+        &arm(&["--phase", "time"]),
+        "--phase time: the simulated demonstrations have no time stamps",
+    );
     assert!(!d.join("arm").exists(), "a refused run wrote its folder");
 }
 

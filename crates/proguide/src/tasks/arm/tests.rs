@@ -25,7 +25,10 @@ fn the_fit_settings_reach_the_arm_task() {
     s.fit.ridge = 1e-3;
     let task = ArmTask::new(s).unwrap();
     let shape = task.shape();
-    assert_eq!((shape.basis.n, shape.basis.width, shape.steps), (10, 0.05, 100));
+    assert_eq!(
+        (shape.basis.n, shape.basis.width, shape.steps),
+        (10, 0.05, 100)
+    );
     // The width and ridge change the fitted demonstrations' weights.
     let (_, m0, ..) = arm_initial_dataset(0, &d.fit_config()).unwrap();
     let (_, m1, ..) = arm_initial_dataset(0, &task.settings.fit_config()).unwrap();
@@ -41,7 +44,9 @@ fn the_fit_settings_reach_the_arm_task() {
     let back = ArmSettings::for_shape(&shape);
     assert_eq!(back.fit.width, Some(0.05));
     let plain = ArmTask::new(d.clone()).unwrap().shape();
-    let rebuilt = ArmTask::new(ArmSettings::for_shape(&plain)).unwrap().shape();
+    let rebuilt = ArmTask::new(ArmSettings::for_shape(&plain))
+        .unwrap()
+        .shape();
     assert_eq!(rebuilt.basis, plain.basis);
     // A bad value is an error naming the field.
     let mut bad = d;

@@ -22,6 +22,7 @@ pub(crate) fn err(e: proguide::Error) -> PyErr {
             std::io::ErrorKind::AlreadyExists => PyFileExistsError::new_err(msg),
             _ => PyOSError::new_err(msg),
         },
+        proguide::Error::Network { .. } => PyOSError::new_err(msg),
         _ => PyValueError::new_err(msg),
     }
 }
@@ -38,6 +39,20 @@ pub(crate) fn err_named(e: proguide::Error, renames: &[(&str, &str)]) -> PyErr {
                 .map(|(_, py)| py.to_string())
                 .unwrap_or(field);
             PyValueError::new_err(format!("{field}: {message}"))
+        }
+        proguide::Error::Dimension {
+            what,
+            expected,
+            found,
+            unit,
+            ..
+        } => {
+            let what = renames
+                .iter()
+                .find(|(lib, _)| *lib == what)
+                .map(|(_, py)| py.to_string())
+                .unwrap_or(what);
+            PyValueError::new_err(format!("{what}: expected {expected} {unit}, got {found}"))
         }
         other => err(other),
     }

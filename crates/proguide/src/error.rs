@@ -64,11 +64,15 @@ pub enum Error {
         unit: &'static str,
     },
     /// A matrix that must be symmetric positive definite is not (its
-    /// Cholesky factorisation failed even with the documented jitter).
-    #[error("numerical error: {what}: matrix is not positive definite")]
+    /// Cholesky factorisation failed, with the documented jitter where the
+    /// procedure adds one).
+    #[error("numerical error: {matrix} is not positive definite{detail}")]
     NotPositiveDefinite {
-        /// The matrix, e.g. `GP Gram matrix (mode 1)`.
-        what: String,
+        /// The matrix, e.g. `the GP matrix K + Sigma of 40 environments`.
+        matrix: String,
+        /// What was tried and what to change, from `" even with jitter"`
+        /// on; empty when there is nothing to add.
+        detail: String,
     },
     /// Another numerical procedure failed (an eigendecomposition, a
     /// non-finite result, a solver that did not converge).
@@ -207,11 +211,23 @@ impl Error {
         }
     }
 
-    /// Shorthand for [`Error::NotPositiveDefinite`].
-    pub fn not_positive_definite(what: impl Into<String>) -> Self {
+    /// Shorthand for [`Error::NotPositiveDefinite`] without detail.
+    pub fn not_positive_definite(matrix: impl Into<String>) -> Self {
         Error::NotPositiveDefinite {
-            what: one_line(what.into()),
+            matrix: one_line(matrix.into()),
+            detail: String::new(),
         }
+    }
+
+    /// The message of a numerical failure without the `numerical error: `
+    /// prefix (`None` for other errors).
+    pub fn numerical_message(&self) -> Option<String> {
+        self.is_numerical().then(|| {
+            let s = self.to_string();
+            s.strip_prefix("numerical error: ")
+                .unwrap_or(&s)
+                .to_string()
+        })
     }
 
     /// Whether this is a numerical failure ([`Error::NotPositiveDefinite`]
@@ -289,12 +305,17 @@ mod tests {
 
     #[test]
     fn typed_numerical_and_dimension_errors() {
-        let e = Error::not_positive_definite("GP Gram matrix");
+        let e = Error::not_positive_definite("K: matrix");
         assert!(e.is_numerical());
         assert_eq!(
             e.to_string(),
-            "numerical error: GP Gram matrix: matrix is not positive definite"
+            "numerical error: K: matrix is not positive definite"
         );
+        assert_eq!(
+            e.numerical_message().as_deref(),
+            Some("K: matrix is not positive definite")
+        );
+        assert_eq!(Error::invalid("x", "y").numerical_message(), None);
         let d = Error::dimension("env", 4, 3, "values");
         assert!(!d.is_numerical());
         assert!(matches!(

@@ -29,7 +29,7 @@ pub fn spd_solve(a: &[f64], n: usize, b: &[f64], k: usize, what: &str) -> Result
     let am = view(a, n, n).to_owned();
     let llt = am
         .llt(Side::Lower)
-        .map_err(|_| Error::Numerical(format!("{what}: matrix is not positive definite")))?;
+        .map_err(|_| Error::not_positive_definite(format!("{what}: matrix")))?;
     let bm = view(b, n, k).to_owned();
     let x = faer::linalg::solvers::Solve::solve(&llt, &bm);
     Ok(to_row_major(x.as_ref()))

@@ -160,9 +160,7 @@ impl FastPath {
                 small_cholesky(&c)
             })
             .collect::<Option<Vec<_>>>()
-            .ok_or_else(|| {
-                Error::Numerical("fast path: I + U^T D^-1 U is not positive definite".into())
-            })?;
+            .ok_or_else(|| Error::not_positive_definite("fast path: I + U^T D^-1 U"))?;
 
         Ok(FastPath {
             alpha,

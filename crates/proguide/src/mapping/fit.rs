@@ -199,12 +199,14 @@ impl Mapping {
             map.alpha_rows();
             return Ok(map);
         }
-        Err(Error::Numerical(format!(
-            "the GP matrix K + Sigma of {m} environments is not positive definite even with \
-             jitter {:e} on the diagonal; the dataset probably holds duplicated environments \
-             with (near) zero variances: raise var_floor",
-            JITTER_LEVELS[JITTER_LEVELS.len() - 1]
-        )))
+        Err(Error::NotPositiveDefinite {
+            matrix: format!("the GP matrix K + Sigma of {m} environments"),
+            detail: format!(
+                " even with jitter {:e} on the diagonal; the dataset probably holds duplicated \
+                 environments with (near) zero variances: raise var_floor",
+                JITTER_LEVELS[JITTER_LEVELS.len() - 1]
+            ),
+        })
     }
 
     /// Forget `alpha_n` after a change; the table is recomputed by the next

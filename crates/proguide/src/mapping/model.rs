@@ -570,6 +570,10 @@ impl MappingModel {
         }
         let numerical = |e: Error| match e {
             Error::Numerical(msg) => Error::Numerical(format!("{}: {msg}", path.display())),
+            Error::NotPositiveDefinite { matrix, detail } => Error::NotPositiveDefinite {
+                matrix: format!("{}: {matrix}", path.display()),
+                detail,
+            },
             other => other.in_file(path),
         };
         let mapping = if v2 {

@@ -244,10 +244,7 @@ impl Chain {
             rhs[i] = tau[i] - h[i];
         }
         let chol = Cholesky::new(m).ok_or_else(|| {
-            Error::Numerical(format!(
-                "{}: the mass matrix is not positive definite",
-                self.name()
-            ))
+            Error::not_positive_definite(format!("{}: the mass matrix", self.name()))
         })?;
         let a = chol.solve(&rhs);
         qdd.copy_from_slice(&a.as_slice()[..q.len()]);

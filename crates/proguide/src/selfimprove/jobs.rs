@@ -153,13 +153,13 @@ pub fn run_job_with(
                 stopped: res.stopped,
                 error: None,
             }),
-            Err(Error::Numerical(msg)) => Ok(RunOutcome {
+            Err(e) if e.is_numerical() => Ok(RunOutcome {
                 mode: r.mode,
                 mean: Vec::new(),
                 var: Vec::new(),
                 iterations: 0,
                 stopped: Stopped::MaxIterations,
-                error: Some(msg),
+                error: e.numerical_message(),
             }),
             Err(e) => Err(e),
         }

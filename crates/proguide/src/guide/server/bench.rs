@@ -84,7 +84,7 @@ pub fn run_bench(
             "rate * seconds must be at most 10 million poses",
         ));
     }
-    let io = |e| Error::io("guide bench socket", e);
+    let io = |e| Error::network("guide bench socket", e);
     let bind: SocketAddr = if addr.is_ipv4() {
         "0.0.0.0:0".parse().expect("address")
     } else {

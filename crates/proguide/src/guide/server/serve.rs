@@ -89,10 +89,10 @@ impl GuideServer {
                 (guide, Some(spawn_worker(*model, frame, config)?), tracker)
             }
         };
-        let socket = UdpSocket::bind(addr).map_err(|e| Error::io("guide server socket", e))?;
+        let socket = UdpSocket::bind(addr).map_err(|e| Error::network("guide server socket", e))?;
         socket
             .set_read_timeout(Some(config.poll))
-            .map_err(|e| Error::io("guide server socket", e))?;
+            .map_err(|e| Error::network("guide server socket", e))?;
         Ok(GuideServer {
             socket,
             guide,
@@ -113,7 +113,7 @@ impl GuideServer {
     pub fn local_addr(&self) -> Result<SocketAddr> {
         self.socket
             .local_addr()
-            .map_err(|e| Error::io("guide server socket", e))
+            .map_err(|e| Error::network("guide server socket", e))
     }
 
     /// The guide in place at start.
@@ -128,7 +128,7 @@ impl GuideServer {
         let mut clients: HashMap<SocketAddr, (f64, Instant)> = HashMap::new();
         let mut stats = ServerStats::default();
         let mut out = GuideOutput::default();
-        let io = |e| Error::io("guide server socket", e);
+        let io = |e| Error::network("guide server socket", e);
         // Busy phase: non-blocking receives until `spin` after the last datagram.
         let mut last_datagram: Option<Instant> = None;
         let mut nonblocking = false;
@@ -204,7 +204,7 @@ impl GuideServer {
         let thread = std::thread::Builder::new()
             .name("proguide-guide-server".into())
             .spawn(move || self.run(&s2))
-            .map_err(|e| Error::io("guide server thread", e))?;
+            .map_err(|e| Error::network("guide server thread", e))?;
         Ok(ServerHandle { addr, stop, thread })
     }
 
@@ -415,6 +415,6 @@ impl ServerHandle {
         self.stop.store(true, Ordering::Relaxed);
         self.thread
             .join()
-            .map_err(|_| Error::Numerical("the guide server thread panicked".into()))?
+            .map_err(|_| Error::network("guide server thread", std::io::Error::other("panicked")))?
     }
 }

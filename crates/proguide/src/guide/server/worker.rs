@@ -104,7 +104,7 @@ pub(super) fn spawn_worker(
                 }
             }
         })
-        .map_err(|e| Error::io("guide environment worker thread", e))?;
+        .map_err(|e| Error::network("guide environment worker thread", e))?;
     Ok(Worker {
         jobs,
         done,

@@ -103,6 +103,9 @@ pub struct FitArgs {
     /// No summary line.
     #[arg(long)]
     pub quiet: bool,
+    /// Also draw the output into a PNG beside it (`OUT.json` -> `OUT.png`; see `proguide plot`).
+    #[arg(long)]
+    pub plot: bool,
 }
 
 pub fn fit(a: FitArgs) -> Result<()> {
@@ -150,6 +153,9 @@ pub fn fit(a: FitArgs) -> Result<()> {
         (p, None)
     };
     io::write_promp_with_ref(&a.out, &p, q_ref)?;
+    if a.plot {
+        crate::cmd::plot::plot_beside(&a.out, Some(&a.demos))?;
+    }
     if a.quiet {
         return Ok(());
     }
@@ -263,6 +269,9 @@ pub struct ConditionArgs {
     /// Output ProMP JSON.
     #[arg(short, long)]
     pub out: PathBuf,
+    /// Also draw the output into a PNG beside it (`OUT.json` -> `OUT.png`; see `proguide plot`).
+    #[arg(long)]
+    pub plot: bool,
 }
 
 pub fn condition(a: ConditionArgs) -> Result<()> {
@@ -295,6 +304,9 @@ pub fn condition(a: ConditionArgs) -> Result<()> {
             other => anyhow::anyhow!("{}: {other}", a.promp.display()),
         })?;
     io::write_promp(&a.out, &c)?;
+    if a.plot {
+        crate::cmd::plot::plot_beside(&a.out, None)?;
+    }
     Ok(())
 }
 
@@ -365,6 +377,9 @@ pub struct RelevanceArgs {
     /// Output relevance JSON.
     #[arg(short, long)]
     pub out: PathBuf,
+    /// Also draw the output into a PNG beside it (`OUT.json` -> `OUT.png`; see `proguide plot`).
+    #[arg(long)]
+    pub plot: bool,
 }
 
 pub fn relevance(a: RelevanceArgs) -> Result<()> {
@@ -418,7 +433,11 @@ pub fn relevance(a: RelevanceArgs) -> Result<()> {
         "seconds": seconds,
     });
     check_no_null(&out, "")?;
-    output::write_json(&a.out, &out)
+    output::write_json(&a.out, &out)?;
+    if a.plot {
+        crate::cmd::plot::plot_beside(&a.out, None)?;
+    }
+    Ok(())
 }
 
 /// Covariance learned by PRO or RWR.
@@ -488,6 +507,9 @@ pub struct OptimizeArgs {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// Also draw the output into a PNG beside it (`OUT.json` -> `OUT.png`; see `proguide plot`).
+    #[arg(long)]
+    pub plot: bool,
 }
 
 struct Progress {
@@ -604,11 +626,23 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
         "stopped": match r.stopped { Stopped::Converged => "converged", Stopped::MaxIterations => "max_iterations" },
         "trace": trace,
     });
+    // The distribution the optimizer started from (its diagonal unless it
+    // learns a full covariance), for `proguide plot`.
+    let mut start = p.clone();
+    start.weights = if cfg.full_covariance {
+        init
+    } else {
+        Gaussian::new(init.mean.clone(), Covariance::Diag(init.variances()))?
+    };
+    result["start"] = io::promp_to_json(&start);
     if let Some((_, secs)) = &r.rwpo_relevance {
         result["relevance_seconds"] = json!(secs);
     }
     check_no_null(&result, "")?;
     output::write_json(&a.out, &result).context("writing the result")?;
+    if a.plot {
+        crate::cmd::plot::plot_beside(&a.out, None)?;
+    }
     if !a.quiet {
         let last = r.trace.last();
         let summary: Vec<String> = last

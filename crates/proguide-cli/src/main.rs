@@ -4,6 +4,7 @@
 //! input; outputs are written atomically.
 
 mod arm;
+mod cmd;
 mod commands;
 mod declared;
 mod guide;
@@ -45,6 +46,8 @@ enum Command {
     Query(particle::QueryArgs),
     /// Virtual guide for assisted teleoperation: eval, serve (UDP), bench.
     Guide(guide::GuideArgs),
+    /// Draw any file the command line writes (ProMP, samples, optimize result, relevance, model, modes, plan).
+    Plot(cmd::plot::PlotArgs),
     /// Plan a joint trajectory for the arm task from a mapping model (CSV: t, q, qd, qdd).
     Plan(arm::PlanArgs),
     /// Reproduce the paper's experiments into an output folder.
@@ -81,6 +84,7 @@ fn main() -> ExitCode {
         Command::Train(a) => particle::train(a),
         Command::Query(a) => particle::query(a),
         Command::Guide(a) => guide::run(a),
+        Command::Plot(a) => cmd::plot::plot(a),
         Command::Plan(a) => arm::plan(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Robot(a) => robot::run(a),

@@ -533,6 +533,9 @@ pub struct Panel {
     pub ref_lines: Vec<RefLine>,
     /// A grouped bar chart (the x axis then shows its categories).
     pub bars: Option<Bars>,
+    /// Names of the rows of a categorical y axis (row `i` at y = `i`, e.g.
+    /// the objectives of a heat map); empty: a numeric y axis.
+    pub y_categories: Vec<String>,
     /// Legend position; `None` hides it. Drawn only if something has a label.
     pub legend: Option<LegendPos>,
 }
@@ -614,6 +617,7 @@ impl Default for Panel {
             markers: Vec::new(),
             ref_lines: Vec::new(),
             bars: None,
+            y_categories: Vec::new(),
             legend: Some(LegendPos::UpperRight),
         }
     }

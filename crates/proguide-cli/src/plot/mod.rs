@@ -24,6 +24,7 @@ pub mod declared;
 mod elements;
 pub mod fig3;
 pub mod fig4;
+pub mod files;
 mod panel;
 pub mod particle;
 mod render;

@@ -116,8 +116,10 @@ pub(crate) fn layout(panel: &Panel, fonts: &Fonts, (aw, ah): (u32, u32)) -> Layo
         (None, Some(n)) => (-0.5, n as f64 - 0.5),
         (None, None) => ex.padded(),
     };
+    let ny = panel.y_categories.len();
     let mut yr = match panel.y_range.and_then(fix_range) {
         Some(r) => r,
+        None if ny > 0 => (-0.5, ny as f64 - 0.5),
         None => {
             let mut ey = ey;
             if let Some(b) = &panel.bars {
@@ -158,11 +160,12 @@ pub(crate) fn layout(panel: &Panel, fonts: &Fonts, (aw, ah): (u32, u32)) -> Layo
     // equal-aspect widening, with slack for one more character).
     let y_area = |yr: (f64, f64)| {
         let (t, d) = nice_ticks(yr.0, yr.1, max_yticks);
-        let chars = t
-            .iter()
-            .map(|v| fmt_tick(*v, d).chars().count())
-            .max()
-            .unwrap_or(1)
+        let chars = if ny > 0 {
+            panel.y_categories.iter().map(|c| c.chars().count()).max()
+        } else {
+            t.iter().map(|v| fmt_tick(*v, d).chars().count()).max()
+        }
+        .unwrap_or(1)
             + 1;
         (chars as f64 * fonts.tick as f64 * 0.6).ceil() as u32
             + 10
@@ -187,7 +190,11 @@ pub(crate) fn layout(panel: &Panel, fonts: &Fonts, (aw, ah): (u32, u32)) -> Layo
     }
 
     // Ticks.
-    let (yticks, ydec) = nice_ticks(yr.0, yr.1, max_yticks);
+    let (yticks, ydec) = if ny > 0 {
+        ((0..ny).map(|i| i as f64).collect(), 0)
+    } else {
+        nice_ticks(yr.0, yr.1, max_yticks)
+    };
     let (xticks, xdec) = match &panel.bars {
         Some(b) if panel.x_range.is_none() => {
             let longest = b
@@ -277,7 +284,17 @@ pub(crate) fn draw_panel<DB: DrawingBackend>(
             fmt_tick(*v, xdec)
         }
     };
-    let y_fmt = move |v: &f64| fmt_tick(*v, ydec);
+    let y_categories = panel.y_categories.clone();
+    let y_fmt = move |v: &f64| {
+        if y_categories.is_empty() {
+            return fmt_tick(*v, ydec);
+        }
+        let i = v.round();
+        if i >= 0.0 && (i as usize) < y_categories.len() {
+            return y_categories[i as usize].clone();
+        }
+        String::new()
+    };
     let tick_style = TextStyle::from((FONT, fonts.tick).into_font()).color(&BLACK);
     let axis_style = TextStyle::from((FONT, fonts.axis).into_font()).color(&BLACK);
     let mut mesh = chart.configure_mesh();

@@ -1,0 +1,3 @@
+//! Commands in files of their own.
+
+pub mod plot;

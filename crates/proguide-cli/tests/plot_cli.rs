@@ -215,7 +215,8 @@ fn optimize_results_and_relevance_are_drawn() {
         .arg(&task)
         .args(["--plot", "-o"])
         .arg(&rel)));
-    drawn(&d.join("relevance.png"), 1, 1);
+    // One heat map, twice the default panel width (960 x 400).
+    drawn(&d.join("relevance.png"), 1, 2);
     // The heat map's darkest bin (relevance 0.8-1, the maximum of each
     // objective) is drawn.
     let file = std::fs::File::open(d.join("relevance.png")).unwrap();

@@ -48,9 +48,10 @@ pub struct PlotArgs {
     /// A plan CSV: the built-in robot whose joint limits are drawn (iiwa14 or panda).
     #[arg(long, default_value = "iiwa14")]
     pub robot: String,
-    /// Size of each panel in pixels, WxH.
-    #[arg(long, default_value = "480x400", value_parser = parse_size)]
-    pub panel: (u32, u32),
+    /// Size of each panel in pixels, WxH (default 480x400; 960x400 for a
+    /// relevance heat map).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub panel: Option<(u32, u32)>,
 }
 
 fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
@@ -127,8 +128,9 @@ pub fn plot(a: PlotArgs) -> Result<()> {
     )?;
     only("--env", a.env.is_some(), &["a mapping model"])?;
     let fig = figure(&a, loaded)?;
-    files::size(&fig, a.panel)?;
-    files::write(&out, &fig, a.panel, a.svg)?;
+    let px = panel_px(&a, kind);
+    files::size(&fig, px)?;
+    files::write(&out, &fig, px, a.svg)?;
     crate::output::note(format!("plot: {kind} -> {}", out.display()));
     Ok(())
 }
@@ -147,7 +149,7 @@ pub fn plot_beside(file: &Path, demos: Option<&Path>) -> Result<PathBuf> {
         seed: 0,
         env: None,
         robot: "iiwa14".into(),
-        panel: (480, 400),
+        panel: None,
     })?;
     Ok(out)
 }
@@ -191,10 +193,19 @@ fn demos_for(path: &Path, p: &ProMp, pose: Option<[f64; 4]>) -> Result<Vec<Vec<f
         .collect()
 }
 
+/// The panel size: `--panel`, else wide for a heat map.
+fn panel_px(a: &PlotArgs, kind: &str) -> (u32, u32) {
+    a.panel.unwrap_or(if kind == "a relevance JSON" {
+        (960, 400)
+    } else {
+        (480, 400)
+    })
+}
+
 /// Build the figure of the loaded files.
 fn figure(a: &PlotArgs, loaded: Vec<Loaded>) -> Result<Figure> {
     let names: Vec<String> = a.files.iter().map(|f| files::file_name(f)).collect();
-    let px = a.panel;
+    let px = panel_px(a, loaded[0].kind());
     let mut loaded = loaded;
     match loaded[0].kind() {
         "a ProMP" => {
@@ -326,31 +337,17 @@ fn figure(a: &PlotArgs, loaded: Vec<Loaded>) -> Result<Figure> {
                 let p0 = &m.alternatives[0].promp;
                 let dof_names = p0.dof_names.clone();
                 let extra = samples(p0, a.samples, a.seed)?;
-                let mut ps = files::model::modes_panels(name, &dof_names, &m);
-                if !extra.is_empty() {
-                    let tr = [files::Traces {
+                let traces: Vec<files::Traces> = if extra.is_empty() {
+                    Vec::new()
+                } else {
+                    vec![files::Traces {
                         label: format!("{} samples of the best mode", extra.len()),
                         trajs: extra,
-                        color: crate::plot::Rgb::GRAY,
-                        alpha: 0.5,
-                    }];
-                    let d = dof_names.len();
-                    let pairs = files::projections(d, false);
-                    let mut more = files::path_panels(
-                        &dof_names,
-                        d,
-                        &pairs,
-                        &[],
-                        &tr,
-                        &Default::default(),
-                        "",
-                    );
-                    // The samples under the modes.
-                    for (p, under) in ps.iter_mut().zip(more.iter_mut()) {
-                        under.series.append(&mut p.series);
-                        p.series = std::mem::take(&mut under.series);
-                    }
-                }
+                        color: crate::plot::Rgb::BLACK,
+                        alpha: 0.4,
+                    }]
+                };
+                let ps = files::model::modes_panels(name, &dof_names, &m, &traces, &[]);
                 panels.push(ps);
                 first.get_or_insert(m);
             }
@@ -369,7 +366,23 @@ fn figure(a: &PlotArgs, loaded: Vec<Loaded>) -> Result<Figure> {
                 };
                 figs.push(model_fig(name, &model, a.env.as_deref())?);
             }
-            let panels = figs.iter().map(files::model::panels).collect();
+            let panels = figs
+                .iter()
+                .map(|f| {
+                    let mut ps = files::model::panels(f);
+                    // The arm's table and tool tip are in metres.
+                    if f.task.as_deref() == Some("arm") {
+                        for p in &mut ps {
+                            for l in [&mut p.x_label, &mut p.y_label] {
+                                if f.env_names.contains(l) || f.dof_names.contains(l) {
+                                    l.push_str(" (m)");
+                                }
+                            }
+                        }
+                    }
+                    ps
+                })
+                .collect();
             Ok(files::arrange(files::model::title(&figs), panels, px))
         }
     }

@@ -133,7 +133,8 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, max_ticks: usize) -> (Vec<f64>, usize
             break;
         }
     }
-    let decimals = ((-step.log10().floor()).max(0.0) as usize + frac_digit).min(12);
+    // 2.5 x 10^k needs one more decimal than 10^k, none from k = 1 on (25, not 25.0).
+    let decimals = ((-step.log10().floor() + frac_digit as f64).max(0.0) as usize).min(12);
     let first = (lo / step).ceil() as i64;
     let last = (hi / step + 1e-9).floor() as i64;
     let ticks = (first..=last)

@@ -377,6 +377,12 @@ fn nice_ticks_are_round() {
     let (t, _) = nice_ticks(-0.5, 19.5, 10);
     assert_eq!(t.first(), Some(&0.0));
     assert_eq!(t.last(), Some(&18.0));
+    // Steps of 2.5 x 10^k: one more decimal than 10^k below 10, none above.
+    let (t, d) = nice_ticks(0.0, 100.0, 4);
+    assert_eq!(t, vec![0.0, 25.0, 50.0, 75.0, 100.0]);
+    assert_eq!((d, fmt_tick(t[1], d)), (0, "25".to_string()));
+    let (t, d) = nice_ticks(0.0, 1.0, 4);
+    assert_eq!((d, fmt_tick(t[1], d)), (2, "0.25".to_string()));
 }
 
 /// Particle task: moving wall with a hole, start, goal, mean, ±2σ band

@@ -60,7 +60,16 @@ pub fn arrange(title: String, mut files: Vec<Vec<Panel>>, panel_px: (u32, u32)) 
     }
     match files.len() {
         1 => {
-            let panels = files.pop().unwrap_or_default();
+            let mut panels = files.pop().unwrap_or_default();
+            // One file: the figure title names it, the panels need not.
+            if let Some((name, _)) = title.split_once(": ") {
+                let prefix = format!("{name}: ");
+                for p in &mut panels {
+                    if let Some(rest) = p.title.strip_prefix(&prefix) {
+                        p.title = rest.to_string();
+                    }
+                }
+            }
             let n = panels.len();
             let cols = match n {
                 0..=3 => n.max(1),
@@ -152,7 +161,7 @@ fn place_legend(p: &mut Panel, (pw, ph): (u32, u32)) {
     let h = ((labels.len() as f64 * 21.0 + 14.0) / (ph as f64 - 100.0).max(50.0)).min(0.6);
     let pos = p.emptiest_legend_corner(w, h);
     p.legend = Some(pos);
-    if covers_data(p, pos, w, h) && !p.equal_aspect {
+    if covers_data(p, pos, w, h) {
         // No corner is free: raise the top of the y range so that the
         // legend sits above the data.
         if let Some((lo, hi)) = p.y_range {
@@ -223,6 +232,8 @@ pub struct Dist {
     pub band_alpha: f64,
     /// Dashed mean (a secondary distribution).
     pub dashed: bool,
+    /// Legend text of the ±2σ band over the phase (empty: none).
+    pub band_label: String,
 }
 
 impl Dist {
@@ -236,6 +247,7 @@ impl Dist {
             width: 3,
             band_alpha: Band::ALPHA,
             dashed: false,
+            band_label: "±2σ".into(),
         }
     }
 
@@ -430,15 +442,14 @@ pub fn dof_panels(
                         .with_alpha(t.alpha),
                 );
             }
-            let first_solid = dists.iter().position(|x| !x.dashed);
-            for (i, dist) in dists.iter().enumerate() {
+            for dist in dists {
                 let m = column(&dist.mean, dofs, d);
                 let s = column(&dist.sd, dofs, d);
                 let lo: Vec<f64> = m.iter().zip(&s).map(|(m, s)| m - 2.0 * s).collect();
                 let hi: Vec<f64> = m.iter().zip(&s).map(|(m, s)| m + 2.0 * s).collect();
-                let band_label = if Some(i) == first_solid { "±2σ" } else { "" };
                 p.bands.push(
-                    Band::curve(band_label, xs, &lo, &hi, dist.color).with_alpha(dist.band_alpha),
+                    Band::curve(&dist.band_label, xs, &lo, &hi, dist.color)
+                        .with_alpha(dist.band_alpha),
                 );
                 p.series.push(dist.mean_series(&dist.label, xs, &m));
             }

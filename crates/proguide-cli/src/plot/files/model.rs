@@ -3,7 +3,7 @@
 //! (the best one emphasised); and `query --all-modes`' `proguide.modes.v1`
 //! file, the same modes without the model.
 
-use super::{column, dof_panels, path_panels, phases, projections, Dist, Scene};
+use super::{column, dof_panels, path_panels, phases, projections, Dist, Scene, Traces};
 use crate::plot::{Marker, Panel, Rgb, Series, Style};
 use proguide::ProMp;
 
@@ -59,7 +59,7 @@ pub struct ModelFig {
 
 fn env_text(env: &[f64]) -> String {
     env.iter()
-        .map(|v| crate::output::g(*v))
+        .map(|v| format!("{v}"))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -155,14 +155,23 @@ pub fn panels(f: &ModelFig) -> Vec<Panel> {
     }
     out.push(p);
     if let Some(q) = &f.query {
-        out.extend(modes_panels(&f.name, &f.dof_names, q));
+        let order: Vec<String> = f.modes.iter().map(|m| m.name.clone()).collect();
+        out.extend(modes_panels(&f.name, &f.dof_names, q, &[], &order));
     }
     out
 }
 
 /// The panels of every mode at one environment: paths in space, then each
 /// DoF over the phase; the best mode solid and thick, the others dashed.
-pub fn modes_panels(name: &str, dof_names: &[String], m: &Modes) -> Vec<Panel> {
+/// A mode's color is that of its name's place in `order` (the model's
+/// modes), else of its rank; `traces` are drawn under the modes.
+pub fn modes_panels(
+    name: &str,
+    dof_names: &[String],
+    m: &Modes,
+    traces: &[Traces],
+    order: &[String],
+) -> Vec<Panel> {
     let d = dof_names.len();
     let dists: Vec<Dist> = m
         .alternatives
@@ -186,15 +195,17 @@ pub fn modes_panels(name: &str, dof_names: &[String], m: &Modes) -> Vec<Panel> {
             } else {
                 ""
             };
+            let color = order.iter().position(|n| *n == alt.name).unwrap_or(i);
             let mut dist = Dist::of(
                 &alt.promp,
                 &format!("{}{best}{score}", alt.name),
-                Rgb::palette(i),
+                Rgb::palette(color),
             );
             if i > 0 {
                 dist.dashed = true;
                 dist.width = 2;
                 dist.band_alpha = 0.12;
+                dist.band_label.clear();
             } else {
                 dist.width = 4;
                 dist.band_alpha = 0.3;
@@ -202,10 +213,9 @@ pub fn modes_panels(name: &str, dof_names: &[String], m: &Modes) -> Vec<Panel> {
             dist
         })
         .collect();
-    // The best mode drawn last, on top.
-    let mut ordered = dists.clone();
-    ordered.reverse();
-    let title = format!("{name} at ({})", env_text(&m.env));
+    // The best mode first (in the legend too), the others dashed over it.
+    let ordered = dists;
+    let title = format!("{name}: at ({})", env_text(&m.env));
     let steps = m
         .alternatives
         .first()
@@ -216,7 +226,7 @@ pub fn modes_panels(name: &str, dof_names: &[String], m: &Modes) -> Vec<Panel> {
         d,
         &projections(d, false),
         &ordered,
-        &[],
+        traces,
         &m.scene,
         &title,
     );
@@ -227,7 +237,7 @@ pub fn modes_panels(name: &str, dof_names: &[String], m: &Modes) -> Vec<Panel> {
         &phases(steps),
         "phase z",
         &ordered,
-        &[],
+        traces,
         &title,
     ));
     out
@@ -239,7 +249,8 @@ pub fn title(files: &[ModelFig]) -> String {
     let f = &files[0];
     let modes: Vec<&str> = f.modes.iter().map(|m| m.name.as_str()).collect();
     format!(
-        "mapping model{} ({} mode{}: {}){} -- {}",
+        "{}: mapping model{}, {} mode{} ({}){}",
+        super::names_title(&names),
         f.task
             .as_ref()
             .map(|t| format!(" of the {t} task"))
@@ -252,19 +263,18 @@ pub fn title(files: &[ModelFig]) -> String {
         } else {
             ""
         },
-        super::names_title(&names)
     )
 }
 
 /// The figure title of a modes file.
 pub fn modes_title(names: &[String], m: &Modes) -> String {
     format!(
-        "every mode inferred at ({}), best first: {} -- {}",
+        "{}: every mode at ({}), best first ({})",
+        super::names_title(names),
         env_text(&m.env),
         m.alternatives
             .first()
             .map(|a| a.name.as_str())
             .unwrap_or(""),
-        super::names_title(names)
     )
 }

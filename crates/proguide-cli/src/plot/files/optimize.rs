@@ -48,13 +48,12 @@ pub fn panels(f: &OptimizeFig<'_>) -> Vec<Panel> {
         d.dashed = true;
         d.width = 2;
         d.band_alpha = 0.18;
+        d.band_label = "start ±2σ".into();
         dists.push(d);
     }
-    dists.push(Dist::of(
-        p,
-        &format!("optimized ({}, {} iterations)", f.algo, f.iterations),
-        Rgb::BLUE,
-    ));
+    let mut d = Dist::of(p, "optimized", Rgb::BLUE);
+    d.band_label = "optimized ±2σ".into();
+    dists.push(d);
     let traces: Vec<Traces> = if f.samples.is_empty() {
         Vec::new()
     } else {
@@ -90,7 +89,10 @@ pub fn panels(f: &OptimizeFig<'_>) -> Vec<Panel> {
 
 fn trace_panel(f: &OptimizeFig<'_>) -> Panel {
     let mut p = Panel {
-        title: format!("{}: objectives per iteration ({})", f.name, f.stopped),
+        title: format!(
+            "{}: objectives, {} iterations of {} ({})",
+            f.name, f.iterations, f.algo, f.stopped
+        ),
         x_label: "iteration".into(),
         y_label: "objective value (lower is better)".into(),
         ..Panel::default()
@@ -120,9 +122,12 @@ fn trace_panel(f: &OptimizeFig<'_>) -> Panel {
 pub fn title(files: &[OptimizeFig<'_>]) -> String {
     let names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
     let start = if files.iter().all(|f| f.start.is_some()) {
-        "start (gray, dashed) and optimized distribution (blue), mean and ±2σ"
+        "start (gray) and optimized (blue)"
     } else {
-        "optimized distribution, mean and ±2σ (the result records no start)"
+        "optimized (the result records no start)"
     };
-    format!("optimize result: {start} -- {}", super::names_title(&names))
+    format!(
+        "{}: optimize, {start}, mean and ±2σ",
+        super::names_title(&names)
+    )
 }

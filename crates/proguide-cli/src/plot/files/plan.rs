@@ -34,40 +34,68 @@ pub fn panels(f: &PlanFig) -> Vec<Panel> {
         ("accelerations", &f.qdd, "qdd (rad/s²)"),
     ] {
         let mut p = Panel {
-            title: format!("{}: joint {which}", f.name),
+            title: format!("{}: {which}", f.name),
             x_label: "t (s)".into(),
             y_label: unit.into(),
             ..Panel::default()
         };
-        let mut limit_label = match (which, &f.limits) {
-            ("positions", Some((robot, _))) => format!("{robot} position limits (dashed)"),
-            ("velocities", Some((robot, _))) => format!("{robot} velocity limits (dashed)"),
-            ("accelerations", Some((robot, _))) => {
-                p.title
-                    .push_str(&format!(" (the {robot} URDF gives no limits)"));
-                String::new()
+        let robot = f.limits.as_ref().map(|(r, _)| r.as_str()).unwrap_or("");
+        let bounds: Vec<Vec<f64>> = (0..data.len())
+            .map(|j| match (which, lim(j)) {
+                ("positions", Some((lo, hi, _))) => vec![lo, hi],
+                ("velocities", Some((_, _, v))) => vec![-v, v],
+                _ => Vec::new(),
+            })
+            .collect();
+        let peak =
+            data.iter().flatten().fold(
+                0.0f64,
+                |m, v| if v.is_finite() { m.max(v.abs()) } else { m },
+            );
+        let limits: Vec<f64> = bounds.iter().flatten().map(|b| b.abs()).collect();
+        let (lo, hi) = limits
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+        let far = which == "velocities" && !limits.is_empty() && peak < 0.25 * lo;
+        if f.limits.is_some() && which == "accelerations" {
+            p.title
+                .push_str(&format!(" (the {robot} URDF gives no limits)"));
+        } else if far {
+            let r = |v: f64| (v * 1000.0).round() / 1000.0;
+            let span = if r(lo) == r(hi) {
+                format!("{}", r(lo))
+            } else {
+                format!("{}..{}", r(lo), r(hi))
+            };
+            p.title
+                .push_str(&format!(" (limits ±{span} rad/s, off the axis)"));
+        } else if !limits.is_empty() {
+            // The limits first, so that their legend entry comes first.
+            let which1 = if which == "positions" {
+                "position"
+            } else {
+                "velocity"
+            };
+            let mut label = format!("{robot} {which1} limits (dashed)");
+            for (j, bs) in bounds.iter().enumerate() {
+                for b in bs.iter().filter(|b| b.is_finite()) {
+                    p.series.push(
+                        Series::dashed(&label, &[t0, t1], &[*b, *b], Rgb::palette(j), 1)
+                            .with_alpha(0.8),
+                    );
+                    label.clear();
+                }
             }
-            _ => String::new(),
-        };
+        }
         for (j, ys) in data.iter().enumerate() {
-            let c = Rgb::palette(j);
             // The joints' colors are named once, in the positions panel.
             let name = if which == "positions" {
                 format!("joint {}", j + 1)
             } else {
                 String::new()
             };
-            p.series.push(Series::line(&name, &f.t, ys, c, 2));
-            let bounds = match (which, lim(j)) {
-                ("positions", Some((lo, hi, _))) => vec![lo, hi],
-                ("velocities", Some((_, _, v))) => vec![-v, v],
-                _ => Vec::new(),
-            };
-            for b in bounds.into_iter().filter(|b| b.is_finite()) {
-                p.series
-                    .push(Series::dashed(&limit_label, &[t0, t1], &[b, b], c, 1).with_alpha(0.8));
-                limit_label.clear();
-            }
+            p.series
+                .push(Series::line(&name, &f.t, ys, Rgb::palette(j), 2));
         }
         out.push(p);
     }
@@ -79,10 +107,10 @@ pub fn title(files: &[PlanFig]) -> String {
     let names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
     let f = &files[0];
     format!(
-        "joint trajectory: {} joints, {} samples over {} s -- {}",
+        "{}: joint trajectory, {} joints, {} samples over {} s",
+        super::names_title(&names),
         f.q.len(),
         f.t.len(),
-        crate::output::g(f.t.last().copied().unwrap_or(0.0) - f.t.first().copied().unwrap_or(0.0)),
-        super::names_title(&names)
+        f.t.last().copied().unwrap_or(0.0) - f.t.first().copied().unwrap_or(0.0),
     )
 }

@@ -72,15 +72,19 @@ pub fn panels(f: &PrompFig<'_>) -> Vec<Panel> {
 pub fn title(files: &[PrompFig<'_>]) -> String {
     let names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
     let f = &files[0];
+    if files.len() > 1 {
+        return format!(
+            "{}: ProMPs, mean and ±2σ over phase",
+            super::names_title(&names)
+        );
+    }
     let what = if f.pose {
-        "pose ProMP (positions, rotation vectors relative to its reference orientation)".to_string()
+        "pose ProMP (x, y, z, rotation vector relative to its reference orientation)".to_string()
     } else {
-        format!("ProMP ({} DoFs)", f.promp.dofs)
+        format!("ProMP of {} DoFs", f.promp.dofs)
     };
     format!(
-        "{what}: mean and ±2σ over phase, {} basis functions, {} steps -- {}",
-        f.promp.basis.n,
-        f.promp.steps,
-        super::names_title(&names)
+        "{}: {what}, {} basis functions, {} steps; mean and ±2σ over phase",
+        f.name, f.promp.basis.n, f.promp.steps,
     )
 }

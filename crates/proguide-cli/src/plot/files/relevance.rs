@@ -35,10 +35,13 @@ pub fn panels(f: &RelevanceFig) -> Vec<Panel> {
     let room = (w * 2).div_ceil(5).max(3);
     let mut categories: Vec<String> = (1..=w).map(|i| i.to_string()).collect();
     categories.extend(vec![String::new(); room]);
+    // The first objective on top.
+    let n_rows = f.objectives.len();
     let rows: Vec<String> = f
         .objectives
         .iter()
         .zip(&f.relevance)
+        .rev()
         .map(|(n, r)| {
             if r.iter().all(|v| *v == 0.0) {
                 format!("{n} (skipped)")
@@ -49,10 +52,11 @@ pub fn panels(f: &RelevanceFig) -> Vec<Panel> {
         .collect();
     let mut p = Panel {
         title: format!(
-            "{}: relevance of each weight to each objective{}",
+            "{}: {} objectives, {w} weights{}",
             f.name,
+            n_rows,
             f.samples
-                .map(|s| format!(" (S_rel = {s})"))
+                .map(|s| format!(", S_rel = {s}"))
                 .unwrap_or_default()
         ),
         x_label: "weight (DoF-major: the first DoF's weights, then the next DoF's)".into(),
@@ -78,13 +82,8 @@ pub fn panels(f: &RelevanceFig) -> Vec<Panel> {
     cells.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut labelled = [false; 5];
     for (b, k, i) in cells {
-        let mut rect = Rect::new(
-            i as f64 - 0.5,
-            k as f64 - 0.5,
-            i as f64 + 0.5,
-            k as f64 + 0.5,
-            BINS[b],
-        );
+        let y = (n_rows - 1 - k) as f64;
+        let mut rect = Rect::new(i as f64 - 0.5, y - 0.5, i as f64 + 0.5, y + 0.5, BINS[b]);
         if !labelled[b] {
             labelled[b] = true;
             rect.label = if b == 4 {
@@ -105,8 +104,11 @@ pub fn panels(f: &RelevanceFig) -> Vec<Panel> {
 /// The figure title for one or two relevance files.
 pub fn title(files: &[RelevanceFig]) -> String {
     let names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
+    if files.len() > 1 {
+        return format!("{}: PRO relevance", super::names_title(&names));
+    }
     format!(
-        "PRO relevance (Algorithm 1; 1 = the weight most correlated with the objective) -- {}",
-        super::names_title(&names)
+        "{}: PRO relevance (Algorithm 1; 1 = the weight most correlated with the objective)",
+        names[0]
     )
 }

@@ -70,12 +70,13 @@ pub fn panels(f: &SamplesFig) -> Vec<Panel> {
 
 /// The figure title for one or two trajectory files.
 pub fn title(files: &[SamplesFig]) -> String {
-    let names: Vec<String> = files.iter().map(|f| f.name.clone()).collect();
-    let counts: Vec<String> = files.iter().map(|f| f.trajs.len().to_string()).collect();
-    format!(
-        "{} trajectories ({} DoFs) -- {}",
-        counts.join(" and "),
-        files[0].dof_names.len(),
-        super::names_title(&names)
-    )
+    let d = files[0].dof_names.len();
+    if let [f] = files {
+        return format!("{}: {} trajectories of {d} DoFs", f.name, f.trajs.len());
+    }
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| format!("{} ({})", f.name, f.trajs.len()))
+        .collect();
+    format!("{}: trajectories of {d} DoFs", super::names_title(&names))
 }

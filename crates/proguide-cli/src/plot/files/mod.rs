@@ -119,7 +119,7 @@ fn share_ranges(a: &mut Panel, b: &mut Panel) {
             e.add(q.lo);
             e.add(q.hi);
         }
-        e.padded()
+        padded(e)
     };
     if a.x_range.is_none() && b.x_range.is_none() {
         let r = union(ax, bx);
@@ -143,8 +143,8 @@ fn place_legend(p: &mut Panel, (pw, ph): (u32, u32)) {
     if ex.is_empty() {
         return;
     }
-    p.x_range.get_or_insert_with(|| ex.padded());
-    p.y_range.get_or_insert_with(|| ey.padded());
+    p.x_range.get_or_insert_with(|| padded(ex));
+    p.y_range.get_or_insert_with(|| padded(ey));
     let labels: Vec<usize> = p
         .series
         .iter()
@@ -169,6 +169,17 @@ fn place_legend(p: &mut Panel, (pw, ph): (u32, u32)) {
             p.legend = Some(LegendPos::UpperRight);
         }
     }
+}
+
+/// A data range with a margin; one narrower than rounding noise (e.g. a
+/// rotation-vector component that is zero up to 1e-26) as an empty one.
+fn padded(e: super::axes::Extent) -> (f64, f64) {
+    if !e.is_empty() && e.hi - e.lo <= 1e-9 * (1.0 + e.lo.abs().max(e.hi.abs())) {
+        let mid = 0.5 * (e.lo + e.hi);
+        let d = (mid.abs() * 0.05).max(0.5);
+        return (mid - d, mid + d);
+    }
+    e.padded()
 }
 
 /// Whether a legend box (`w` x `h`, fractions of the fixed ranges) in the

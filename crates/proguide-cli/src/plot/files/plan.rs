@@ -3,6 +3,9 @@
 
 use crate::plot::{Panel, Rgb, Series};
 
+/// A joint's (lower, upper, velocity) limits.
+pub type JointLimits = (f64, f64, f64);
+
 /// One plan file to draw.
 pub struct PlanFig {
     /// The file's name (for titles).
@@ -17,7 +20,7 @@ pub struct PlanFig {
     pub qdd: Vec<Vec<f64>>,
     /// The robot whose limits are drawn, with per joint (lower, upper,
     /// velocity) limits; `None`: no limits drawn.
-    pub limits: Option<(String, Vec<(f64, f64, f64)>)>,
+    pub limits: Option<(String, Vec<JointLimits>)>,
 }
 
 /// The three panels of one plan.

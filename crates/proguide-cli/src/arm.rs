@@ -1,7 +1,7 @@
 //! The 7-DoF arm (paper §5.3): `train --task arm`, `reproduce arm`, and
 //! `plan MODEL --env ...` (the joint trajectory a robot's controller executes).
 
-use crate::output::{self, f, g};
+use crate::common::output::{self, f, g};
 use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{bail, Context, Result};

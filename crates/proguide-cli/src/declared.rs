@@ -1,7 +1,7 @@
 //! `train --task-file TASK.toml --demos DATASET.json`: the self-improvement
 //! loop on a task declared in a file.
 
-use crate::output::{self, f, g};
+use crate::common::output::{self, f, g};
 use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{Context, Result};
@@ -112,7 +112,7 @@ pub fn train(r: Run<'_>) -> Result<()> {
     progress.finish();
     output::write_dir(r.out_dir, |d| write_files(d, &out))?;
     let s = &out.summary;
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "trained {} in {:.1} s: {} solved, {} unsolved; held-out success GPR+PRO {} vs GPR only {}; model {}",
         s.task,
         s.seconds,

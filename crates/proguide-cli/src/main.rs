@@ -5,10 +5,9 @@
 
 mod arm;
 mod cmd;
-mod commands;
+mod common;
 mod declared;
 mod guide;
-mod output;
 mod particle;
 mod plot;
 mod reproduce;
@@ -31,15 +30,15 @@ struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Fit a ProMP to demonstrations (CSV long format, JSON dataset or NPY).
-    Fit(commands::FitArgs),
+    Fit(cmd::fit::FitArgs),
     /// Draw trajectories from a ProMP (CSV long format).
-    Sample(commands::SampleArgs),
+    Sample(cmd::sample::SampleArgs),
     /// Condition a ProMP on a via point.
-    Condition(commands::ConditionArgs),
+    Condition(cmd::condition::ConditionArgs),
     /// Compute PRO's relevance of every weight to every objective (Algorithm 1).
-    Relevance(commands::RelevanceArgs),
+    Relevance(cmd::relevance::RelevanceArgs),
     /// Optimize a ProMP for a task with PRO, RWR or RWPO.
-    Optimize(commands::OptimizeArgs),
+    Optimize(cmd::optimize::OptimizeArgs),
     /// Learn an environment-to-ProMP mapping with the self-improvement loop (GP + PRO).
     Train(particle::TrainArgs),
     /// Infer the ProMP of an environment from a mapping model.
@@ -76,11 +75,11 @@ fn main() -> ExitCode {
         }
     };
     let result = match cli.command {
-        Command::Fit(a) => commands::fit(a),
-        Command::Sample(a) => commands::sample(a),
-        Command::Condition(a) => commands::condition(a),
-        Command::Relevance(a) => commands::relevance(a),
-        Command::Optimize(a) => commands::optimize(a),
+        Command::Fit(a) => cmd::fit::fit(a),
+        Command::Sample(a) => cmd::sample::sample(a),
+        Command::Condition(a) => cmd::condition::condition(a),
+        Command::Relevance(a) => cmd::relevance::relevance(a),
+        Command::Optimize(a) => cmd::optimize::optimize(a),
         Command::Train(a) => particle::train(a),
         Command::Query(a) => particle::query(a),
         Command::Guide(a) => guide::run(a),

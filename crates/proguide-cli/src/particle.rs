@@ -1,7 +1,7 @@
 //! `train --task particle`, `query`, and `reproduce particle`: the
 //! self-improvement loop on the particle task (paper §5.2).
 
-use crate::output::{self, f, g};
+use crate::common::output::{self, f, g};
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -370,7 +370,7 @@ pub struct TrainArgs {
     /// Phase of the demonstrations' samples: `index` (the paper's rule) or
     /// `time` (the dataset's "times").
     #[arg(long, value_enum)]
-    pub phase: Option<crate::commands::PhaseArg>,
+    pub phase: Option<crate::common::args::PhaseArg>,
     /// Variance floor that admits environments with a single demonstration
     /// (their weight variances are floored at V; without it such an
     /// environment is an error).
@@ -395,12 +395,12 @@ pub struct TrainArgs {
     /// or `full` (the relevance of directions); particle task and task files
     /// (overrides the file's `cov`). The loop stores its diagonal.
     #[arg(long, value_enum)]
-    pub cov: Option<crate::commands::CovArg>,
+    pub cov: Option<crate::common::args::CovArg>,
     /// The GP kernel's `alpha`: a positive number (default: the paper's,
     /// 1e-3 for the particle task, 1 for the arm; a task file's own value) or
     /// `auto`: chosen per mode by leave-one-out at the start and every 200
     /// additions (docs/math.md). Overrides a task file's `alpha`.
-    #[arg(long, value_name = "A|auto", value_parser = crate::output::parse_alpha, allow_hyphen_values = true)]
+    #[arg(long, value_name = "A|auto", value_parser = crate::common::output::parse_alpha, allow_hyphen_values = true)]
     pub alpha: Option<AlphaSetting>,
     /// `all` (default): one GP per way past each obstacle of the task (the
     /// arm's cylinder, a task file's clearance objectives); `1`: the paper's
@@ -505,7 +505,7 @@ fn flag_error(e: proguide::Error) -> String {
 }
 
 pub fn train(a: TrainArgs) -> Result<()> {
-    crate::output::set_quiet(a.quiet);
+    crate::common::output::set_quiet(a.quiet);
     if a.iterations == Some(0) {
         bail!("--iterations: must be at least 1");
     }
@@ -554,7 +554,7 @@ pub fn train(a: TrainArgs) -> Result<()> {
     let out = run_experiment(task, &cfg, a.demos.as_deref(), a.init_var, a.quiet)?;
     write_outputs(&a.out_dir, &out, "Training the particle mapping")?;
     let s = &out.summary;
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "trained in {:.1} s: {} solved, {} unsolved; held-out success GPR+PRO {} vs GPR only {}; model {}",
         s.seconds,
         s.solved,
@@ -669,7 +669,7 @@ pub fn reproduce(
         StartLayout::Fixed => "particle",
         StartLayout::Free => "particle (free start)",
     };
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "{name}: self-improvement loop, {iterations} environments, then 200 held-out ..."
     ));
     let task = ParticleTask {
@@ -693,7 +693,7 @@ pub fn reproduce(
     );
     write_outputs(dir, &out, &title)?;
     let s = &out.summary;
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "{name}: held-out success GPR+PRO {} vs GPR only {} ({} solved / {} unsolved, {:.1} s)",
         g(s.gpr_pro.success_rate),
         g(s.gpr_only.success_rate),

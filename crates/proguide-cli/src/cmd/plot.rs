@@ -131,7 +131,7 @@ pub fn plot(a: PlotArgs) -> Result<()> {
     let px = panel_px(&a, kind);
     files::size(&fig, px)?;
     files::write(&out, &fig, px, a.svg)?;
-    crate::output::note(format!("plot: {kind} -> {}", out.display()));
+    crate::common::output::note(format!("plot: {kind} -> {}", out.display()));
     Ok(())
 }
 

@@ -4,7 +4,7 @@
 
 use super::trajectories::{points_xy, xy};
 use super::{Band, LegendPos, Marker, MarkerShape, Panel, Rgb, Series};
-use crate::output::g;
+use crate::common::output::g;
 use anyhow::Result;
 use proguide::experiments::arm::{ArmOutput, SwitchTrial};
 use proguide::selfimprove::Task;

@@ -1,7 +1,7 @@
 //! `reproduce beam`: a beam through a window (paper §5.1, Fig. 6) and an
 //! assisted teleoperation study with a simulated operator.
 
-use crate::output::{self, f, g, secs};
+use crate::common::output::{self, f, g, secs};
 use anyhow::Result;
 use proguide::experiments::beam::{self as exp, BeamOutput, BeamSettings, ConditionSummary};
 use proguide::pose::Pose;

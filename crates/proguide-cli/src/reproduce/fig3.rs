@@ -1,6 +1,6 @@
 //! `reproduce fig3`: preserving irrelevant variance (paper Fig. 3).
 
-use crate::output::{self, f, g};
+use crate::common::output::{self, f, g};
 use anyhow::Result;
 use proguide::experiments::fig3::{self as exp, Fig3Summary, Moments};
 use std::path::Path;
@@ -13,7 +13,7 @@ pub fn run(dir: &Path) -> Result<()> {
 }
 
 fn run_into(dir: &Path) -> Result<()> {
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "fig3: 2 lines x {} variants x {SEEDS} seeds, 50 iterations each ...",
         exp::VARIANTS.len()
     ));
@@ -82,7 +82,7 @@ fn run_into(dir: &Path) -> Result<()> {
     )?;
     crate::plot::fig3::fig3_scatter(&dir.join("fig3_samples.png"), &scatter)?;
     write_report(dir, &summary, seconds)?;
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "fig3: vertical line, median var(w2): pro_threshold {} pro_paper {} rwr {}; rotated line, \
          median variance along the line: pro_full {} pro_threshold {} ({:.2} s)",
         g(summary.vertical.pro_threshold.var[1]),

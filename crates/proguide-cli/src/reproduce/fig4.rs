@@ -1,6 +1,6 @@
 //! `reproduce fig4`: a trajectory through a window (paper Fig. 4).
 
-use crate::output::{self, f, g, secs};
+use crate::common::output::{self, f, g, secs};
 use anyhow::Result;
 use proguide::experiments::fig4::{self as exp, Fig4Output, MethodSummary};
 use std::path::Path;
@@ -13,7 +13,7 @@ pub fn run(dir: &Path, seed: u64) -> Result<()> {
 }
 
 fn run_into(dir: &Path, seed: u64) -> Result<()> {
-    crate::output::note(
+    crate::common::output::note(
         "fig4: PRO, RWR, RWPO and full-covariance PRO on five demonstrations that miss the window ...",
     );
     let out = exp::run(seed, 200)?;
@@ -22,7 +22,7 @@ fn run_into(dir: &Path, seed: u64) -> Result<()> {
     crate::plot::fig4::fig4_plots(dir, &out, PLOT_SAMPLES, seed)?;
     write_report(dir, &out)?;
     let s = &out.summary;
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "fig4: PRO errors start {} window {} end {} in {} iterations; relevance {} (median of {})",
         g(s.pro.start_error),
         g(s.pro.window_error),

@@ -64,7 +64,7 @@ pub struct ReproduceArgs {
     /// Particle and arm only: the GP kernel's `alpha` (default: the paper's,
     /// 1e-3 for the particle, 1 for the arm) or `auto` (chosen per mode by
     /// leave-one-out; docs/math.md). With `all` only `auto` is accepted.
-    #[arg(long, value_name = "A|auto", value_parser = crate::output::parse_alpha, allow_hyphen_values = true)]
+    #[arg(long, value_name = "A|auto", value_parser = crate::common::output::parse_alpha, allow_hyphen_values = true)]
     pub alpha: Option<proguide::mapping::AlphaSetting>,
     /// Particle and arm: environments per batch of the loop (default 1, the
     /// paper's loop; see `train --batch`).
@@ -73,7 +73,7 @@ pub struct ReproduceArgs {
 }
 
 pub fn run(a: ReproduceArgs) -> Result<()> {
-    crate::output::set_quiet(a.quiet);
+    crate::common::output::set_quiet(a.quiet);
     match (a.alpha, a.experiment) {
         (None, _) | (Some(_), Experiment::Particle | Experiment::Arm) => {}
         (Some(proguide::mapping::AlphaSetting::Auto), Experiment::All) => {}
@@ -132,7 +132,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     if all || a.experiment == Experiment::Teleop {
         teleop::run(&a.out_dir.join("teleop"), a.seed, a.quick, a.trials)?;
     }
-    crate::output::note(format!(
+    crate::common::output::note(format!(
         "done in {:.1} s; results in {}",
         t0.elapsed().as_secs_f64(),
         a.out_dir.display()

@@ -2,7 +2,7 @@
 //! §5.4, Fig. 11) with a simulated operator, without and with the guide
 //! re-inferred from the arm task's GP mapping.
 
-use crate::output::{self, f, g, secs};
+use crate::common::output::{self, f, g, secs};
 use anyhow::{Context, Result};
 use proguide::experiments::teleop::{
     self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial,

@@ -184,7 +184,7 @@ pub fn modes_panels(
                     ": {}, cost {}",
                     if s { "solved" } else { "not solved" },
                     if alt.cost.is_finite() {
-                        crate::output::g(alt.cost)
+                        crate::common::output::g(alt.cost)
                     } else {
                         "n/a".into()
                     }

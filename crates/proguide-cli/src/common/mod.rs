@@ -1,0 +1,6 @@
+//! What several commands share: output files and formatting, argument
+//! values, input checks, progress. Commands import these, never each other.
+
+pub mod args;
+pub mod checks;
+pub mod output;

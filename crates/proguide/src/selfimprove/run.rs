@@ -5,7 +5,7 @@ use super::*;
 /// Run the self-improvement loop (docs/math.md) for `task`, starting from the
 /// dataset `init = (envs, means, vars)` (demonstrations plus prior
 /// knowledge; per-environment weight means and variances), and evaluate
-/// both methods on the held-out set. See the [module documentation](self).
+/// both methods on the held-out set. See the [module documentation](crate::selfimprove).
 pub fn run_loop(
     task: &dyn Task,
     init: Dataset,

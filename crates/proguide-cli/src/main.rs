@@ -7,11 +7,9 @@ mod arm;
 mod cmd;
 mod common;
 mod declared;
-mod guide;
 mod particle;
 mod plot;
 mod reproduce;
-mod robot;
 mod serve;
 
 use clap::{Parser, Subcommand};
@@ -44,7 +42,7 @@ enum Command {
     /// Infer the ProMP of an environment from a mapping model.
     Query(particle::QueryArgs),
     /// Virtual guide for assisted teleoperation: eval, serve (UDP), bench.
-    Guide(guide::GuideArgs),
+    Guide(cmd::guide::GuideArgs),
     /// Draw any file the command line writes (ProMP, samples, optimize result, relevance, model, modes, plan).
     Plot(cmd::plot::PlotArgs),
     /// Plan a joint trajectory for the arm task from a mapping model (CSV: t, q, qd, qdd).
@@ -52,7 +50,7 @@ enum Command {
     /// Reproduce the paper's experiments into an output folder.
     Reproduce(reproduce::ReproduceArgs),
     /// Robot models (URDF chains): info, FK, Jacobian, RNEA, mass matrix, IK; JSON on stdout.
-    Robot(robot::RobotArgs),
+    Robot(cmd::robot::RobotArgs),
     /// The browser workbench: adapt, demonstrate, train and teleoperate on a local web page.
     Serve(serve::ServeArgs),
 }
@@ -82,11 +80,11 @@ fn main() -> ExitCode {
         Command::Optimize(a) => cmd::optimize::optimize(a),
         Command::Train(a) => particle::train(a),
         Command::Query(a) => particle::query(a),
-        Command::Guide(a) => guide::run(a),
+        Command::Guide(a) => cmd::guide::run(a),
         Command::Plot(a) => cmd::plot::plot(a),
         Command::Plan(a) => arm::plan(a),
         Command::Reproduce(a) => reproduce::run(a),
-        Command::Robot(a) => robot::run(a),
+        Command::Robot(a) => cmd::robot::run(a),
         Command::Serve(a) => serve::run(a),
     };
     match result {

@@ -3,7 +3,9 @@
 
 pub mod condition;
 pub mod fit;
+pub mod guide;
 pub mod optimize;
 pub mod plot;
 pub mod relevance;
+pub mod robot;
 pub mod sample;

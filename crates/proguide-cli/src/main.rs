@@ -3,14 +3,11 @@
 //! Every command prints errors as one line on stderr and exits non-zero on bad
 //! input; outputs are written atomically.
 
-mod arm;
 mod cmd;
 mod common;
-mod declared;
-mod particle;
 mod plot;
-mod reproduce;
-mod serve;
+mod runs;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -38,21 +35,21 @@ enum Command {
     /// Optimize a ProMP for a task with PRO, RWR or RWPO.
     Optimize(cmd::optimize::OptimizeArgs),
     /// Learn an environment-to-ProMP mapping with the self-improvement loop (GP + PRO).
-    Train(particle::TrainArgs),
+    Train(cmd::train::TrainArgs),
     /// Infer the ProMP of an environment from a mapping model.
-    Query(particle::QueryArgs),
+    Query(cmd::query::QueryArgs),
     /// Virtual guide for assisted teleoperation: eval, serve (UDP), bench.
     Guide(cmd::guide::GuideArgs),
     /// Draw any file the command line writes (ProMP, samples, optimize result, relevance, model, modes, plan).
     Plot(cmd::plot::PlotArgs),
     /// Plan a joint trajectory for the arm task from a mapping model (CSV: t, q, qd, qdd).
-    Plan(arm::PlanArgs),
+    Plan(cmd::plan::PlanArgs),
     /// Reproduce the paper's experiments into an output folder.
-    Reproduce(reproduce::ReproduceArgs),
+    Reproduce(cmd::reproduce::ReproduceArgs),
     /// Robot models (URDF chains): info, FK, Jacobian, RNEA, mass matrix, IK; JSON on stdout.
     Robot(cmd::robot::RobotArgs),
     /// The browser workbench: adapt, demonstrate, train and teleoperate on a local web page.
-    Serve(serve::ServeArgs),
+    Serve(cmd::serve::ServeArgs),
 }
 
 fn main() -> ExitCode {
@@ -78,14 +75,14 @@ fn main() -> ExitCode {
         Command::Condition(a) => cmd::condition::condition(a),
         Command::Relevance(a) => cmd::relevance::relevance(a),
         Command::Optimize(a) => cmd::optimize::optimize(a),
-        Command::Train(a) => particle::train(a),
-        Command::Query(a) => particle::query(a),
+        Command::Train(a) => cmd::train::train(a),
+        Command::Query(a) => cmd::query::query(a),
         Command::Guide(a) => cmd::guide::run(a),
         Command::Plot(a) => cmd::plot::plot(a),
-        Command::Plan(a) => arm::plan(a),
-        Command::Reproduce(a) => reproduce::run(a),
+        Command::Plan(a) => cmd::plan::plan(a),
+        Command::Reproduce(a) => cmd::reproduce::run(a),
         Command::Robot(a) => cmd::robot::run(a),
-        Command::Serve(a) => serve::run(a),
+        Command::Serve(a) => cmd::serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

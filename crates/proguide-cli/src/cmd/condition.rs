@@ -59,7 +59,7 @@ pub fn condition(a: ConditionArgs) -> Result<()> {
         })?;
     io::write_promp(&a.out, &c)?;
     if a.plot {
-        crate::cmd::plot::plot_beside(&a.out, None)?;
+        crate::view::plot_beside(&a.out, None)?;
     }
     Ok(())
 }

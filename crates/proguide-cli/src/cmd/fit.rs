@@ -105,7 +105,7 @@ pub fn fit(a: FitArgs) -> Result<()> {
     };
     io::write_promp_with_ref(&a.out, &p, q_ref)?;
     if a.plot {
-        crate::cmd::plot::plot_beside(&a.out, Some(&a.demos))?;
+        crate::view::plot_beside(&a.out, Some(&a.demos))?;
     }
     if a.quiet {
         return Ok(());

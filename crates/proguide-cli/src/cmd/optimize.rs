@@ -194,7 +194,7 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
     check_no_null(&result, "")?;
     output::write_json(&a.out, &result).context("writing the result")?;
     if a.plot {
-        crate::cmd::plot::plot_beside(&a.out, None)?;
+        crate::view::plot_beside(&a.out, None)?;
     }
     if !a.quiet {
         let last = r.trace.last();

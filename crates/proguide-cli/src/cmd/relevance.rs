@@ -91,7 +91,7 @@ pub fn relevance(a: RelevanceArgs) -> Result<()> {
     check_no_null(&out, "")?;
     output::write_json(&a.out, &out)?;
     if a.plot {
-        crate::cmd::plot::plot_beside(&a.out, None)?;
+        crate::view::plot_beside(&a.out, None)?;
     }
     Ok(())
 }

@@ -1,6 +1,9 @@
 //! Command-line values shared by several commands.
 
+use anyhow::{bail, Result};
 use clap::ValueEnum;
+use proguide::mapping::AlphaSetting;
+use proguide::tasks::particle::StartLayout;
 use proguide::PhaseRule;
 
 /// Phase rule of `fit`.
@@ -35,6 +38,61 @@ impl From<CovArg> for proguide::optimizer::CovChoice {
         match c {
             CovArg::Diag => proguide::optimizer::CovChoice::Diag,
             CovArg::Full => proguide::optimizer::CovChoice::Full,
+        }
+    }
+}
+
+/// Apply `--alpha` to a loop configuration: a fixed value replaces
+/// `gp.alpha`, `auto` turns on the choice by leave-one-out (default
+/// settings; `gp.alpha` stays the start of modes too small to choose for).
+pub fn set_alpha(cfg: &mut proguide::selfimprove::LoopConfig, alpha: Option<AlphaSetting>) {
+    if let Some(a) = alpha {
+        (cfg.gp.alpha, cfg.auto_alpha) = a.split(cfg.gp.alpha);
+    }
+}
+
+/// The loop's batch size from `--batch`.
+pub fn check_batch(b: usize) -> Result<usize> {
+    let max = proguide::selfimprove::MAX_BATCH;
+    if b == 0 || b > max {
+        bail!("--batch: environments per batch must be between 1 and {max}, got {b}");
+    }
+    Ok(b)
+}
+
+/// `--modes`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ModesArg {
+    /// The paper's single GP.
+    #[value(name = "1")]
+    One,
+    /// One GP per mode of the task (each way past each obstacle).
+    All,
+}
+
+impl From<ModesArg> for proguide::selfimprove::ModeSetting {
+    fn from(m: ModesArg) -> Self {
+        match m {
+            ModesArg::One => proguide::selfimprove::ModeSetting::Single,
+            ModesArg::All => proguide::selfimprove::ModeSetting::Task,
+        }
+    }
+}
+
+/// `--start`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum StartArg {
+    /// Start fixed at (0.5, 5); environment xc,yc,xg,yg.
+    Fixed,
+    /// Start drawn with the environment; environment xs,ys,xc,yc,xg,yg.
+    Free,
+}
+
+impl From<StartArg> for StartLayout {
+    fn from(s: StartArg) -> Self {
+        match s {
+            StartArg::Fixed => StartLayout::Fixed,
+            StartArg::Free => StartLayout::Free,
         }
     }
 }

@@ -3,4 +3,6 @@
 
 pub mod args;
 pub mod checks;
+pub mod curves;
 pub mod output;
+pub mod progress;

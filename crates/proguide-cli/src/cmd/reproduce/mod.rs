@@ -50,7 +50,7 @@ pub struct ReproduceArgs {
     /// `free` start (the authors' layout, written to `particle_free/`).
     /// `all` runs both.
     #[arg(long, value_enum)]
-    pub start: Option<crate::particle::StartArg>,
+    pub start: Option<crate::common::args::StartArg>,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -59,8 +59,8 @@ pub struct ReproduceArgs {
     pub trials: Option<usize>,
     /// `all` (default): one GP per way past each obstacle (the arm: each side
     /// of the cylinder); `1`: the paper's single GP.
-    #[arg(long, value_enum, default_value_t = crate::particle::ModesArg::All)]
-    pub modes: crate::particle::ModesArg,
+    #[arg(long, value_enum, default_value_t = crate::common::args::ModesArg::All)]
+    pub modes: crate::common::args::ModesArg,
     /// Particle and arm only: the GP kernel's `alpha` (default: the paper's,
     /// 1e-3 for the particle, 1 for the arm) or `auto` (chosen per mode by
     /// leave-one-out; docs/math.md). With `all` only `auto` is accepted.
@@ -83,7 +83,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         (Some(_), _) => anyhow::bail!("--alpha: only for `reproduce particle`, `arm` or `all`"),
     }
     let t0 = std::time::Instant::now();
-    crate::particle::check_batch(a.batch)?;
+    crate::common::args::check_batch(a.batch)?;
     let all = a.experiment == Experiment::All;
     if all || a.experiment == Experiment::Fig3 {
         fig3::run(&a.out_dir.join("fig3"))?;
@@ -94,7 +94,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
     if a.start.is_some() && a.experiment != Experiment::Particle {
         anyhow::bail!("--start: only for `reproduce particle` (`all` runs both layouts)");
     }
-    use crate::particle::StartArg;
+    use crate::common::args::StartArg;
     let layouts: Vec<StartArg> = match (all, a.experiment, a.start) {
         (true, _, _) => vec![StartArg::Fixed, StartArg::Free],
         (_, Experiment::Particle, s) => vec![s.unwrap_or(StartArg::Fixed)],
@@ -105,7 +105,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
             StartArg::Fixed => "particle",
             StartArg::Free => "particle_free",
         };
-        crate::particle::reproduce(
+        crate::runs::particle::reproduce(
             &a.out_dir.join(sub),
             s.into(),
             a.seed,
@@ -116,7 +116,7 @@ pub fn run(a: ReproduceArgs) -> Result<()> {
         )?;
     }
     if all || a.experiment == Experiment::Arm {
-        crate::arm::reproduce(
+        crate::runs::arm::reproduce(
             &a.out_dir.join("arm"),
             a.seed,
             a.quick,

@@ -2,7 +2,7 @@
 //! loop on a task declared in a file.
 
 use crate::common::output::{self, f, g};
-use crate::particle::LoopProgress;
+use crate::common::progress::LoopProgress;
 use crate::plot;
 use anyhow::{Context, Result};
 use proguide::experiments::declared::{self as exp, DeclaredOutput};

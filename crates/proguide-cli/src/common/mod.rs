@@ -6,3 +6,4 @@ pub mod checks;
 pub mod curves;
 pub mod output;
 pub mod progress;
+pub mod run_files;

@@ -4,10 +4,10 @@
 
 use crate::common::output::{self, f, g};
 use crate::common::progress::LoopProgress;
+use crate::common::run_files;
 use crate::plot;
 use anyhow::Result;
 use proguide::experiments::arm::{self as exp, ArmConfig, ArmOutput};
-use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::ENV_NAMES;
 use std::path::Path;
@@ -47,27 +47,17 @@ pub fn write_outputs(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
 
 fn write_files(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
-    let set = proguide::io::EnvDemoSet {
-        dof_names: vec!["x".into(), "y".into()],
-        merged: 0,
-        envs: out
-            .demos
-            .iter()
-            .map(|(e, ds)| {
-                (
-                    e.to_vec(),
-                    ds.iter()
-                        .map(|d| proguide::promp::Demo::from_points2(d))
-                        .collect(),
-                )
-            })
-            .collect(),
-    };
-    proguide::io::write_env_dataset(&dir.join("demonstrations.json"), &set)?;
-    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
-    model.save(&dir.join("model.json"))?;
-    MappingModel::of_task(&out.task, out.result.baseline.clone())?
-        .save(&dir.join("model_gpr_only.json"))?;
+    run_files::write_demonstrations(
+        dir,
+        out.demos.iter().map(|(e, ds)| (e.to_vec(), ds.as_slice())),
+    )?;
+    run_files::write_models(
+        dir,
+        &out.task,
+        &out.result.mapping,
+        &out.result.baseline,
+        false,
+    )?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     write_execution(dir, out)?;
@@ -176,15 +166,18 @@ fn write_switching(dir: &Path, out: &ArmOutput) -> Result<()> {
     output::write_csv(&dir.join("switching.csv"), &header, rows)
 }
 
-fn method_row(name: &str, h: &exp::ArmHeldOut) -> String {
-    format!(
-        "| {name} | {} | {} | {} | {} | {} | {} |\n",
-        g(h.success_rate),
-        g(h.start_error),
-        g(h.end_error),
-        g(h.clearance_mean),
-        g(h.collision_rate),
-        g(h.ik_failure_rate)
+/// The held-out row of a method in the report.
+fn method_row(name: &'static str, h: &exp::ArmHeldOut) -> (&'static str, Vec<f64>) {
+    (
+        name,
+        vec![
+            h.success_rate,
+            h.start_error,
+            h.end_error,
+            h.clearance_mean,
+            h.collision_rate,
+            h.ik_failure_rate,
+        ],
     )
 }
 
@@ -220,9 +213,20 @@ tool's distance to the cylinder, `min_t |tau(t) - p| - 0.06` m; a collision is t
 capsule intersecting the cylinder.\n\n",
         s.held_out, s.held_out_seed
     ));
-    r.push_str("| method | success rate | start error (m) | end error (m) | clearance mean (m) | collision rate | IK failure rate |\n|---|---|---|---|---|---|---|\n");
-    r.push_str(&method_row("GPR + PRO (refined)", &s.gpr_pro));
-    r.push_str(&method_row("GPR only (initial set)", &s.gpr_only));
+    r.push_str(&run_files::methods_table(
+        &[
+            "success rate",
+            "start error (m)",
+            "end error (m)",
+            "clearance mean (m)",
+            "collision rate",
+            "IK failure rate",
+        ],
+        &[
+            method_row("GPR + PRO (refined)", &s.gpr_pro),
+            method_row("GPR only (initial set)", &s.gpr_only),
+        ],
+    ));
     if s.modes.len() > 1 {
         r.push_str(
             "\nModes: one GP per side of the cylinder (`--modes 1` trains the paper's single GP, which \

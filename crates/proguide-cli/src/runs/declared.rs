@@ -3,10 +3,10 @@
 
 use crate::common::output::{self, f, g};
 use crate::common::progress::LoopProgress;
+use crate::common::run_files;
 use crate::plot;
 use anyhow::{Context, Result};
 use proguide::experiments::declared::{self as exp, DeclaredOutput};
-use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
 use std::path::Path;
@@ -127,11 +127,13 @@ pub fn train(r: Run<'_>) -> Result<()> {
 
 fn write_files(dir: &Path, out: &DeclaredOutput) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
-    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
-    model.save(&dir.join("model.json"))?;
-    model.save_npz(&dir.join("model.npz"))?;
-    MappingModel::of_task(&out.task, out.result.baseline.clone())?
-        .save(&dir.join("model_gpr_only.json"))?;
+    run_files::write_models(
+        dir,
+        &out.task,
+        &out.result.mapping,
+        &out.result.baseline,
+        true,
+    )?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     if out.task.dofs >= 2 {
@@ -253,23 +255,21 @@ when every objective with a `success_max` is at most it on the mean trajectory.\
         s.held_out, s.held_out_seed
     ));
     let names = t.objective_names();
-    r.push_str("| method | success rate |");
-    for n in names {
-        r.push_str(&format!(" {n} (mean) |"));
-    }
-    r.push_str("\n|---|---|");
-    r.push_str(&"---|".repeat(names.len()));
-    r.push('\n');
-    for (label, h) in [
-        ("GPR + PRO (self-improved)", &s.gpr_pro),
-        ("GPR only (demonstrations)", &s.gpr_only),
-    ] {
-        r.push_str(&format!("| {label} | {} |", g(h.success_rate)));
-        for (_, v) in &h.objectives.0 {
-            r.push_str(&format!(" {} |", g(*v)));
-        }
-        r.push('\n');
-    }
+    let columns: Vec<String> = std::iter::once("success rate".to_string())
+        .chain(names.iter().map(|n| format!("{n} (mean)")))
+        .collect();
+    let row = |h: &exp::DeclaredHeldOut| -> Vec<f64> {
+        std::iter::once(h.success_rate)
+            .chain(h.objectives.0.iter().map(|(_, v)| *v))
+            .collect()
+    };
+    r.push_str(&run_files::methods_table(
+        &columns.iter().map(|c| c.as_str()).collect::<Vec<_>>(),
+        &[
+            ("GPR + PRO (self-improved)", row(&s.gpr_pro)),
+            ("GPR only (demonstrations)", row(&s.gpr_only)),
+        ],
+    ));
     if !t.obstacles().is_empty() {
         if s.modes.len() == 1 && s.modes[0].name == "single" {
             r.push_str(&format!(

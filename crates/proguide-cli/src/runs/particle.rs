@@ -3,14 +3,14 @@
 //! files, figures and report.
 
 use crate::common::args::set_alpha;
+use crate::common::curves::write_loop_curves_csv;
 use crate::common::output::{self, f, g};
 use crate::common::progress::LoopProgress;
+use crate::common::run_files;
 use crate::plot;
-use crate::common::curves::write_loop_curves_csv;
 use anyhow::{bail, Result};
 use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::AlphaSetting;
-use proguide::mapping::MappingModel;
 use proguide::tasks::particle::{ParticleTask, StartLayout};
 use std::path::Path;
 
@@ -60,28 +60,19 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
     // The initial dataset as an environment-tagged JSON dataset, so that it
     // can be inspected and reused (e.g. with a task file).
-    let set = proguide::io::EnvDemoSet {
-        dof_names: vec!["x".into(), "y".into()],
-        merged: 0,
-        envs: out
-            .demos
+    run_files::write_demonstrations(
+        dir,
+        out.demos
             .iter()
-            .map(|(e, ds)| {
-                (
-                    e.to_layout(out.task.start),
-                    ds.iter()
-                        .map(|d| proguide::promp::Demo::from_points2(d))
-                        .collect(),
-                )
-            })
-            .collect(),
-    };
-    proguide::io::write_env_dataset(&dir.join("demonstrations.json"), &set)?;
-    let model = MappingModel::of_task(&out.task, out.result.mapping.clone())?;
-    model.save(&dir.join("model.json"))?;
-    model.save_npz(&dir.join("model.npz"))?;
-    MappingModel::of_task(&out.task, out.result.baseline.clone())?
-        .save(&dir.join("model_gpr_only.json"))?;
+            .map(|(e, ds)| (e.to_layout(out.task.start), ds.as_slice())),
+    )?;
+    run_files::write_models(
+        dir,
+        &out.task,
+        &out.result.mapping,
+        &out.result.baseline,
+        true,
+    )?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     plot::particle::held_out(&dir.join("held_out.png"), out)?;
@@ -136,16 +127,18 @@ fn write_held_out(dir: &Path, out: &ParticleOutput) -> Result<()> {
     output::write_csv(&dir.join("held_out.csv"), &header, rows)
 }
 
-/// The ProMP a mapping infers for an environment (mean and diagonal variance).
-fn method_row(name: &str, h: &proguide::selfimprove::HeldOut) -> String {
-    format!(
-        "| {name} | {} | {} | {} | {} | {} | {} |\n",
-        g(h.success_rate),
-        g(h.start_error),
-        g(h.end_error),
-        g(h.clearance_mean),
-        g(h.clearance_min),
-        g(h.collision_rate)
+/// The held-out row of a method in the report.
+fn method_row(name: &'static str, h: &proguide::selfimprove::HeldOut) -> (&'static str, Vec<f64>) {
+    (
+        name,
+        vec![
+            h.success_rate,
+            h.start_error,
+            h.end_error,
+            h.clearance_mean,
+            h.clearance_min,
+            h.collision_rate,
+        ],
     )
 }
 
@@ -189,9 +182,20 @@ variances capped at the inferred ones): {} solved, {} unsolved.\n\n",
 the success test is applied to the **inferred mean trajectory, without optimization**.\n\n",
         s.held_out, s.held_out_seed
     ));
-    r.push_str("| method | success rate | start error | end error | clearance mean | clearance min | collision rate |\n|---|---|---|---|---|---|---|\n");
-    r.push_str(&method_row("GPR + PRO (self-improved)", &s.gpr_pro));
-    r.push_str(&method_row("GPR only (demonstrations)", &s.gpr_only));
+    r.push_str(&run_files::methods_table(
+        &[
+            "success rate",
+            "start error",
+            "end error",
+            "clearance mean",
+            "clearance min",
+            "collision rate",
+        ],
+        &[
+            method_row("GPR + PRO (self-improved)", &s.gpr_pro),
+            method_row("GPR only (demonstrations)", &s.gpr_only),
+        ],
+    ));
     r.push('\n');
     r.push_str(&format!(
         "Wall time {:.2} s (PRO {:.2} s, GP inference {:.2} s, GP additions {:.2} s, baseline {:.2} s, held-out {:.2} s). \

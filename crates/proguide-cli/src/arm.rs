@@ -5,7 +5,7 @@ use crate::output::{self, f, g};
 use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{bail, Context, Result};
-use proguide::experiments::arm::{self as exp, ArmConfig, ArmOutput};
+use proguide::trainer::arm::{self as exp, ArmConfig, ArmOutput};
 use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask, ENV_NAMES};
@@ -25,7 +25,7 @@ pub fn run_experiment(
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
             let source = path.display().to_string();
-            let data = proguide::experiments::UserData {
+            let data = proguide::trainer::UserData {
                 set: &set.envs,
                 source: &source,
                 merged_entries: set.merged,

@@ -5,7 +5,7 @@ use crate::output::{self, f, g};
 use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{Context, Result};
-use proguide::experiments::declared::{self as exp, DeclaredOutput};
+use proguide::trainer::declared::{self as exp, DeclaredOutput};
 use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
@@ -99,7 +99,7 @@ pub fn train(r: Run<'_>) -> Result<()> {
     };
     let mut progress = LoopProgress::new(r.iterations, r.quiet);
     let source = r.demos.display().to_string();
-    let data = proguide::experiments::UserData {
+    let data = proguide::trainer::UserData {
         set: &set.envs,
         source: &source,
         merged_entries: set.merged,

@@ -5,7 +5,7 @@ use crate::output::{self, f, g};
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
+use proguide::trainer::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::AlphaSetting;
 use proguide::mapping::MappingModel;
 use proguide::selfimprove::{EnvRecord, LoopObserver};
@@ -87,7 +87,7 @@ pub fn run_experiment(
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
             let source = path.display().to_string();
-            let data = proguide::experiments::UserData {
+            let data = proguide::trainer::UserData {
                 set: &set.envs,
                 source: &source,
                 merged_entries: set.merged,

@@ -16,9 +16,9 @@
 
 use crate::convert::{err, guard, json_to_py, value_error};
 use crate::promp::PyProMp;
-use proguide::experiments::declared::DeclaredRun;
-use proguide::experiments::particle::ParticleRun;
-use proguide::experiments::UserData;
+use proguide::trainer::declared::DeclaredRun;
+use proguide::trainer::particle::ParticleRun;
+use proguide::trainer::UserData;
 use proguide::io::EnvDemoSet;
 use proguide::mapping::MappingModel;
 use proguide::optimizer::OptimConfig;
@@ -168,7 +168,7 @@ fn particle_setup(
     demos_json: Option<String>,
     options_json: &str,
 ) -> PyResult<ParticleSetup> {
-    use proguide::experiments::particle as exp;
+    use proguide::trainer::particle as exp;
     let mut opts = options(options_json)?;
     let mut known = Vec::new();
     let task: ParticleTask = overlay(&ParticleTask::default(), &mut opts, &[], &mut known)?;
@@ -206,7 +206,7 @@ fn declared_setup(
     demos_json: Option<String>,
     options_json: &str,
 ) -> PyResult<DeclaredSetup> {
-    use proguide::experiments::declared as exp;
+    use proguide::trainer::declared as exp;
     let mut opts = options(options_json)?;
     let mut known = Vec::new();
     let task = DeclaredTask::read(task_file).map_err(err)?;
@@ -251,7 +251,7 @@ pub fn train_particle(
     demos_json: Option<String>,
     options_json: &str,
 ) -> PyResult<PyMapping> {
-    use proguide::experiments::particle as exp;
+    use proguide::trainer::particle as exp;
     guard(|| {
         let s = particle_setup(iterations, seed, demos_path, demos_json, options_json)?;
         let out = py.detach(|| match &s.data {
@@ -279,7 +279,7 @@ pub fn train_arm(
     demos_json: Option<String>,
     options_json: &str,
 ) -> PyResult<PyMapping> {
-    use proguide::experiments::arm::{self as exp, ArmConfig};
+    use proguide::trainer::arm::{self as exp, ArmConfig};
     use proguide::tasks::arm::ArmSettings;
     guard(|| {
         let mut opts = options(options_json)?;
@@ -330,7 +330,7 @@ pub fn train_declared(
     demos_json: Option<String>,
     options_json: &str,
 ) -> PyResult<PyMapping> {
-    use proguide::experiments::declared as exp;
+    use proguide::trainer::declared as exp;
     guard(|| {
         let s = declared_setup(
             &task_file,
@@ -500,7 +500,7 @@ impl PyTrainer {
         demos_json: Option<String>,
         options_json: &str,
     ) -> PyResult<Self> {
-        use proguide::experiments::particle as exp;
+        use proguide::trainer::particle as exp;
         guard(|| {
             let s = particle_setup(iterations, seed, demos_path, demos_json, options_json)?;
             let source = s.data.as_ref().map(|d| d.1.clone());
@@ -535,7 +535,7 @@ impl PyTrainer {
         demos_json: Option<String>,
         options_json: &str,
     ) -> PyResult<Self> {
-        use proguide::experiments::declared as exp;
+        use proguide::trainer::declared as exp;
         guard(|| {
             let s = declared_setup(
                 &task_file,

@@ -3,7 +3,8 @@
 //!
 //! `cargo bench -p proguide --bench core`
 
-use proguide::experiments::fig4;
+#[path = "support/fig4.rs"]
+mod fig4;
 use proguide::objective::TrajectoryCost;
 use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig};
 use proguide::promp::{Demo, FitConfig, ProMp};

@@ -19,7 +19,8 @@
 //! Run with `cargo bench --bench particle`.
 
 use divan::Bencher;
-use proguide::experiments::fig4;
+#[path = "support/fig4.rs"]
+mod fig4;
 use proguide::gaussian::{Covariance, Gaussian};
 use proguide::mapping::Mapping;
 use proguide::objective::{CostModel, TrajectoryCost};

@@ -9,7 +9,7 @@
 //! ```text
 //! cargo run --release -p proguide --example particle_diagnose [SEED]
 //! ```
-use proguide::experiments::particle;
+use proguide::trainer::particle;
 use proguide::selfimprove::{NoLoopObserver, Task};
 
 fn main() {

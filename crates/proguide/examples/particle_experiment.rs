@@ -10,7 +10,7 @@
 //! environment variable `PARTICLE_UNSOLVED` set, the unsolved environments
 //! and their metrics are listed on stderr.
 
-use proguide::experiments::particle;
+use proguide::trainer::particle;
 use proguide::optimizer::CovChoice;
 use proguide::selfimprove::EnvRecord;
 use proguide::tasks::particle::{ParticleObjective, ParticleTask};

@@ -50,7 +50,6 @@
 pub mod basis;
 pub mod demonstrator;
 pub mod error;
-pub mod experiments;
 pub mod gaussian;
 pub mod geometry;
 pub mod guide;
@@ -71,6 +70,7 @@ mod simd;
 pub mod task;
 pub mod tasks;
 pub mod teleop;
+pub mod trainer;
 
 pub use basis::Basis;
 pub use error::{Error, Result};
@@ -79,3 +79,4 @@ pub use mapping::{FastPath, GpConfig, Mapping, MappingModel, PrompShape};
 pub use objective::{CostModel, Kind, Objective, TrajectoryCost};
 pub use optimizer::{optimize, Algo, OptimConfig, OptimResult};
 pub use promp::{Demo, FitConfig, PhaseRule, ProMp};
+pub use trainer::{Trained, Trainer};

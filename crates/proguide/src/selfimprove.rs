@@ -62,7 +62,7 @@
 //!
 //! On the particle task (1000 environments, docs/tasks.md) the whole run takes
 //! about 10 s on the 2-core test machine, almost all of it in PRO; see
-//! [`crate::experiments::particle`] for the measured results.
+//! [`crate::trainer::particle`] for the measured results.
 
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};

@@ -559,7 +559,7 @@ mod kernel_select {
 
     mod in_the_loop {
         use super::*;
-        use proguide::experiments::particle::loop_config;
+        use proguide::trainer::particle::loop_config;
         use proguide::selfimprove::{
             run_loop, run_refine_loop, LoopConfig, LoopResult, NoLoopObserver, Task,
         };

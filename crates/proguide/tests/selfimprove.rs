@@ -1,10 +1,10 @@
 //! Self-improvement loop (docs/math.md) and the particle experiment (docs/tasks.md):
 //! small runs only (the dev profile runs these).
 
-use proguide::experiments::particle::{
+use proguide::trainer::particle::{
     dataset_statistics, loop_config, run_config, run_with_dataset, ParticleSummary,
 };
-use proguide::experiments::UserData;
+use proguide::trainer::UserData;
 use proguide::promp::Demo;
 use proguide::selfimprove::{
     run_loop, running_mean, EnvRecord, LoopConfig, Metrics, NoLoopObserver, Task,

@@ -6,7 +6,7 @@ use super::trajectories::{points_xy, xy};
 use super::{Band, LegendPos, Marker, MarkerShape, Panel, Rgb, Series};
 use crate::output::g;
 use anyhow::Result;
-use proguide::experiments::arm::{ArmOutput, SwitchTrial};
+use proguide::trainer::arm::{ArmOutput, SwitchTrial};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, CYLINDER_HEIGHT, CYLINDER_RADIUS, START, TABLE};
 use std::path::Path;

@@ -10,7 +10,7 @@
 use super::{Band, BarGroup, Bars, LegendPos, Marker, Panel, Rect, Rgb, Series, Style};
 use anyhow::Result;
 use nalgebra::Vector3;
-use proguide::experiments::beam::BeamOutput;
+use proguide_paper::beam::BeamOutput;
 use proguide::geometry::OrientedBox;
 use proguide::pose::{Pose, PoseFrame};
 use proguide::tasks::beam::{interpolate, BeamTask, WallWithWindow};

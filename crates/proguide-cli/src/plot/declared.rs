@@ -5,7 +5,7 @@
 use super::trajectories::distribution_into;
 use super::{LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series};
 use anyhow::Result;
-use proguide::experiments::declared::DeclaredOutput;
+use proguide::trainer::declared::DeclaredOutput;
 use proguide::objective::Kind;
 use proguide::selfimprove::Task;
 use std::path::Path;

@@ -3,7 +3,7 @@
 use super::trajectories::{distribution_into, points_xy};
 use super::{BarGroup, Bars, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
 use anyhow::Result;
-use proguide::experiments::fig4::Fig4Output;
+use proguide_paper::fig4::Fig4Output;
 use std::path::Path;
 
 /// The Fig. 4 wall (two boxes leaving the window open).
@@ -131,7 +131,7 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
 
     // Convergence: each objective on the mean trajectory per iteration.
     let mut conv = Vec::new();
-    let initial = proguide::experiments::fig4::errors(&out.initial.mean_trajectory());
+    let initial = proguide_paper::fig4::errors(&out.initial.mean_trajectory());
     for (k, obj) in ["start", "via", "end"].iter().enumerate() {
         let mut p = Panel {
             title: format!("{obj} distance of the mean trajectory"),

@@ -5,7 +5,7 @@ use super::trajectories::{distribution_into, points_xy};
 use super::{BandShape, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
 use crate::output::g;
 use anyhow::Result;
-use proguide::experiments::particle::ParticleOutput;
+use proguide::trainer::particle::ParticleOutput;
 use proguide::selfimprove::Task;
 use proguide::tasks::particle::{ParticleEnv, WORLD};
 

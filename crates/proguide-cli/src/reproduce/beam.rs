@@ -3,7 +3,7 @@
 
 use crate::output::{self, f, g, secs};
 use anyhow::Result;
-use proguide::experiments::beam::{self as exp, BeamOutput, BeamSettings, ConditionSummary};
+use proguide_paper::beam::{self as exp, BeamOutput, BeamSettings, ConditionSummary};
 use proguide::pose::Pose;
 use proguide::teleop::Trial;
 use std::path::Path;
@@ -247,9 +247,9 @@ fn cond_row(name: &str, c: &ConditionSummary) -> String {
         g(c.success_rate),
         g(c.time_s),
         g(c.effort),
-        g(c.torque_effort),
-        g(c.mean_distance_m),
-        g(c.mean_angle_rad),
+        g(c.extra.torque_effort),
+        g(c.extra.mean_distance_m),
+        g(c.extra.mean_angle_rad),
     )
 }
 

@@ -2,7 +2,7 @@
 
 use crate::output::{self, f, g};
 use anyhow::Result;
-use proguide::experiments::fig3::{self as exp, Fig3Summary, Moments};
+use proguide_paper::fig3::{self as exp, Fig3Summary, Moments};
 use std::path::Path;
 
 const SEEDS: u64 = 20;

@@ -2,7 +2,7 @@
 
 use crate::output::{self, f, g, secs};
 use anyhow::Result;
-use proguide::experiments::fig4::{self as exp, Fig4Output, MethodSummary};
+use proguide_paper::fig4::{self as exp, Fig4Output, MethodSummary};
 use std::path::Path;
 
 /// Samples drawn from each optimized distribution for the plots and CSV.

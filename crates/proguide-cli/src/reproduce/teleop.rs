@@ -4,7 +4,7 @@
 
 use crate::output::{self, f, g, secs};
 use anyhow::{Context, Result};
-use proguide::experiments::teleop::{
+use proguide_paper::teleop::{
     self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial,
 };
 use proguide::mapping::MappingModel;
@@ -309,8 +309,8 @@ fn cond_row(name: &str, c: &ConditionSummary) -> String {
         g(c.time_s),
         g(c.effort),
         g(c.guide_effort),
-        g(c.min_clearance_mean),
-        g(c.collisions_after_change),
+        g(c.extra.min_clearance_mean),
+        g(c.extra.collisions_after_change),
     )
 }
 
@@ -415,8 +415,8 @@ position (RMS {} m).\n\n",
         s.cylinder_moves,
         s.changes - s.skipped_changes,
         s.skipped_changes,
-        g(s.guided.max_tracking_error_m.max(s.unguided.max_tracking_error_m)),
-        g(s.guided.rms_tracking_error_m),
+        g(s.guided.extra.max_tracking_error_m.max(s.unguided.extra.max_tracking_error_m)),
+        g(s.guided.extra.rms_tracking_error_m),
     ));
     let l = &s.reinfer_ms;
     r.push_str(&format!(

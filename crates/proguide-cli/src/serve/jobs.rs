@@ -160,7 +160,7 @@ fn run(
         ..ParticleTask::default()
     };
     let source = format!("datasets/{}", path.file_name().unwrap().to_string_lossy());
-    let data = proguide::experiments::UserData {
+    let data = proguide::trainer::UserData {
         set: &set.envs,
         source: &source,
         merged_entries: set.merged,
@@ -183,12 +183,12 @@ fn run(
             );
         }
     };
-    let out = proguide::experiments::particle::run_with_dataset(
+    let out = proguide::trainer::particle::run_with_dataset(
         task,
         data,
         &proguide::selfimprove::LoopConfig {
             held_out: HELD_OUT,
-            ..proguide::experiments::particle::loop_config(r.seed, r.iterations)
+            ..proguide::trainer::particle::loop_config(r.seed, r.iterations)
         },
         &mut observer,
     )?;

@@ -29,7 +29,7 @@ pub const FAST_PATH_TOL: f64 = 1e-8;
 
 /// Self-improvement iterations of the default particle model trained at
 /// start-up (those of `reproduce particle`).
-pub const DEFAULT_ITERATIONS: usize = proguide::experiments::particle::ITERATIONS;
+pub const DEFAULT_ITERATIONS: usize = proguide::trainer::particle::ITERATIONS;
 
 /// `proguide serve`
 #[derive(clap::Args, Debug)]
@@ -256,9 +256,9 @@ fn default_model(
 fn default_particle(data_dir: &Path) -> Result<MappingModel> {
     let what = format!("{DEFAULT_ITERATIONS} self-improvement iterations, seed 0");
     default_model(data_dir, "particle", &what, |obs| {
-        let out = proguide::experiments::particle::run_config(
+        let out = proguide::trainer::particle::run_config(
             proguide::tasks::particle::ParticleTask::default(),
-            &proguide::experiments::particle::loop_config(0, DEFAULT_ITERATIONS),
+            &proguide::trainer::particle::loop_config(0, DEFAULT_ITERATIONS),
             obs,
         )?;
         Ok(MappingModel::of_task(&out.task, out.result.mapping)?)
@@ -268,11 +268,11 @@ fn default_particle(data_dir: &Path) -> Result<MappingModel> {
 /// The default arm model (the settings of `reproduce arm`: one inference
 /// per stored environment; no switching trials).
 fn default_arm(data_dir: &Path) -> Result<MappingModel> {
-    let mut cfg = proguide::experiments::arm::ArmConfig::new(0, false);
+    let mut cfg = proguide::trainer::arm::ArmConfig::new(0, false);
     cfg.switch_trials = 0;
     let what = "one self-improvement iteration per stored environment, seed 0; about a minute";
     default_model(data_dir, "arm", what, |obs| {
-        let out = proguide::experiments::arm::run(&cfg, obs)?;
+        let out = proguide::trainer::arm::run(&cfg, obs)?;
         Ok(MappingModel::of_task(&out.task, out.result.mapping)?)
     })
 }

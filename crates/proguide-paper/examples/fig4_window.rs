@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release -p proguide --example fig4_window`
 fn main() -> proguide::Result<()> {
-    let out = proguide::experiments::fig4::run(0, 100)?;
+    let out = proguide_paper::fig4::run(0, 100)?;
     println!("{}", serde_json::to_string_pretty(&out.summary).unwrap());
     Ok(())
 }

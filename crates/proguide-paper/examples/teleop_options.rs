@@ -17,7 +17,7 @@
 //! ```text
 //! cargo run --release -p proguide --example teleop_options -- results/arm/model.json [SEED]
 //! ```
-use proguide::experiments::teleop::{
+use proguide_paper::teleop::{
     run_trials, summarize, GuideSource, Latency, MappingSource, TeleopSettings,
 };
 use proguide::mapping::MappingModel;

@@ -1,7 +1,7 @@
 //! The beam through a window (paper §5.1, Fig. 6) and an assisted
 //! teleoperation study.
 //!
-//! 1. **Trials.** The simulated operator ([`crate::teleop`]) makes
+//! 1. **Trials.** The simulated operator ([`proguide::teleop`]) makes
 //!    [`BeamSettings::fit_trials`] unguided trials of the
 //!    [`BeamTask`]; their recorded poses are the demonstrations.
 //! 2. **ProMP.** A 6-D pose ProMP `(x, y, z, rx, ry, rz)` is fitted to them
@@ -33,17 +33,18 @@
 //!    conditions uses the same random stream: the same operator
 //!    misperceptions, timing and noise (a paired comparison).
 
-use crate::error::{Error, Result};
-use crate::gaussian::{Covariance, Gaussian};
-use crate::guide::{Guide, GuideConfig, GuideInput};
-use crate::objective::{Kind, Objective, Term, TrajectoryCost};
-use crate::optimizer::{optimize, Algo, IterationRecord, OptimConfig, OptimResult, Stopped};
-use crate::pose::{self, fit_pose_promp, Pose, PoseFrame, POSE_DOF_NAMES};
-use crate::promp::{Demo, FitConfig, ProMp};
-use crate::relevance::RelevanceConfig;
-use crate::tasks::beam::{interpolate, BeamTask, BEAM_HALF_EXTENTS};
-use crate::teleop::{Assist, Device, GuideAssist, OperatorModel, Trial, TrialConfig};
+use proguide::error::{Error, Result};
+use proguide::gaussian::{Covariance, Gaussian};
+use proguide::guide::{Guide, GuideConfig, GuideInput};
+use proguide::objective::{Kind, Objective, Term, TrajectoryCost};
+use proguide::optimizer::{optimize, Algo, IterationRecord, OptimConfig, OptimResult, Stopped};
+use proguide::pose::{self, fit_pose_promp, Pose, PoseFrame, POSE_DOF_NAMES};
+use proguide::promp::{Demo, FitConfig, ProMp};
+use proguide::relevance::RelevanceConfig;
+use proguide::tasks::beam::{interpolate, BeamTask, BEAM_HALF_EXTENTS};
+use proguide::teleop::{Assist, Device, GuideAssist, OperatorModel, Trial, TrialConfig};
 use nalgebra::Vector3;
+use crate::summary::{completion_times, summarize_condition, TrialOutcome};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -203,7 +204,7 @@ pub fn run_trials(
     (0..n)
         .into_par_iter()
         .map(|i| {
-            let mut rng = crate::rng::stream(seed, purpose, i as u64);
+            let mut rng = proguide::rng::stream(seed, purpose, i as u64);
             let mut ga = guide.map(GuideAssist::new);
             settings.operator.simulate(
                 &plan,
@@ -366,7 +367,7 @@ pub fn optimize_beam(
     let pos_objs = position_objectives(task, settings);
     let pos_raw = TrajectoryCost::new(basis, steps, 3, without_terms(&pos_objs))?;
     let pos_cost = TrajectoryCost::new(basis, steps, 3, pos_objs)?;
-    let mut rng = crate::rng::stream(seed, "beam-pro", 0);
+    let mut rng = proguide::rng::stream(seed, "beam-pro", 0);
     let mut position_trace = Vec::with_capacity(settings.iterations);
     let positions = optimize(
         &pos_cost,
@@ -427,7 +428,7 @@ pub fn optimize_beam(
     let rot_raw = TrajectoryCost::new(basis, steps, 3, without_terms(&rot_objs))?;
     let rot_cost = TrajectoryCost::new(basis, steps, 3, rot_objs)?;
     let mut orientation_trace = Vec::with_capacity(settings.iterations);
-    let mut rng = crate::rng::stream(seed, "beam-pro", 1);
+    let mut rng = proguide::rng::stream(seed, "beam-pro", 1);
     let rot_cfg = OptimConfig {
         relevance: settings.orientation_relevance,
         ..cfg.clone()
@@ -480,7 +481,7 @@ pub fn samples_collision_free(
     seed: u64,
     purpose: &str,
 ) -> Result<(f64, Vec<Vec<f64>>)> {
-    let mut rng = crate::rng::stream(seed, purpose, 0);
+    let mut rng = proguide::rng::stream(seed, purpose, 0);
     let samples = promp.sample_trajectories(n, &mut rng)?;
     let free = samples
         .par_iter()
@@ -527,27 +528,16 @@ pub fn distance_to_mean(trial: &Trial, mean: &[Pose]) -> (f64, f64) {
     (d / n, a / n)
 }
 
-/// One condition's row of `summary.json`.
-#[derive(Debug, Clone, Serialize)]
-pub struct ConditionSummary {
+/// The beam study's own numbers of a condition (beside the shared ones
+/// of [`ConditionSummary`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BeamCondition {
     /// Trials run.
     pub trials: usize,
-    /// Fraction of trials in which the beam touched the wall.
-    pub collision_rate: f64,
-    /// Fraction of trials that reached the end pose within the time limit.
-    pub completion_rate: f64,
-    /// Fraction completed without touching the wall.
-    pub success_rate: f64,
-    /// Mean completion time of the completed trials, s.
-    pub time_s: f64,
     /// Median completion time of the completed trials, s.
     pub time_s_median: f64,
-    /// Mean operator effort `integral |F_op| dt` over the trial, N s.
-    pub effort: f64,
     /// Mean operator torque effort `integral |tau_op| dt`, N m s.
     pub torque_effort: f64,
-    /// Mean `integral |F_guide| dt`, N s (0 unguided).
-    pub guide_effort: f64,
     /// Mean time in contact with the wall, s.
     pub contact_time_s: f64,
     /// Mean (over trials) of the mean distance of the beam's position to the optimized mean path, m.
@@ -556,34 +546,48 @@ pub struct ConditionSummary {
     pub mean_angle_rad: f64,
 }
 
+/// One condition's row of the beam study's `summary.json`: a collision is
+/// the beam touching the wall, success is completing without one.
+pub type ConditionSummary = crate::summary::ConditionSummary<BeamCondition>;
+
+impl TrialOutcome for Trial {
+    fn collided(&self) -> bool {
+        self.collided
+    }
+    fn completed(&self) -> bool {
+        self.completed
+    }
+    fn succeeded(&self) -> bool {
+        self.completed && !self.collided
+    }
+    fn completion_time(&self) -> Option<f64> {
+        self.completion_time
+    }
+    fn effort(&self) -> f64 {
+        self.effort
+    }
+    fn guide_effort(&self) -> f64 {
+        self.assist_effort
+    }
+}
+
 /// Summarize trials against the optimized mean poses.
 pub fn summarize(trials: &[Trial], mean: &[Pose]) -> ConditionSummary {
     let n = trials.len().max(1) as f64;
-    let rate = |f: &dyn Fn(&Trial) -> bool| trials.iter().filter(|t| f(t)).count() as f64 / n;
-    let times: Vec<f64> = trials.iter().filter_map(|t| t.completion_time).collect();
     let mean_of = |f: &dyn Fn(&Trial) -> f64| trials.iter().map(f).sum::<f64>() / n;
     let dist: Vec<(f64, f64)> = trials
         .par_iter()
         .map(|t| distance_to_mean(t, mean))
         .collect();
-    ConditionSummary {
+    let extra = BeamCondition {
         trials: trials.len(),
-        collision_rate: rate(&|t| t.collided),
-        completion_rate: rate(&|t| t.completed),
-        success_rate: rate(&|t| t.completed && !t.collided),
-        time_s: if times.is_empty() {
-            f64::NAN
-        } else {
-            times.iter().sum::<f64>() / times.len() as f64
-        },
-        time_s_median: super::median(&times),
-        effort: mean_of(&|t| t.effort),
+        time_s_median: crate::summary::median(&completion_times(trials)),
         torque_effort: mean_of(&|t| t.torque_effort),
-        guide_effort: mean_of(&|t| t.assist_effort),
         contact_time_s: mean_of(&|t| t.contact_time),
         mean_distance_m: dist.iter().map(|d| d.0).sum::<f64>() / n,
         mean_angle_rad: dist.iter().map(|d| d.1).sum::<f64>() / n,
-    }
+    };
+    summarize_condition(trials, extra)
 }
 
 /// Mean microseconds of one guide evaluation, replaying the recorded poses
@@ -616,7 +620,7 @@ pub fn time_guide_calls(guide: &Guide, trials: &[Trial]) -> Result<(f64, usize)>
         inp.prev_phase = prev;
         prev = Some(guide.eval(inp)?.phase);
     }
-    let mut out = crate::guide::GuideOutput::default();
+    let mut out = proguide::guide::GuideOutput::default();
     let t0 = Instant::now();
     for inp in &inputs {
         guide.eval_into(inp, &mut out)?;

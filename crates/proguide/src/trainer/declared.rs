@@ -4,7 +4,7 @@
 use super::{task_dataset, DataInfo, UserData};
 use crate::error::Result;
 use crate::promp::Demo;
-use crate::selfimprove::{run_loop, LoopConfig, LoopObserver, LoopResult, LoopTiming};
+use crate::selfimprove::{LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::task::{Metrics, Task};
 use crate::tasks::declared::DeclaredTask;
 use serde::ser::SerializeMap;
@@ -178,12 +178,14 @@ pub fn run(
     observer: &mut dyn LoopObserver,
 ) -> Result<DeclaredOutput> {
     let (init, run) = prepare(task, data)?;
-    let result = run_loop(&run.task, init, cfg, observer)?;
+    let result = super::Trainer::new(&run.task)
+        .config(cfg.clone())
+        .run(init, observer)?;
     Ok(run.output(cfg, result))
 }
 
 /// A run of [`run`] before its loop: the task, the demonstrations and
-/// their description ([`prepare`]). Its loop is [`run_loop`] or driven step
+/// their description ([`prepare`]). Its loop is [`super::Trainer::run`] or driven step
 /// by step ([`crate::selfimprove::LoopState`]), then [`DeclaredRun::output`].
 #[derive(Debug, Clone)]
 pub struct DeclaredRun {

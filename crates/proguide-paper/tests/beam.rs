@@ -2,7 +2,7 @@
 //! the optimized ProMP and a small assisted-teleoperation study.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use proguide::experiments::beam::{
+use proguide_paper::beam::{
     fit_trials_promp, optimize_beam, run_trials, samples_collision_free, summarize,
     BeamOptimization, BeamSettings,
 };

@@ -3,7 +3,7 @@
 //! with the guide. Prints the summary as JSON.
 //!
 //! `cargo run --release --example beam_study -- [seed] [study_trials]`
-use proguide::experiments::beam::{run, BeamSettings};
+use proguide_paper::beam::{run, BeamSettings};
 
 fn main() -> proguide::Result<()> {
     let args: Vec<String> = std::env::args().collect();

@@ -1,4 +1,5 @@
-//! The 7-DoF arm experiment (paper §5.3, Figs. 2, 9, 10): 20 demonstrated
+//! Training on the 7-DoF arm task (`train --task arm`, `reproduce arm`;
+//! paper §5.3, Figs. 2, 9, 10): 20 demonstrated
 //! environments × 3 simulated kinesthetic demonstrations plus the
 //! prior-knowledge grid initialize the GP; the refinement loop makes one
 //! inference per stored environment (in a seeded random order), optimizes it
@@ -14,9 +15,7 @@ use crate::error::{Error, Result};
 use crate::mapping::{AlphaSetting, KernelReport, Mode};
 use crate::modes::ModalQuery;
 use crate::robot::{Executor, ExecutorConfig, Plan, Trace, DEFAULT_BLEND};
-use crate::selfimprove::{
-    run_refine_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming,
-};
+use crate::selfimprove::{HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::task::{Metrics, Task};
 use crate::tasks::arm::{
     arm_collision, arm_initial_dataset, dataset_with_prior, ArmDemoSet, ArmEnv, ArmSettings,
@@ -634,7 +633,10 @@ fn run_from(
         batch: cfg.batch,
         ..LoopConfig::default()
     };
-    let result = run_refine_loop(&task, init, &lc, observer)?;
+    let result = super::Trainer::new(&task)
+        .config(lc.clone())
+        .kind(super::LoopKind::Refine)
+        .run(init, observer)?;
 
     // The held-out set again with every kinematic check (for the collision rate).
     let full = ArmTask {

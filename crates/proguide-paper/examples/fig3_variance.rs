@@ -5,10 +5,10 @@
 //!
 //! `cargo run --release -p proguide --example fig3_variance`
 fn main() -> proguide::Result<()> {
-    let (summary, runs) = proguide::experiments::fig3::run(20)?;
+    let (summary, runs) = proguide_paper::fig3::run(20)?;
     println!("{}", serde_json::to_string_pretty(&summary).unwrap());
     for line in ["vertical", "rotated"] {
-        for v in proguide::experiments::fig3::VARIANTS {
+        for v in proguide_paper::fig3::VARIANTS {
             let along: Vec<String> = runs
                 .iter()
                 .filter(|r| r.line == line && r.variant == v)

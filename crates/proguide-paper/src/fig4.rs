@@ -8,13 +8,13 @@
 //! PRO (docs/math.md) from the same start as PRO (the fitted ProMP's
 //! variances).
 
-use crate::error::Result;
-use crate::gaussian::{Covariance, Gaussian};
-use crate::objective::{CostModel, Kind, Objective, TrajectoryCost};
-use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig, OptimResult};
-use crate::promp::{Demo, FitConfig, ProMp};
-use crate::relevance::{relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace};
-use crate::tasks::fig4::{fig4_demonstrations, FIG4_CENTER, FIG4_END, FIG4_START};
+use proguide::error::Result;
+use proguide::gaussian::{Covariance, Gaussian};
+use proguide::objective::{CostModel, Kind, Objective, TrajectoryCost};
+use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig, OptimResult};
+use proguide::promp::{Demo, FitConfig, ProMp};
+use proguide::relevance::{relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace};
+use proguide::tasks::fig4::{fig4_demonstrations, FIG4_CENTER, FIG4_END, FIG4_START};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -125,7 +125,7 @@ pub fn errors(traj: &[f64]) -> [f64; 3] {
 
 /// Run Fig. 4 with a seed; `timing_calls` relevance calls are timed (>= 100 for the report).
 pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
-    let demos = fig4_demonstrations(&mut crate::rng::stream(seed, "fig4-demos", 0), 5);
+    let demos = fig4_demonstrations(&mut proguide::rng::stream(seed, "fig4-demos", 0), 5);
     let fit = FitConfig {
         basis: 10,
         steps: 100,
@@ -139,7 +139,7 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
     // Relevance timing (Algorithm 1, 200 samples) at the initial mean.
     let mean = initial.weights.mean.clone();
     let mut ws = RelevanceWorkspace::default();
-    let mut rng = crate::rng::stream(seed, "fig4-relevance", 0);
+    let mut rng = proguide::rng::stream(seed, "fig4-relevance", 0);
     let mut pro_relevance = Vec::new();
     for k in 0..3 {
         match relevance_into(&cost, k, &mean, &cfg.relevance, &mut rng, &mut ws) {
@@ -187,7 +187,7 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
         (Algo::Rwpo, "rwpo", Algo::Rwpo as u64),
         (Algo::Pro, "pro_full", 3),
     ] {
-        let mut rng = crate::rng::stream(seed, "fig4-optimize", stream_index);
+        let mut rng = proguide::rng::stream(seed, "fig4-optimize", stream_index);
         let (start, c) = if name == "pro_full" {
             (&diag_start, &full_cfg)
         } else {
@@ -210,8 +210,8 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
             iterations: r.iterations,
             seconds,
             stopped: match r.stopped {
-                crate::optimizer::Stopped::Converged => "converged".into(),
-                crate::optimizer::Stopped::MaxIterations => "max_iterations".into(),
+                proguide::optimizer::Stopped::Converged => "converged".into(),
+                proguide::optimizer::Stopped::MaxIterations => "max_iterations".into(),
             },
             relevance_seconds: rel_secs,
         });
@@ -227,8 +227,8 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
             rwr,
             rwpo,
             relevance_samples: RELEVANCE_SAMPLES,
-            relevance_seconds_median: super::median(&via_times),
-            relevance_seconds_all_median: super::median(&all_times),
+            relevance_seconds_median: crate::summary::median(&via_times),
+            relevance_seconds_all_median: crate::summary::median(&all_times),
             relevance_timing_calls: timing_calls,
             seed,
             pro_full,

@@ -1,7 +1,7 @@
 //! The acceptance numbers for Fig. 3 and Fig. 4, checked on the real
 //! experiment code (small enough to run in the test suite).
 
-use proguide::experiments::{fig3, fig4};
+use proguide_paper::{fig3, fig4};
 
 #[test]
 fn fig3_pro_keeps_irrelevant_variance_rwr_collapses_it() {

@@ -1,4 +1,5 @@
-//! The point-particle experiment (docs/tasks.md, docs/math.md; paper §5.2, Figs. 7–8):
+//! Training on the point-particle task (`train --task particle`, `reproduce
+//! particle`; docs/tasks.md, docs/math.md; paper §5.2, Figs. 7–8):
 //! 30 environments x 3 simulated demonstrations, then the self-improvement
 //! loop (GPR+PRO) against the GPR-only baseline, evaluated on 200 held-out
 //! environments.
@@ -35,7 +36,7 @@ use super::{DataInfo, UserData};
 use crate::error::Result;
 use crate::mapping::KernelReport;
 use crate::promp::{Demo, FitConfig};
-use crate::selfimprove::{run_loop, HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
+use crate::selfimprove::{HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::tasks::particle::{
     min_signed_distance_points, particle_initial_dataset_layout, ParticleDemoSet, ParticleTask,
     StartLayout,
@@ -185,7 +186,7 @@ pub fn run_config(
 
 /// A run of the experiment before its loop: the task, the demonstrations
 /// and their description ([`prepare`], [`prepare_with_dataset`]). Its
-/// loop is [`run_loop`] ([`ParticleRun::finish`]) or driven step by step
+/// loop is [`super::Trainer::run`] ([`ParticleRun::finish`]) or driven step by step
 /// ([`crate::selfimprove::LoopState`], as the Python package does with
 /// an executor), then [`ParticleRun::output`].
 #[derive(Debug, Clone)]
@@ -226,7 +227,9 @@ impl ParticleRun {
         cfg: &LoopConfig,
         observer: &mut dyn LoopObserver,
     ) -> Result<ParticleOutput> {
-        let result = run_loop(&self.task, init, cfg, observer)?;
+        let result = super::Trainer::new(&self.task)
+            .config(cfg.clone())
+            .run(init, observer)?;
         Ok(self.output(cfg, result))
     }
 

@@ -8,11 +8,11 @@
 //! paper (its §6), full-covariance PRO with `z_rel = 3` and `z_rel = 0`,
 //! and full-covariance RWR.
 
-use crate::error::Result;
-use crate::gaussian::{Covariance, Gaussian};
-use crate::objective::CostModel;
-use crate::optimizer::{optimize, Algo, NoObserver, OptimConfig};
-use crate::relevance::RelevanceConfig;
+use proguide::error::Result;
+use proguide::gaussian::{Covariance, Gaussian};
+use proguide::objective::CostModel;
+use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig};
+use proguide::relevance::RelevanceConfig;
 use serde::Serialize;
 
 /// The Fig. 3 objective on `R^2`.
@@ -191,7 +191,7 @@ impl Fig3Run {
 pub fn run_one(rotated: bool, variant: &str, seed: u64) -> Result<Gaussian> {
     let (algo, cfg) = variant_config(variant);
     let init = Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![1.0, 1.0]))?;
-    let mut rng = crate::rng::stream(seed, "fig3", rotated as u64);
+    let mut rng = proguide::rng::stream(seed, "fig3", rotated as u64);
     let r = optimize(
         &LineObjective { rotated },
         &init,
@@ -236,7 +236,7 @@ pub fn run(seeds: u64) -> Result<(Fig3Summary, Vec<Fig3Run>)> {
             .filter(|r| r.line == line && r.variant == variant)
             .collect();
         let col = |f: &dyn Fn(&Fig3Run) -> f64| {
-            super::median(&sel.iter().map(|r| f(r)).collect::<Vec<_>>())
+            crate::summary::median(&sel.iter().map(|r| f(r)).collect::<Vec<_>>())
         };
         Moments {
             mean: [col(&|r| r.mean[0]), col(&|r| r.mean[1])],

@@ -4,7 +4,7 @@
 //! and the prior grid, M = 2 010, 20 weights, alpha = 1), which has the size of
 //! a trained one.
 
-use proguide::experiments::teleop::{
+use proguide_paper::teleop::{
     swap_in, take_over, ArmScene, GuideSource, MappingSource, TeleopSettings,
 };
 use proguide::guide::{Guide, GuideConfig};

@@ -1,6 +1,6 @@
 //! The teleoperated arm in a changing scene: real behaviour with numbers.
 
-use proguide::experiments::teleop::*;
+use proguide_paper::teleop::*;
 use proguide::robot::Chain;
 
 /// The study's settings with 6 s trials and the guides as their source

@@ -29,7 +29,7 @@
 //!    tool tip and clear of every link capsule by that much (a target at
 //!    least 0.1 m from the cylinder); with none, the change is skipped. Only
 //!    this choice depends on the trial's state.
-//! 3. **The operator** ([`crate::teleop`]'s seeded model: perception
+//! 3. **The operator** ([`proguide::teleop`]'s seeded model: perception
 //!    errors, reaction delay, minimum-jerk submovements, arm impedance,
 //!    motor noise, a mass-damper device) plans from what it *perceives*:
 //!    each object's position is misjudged (a landmark error, scale
@@ -44,7 +44,7 @@
 //!    **notice delay** ([`TeleopSettings::notice_delay`], standard deviation
 //!    [`TeleopSettings::notice_delay_sd`], at least 0.15 s) to see it, misjudges
 //!    the moved object anew, and replans from the seen tool position
-//!    ([`crate::teleop::Intent::replan`]: the movement under way is
+//!    ([`proguide::teleop::Intent::replan`]: the movement under way is
 //!    stopped, its velocity decaying over about 0.1 s, and the new plan starts
 //!    where it comes to rest). Its visual feedback watches
 //!    the robot's tool tip, not the device.
@@ -91,29 +91,30 @@
 //! timing and motor noise). Trials run in parallel; the results do not depend
 //! on the number of threads.
 
-use crate::error::{Error, Result};
-use crate::gaussian::{Covariance, Gaussian};
-use crate::geometry::Cylinder;
-use crate::guide::{Guide, GuideConfig, GuideInput, GuideOutput};
-use crate::mapping::MappingModel;
-use crate::pose::Pose;
-use crate::promp::{default_dof_names, ProMp};
-use crate::rng::Rng;
-use crate::robot::{
+use proguide::error::{Error, Result};
+use proguide::gaussian::{Covariance, Gaussian};
+use proguide::geometry::Cylinder;
+use proguide::guide::{Guide, GuideConfig, GuideInput, GuideOutput};
+use proguide::mapping::MappingModel;
+use proguide::pose::Pose;
+use proguide::promp::{default_dof_names, ProMp};
+use proguide::rng::Rng;
+use proguide::robot::{
     joint_vector, tool_offset, Chain, Executor, ExecutorConfig, IkConfig, IkSolver, IkTarget,
     JointState, Plan as JointPlan, ARM_TOOL_LENGTH,
 };
-use crate::teleop::{
+use proguide::teleop::{
     Assist, Device, DeviceState, LandmarkError, OperatorModel, Plan, Waypoint, Wrench,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
+use crate::summary::TrialOutcome;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
 
-use crate::tasks::arm::{capsule_clearance, TABLE};
-pub use crate::tasks::arm::{
+use proguide::tasks::arm::{capsule_clearance, TABLE};
+pub use proguide::tasks::arm::{
     CYLINDER_HEIGHT, CYLINDER_RADIUS, MIN_SEPARATION, START, TIP_HEIGHT as TOOL_HEIGHT,
 };
 
@@ -163,9 +164,9 @@ pub trait GuideSource: Sync {
     fn infer(&self, env: &[f64]) -> Result<ProMp>;
     /// Every mode's distribution for `env` with its name, the best-scored
     /// first (a source with one mode: [`GuideSource::infer`]'s).
-    fn infer_modes(&self, env: &[f64]) -> Result<Vec<crate::guide::ModeCandidate>> {
-        Ok(vec![crate::guide::ModeCandidate {
-            mode: crate::mapping::Mode::SINGLE,
+    fn infer_modes(&self, env: &[f64]) -> Result<Vec<proguide::guide::ModeCandidate>> {
+        Ok(vec![proguide::guide::ModeCandidate {
+            mode: proguide::mapping::Mode::SINGLE,
             name: "single".into(),
             promp: self.infer(env)?,
             solved: true,
@@ -182,16 +183,16 @@ impl<F: Fn(&[f64]) -> Result<ProMp> + Sync> GuideSource for F {
 /// A mapping model as a [`GuideSource`]: the GP's posterior means (exact,
 /// Eq. 6) and variances of the weights as a diagonal ProMP, of every mode
 /// ([`GuideSource::infer_modes`]; [`GuideSource::infer`] gives the best
-/// scored one, [`crate::modes`]). The variances come from the low-rank fast
-/// path ([`crate::mapping::FastPath`], relative trace tolerance
+/// scored one, [`proguide::modes`]). The variances come from the low-rank fast
+/// path ([`proguide::mapping::FastPath`], relative trace tolerance
 /// [`MappingSource::TOL`]), built once: about 0.1 ms per inference instead
 /// of about 100 ms for the exact variances at `M = 2 000`.
 #[derive(Debug, Clone)]
 pub struct MappingSource {
-    shape: crate::mapping::PrompShape,
-    fast: crate::mapping::ModalFastPath,
-    task: crate::tasks::arm::ArmTask,
-    scorer: crate::modes::Scorer,
+    shape: proguide::mapping::PrompShape,
+    fast: proguide::mapping::ModalFastPath,
+    task: proguide::tasks::arm::ArmTask,
+    scorer: proguide::modes::Scorer,
     obstacles: Vec<String>,
 }
 
@@ -201,7 +202,7 @@ impl MappingSource {
 
     /// Prepare a trained arm model for inference.
     pub fn new(model: &MappingModel) -> Result<MappingSource> {
-        let settings = crate::tasks::arm::ArmSettings {
+        let settings = proguide::tasks::arm::ArmSettings {
             steps: model.shape.steps,
             basis: model.shape.basis.n,
             ..Default::default()
@@ -209,8 +210,8 @@ impl MappingSource {
         Ok(MappingSource {
             shape: model.shape.clone(),
             fast: model.mapping.fast_paths(Self::TOL)?,
-            task: crate::tasks::arm::ArmTask::new(settings)?,
-            scorer: crate::modes::Scorer::new(&model.shape, Default::default())?,
+            task: proguide::tasks::arm::ArmTask::new(settings)?,
+            scorer: proguide::modes::Scorer::new(&model.shape, Default::default())?,
             obstacles: model.mapping.obstacles().to_vec(),
         })
     }
@@ -221,9 +222,9 @@ impl MappingSource {
     }
 
     /// Every mode's distribution for `env`, scored, best first.
-    pub fn scored_modes(&self, env: &[f64]) -> Result<Vec<(crate::modes::ModeScore, ProMp)>> {
+    pub fn scored_modes(&self, env: &[f64]) -> Result<Vec<(proguide::modes::ModeScore, ProMp)>> {
         let q = self.fast.query(env)?;
-        let cands: Vec<(crate::mapping::Mode, &[f64], &[f64])> =
+        let cands: Vec<(proguide::mapping::Mode, &[f64], &[f64])> =
             q.iter().map(|(m, mu, v)| (*m, &mu[..], &v[..])).collect();
         let scores = self.scorer.score(&self.task, env, &cands)?;
         scores
@@ -235,7 +236,7 @@ impl MappingSource {
             .collect()
     }
 
-    /// The task's obstacle names (the modes' names, [`crate::mapping::Mode::name`]).
+    /// The task's obstacle names (the modes' names, [`proguide::mapping::Mode::name`]).
     pub fn obstacles(&self) -> &[String] {
         &self.obstacles
     }
@@ -250,10 +251,10 @@ impl GuideSource for MappingSource {
         Ok(self.scored_modes(env)?.swap_remove(0).1)
     }
 
-    fn infer_modes(&self, env: &[f64]) -> Result<Vec<crate::guide::ModeCandidate>> {
+    fn infer_modes(&self, env: &[f64]) -> Result<Vec<proguide::guide::ModeCandidate>> {
         if self.fast.modes.len() == 1 {
             let (m, _) = &self.fast.modes[0];
-            return Ok(vec![crate::guide::ModeCandidate {
+            return Ok(vec![proguide::guide::ModeCandidate {
                 mode: *m,
                 name: m.name(&self.obstacles),
                 promp: self.infer(env)?,
@@ -263,7 +264,7 @@ impl GuideSource for MappingSource {
         Ok(self
             .scored_modes(env)?
             .into_iter()
-            .map(|(s, p)| crate::guide::ModeCandidate {
+            .map(|(s, p)| proguide::guide::ModeCandidate {
                 mode: s.mode,
                 name: s.mode.name(&self.obstacles),
                 promp: p,
@@ -372,7 +373,7 @@ fn cylinder_in_way(s: &ScriptSettings, target: [f64; 2], rng: &mut Rng) -> Optio
     for _ in 0..200 {
         let u = rng.random_range(s.in_way[0]..s.in_way[1]);
         let mut z = [0.0];
-        crate::rng::fill_normal(rng, &mut z);
+        proguide::rng::fill_normal(rng, &mut z);
         let off = s.lateral_sd * z[0];
         let p = [
             START[0] + u * d[0] + off * n[0],
@@ -408,7 +409,7 @@ pub fn script(s: &ScriptSettings, seed: u64, index: u64) -> Result<Script> {
              candidates >= 1 and 0 < in_way[0] < in_way[1] < 1",
         ));
     }
-    let mut rng = crate::rng::stream(seed, "teleop-script", index);
+    let mut rng = proguide::rng::stream(seed, "teleop-script", index);
     let (target, cylinder) = loop {
         let g = target_far_from_start(s, &mut rng);
         if let Some(p) = cylinder_in_way(s, g, &mut rng) {
@@ -510,13 +511,13 @@ pub struct TeleopSettings {
     /// `bend` variant). `None` (default): the mapping's distribution as it is.
     pub detour: Option<DetourSettings>,
     /// `Some` (default): with a multimodal mapping, the guide follows the
-    /// mode the operator is in ([`crate::guide::ModeTracker`]: the
+    /// mode the operator is in ([`proguide::guide::ModeTracker`]: the
     /// likelihood of the tool's recent positions under each mode, with
     /// hysteresis), at the start, after every change and whenever the
     /// operator moves into another mode; a mode taking over is conditioned
     /// on the tool and the target ([`take_over`]). `None`: every guide is
     /// the mapping's best-scored mode (the `as_inferred` variant).
-    pub track_modes: Option<crate::guide::ModeSelect>,
+    pub track_modes: Option<proguide::guide::ModeSelect>,
     /// Also run the variants of the guided condition ([`run_variants`]) in
     /// [`run`].
     pub variants: bool,
@@ -577,7 +578,7 @@ impl Default for TeleopSettings {
             condition_on_tool: true,
             withhold_below: None,
             detour: None,
-            track_modes: Some(crate::guide::ModeSelect::default()),
+            track_modes: Some(proguide::guide::ModeSelect::default()),
             variants: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,
@@ -701,7 +702,7 @@ pub fn swap_in(
 /// Smallest distance from the cylinder's axis, ahead of the tool, of a
 /// mode's conditioned mean for that mode to take over (the arm task's
 /// success clearance, m).
-pub const MODE_CLEARANCE: f64 = crate::tasks::arm::MIN_SEPARATION;
+pub const MODE_CLEARANCE: f64 = proguide::tasks::arm::MIN_SEPARATION;
 
 /// The guide of the mode that takes over from the tool at `tool` in
 /// `scene` ([`TeleopSettings::track_modes`]): the tracker's mode (the one
@@ -714,7 +715,7 @@ pub const MODE_CLEARANCE: f64 = crate::tasks::arm::MIN_SEPARATION;
 /// distribution and its guide.
 pub fn take_mode(
     settings: &TeleopSettings,
-    tracker: &mut crate::guide::ModeTracker,
+    tracker: &mut proguide::guide::ModeTracker,
     tool: [f64; 2],
     scene: &ArmScene,
 ) -> Result<(usize, ProMp, Guide)> {
@@ -1060,7 +1061,7 @@ pub const REFERENCE_SD: f64 = 0.01;
 /// mapping that is always right would give: the study's `reference_guide`
 /// variant separates the guide's effect from the mapping's errors.
 pub fn reference_guide(env: &[f64]) -> Result<ProMp> {
-    use crate::promp::{Demo, FitConfig, WeightFitter};
+    use proguide::promp::{Demo, FitConfig, WeightFitter};
     if env.len() != 4 {
         return Err(Error::invalid(
             "env",
@@ -1121,7 +1122,7 @@ pub fn guide_side(guide: &Guide, from: [f64; 2], cyl: [f64; 2], target: [f64; 2]
 
 /// Signed distance between the arm at `q` and the cylinder, negative when
 /// they intersect: the arm task's capsules (module docs, item 6;
-/// [`crate::tasks::arm::capsule_clearance`]).
+/// [`proguide::tasks::arm::capsule_clearance`]).
 pub fn arm_cylinder_distance(chain: &Chain, q: &[f64], tool_length: f64, c: &Cylinder) -> f64 {
     capsule_clearance(
         chain,
@@ -1320,12 +1321,12 @@ impl Slave {
             TOOL_HEIGHT,
         );
         let n = self.q_ref.len();
-        let mut q = [0.0; crate::robot::MAX_DOF];
+        let mut q = [0.0; proguide::robot::MAX_DOF];
         let rep = self
             .ik
             .solve_into(&IkTarget::ToolDown(cmd), &self.q_ref, &mut q[..n]);
-        let mut qd = [0.0; crate::robot::MAX_DOF];
-        let mut qdd = [0.0; crate::robot::MAX_DOF];
+        let mut qd = [0.0; proguide::robot::MAX_DOF];
+        let mut qdd = [0.0; proguide::robot::MAX_DOF];
         for i in 0..n {
             qd[i] = (q[i] - self.q_ref[i]) / self.dt;
             qdd[i] = (qd[i] - self.qd_ref[i]) / self.dt;
@@ -1394,9 +1395,9 @@ pub fn simulate_trial(
 ) -> Result<TeleopTrial> {
     let i = index as u64;
     let script = script(&settings.script, seed, i)?;
-    let mut perc_rng = crate::rng::stream(seed, "teleop-perception", i);
-    let mut replan_rng = crate::rng::stream(seed, "teleop-replan", i);
-    let mut op_rng = crate::rng::stream(seed, "teleop-operator", i);
+    let mut perc_rng = proguide::rng::stream(seed, "teleop-perception", i);
+    let mut replan_rng = proguide::rng::stream(seed, "teleop-replan", i);
+    let mut op_rng = proguide::rng::stream(seed, "teleop-operator", i);
     let pc = &settings.operator.perception;
     // Misperceptions: the first cylinder and target, then one per change,
     // and the notice delays, all drawn up front (the same in both conditions).
@@ -1413,7 +1414,7 @@ pub fn simulate_trial(
             };
             let e = pc.landmark_error(s, &mut perc_rng);
             let mut z = [0.0];
-            crate::rng::fill_normal(&mut perc_rng, &mut z);
+            proguide::rng::fill_normal(&mut perc_rng, &mut z);
             let d = (settings.notice_delay + settings.notice_delay_sd * z[0]).max(0.15);
             (e, d)
         })
@@ -1429,13 +1430,13 @@ pub fn simulate_trial(
         active: false,
     };
     let mut guides = Vec::new();
-    let mut tracker: Option<crate::guide::ModeTracker> = None;
+    let mut tracker: Option<proguide::guide::ModeTracker> = None;
     let mut mode_switches = 0usize;
     if guided {
         let alts = source.infer_modes(&scene.env())?;
         let mut p = match &settings.track_modes {
             Some(sel) => {
-                let mut tr = crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, [])?;
+                let mut tr = proguide::guide::ModeTracker::new(alts, None, &settings.guide, *sel, [])?;
                 // At the start the tool is where every mode begins: the
                 // mapping's best-scored mode, unless its mean leads into
                 // the cylinder and another's does not.
@@ -1500,7 +1501,7 @@ pub fn simulate_trial(
     let steps = (settings.time_limit / dt).ceil() as usize;
     let mut next_change = 0usize;
     // Pending: (time, change index) of guide swaps and operator notices.
-    type Alts = Vec<crate::guide::ModeCandidate>;
+    type Alts = Vec<proguide::guide::ModeCandidate>;
     let mut pending_swap: Vec<(f64, usize, Alts, f64)> = Vec::new();
     let mut pending_notice: Vec<(f64, usize)> = Vec::new();
     let mut changes: Vec<ChangeRecord> = Vec::new();
@@ -1574,7 +1575,7 @@ pub fn simulate_trial(
                         .map(|t| t.history().collect())
                         .unwrap_or_default();
                     let mut tr =
-                        crate::guide::ModeTracker::new(alts, None, &settings.guide, *sel, history)?;
+                        proguide::guide::ModeTracker::new(alts, None, &settings.guide, *sel, history)?;
                     let (_, p, g) = take_mode(settings, &mut tr, [tool.x, tool.y], &sc)?;
                     tracker = Some(tr);
                     (p, g)
@@ -1722,21 +1723,10 @@ pub fn run_trials(
         .collect()
 }
 
-/// Rates and means of one condition.
+/// The teleoperated arm's own numbers of a condition (beside the shared
+/// ones of [`ConditionSummary`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ConditionSummary {
-    /// Fraction of trials in which the arm touched the cylinder.
-    pub collision_rate: f64,
-    /// Fraction that reached the target without touching it.
-    pub success_rate: f64,
-    /// Fraction that reached the target.
-    pub completion_rate: f64,
-    /// Mean completion time of the completed trials, s.
-    pub time_s: f64,
-    /// Mean operator effort `integral |F_op| dt`, N s.
-    pub effort: f64,
-    /// Mean guide effort, N s.
-    pub guide_effort: f64,
+pub struct ArmCondition {
     /// Mean of the trials' smallest signed distance to the cylinder, m.
     pub min_clearance_mean: f64,
     /// Of the collisions, the fraction that came after a scene change.
@@ -1749,24 +1739,37 @@ pub struct ConditionSummary {
     pub max_ik_error_m: f64,
 }
 
+/// Rates and means of one condition: a collision is the arm touching the
+/// cylinder, success is reaching the target without one.
+pub type ConditionSummary = crate::summary::ConditionSummary<ArmCondition>;
+
+impl TrialOutcome for TeleopTrial {
+    fn collided(&self) -> bool {
+        self.collided
+    }
+    fn completed(&self) -> bool {
+        self.completed
+    }
+    fn succeeded(&self) -> bool {
+        self.success
+    }
+    fn completion_time(&self) -> Option<f64> {
+        self.completion_time
+    }
+    fn effort(&self) -> f64 {
+        self.effort
+    }
+    fn guide_effort(&self) -> f64 {
+        self.guide_effort
+    }
+}
+
 /// Summarize trials.
 pub fn summarize(trials: &[TeleopTrial]) -> ConditionSummary {
     let n = trials.len().max(1) as f64;
-    let rate = |f: &dyn Fn(&TeleopTrial) -> bool| trials.iter().filter(|t| f(t)).count() as f64 / n;
     let mean = |f: &dyn Fn(&TeleopTrial) -> f64| trials.iter().map(f).sum::<f64>() / n;
-    let done: Vec<f64> = trials.iter().filter_map(|t| t.completion_time).collect();
     let coll = trials.iter().filter(|t| t.collided).count();
-    ConditionSummary {
-        collision_rate: rate(&|t| t.collided),
-        success_rate: rate(&|t| t.success),
-        completion_rate: rate(&|t| t.completed),
-        time_s: if done.is_empty() {
-            f64::NAN
-        } else {
-            done.iter().sum::<f64>() / done.len() as f64
-        },
-        effort: mean(&|t| t.effort),
-        guide_effort: mean(&|t| t.guide_effort),
+    let extra = ArmCondition {
         min_clearance_mean: mean(&|t| t.min_clearance),
         collisions_after_change: if coll == 0 {
             0.0
@@ -1779,7 +1782,8 @@ pub fn summarize(trials: &[TeleopTrial]) -> ConditionSummary {
             .fold(0.0, f64::max),
         rms_tracking_error_m: mean(&|t| t.rms_tracking_error),
         max_ik_error_m: trials.iter().map(|t| t.max_ik_error).fold(0.0, f64::max),
-    }
+    };
+    crate::summary::summarize_condition(trials, extra)
 }
 
 /// Measured re-inference latency (GP inference plus guide rebuild), ms.
@@ -1812,7 +1816,7 @@ impl Latency {
         };
         Latency {
             count: n,
-            median: super::median(&s),
+            median: crate::summary::median(&s),
             mean: if n == 0 {
                 f64::NAN
             } else {
@@ -2017,12 +2021,12 @@ pub fn run(settings: &TeleopSettings, source: &dyn GuideSource, seed: u64) -> Re
 
 /// A mapping for the guide when no trained arm model is at hand: the arm
 /// task's initial dataset (20 demonstrated environments and the prior grid,
-/// [`crate::tasks::arm::arm_initial_dataset`]) improved by `iterations`
+/// [`proguide::tasks::arm::arm_initial_dataset`]) improved by `iterations`
 /// environments of the self-improvement loop (GP `alpha = 1`, 10 held-out
 /// environments). Returns the model and the loop's held-out success rate.
 pub fn train_mapping(seed: u64, iterations: usize) -> Result<(MappingModel, f64, f64)> {
-    use crate::selfimprove::{run_loop, LoopConfig, NoLoopObserver, Task};
-    use crate::tasks::arm::{arm_initial_dataset, ArmSettings, ArmTask};
+    use proguide::selfimprove::{run_loop, LoopConfig, NoLoopObserver, Task};
+    use proguide::tasks::arm::{arm_initial_dataset, ArmSettings, ArmTask};
     let task = ArmTask::new(ArmSettings::default())?;
     let (envs, means, vars, _, _) = arm_initial_dataset(seed, &task.settings.fit_config())?;
     let mut cfg = LoopConfig {

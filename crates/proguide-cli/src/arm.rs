@@ -5,10 +5,10 @@ use crate::output::{self, f, g};
 use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{bail, Context, Result};
-use proguide::trainer::arm::{self as exp, ArmConfig, ArmOutput};
 use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask, ENV_NAMES};
+use proguide::trainer::arm::{self as exp, ArmConfig, ArmOutput};
 use std::path::{Path, PathBuf};
 
 /// Run the arm experiment with a progress bar.

@@ -5,10 +5,10 @@ use crate::output::{self, f, g};
 use crate::particle::LoopProgress;
 use crate::plot;
 use anyhow::{Context, Result};
-use proguide::trainer::declared::{self as exp, DeclaredOutput};
 use proguide::mapping::MappingModel;
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
+use proguide::trainer::declared::{self as exp, DeclaredOutput};
 use std::path::Path;
 
 /// Settings of a `train --task-file` run (from the command line).

@@ -5,11 +5,11 @@ use crate::output::{self, f, g};
 use crate::plot;
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use proguide::trainer::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::AlphaSetting;
 use proguide::mapping::MappingModel;
 use proguide::selfimprove::{EnvRecord, LoopObserver};
 use proguide::tasks::particle::{ParticleObjective, ParticleTask, StartLayout};
+use proguide::trainer::particle::{self as exp, ParticleOutput, ParticleSummary};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 

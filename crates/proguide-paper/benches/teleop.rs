@@ -4,13 +4,13 @@
 //! and the prior grid, M = 2 010, 20 weights, alpha = 1), which has the size of
 //! a trained one.
 
-use proguide_paper::teleop::{
-    swap_in, take_over, ArmScene, GuideSource, MappingSource, TeleopSettings,
-};
 use proguide::guide::{Guide, GuideConfig};
 use proguide::mapping::{GpConfig, Mapping, MappingModel};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{arm_initial_dataset, ArmSettings, ArmTask};
+use proguide_paper::teleop_arm::{
+    swap_in, take_over, ArmScene, GuideSource, MappingSource, TeleopSettings,
+};
 use std::sync::OnceLock;
 
 fn model() -> &'static MappingModel {

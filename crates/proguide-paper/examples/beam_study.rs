@@ -2,7 +2,7 @@
 //! the simulated operator, PRO on their 6-D ProMP, and the study without and
 //! with the guide. Prints the summary as JSON.
 //!
-//! `cargo run --release --example beam_study -- [seed] [study_trials]`
+//! `cargo run --release -p proguide-paper --example beam_study -- [seed] [study_trials]`
 use proguide_paper::beam::{run, BeamSettings};
 
 fn main() -> proguide::Result<()> {

@@ -3,7 +3,7 @@
 //! and the full-covariance variants (paper §6). Prints `summary.json` and,
 //! per variant, the per-seed variance along the line.
 //!
-//! `cargo run --release -p proguide --example fig3_variance`
+//! `cargo run --release -p proguide-paper --example fig3_variance`
 fn main() -> proguide::Result<()> {
     let (summary, runs) = proguide_paper::fig3::run(20)?;
     println!("{}", serde_json::to_string_pretty(&summary).unwrap());

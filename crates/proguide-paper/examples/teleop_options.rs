@@ -15,17 +15,17 @@
 //! re-inference instead of 1.5 ms), refined and withheld at 0.06 m 0.29.
 //!
 //! ```text
-//! cargo run --release -p proguide --example teleop_options -- results/arm/model.json [SEED]
+//! cargo run --release -p proguide-paper --example teleop_options -- results/arm/model.json [SEED]
 //! ```
-use proguide_paper::teleop::{
-    run_trials, summarize, GuideSource, Latency, MappingSource, TeleopSettings,
-};
 use proguide::mapping::MappingModel;
 use proguide::optimizer::NoObserver;
 use proguide::robot::Chain;
 use proguide::task::Task;
 use proguide::tasks::arm::{ArmSettings, ArmTask};
 use proguide::{optimize, Algo, ProMp, Result, TrajectoryCost};
+use proguide_paper::teleop_arm::{
+    run_trials, summarize, GuideSource, Latency, MappingSource, TeleopSettings,
+};
 
 /// A mapping whose inferences PRO refines for the environment they are for.
 struct Refined<'a> {

@@ -19,4 +19,4 @@ pub mod beam;
 pub mod fig3;
 pub mod fig4;
 pub mod summary;
-pub mod teleop;
+pub mod teleop_arm;

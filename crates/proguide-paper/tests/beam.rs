@@ -2,15 +2,15 @@
 //! the optimized ProMP and a small assisted-teleoperation study.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use proguide_paper::beam::{
-    fit_trials_promp, optimize_beam, run_trials, samples_collision_free, summarize,
-    BeamOptimization, BeamSettings,
-};
 use proguide::guide::Guide;
 use proguide::pose::{Pose, PoseFrame};
 use proguide::tasks::beam::{interpolate, BeamTask};
 use proguide::teleop::{FreeSpace, Trial};
 use proguide::ProMp;
+use proguide_paper::beam::{
+    fit_trials_promp, optimize_beam, run_trials, samples_collision_free, summarize,
+    BeamOptimization, BeamSettings,
+};
 use rand::{RngExt, SeedableRng};
 use std::f64::consts::FRAC_PI_2;
 use std::sync::OnceLock;

@@ -1,7 +1,7 @@
 //! The teleoperated arm in a changing scene: real behaviour with numbers.
 
-use proguide_paper::teleop::*;
 use proguide::robot::Chain;
+use proguide_paper::teleop_arm::*;
 
 /// The study's settings with 6 s trials and the guides as their source
 /// gives them (no bend): what most tests here look at.

@@ -15,6 +15,7 @@ mod batch;
 mod convert;
 mod guide;
 mod mapping;
+mod model;
 mod optimize;
 mod promp;
 mod robot;
@@ -43,7 +44,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let _ = LOADED_BY.set(std::process::id());
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<promp::PyProMp>()?;
-    m.add_class::<mapping::PyMapping>()?;
+    m.add_class::<model::PyMapping>()?;
     m.add_class::<mapping::PyTrainer>()?;
     m.add_class::<robot::PyRobot>()?;
     m.add_class::<guide::PyGuide>()?;

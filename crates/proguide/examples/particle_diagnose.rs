@@ -9,8 +9,8 @@
 //! ```text
 //! cargo run --release -p proguide --example particle_diagnose [SEED]
 //! ```
-use proguide::trainer::particle;
 use proguide::selfimprove::{NoLoopObserver, Task};
+use proguide::trainer::particle;
 
 fn main() {
     let seed: u64 = std::env::args()

@@ -10,10 +10,10 @@
 //! environment variable `PARTICLE_UNSOLVED` set, the unsolved environments
 //! and their metrics are listed on stderr.
 
-use proguide::trainer::particle;
 use proguide::optimizer::CovChoice;
 use proguide::selfimprove::EnvRecord;
 use proguide::tasks::particle::{ParticleObjective, ParticleTask};
+use proguide::trainer::particle;
 
 fn main() {
     let mut args = std::env::args().skip(1);

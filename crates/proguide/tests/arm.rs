@@ -1,9 +1,9 @@
 //! The arm task (paper §5.3): the success test, the objectives, the prior
 //! grid, plans and a small end-to-end refinement loop.
 
-use proguide::trainer::arm::{mean_path, plan_path, ArmConfig};
 use proguide::selfimprove::{run_refine_loop, LoopConfig, NoLoopObserver, Task};
 use proguide::tasks::arm::*;
+use proguide::trainer::arm::{mean_path, plan_path, ArmConfig};
 
 fn task() -> ArmTask {
     ArmTask::new(ArmSettings::default()).unwrap()

@@ -559,11 +559,11 @@ mod kernel_select {
 
     mod in_the_loop {
         use super::*;
-        use proguide::trainer::particle::loop_config;
         use proguide::selfimprove::{
             run_loop, run_refine_loop, LoopConfig, LoopResult, NoLoopObserver, Task,
         };
         use proguide::tasks::particle::{particle_initial_dataset, ParticleTask};
+        use proguide::trainer::particle::loop_config;
 
         fn auto(every: usize, iterations: usize) -> LoopConfig {
             LoopConfig {

@@ -365,15 +365,11 @@ fn a_start_through_the_obstacle_is_bent_into_either_mode() {
 fn a_few_dozen_iterations_give_both_modes_data_and_means_that_clear_the_obstacle() {
     let t = task("one_obstacle.toml");
     let set = proguide::io::read_env_dataset(&example("one_obstacle.json")).unwrap();
-    let init = proguide::trainer::task_dataset(
-        &set.envs,
-        &t.fit_config(),
-        None,
-        t.env_dim(),
-        2,
-        &|n| format!("{n}"),
-    )
-    .unwrap();
+    let init =
+        proguide::trainer::task_dataset(&set.envs, &t.fit_config(), None, t.env_dim(), 2, &|n| {
+            format!("{n}")
+        })
+        .unwrap();
     let cfg = |modes| LoopConfig {
         iterations: 30,
         held_out: 40,

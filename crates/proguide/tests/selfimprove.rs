@@ -1,10 +1,6 @@
 //! Self-improvement loop (docs/math.md) and the particle experiment (docs/tasks.md):
 //! small runs only (the dev profile runs these).
 
-use proguide::trainer::particle::{
-    dataset_statistics, loop_config, run_config, run_with_dataset, ParticleSummary,
-};
-use proguide::trainer::UserData;
 use proguide::promp::Demo;
 use proguide::selfimprove::{
     run_loop, running_mean, EnvRecord, LoopConfig, Metrics, NoLoopObserver, Task,
@@ -12,6 +8,10 @@ use proguide::selfimprove::{
 use proguide::tasks::particle::{
     particle_initial_dataset, particle_metrics, ParticleEnv, ParticleTask, StartLayout, START,
 };
+use proguide::trainer::particle::{
+    dataset_statistics, loop_config, run_config, run_with_dataset, ParticleSummary,
+};
+use proguide::trainer::UserData;
 
 /// A dataset as a user brings it (no merges, no variance floor).
 fn user_data<'a>(set: &'a [(Vec<f64>, Vec<Demo>)], source: &'a str) -> UserData<'a> {

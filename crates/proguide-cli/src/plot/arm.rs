@@ -6,9 +6,9 @@ use super::trajectories::{points_xy, xy};
 use super::{Band, LegendPos, Marker, MarkerShape, Panel, Rgb, Series};
 use crate::output::g;
 use anyhow::Result;
-use proguide::trainer::arm::{ArmOutput, SwitchTrial};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::{ArmEnv, CYLINDER_HEIGHT, CYLINDER_RADIUS, START, TABLE};
+use proguide::trainer::arm::{ArmOutput, SwitchTrial};
 use std::path::Path;
 
 fn circle(c: [f64; 2], r: f64) -> (Vec<f64>, Vec<f64>) {

@@ -10,12 +10,12 @@
 use super::{Band, BarGroup, Bars, LegendPos, Marker, Panel, Rect, Rgb, Series, Style};
 use anyhow::Result;
 use nalgebra::Vector3;
-use proguide_paper::beam::BeamOutput;
 use proguide::geometry::OrientedBox;
 use proguide::pose::{Pose, PoseFrame};
 use proguide::tasks::beam::{interpolate, BeamTask, WallWithWindow};
 use proguide::teleop::Trial;
 use proguide::ProMp;
+use proguide_paper::beam::BeamOutput;
 use std::path::Path;
 
 /// Sampled trajectories of the optimized ProMP drawn in the figures.

@@ -5,9 +5,9 @@
 use super::trajectories::distribution_into;
 use super::{LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series};
 use anyhow::Result;
-use proguide::trainer::declared::DeclaredOutput;
 use proguide::objective::Kind;
 use proguide::selfimprove::Task;
+use proguide::trainer::declared::DeclaredOutput;
 use std::path::Path;
 
 /// One panel per objective that has a `success_max`: both methods'

@@ -5,9 +5,9 @@ use super::trajectories::{distribution_into, points_xy};
 use super::{BandShape, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
 use crate::output::g;
 use anyhow::Result;
-use proguide::trainer::particle::ParticleOutput;
 use proguide::selfimprove::Task;
 use proguide::tasks::particle::{ParticleEnv, WORLD};
+use proguide::trainer::particle::ParticleOutput;
 
 use std::path::Path;
 

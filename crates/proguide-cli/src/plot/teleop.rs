@@ -4,7 +4,7 @@
 
 use super::{Band, LegendPos, Marker, Panel, Rgb, Series};
 use anyhow::Result;
-use proguide_paper::teleop::{GuideRecord, TeleopTrial, CYLINDER_RADIUS, START};
+use proguide_paper::teleop_arm::{GuideRecord, TeleopTrial, CYLINDER_RADIUS, START};
 use std::path::Path;
 
 fn circle(c: [f64; 2], r: f64) -> (Vec<f64>, Vec<f64>) {

@@ -3,9 +3,9 @@
 
 use crate::output::{self, f, g, secs};
 use anyhow::Result;
-use proguide_paper::beam::{self as exp, BeamOutput, BeamSettings, ConditionSummary};
 use proguide::pose::Pose;
 use proguide::teleop::Trial;
+use proguide_paper::beam::{self as exp, BeamOutput, BeamSettings, ConditionSummary};
 use std::path::Path;
 
 /// Study trials per condition with `--quick`.

@@ -4,10 +4,10 @@
 
 use crate::output::{self, f, g, secs};
 use anyhow::{Context, Result};
-use proguide_paper::teleop::{
+use proguide::mapping::MappingModel;
+use proguide_paper::teleop_arm::{
     self as exp, ConditionSummary, MappingSource, TeleopOutput, TeleopSettings, TeleopTrial,
 };
-use proguide::mapping::MappingModel;
 use std::path::Path;
 
 /// Trials per condition with `--quick`.

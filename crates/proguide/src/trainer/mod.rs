@@ -31,8 +31,8 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::promp::{environment_statistics_with_floor, Demo, FitConfig};
 use crate::mapping::MappingModel;
+use crate::promp::{environment_statistics_with_floor, Demo, FitConfig};
 use crate::selfimprove::{
     run_loop, run_refine_loop, Dataset, LoopConfig, LoopObserver, LoopResult, NoLoopObserver,
 };

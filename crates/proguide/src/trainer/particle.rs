@@ -27,7 +27,7 @@
 //! start of the trajectory away from the wall, and PRO ends at 200
 //! iterations with a start error of 0.12–1.4, so the environment is not
 //! added. The region stays sparse in the dataset and a few held-out
-//! inferences there clip the wall (`examples/particle_diagnose.rs`). The
+//! inferences there clip the wall (`crates/proguide/examples/particle_diagnose.rs`). The
 //! `hole_center` variant (the paper's text, `via(c)`) only pulls the path
 //! through the hole's center; the straight parts on either side then often
 //! cut the 2-wide wall, hence its lower success.

@@ -329,7 +329,7 @@ fn guided_trials_collide_less_on_a_small_study() {
         su.collision_rate
     );
     assert!(sg.completion_rate >= su.completion_rate - 1.0 / n as f64);
-    assert!(sg.mean_distance_m < su.mean_distance_m);
+    assert!(sg.extra.mean_distance_m < su.extra.mean_distance_m);
     // The same seed gives the same study.
     let un2 = run_trials(&f.task, &f.settings, None, 3, "beam-study", n).unwrap();
     assert_eq!(un, un2);

@@ -112,14 +112,14 @@ fn with_an_ideal_guide_the_operator_keeps_farther_from_the_cylinder() {
     let cg = g.iter().filter(|t| t.collided).count();
     println!(
         "collisions: unguided {cu}, guided {cg} of {n}; clearance {} {}",
-        summarize(&u).min_clearance_mean,
-        summarize(&g).min_clearance_mean
+        summarize(&u).extra.min_clearance_mean,
+        summarize(&g).extra.min_clearance_mean
     );
     assert!(cu >= 2, "the unguided operator collides sometimes: {cu}");
     assert!(cg <= n / 2, "guided {cg}");
     let su = summarize(&u);
     let sg = summarize(&g);
-    assert!(sg.min_clearance_mean > su.min_clearance_mean);
+    assert!(sg.extra.min_clearance_mean > su.extra.min_clearance_mean);
 }
 
 /// What must not depend on the thread count (the latencies are wall clock).

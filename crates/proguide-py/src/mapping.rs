@@ -6,7 +6,8 @@
 //!
 //! Kept thin on purpose: every option is a field of a library settings struct
 //! (deserialized onto its defaults); the model of a run is
-//! [`MappingModel::of_task`], a query [`MappingModel::alternatives_with`].
+//! [`proguide::Trainer::trained`], a query
+//! [`proguide::mapping::MappingModel::alternatives_with`].
 //!
 //! The `Trainer` drives the loop step by step ([`LoopState`]) so that the
 //! PRO runs of a batch can go to any `concurrent.futures` executor: jobs and
@@ -14,10 +15,9 @@
 //! (the module-level function a worker calls) rebuilds the task from a
 //! picklable spec (see [`TaskSpec`]).
 
-use crate::convert::{err, guard, json_to_py, value_error};
+use crate::convert::{err, guard, value_error};
 use crate::model::PyMapping;
 use proguide::io::EnvDemoSet;
-use proguide::mapping::MappingModel;
 use proguide::optimizer::OptimConfig;
 use proguide::selfimprove::{Job, JobOutcome, LoopConfig, LoopState, NoLoopObserver, Task};
 use proguide::tasks::declared::DeclaredTask;
@@ -26,7 +26,6 @@ use proguide::trainer::declared::DeclaredRun;
 use proguide::trainer::particle::ParticleRun;
 use proguide::trainer::UserData;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};

@@ -60,7 +60,9 @@ fn refine_kind_is_the_refinement_loop() {
         .unwrap();
     assert_eq!(
         trained.model.to_json(),
-        MappingModel::of_task(&task, direct.mapping).unwrap().to_json()
+        MappingModel::of_task(&task, direct.mapping)
+            .unwrap()
+            .to_json()
     );
     assert_eq!(trained.result.solved, direct.solved);
     assert!(trained.result.records.iter().all(|r| r.dataset_size == m));

@@ -3,7 +3,7 @@
 
 use crate::common::output::{self, f, g};
 use anyhow::{bail, Context, Result};
-use proguide::experiments::arm::{self as exp};
+use proguide::trainer::arm::{self as exp};
 use proguide::mapping::MappingModel;
 use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask};
 use std::path::PathBuf;

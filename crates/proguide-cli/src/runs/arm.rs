@@ -7,7 +7,7 @@ use crate::common::progress::LoopProgress;
 use crate::common::run_files;
 use crate::plot;
 use anyhow::Result;
-use proguide::experiments::arm::{self as exp, ArmConfig, ArmOutput};
+use proguide::trainer::arm::{self as exp, ArmConfig, ArmOutput};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::ENV_NAMES;
 use std::path::Path;
@@ -26,7 +26,7 @@ pub fn run_experiment(
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
             let source = path.display().to_string();
-            let data = proguide::experiments::UserData {
+            let data = proguide::trainer::UserData {
                 set: &set.envs,
                 source: &source,
                 merged_entries: set.merged,

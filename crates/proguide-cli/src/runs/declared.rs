@@ -6,9 +6,10 @@ use crate::common::progress::LoopProgress;
 use crate::common::run_files;
 use crate::plot;
 use anyhow::{Context, Result};
-use proguide::experiments::declared::{self as exp, DeclaredOutput};
+use proguide::trainer::declared::{self as exp, DeclaredOutput};
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
+use proguide::trainer::declared::{self as exp, DeclaredOutput};
 use std::path::Path;
 
 /// Settings of a `train --task-file` run (from the command line).
@@ -101,7 +102,7 @@ pub fn train(r: Run<'_>) -> Result<()> {
     };
     let mut progress = LoopProgress::new(r.iterations, r.quiet);
     let source = r.demos.display().to_string();
-    let data = proguide::experiments::UserData {
+    let data = proguide::trainer::UserData {
         set: &set.envs,
         source: &source,
         merged_entries: set.merged,

@@ -9,7 +9,7 @@ use crate::common::progress::LoopProgress;
 use crate::common::run_files;
 use crate::plot;
 use anyhow::{bail, Result};
-use proguide::experiments::particle::{self as exp, ParticleOutput, ParticleSummary};
+use proguide::trainer::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::AlphaSetting;
 use proguide::tasks::particle::{ParticleTask, StartLayout};
 use std::path::Path;
@@ -36,7 +36,7 @@ pub fn run_experiment(
         Some(path) => {
             let set = proguide::io::read_env_dataset(path)?;
             let source = path.display().to_string();
-            let data = proguide::experiments::UserData {
+            let data = proguide::trainer::UserData {
                 set: &set.envs,
                 source: &source,
                 merged_entries: set.merged,

@@ -3,12 +3,12 @@
 //! and the full-covariance variants (paper §6). Prints `summary.json` and,
 //! per variant, the per-seed variance along the line.
 //!
-//! `cargo run --release -p proguide --example fig3_variance`
+//! `cargo run --release -p proguide-paper --example fig3_variance`
 fn main() -> proguide::Result<()> {
-    let (summary, runs) = proguide::experiments::fig3::run(20)?;
+    let (summary, runs) = proguide_paper::fig3::run(20)?;
     println!("{}", serde_json::to_string_pretty(&summary).unwrap());
     for line in ["vertical", "rotated"] {
-        for v in proguide::experiments::fig3::VARIANTS {
+        for v in proguide_paper::fig3::VARIANTS {
             let along: Vec<String> = runs
                 .iter()
                 .filter(|r| r.line == line && r.variant == v)

@@ -459,7 +459,7 @@ impl PyTrainer {
         py: Python<'_>,
         task: Arc<dyn Task>,
         spec: TaskSpec,
-        init: proguide::selfimprove::Dataset,
+        init: proguide::mapping::Dataset,
         pending: Pending,
         cfg: LoopConfig,
     ) -> PyResult<Self> {

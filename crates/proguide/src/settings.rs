@@ -17,7 +17,6 @@
 
 use crate::basis::Basis;
 use crate::error::{Error, Result};
-use crate::mapping::PrompShape;
 use crate::optimizer::{CovChoice, OptimConfig};
 use crate::relevance::RelevanceConfig;
 use serde::{Deserialize, Serialize};
@@ -162,20 +161,6 @@ impl FitConfig {
             ));
         }
         Ok(())
-    }
-
-    /// The shape of the task's ProMPs: one DoF per name, this basis (two
-    /// basis functions of the default width if the settings are invalid,
-    /// which [`FitConfig::check`] reports), `steps` time steps.
-    pub fn shape(&self, dof_names: Vec<String>) -> PrompShape {
-        PrompShape {
-            dofs: dof_names.len(),
-            dof_names,
-            basis: self
-                .basis_functions()
-                .unwrap_or_else(|_| Basis::new(2, None).expect("2 basis functions")),
-            steps: self.steps,
-        }
     }
 }
 

@@ -190,3 +190,17 @@ impl HeldOut {
         }
     }
 }
+
+impl crate::mapping::MappingModel {
+    /// The model of a mapping trained for `task`: the task's ProMP shape
+    /// and its record ([`crate::task::Task::task_info`]), what `proguide
+    /// train` writes as `model.json`.
+    pub fn of_task(
+        task: &dyn Task,
+        mapping: crate::mapping::ModalMapping,
+    ) -> Result<crate::mapping::MappingModel> {
+        let mut model = Self::new(task.shape(), mapping)?;
+        model.task = task.task_info();
+        Ok(model)
+    }
+}

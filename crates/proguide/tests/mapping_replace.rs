@@ -6,7 +6,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// `m` arm-like environments (metres) and `w` weights.
-fn data(seed: u64, m: usize, w: usize) -> proguide::selfimprove::Dataset {
+fn data(seed: u64, m: usize, w: usize) -> proguide::mapping::Dataset {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let envs: Vec<Vec<f64>> = (0..m)
         .map(|_| {

@@ -7,7 +7,7 @@ use proguide::selfimprove::{run_loop, run_refine_loop, LoopConfig, NoLoopObserve
 use proguide::tasks::particle::{particle_initial_dataset, ParticleTask};
 use proguide::trainer::{LoopKind, Trainer};
 
-fn setup() -> (ParticleTask, proguide::selfimprove::Dataset, LoopConfig) {
+fn setup() -> (ParticleTask, proguide::mapping::Dataset, LoopConfig) {
     let task = ParticleTask::default();
     let (envs, means, vars, _) = particle_initial_dataset(3, &task.fit_config()).unwrap();
     let cfg = LoopConfig {

@@ -3,9 +3,9 @@
 
 use crate::common::output::{self, f, g};
 use anyhow::{bail, Context, Result};
-use proguide::trainer::arm::{self as exp};
 use proguide::mapping::MappingModel;
 use proguide::tasks::arm::{ArmEnv, ArmRobot, ArmSettings, ArmTask};
+use proguide::trainer::arm::{self as exp};
 use std::path::PathBuf;
 
 /// `proguide plan`

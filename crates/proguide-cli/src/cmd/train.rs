@@ -5,11 +5,11 @@ use crate::common::args::{check_batch, set_alpha, ModesArg, StartArg};
 use crate::common::output::{self, g};
 use crate::runs;
 use anyhow::{bail, Context, Result};
-use proguide::trainer::arm::ArmConfig;
-use proguide::trainer::particle as exp;
 use proguide::mapping::AlphaSetting;
 use proguide::tasks::arm::ArmSettings;
 use proguide::tasks::particle::{ParticleObjective, ParticleTask};
+use proguide::trainer::arm::ArmConfig;
+use proguide::trainer::particle as exp;
 use std::path::PathBuf;
 
 /// `proguide train`

@@ -7,9 +7,9 @@ use crate::common::progress::LoopProgress;
 use crate::common::run_files;
 use crate::plot;
 use anyhow::Result;
-use proguide::trainer::arm::{self as exp, ArmConfig, ArmOutput};
 use proguide::selfimprove::Task;
 use proguide::tasks::arm::ENV_NAMES;
+use proguide::trainer::arm::{self as exp, ArmConfig, ArmOutput};
 use std::path::Path;
 
 /// Run the arm experiment with a progress bar.

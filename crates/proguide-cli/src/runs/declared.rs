@@ -6,7 +6,6 @@ use crate::common::progress::LoopProgress;
 use crate::common::run_files;
 use crate::plot;
 use anyhow::{Context, Result};
-use proguide::trainer::declared::{self as exp, DeclaredOutput};
 use proguide::selfimprove::Task;
 use proguide::tasks::declared::DeclaredTask;
 use proguide::trainer::declared::{self as exp, DeclaredOutput};

@@ -9,9 +9,9 @@ use crate::common::progress::LoopProgress;
 use crate::common::run_files;
 use crate::plot;
 use anyhow::{bail, Result};
-use proguide::trainer::particle::{self as exp, ParticleOutput, ParticleSummary};
 use proguide::mapping::AlphaSetting;
 use proguide::tasks::particle::{ParticleTask, StartLayout};
+use proguide::trainer::particle::{self as exp, ParticleOutput, ParticleSummary};
 use std::path::Path;
 
 /// Run the particle experiment (demonstrations from the simulated demonstrator,

@@ -14,7 +14,6 @@ pub mod atomic;
 pub mod demos;
 pub mod promp_json;
 pub mod task;
-pub(crate) mod task_toml;
 pub mod text;
 
 pub use atomic::{check_output, temp_name, temp_path_for, write_atomic};

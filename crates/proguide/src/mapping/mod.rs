@@ -100,6 +100,10 @@ pub use select::{
     KernelTracker, Selection,
 };
 
+/// `(envs, means, vars)`: a GP dataset (per-environment weight means and
+/// variances, `M x E`, `M x W`, `M x W`).
+pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
+
 use crate::error::{Error, Result};
 use crate::simd::dispatch_wide;
 use faer::dyn_stack::{MemBuffer, MemStack};

@@ -33,6 +33,22 @@ pub struct PrompShape {
     pub steps: usize,
 }
 
+impl crate::promp::FitConfig {
+    /// The shape of the task's ProMPs: one DoF per name, this basis (two
+    /// basis functions of the default width if the settings are invalid,
+    /// which [`FitConfig::check`] reports), `steps` time steps.
+    pub fn shape(&self, dof_names: Vec<String>) -> PrompShape {
+        PrompShape {
+            dofs: dof_names.len(),
+            dof_names,
+            basis: self
+                .basis_functions()
+                .unwrap_or_else(|_| crate::basis::Basis::new(2, None).expect("2 basis functions")),
+            steps: self.steps,
+        }
+    }
+}
+
 impl PrompShape {
     /// Number of weights `D * N`.
     pub fn weights(&self) -> usize {
@@ -290,15 +306,6 @@ impl MappingModel {
             mapping,
             task: None,
         })
-    }
-
-    /// The model of a mapping trained for `task`: the task's ProMP shape
-    /// and its record ([`crate::task::Task::task_info`]), what `proguide
-    /// train` writes as `model.json`.
-    pub fn of_task(task: &dyn crate::task::Task, mapping: ModalMapping) -> Result<MappingModel> {
-        let mut model = Self::new(task.shape(), mapping)?;
-        model.task = task.task_info();
-        Ok(model)
     }
 
     /// [`MappingModel::new`] for the paper's single GP.

@@ -67,6 +67,7 @@
 use crate::error::{Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::mapping::select::{fit_modal, KernelReport, KernelSelection, KernelTracker};
+use crate::mapping::Dataset;
 use crate::mapping::{
     GpConfig, ModalInference, ModalMapping, Mode, ModeInference, PrompShape, StoredInference,
 };
@@ -92,10 +93,6 @@ pub use record::*;
 pub use run::*;
 use setup::*;
 pub use state::*;
-
-/// `(envs, means, vars)`: a GP dataset (per-environment weight means and
-/// variances, `M x E`, `M x W`, `M x W`).
-pub type Dataset = (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// Environments per inference batch in [`run_loop`] (see its source).
 const INFER_BATCH: usize = 16;

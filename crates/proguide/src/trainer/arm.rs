@@ -610,7 +610,7 @@ pub fn run_with_dataset(
 #[allow(clippy::too_many_arguments)]
 fn run_from(
     task: ArmTask,
-    init: crate::selfimprove::Dataset,
+    init: crate::mapping::Dataset,
     demos: ArmDemoSet,
     grid: usize,
     data: DataInfo,

@@ -205,7 +205,7 @@ pub struct DeclaredRun {
 pub fn prepare(
     task: DeclaredTask,
     data: UserData<'_>,
-) -> Result<(crate::selfimprove::Dataset, DeclaredRun)> {
+) -> Result<(crate::mapping::Dataset, DeclaredRun)> {
     let set = data.set;
     let t0 = std::time::Instant::now();
     let names = task.env_names.join(", ");

@@ -31,10 +31,10 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::mapping::MappingModel;
+use crate::mapping::{Dataset, MappingModel};
 use crate::promp::{environment_statistics_with_floor, Demo, FitConfig};
 use crate::selfimprove::{
-    run_loop, run_refine_loop, Dataset, LoopConfig, LoopObserver, LoopResult, NoLoopObserver,
+    run_loop, run_refine_loop, LoopConfig, LoopObserver, LoopResult, NoLoopObserver,
 };
 use crate::task::Task;
 use serde::{Deserialize, Serialize};

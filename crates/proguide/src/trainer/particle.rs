@@ -34,7 +34,7 @@
 
 use super::{DataInfo, UserData};
 use crate::error::Result;
-use crate::mapping::KernelReport;
+use crate::mapping::{Dataset, KernelReport};
 use crate::promp::{Demo, FitConfig};
 use crate::selfimprove::{HeldOut, LoopConfig, LoopObserver, LoopResult, LoopTiming};
 use crate::tasks::particle::{
@@ -310,8 +310,6 @@ pub fn clip_fraction(demos: &ParticleDemoSet) -> f64 {
     }
     clipped as f64 / total.max(1) as f64
 }
-
-pub use crate::selfimprove::Dataset;
 
 /// Per-environment weight means and variances (paper §4) of a user's
 /// environment-tagged particle dataset, validated for the particle task:

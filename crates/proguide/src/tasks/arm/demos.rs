@@ -82,9 +82,9 @@ pub type ArmInitialDataset = (
 /// weights of its direct path, its variance the average over the
 /// demonstrated environments of their per-weight variances.
 pub fn dataset_with_prior(
-    demo_stats: crate::selfimprove::Dataset,
+    demo_stats: crate::mapping::Dataset,
     fit: &crate::promp::FitConfig,
-) -> Result<(crate::selfimprove::Dataset, usize)> {
+) -> Result<(crate::mapping::Dataset, usize)> {
     let (mut envs, mut means, mut vars) = demo_stats;
     if vars.is_empty() {
         return Err(Error::invalid(
@@ -133,7 +133,7 @@ pub fn arm_initial_dataset(seed: u64, fit: &crate::promp::FitConfig) -> Result<A
         })
         .collect();
     let stats = crate::promp::environment_statistics(&tagged, fit)?;
-    let mut ds: crate::selfimprove::Dataset = (Vec::new(), Vec::new(), Vec::new());
+    let mut ds: crate::mapping::Dataset = (Vec::new(), Vec::new(), Vec::new());
     for (e, m, v) in stats {
         ds.0.push(e);
         ds.1.push(m);

@@ -64,6 +64,7 @@ use crate::task::Task;
 use std::path::Path;
 
 mod task;
+mod toml;
 
 /// A sampling bound: a number, or an earlier-drawn entry plus an offset.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -203,7 +204,7 @@ impl DeclaredTask {
     /// and its stem is the task's name when the file has no `name`. Syntax
     /// and type errors give the line, validation errors the field.
     pub fn parse(text: &str, path: &Path) -> Result<DeclaredTask> {
-        crate::io::task_toml::parse_declared(text, path)
+        toml::parse_declared(text, path)
     }
 
     /// The clearance each obstacle ([`Task::obstacles`], in order) asks of

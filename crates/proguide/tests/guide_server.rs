@@ -6,7 +6,7 @@ use proguide::guide::protocol::{
     decode, encode_env, encode_pose, ErrorCode, Message, PoseMsg, ReplyMsg, MAGIC,
 };
 use proguide::guide::{
-    infer_promp, run_bench, BenchConfig, Guide, GuideInput, GuideServer, GuideSource, ServerConfig,
+    run_bench, BenchConfig, Guide, GuideInput, GuideServer, GuideSource, ServerConfig,
 };
 use proguide::mapping::{GpConfig, Mapping, MappingModel, PrompShape};
 use proguide::{Basis, Demo, FitConfig, ProMp};
@@ -271,7 +271,7 @@ fn environment_updates_swap_the_guide() {
     }
     // Now the same point is pulled towards y = x (up and to the left), as
     // the guide of the inferred ProMP says.
-    let g1 = Guide::new(&infer_promp(&model, &[1.0]).unwrap(), None, &cfg.guide).unwrap();
+    let g1 = Guide::new(&model.infer(&[1.0]).unwrap(), None, &cfg.guide).unwrap();
     let r = reply(ask(&s, &pose(6, [0.5, 0.2, 0.0])));
     let want = g1
         .eval(

@@ -5,8 +5,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use proguide::guide::{
-    infer_promp, run_bench, BenchConfig, Guide, GuideConfig, GuideInput, GuideServer, GuideSource,
-    ServerConfig,
+    run_bench, BenchConfig, Guide, GuideConfig, GuideInput, GuideServer, GuideSource, ServerConfig,
 };
 use proguide::mapping::MappingModel;
 use proguide::pose::{quat_from_wxyz, PoseFrame};
@@ -274,9 +273,7 @@ fn source(s: &SourceArgs) -> Result<Option<GuideSource>> {
 fn build(src: &GuideSource, cfg: &GuideConfig) -> Result<Guide> {
     Ok(match src {
         GuideSource::Fixed { promp, frame } => Guide::new(promp, *frame, cfg)?,
-        GuideSource::Mapping { model, env, frame } => {
-            Guide::new(&infer_promp(model, env)?, *frame, cfg)?
-        }
+        GuideSource::Mapping { model, env, frame } => Guide::new(&model.infer(env)?, *frame, cfg)?,
     })
 }
 

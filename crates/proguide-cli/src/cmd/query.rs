@@ -51,25 +51,20 @@ pub fn query(a: QueryArgs) -> Result<()> {
             a.env.len()
         );
     }
-    let alts = model
-        .alternatives(&a.env)
+    let modes = model
+        .infer_all(&a.env)
         .with_context(|| format!("querying {}", a.model.display()))?;
-    let promps = alts
-        .iter()
-        .map(|x| model.shape.promp(x.mean.clone(), x.var.clone()))
-        .collect::<proguide::Result<Vec<_>>>()?;
     if let Some(path) = &a.all_modes {
         let single = model.mapping.as_single().is_some();
-        let modes: Vec<serde_json::Value> = alts
+        let entries: Vec<serde_json::Value> = modes
             .iter()
-            .zip(&promps)
-            .map(|(x, p)| {
+            .map(|x| {
                 serde_json::json!({
                     "mode": x.mode().0,
                     "name": x.name,
                     "solved": if single { serde_json::Value::Null } else { x.score.solved.into() },
                     "cost": if x.score.cost.is_finite() { serde_json::json!(x.score.cost) } else { serde_json::Value::Null },
-                    "promp": proguide::io::promp_to_json(p),
+                    "promp": proguide::io::promp_to_json(&x.promp),
                 })
             })
             .collect();
@@ -77,12 +72,12 @@ pub fn query(a: QueryArgs) -> Result<()> {
             "format": "proguide.modes.v1",
             "env": a.env,
             "obstacles": model.mapping.obstacles(),
-            "best": alts[0].name,
-            "modes": modes,
+            "best": modes[0].name,
+            "modes": entries,
         });
         output::write_json(path, &doc)?;
     }
-    let best = &promps[0];
+    let best = &modes[0].promp;
     match (&a.out, &a.all_modes) {
         (Some(path), _) => proguide::io::write_promp(path, best)?,
         (None, None) => println!(

@@ -3,7 +3,7 @@
 //! poses in 3-D, and a switching trial.
 
 use super::trajectories::{points_xy, xy};
-use super::{Band, LegendPos, Marker, MarkerShape, Panel, Rgb, Series};
+use super::{Band, HeldOutDraw, LegendPos, Marker, MarkerShape, Panel, Rgb, Series};
 use crate::common::output::g;
 use anyhow::Result;
 use proguide::selfimprove::Task;
@@ -116,14 +116,12 @@ pub fn learning_curves(
 }
 
 /// Top views of the first held-out tables with both methods' mean and ±2σ.
-pub fn held_out(path: &Path, out: &ArmOutput) -> Result<()> {
+pub fn held_out(path: &Path, out: &ArmOutput, drawn: &[Vec<HeldOutDraw>]) -> Result<()> {
     let r = &out.result;
-    let shape = out.task.shape();
     let k = r.held_out_envs.len().min(8);
     let mut panels = Vec::new();
     let mut corner_clearance = Vec::new();
-    for i in 0..k {
-        let e = &r.held_out_envs[i];
+    for (i, e) in r.held_out_envs.iter().take(k).enumerate() {
         let env = ArmEnv::from_slice(e)?;
         corner_clearance.push(legend_corner(&env).1);
         let ok = |m| if out.task.solved(m) { "ok" } else { "fails" };
@@ -136,11 +134,11 @@ pub fn held_out(path: &Path, out: &ArmOutput) -> Result<()> {
                 ok(&out.held_out_gpr_only[i])
             ),
         );
-        for (name, mapping, color) in [
-            ("GPR + PRO", &r.mapping, Rgb::BLUE),
-            ("GPR only", &r.baseline, Rgb::ORANGE),
-        ] {
-            let promp = proguide::modes::best_promp(&out.task, mapping, &shape, e)?;
+        for (m, (name, color)) in [("GPR + PRO", Rgb::BLUE), ("GPR only", Rgb::ORANGE)]
+            .into_iter()
+            .enumerate()
+        {
+            let promp = &drawn[m][i].promp;
             let (mx, my) = xy(&promp.mean_trajectory());
             let (sx, sy) = xy(&promp.std_trajectory());
             p.bands.push(Band::tube("", &mx, &my, &sx, &sy, 2.0, color));

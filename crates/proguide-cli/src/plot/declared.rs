@@ -3,7 +3,7 @@
 //! two DoFs.
 
 use super::trajectories::distribution_into;
-use super::{LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series};
+use super::{HeldOutDraw, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series};
 use anyhow::Result;
 use proguide::objective::Kind;
 use proguide::selfimprove::Task;
@@ -70,23 +70,20 @@ pub fn learning_curves(
 /// The first four held-out environments: both methods' inferred
 /// distributions in the plane of DoFs 0 and 1, with the objectives' points
 /// and walls drawn.
-pub fn held_out(path: &Path, out: &DeclaredOutput) -> Result<()> {
+pub fn held_out(path: &Path, out: &DeclaredOutput, drawn: &[Vec<HeldOutDraw>]) -> Result<()> {
     let r = &out.result;
-    let shape = out.task.shape();
     let k = r.held_out_envs.len().min(4);
     let dn = &out.task.dof_names;
     let mut panels = Vec::new();
-    for (m, (name, mapping, metrics, color)) in [
-        ("GPR + PRO", &r.mapping, &r.held_out_gpr_pro, Rgb::BLUE),
-        ("GPR only", &r.baseline, &r.held_out_gpr_only, Rgb::ORANGE),
+    for (m, (name, metrics, color)) in [
+        ("GPR + PRO", &r.held_out_gpr_pro, Rgb::BLUE),
+        ("GPR only", &r.held_out_gpr_only, Rgb::ORANGE),
     ]
     .into_iter()
     .enumerate()
     {
         for (i, (e, mi)) in r.held_out_envs.iter().zip(metrics).take(k).enumerate() {
-            let p = proguide::modes::best_promp(&out.task, mapping, &shape, e)?;
-            let mut rng = proguide::rng::stream(0, "declared-plot-samples", (m * 100 + i) as u64);
-            let samples = p.sample_trajectories(5, &mut rng)?;
+            let HeldOutDraw { promp: p, samples } = &drawn[m][i];
             let mut panel = Panel {
                 title: format!(
                     "{name}, held-out {}: {}",
@@ -136,7 +133,7 @@ pub fn held_out(path: &Path, out: &DeclaredOutput) -> Result<()> {
                     _ => {}
                 }
             }
-            distribution_into(&mut panel, &p, &samples, color, "mean");
+            distribution_into(&mut panel, p, samples, color, "mean");
             // The walls reach far: show the trajectories and markers only.
             let (mut x0, mut x1, mut y0, mut y1) = (
                 f64::INFINITY,

@@ -47,6 +47,15 @@ use render::DrawResult;
 use render::Fonts;
 #[allow(unused_imports)] // render_svg and render_rgb complete the API (tests use them)
 pub use render::{render_png, render_rgb, render_svg};
+
+/// One method's distribution on one held-out environment, inferred by the
+/// caller (plots draw data; they do not query mappings).
+pub struct HeldOutDraw {
+    /// The inferred ProMP (the best mode's).
+    pub promp: proguide::ProMp,
+    /// Trajectories sampled from it (`T x D` each; empty if none are drawn).
+    pub samples: Vec<Vec<f64>>,
+}
 use text::*;
 
 use std::path::{Path, PathBuf};

@@ -2,7 +2,7 @@
 //! with its wall, held-out inferences, demonstrations, learning curves.
 
 use super::trajectories::{distribution_into, points_xy};
-use super::{BandShape, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
+use super::{BandShape, HeldOutDraw, LegendPos, Marker, Panel, Rect, RefLine, Rgb, Series, Style};
 use crate::common::output::g;
 use anyhow::Result;
 use proguide::selfimprove::Task;
@@ -180,14 +180,13 @@ pub fn loop_learning_curves(
 }
 
 /// Inferred distributions of both mappings on the first held-out environments (like Fig. 7).
-pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
+pub fn held_out(path: &Path, out: &ParticleOutput, drawn: &[Vec<HeldOutDraw>]) -> Result<()> {
     let r = &out.result;
-    let shape = out.task.shape();
     let k = r.held_out_envs.len().min(4);
     let mut panels = Vec::new();
-    for (m, (name, mapping, metrics, color)) in [
-        ("GPR + PRO", &r.mapping, &r.held_out_gpr_pro, Rgb::BLUE),
-        ("GPR only", &r.baseline, &r.held_out_gpr_only, Rgb::ORANGE),
+    for (m, (name, metrics, color)) in [
+        ("GPR + PRO", &r.held_out_gpr_pro, Rgb::BLUE),
+        ("GPR only", &r.held_out_gpr_only, Rgb::ORANGE),
     ]
     .into_iter()
     .enumerate()
@@ -200,9 +199,7 @@ pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
             .enumerate()
         {
             let env = out.task.env(e)?;
-            let p = proguide::modes::best_promp(&out.task, mapping, &shape, e)?;
-            let mut rng = proguide::rng::stream(0, "particle-plot-samples", (m * 100 + i) as u64);
-            let samples = p.sample_trajectories(5, &mut rng)?;
+            let HeldOutDraw { promp: p, samples } = &drawn[m][i];
             let ok = out.task.solved(mi);
             let mut panel = world_panel(
                 &env,
@@ -213,7 +210,7 @@ pub fn held_out(path: &Path, out: &ParticleOutput) -> Result<()> {
                     g(mi.clearance)
                 ),
             );
-            distribution_into(&mut panel, &p, &samples, color, "mean");
+            distribution_into(&mut panel, p, samples, color, "mean");
             fit_to_data(&mut panel);
             panels.push(panel);
         }

@@ -62,7 +62,16 @@ fn write_files(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
     write_held_out(dir, out)?;
     write_execution(dir, out)?;
     write_switching(dir, out)?;
-    plot::arm::held_out(&dir.join("held_out.png"), out)?;
+    let r = &out.result;
+    let drawn = super::held_out_draws(
+        &out.task,
+        [&r.mapping, &r.baseline],
+        &r.held_out_envs,
+        8,
+        0,
+        "",
+    )?;
+    plot::arm::held_out(&dir.join("held_out.png"), out, &drawn)?;
     plot::arm::execution(&dir.join("execution.png"), out)?;
     plot::arm::poses(&dir.join("poses.png"), out)?;
     plot::arm::switching(&dir.join("switching.png"), out)?;

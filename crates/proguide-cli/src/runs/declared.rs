@@ -137,7 +137,16 @@ fn write_files(dir: &Path, out: &DeclaredOutput) -> Result<()> {
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     if out.task.dofs >= 2 {
-        plot::declared::held_out(&dir.join("held_out.png"), out)?;
+        let r = &out.result;
+        let drawn = super::held_out_draws(
+            &out.task,
+            [&r.mapping, &r.baseline],
+            &r.held_out_envs,
+            4,
+            5,
+            "declared-plot-samples",
+        )?;
+        plot::declared::held_out(&dir.join("held_out.png"), out, &drawn)?;
     }
     write_report(dir, out)
 }

@@ -75,7 +75,16 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
     )?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
-    plot::particle::held_out(&dir.join("held_out.png"), out)?;
+    let r = &out.result;
+    let drawn = super::held_out_draws(
+        &out.task,
+        [&r.mapping, &r.baseline],
+        &r.held_out_envs,
+        4,
+        5,
+        "particle-plot-samples",
+    )?;
+    plot::particle::held_out(&dir.join("held_out.png"), out, &drawn)?;
     plot::particle::demonstrations(&dir.join("demonstrations.png"), out)?;
     write_report(dir, out, title)
 }

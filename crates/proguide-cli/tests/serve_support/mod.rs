@@ -444,7 +444,7 @@ pub fn teleop_env(model: &Path) -> Vec<f64> {
         if min_signed_distance_points(&env, &line) > -0.5 {
             continue;
         }
-        let p = proguide::guide::infer_promp(&m, e).unwrap();
+        let p = m.infer(e).unwrap();
         let pts: Vec<[f64; 2]> = p
             .mean_trajectory()
             .chunks(2)

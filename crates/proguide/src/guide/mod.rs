@@ -44,13 +44,3 @@ pub use server::{
     run_bench, BenchConfig, BenchReport, GuideServer, GuideSource, ServerConfig, ServerHandle,
     ServerStats,
 };
-
-use crate::error::Result;
-use crate::mapping::MappingModel;
-use crate::promp::ProMp;
-
-/// The ProMP a mapping model infers for an environment
-/// ([`MappingModel::infer`]: the exact GP posterior of the best mode).
-pub fn infer_promp(model: &MappingModel, env: &[f64]) -> Result<ProMp> {
-    model.infer(env)
-}

@@ -36,7 +36,7 @@ pub struct PrompShape {
 impl crate::promp::FitConfig {
     /// The shape of the task's ProMPs: one DoF per name, this basis (two
     /// basis functions of the default width if the settings are invalid,
-    /// which [`FitConfig::check`] reports), `steps` time steps.
+    /// which [`FitConfig::check`](crate::promp::FitConfig::check) reports), `steps` time steps.
     pub fn shape(&self, dof_names: Vec<String>) -> PrompShape {
         PrompShape {
             dofs: dof_names.len(),

@@ -17,7 +17,7 @@
 //! * **Environment updates** (kind 2) need a mapping (else error 7). They go
 //!   to a worker thread (at most [`ServerConfig::max_pending`] waiting, else
 //!   error 11) that infers the ProMP for the environment from the GP
-//!   ([`crate::guide::infer_promp`]: exact posterior mean and variance, Eqs.
+//!   ([`crate::mapping::MappingModel::infer`]: exact posterior mean and variance, Eqs.
 //!   6–7) and builds its guide; then the serving thread swaps it in and
 //!   acknowledges with kind 5 (the new generation and the build time). Poses
 //!   arriving meanwhile use the old guide. A failure is answered with error 10

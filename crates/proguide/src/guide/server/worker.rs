@@ -41,24 +41,20 @@ pub(super) fn env_guide(
     config: &ServerConfig,
     history: Vec<[f64; 3]>,
 ) -> Result<(Guide, Option<ModeTracker>)> {
-    let alts = model.alternatives(env)?;
-    if alts.len() == 1 {
-        let p = model
-            .shape
-            .promp(alts[0].mean.clone(), alts[0].var.clone())?;
+    let mut modes = model.infer_all(env)?;
+    if modes.len() == 1 {
+        let p = modes.swap_remove(0).promp;
         return Ok((Guide::new(&p, frame, &config.guide)?, None));
     }
-    let cands = alts
+    let cands = modes
         .into_iter()
-        .map(|a| {
-            Ok(crate::guide::ModeCandidate {
-                mode: a.mode(),
-                solved: a.score.solved,
-                promp: model.shape.promp(a.mean, a.var)?,
-                name: a.name,
-            })
+        .map(|m| crate::guide::ModeCandidate {
+            mode: m.mode(),
+            solved: m.score.solved,
+            promp: m.promp,
+            name: m.name,
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect::<Vec<_>>();
     let last = history.last().copied();
     let t = ModeTracker::new(cands, frame, &config.guide, config.modes, history)?;
     let g = mode_guide(&t, t.current(), last, frame, config)?;

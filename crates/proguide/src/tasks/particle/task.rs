@@ -116,6 +116,16 @@ impl ParticleTask {
         self.fit.clone()
     }
 
+    /// The initial dataset of the self-improvement loop for this task (30
+    /// environments x 3 simulated demonstrations, docs/tasks.md), as the
+    /// per-environment weight means and variances a
+    /// [`Trainer`](crate::trainer::Trainer) starts from.
+    pub fn initial_dataset(&self, seed: u64) -> Result<crate::mapping::Dataset> {
+        let (envs, means, vars, _) =
+            super::particle_initial_dataset_layout(seed, &self.fit, self.start)?;
+        Ok((envs, means, vars))
+    }
+
     /// The environment of a vector in this task's layout.
     pub fn env(&self, e: &[f64]) -> Result<ParticleEnv> {
         ParticleEnv::from_layout(e, self.start)

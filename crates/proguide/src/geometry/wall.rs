@@ -170,7 +170,11 @@ fn min_sd_body(w: &WallWithHole, xs: &[f64], ys: &[f64]) -> f64 {
         acc[k] = fast_min(key(x, y, x0, x1, ylo, yhi), acc[k]);
         guard[k] += 0.0 * x + 0.0 * y;
     }
-    let m = crate::simd::reduce_lanes(acc, fast_min) + crate::simd::sum_lanes(guard);
+    // The guard is a NaN flag (each lane 0 or NaN), not a numeric sum: its
+    // order cannot change the result, and the plain fold keeps this loop as
+    // fast as it was (the lane tree of `sum_lanes` here, like a tree for the
+    // minimum, made the particle task's PRO about 1.3 times slower).
+    let m = crate::simd::min_lanes(acc, fast_min) + guard.iter().sum::<f64>();
     if m.is_nan() {
         f64::NAN
     } else if m >= 0.0 {

@@ -79,7 +79,7 @@ pub(super) fn min_dist_2d(xs: &[f64], ys: &[f64], p: &[f64]) -> f64 {
     }
     // The lanes hold sums of squares (never NaN, never -0.0): any order of
     // the minimum gives the same bits.
-    let mut b = reduce_lanes(best, |u, v| if v < u { v } else { u });
+    let mut b = min_lanes(best, |v, b| if v < b { v } else { b });
     for (x, y) in xr.iter().zip(yr) {
         let dx = x - px;
         let dy = y - py;
@@ -146,7 +146,7 @@ pub(super) fn min_dist2_body(v: &View<'_>, full: usize, p: &[f64]) -> f64 {
         }
         t += L;
     }
-    let mut best = reduce_lanes(acc, f64::min);
+    let mut best = min_lanes(acc, f64::min);
     for t in t..full {
         best = best.min(dist2_all(v, t, p));
     }

@@ -12,7 +12,7 @@
 use crate::basis::{phase, Basis};
 use crate::error::{check_finite, Error, Result};
 use crate::geometry::{WallWithHole, HOLE_HALF_HEIGHT, WALL_HALF_WIDTH};
-use crate::simd::{dispatch_wide, reduce_lanes, sum_lanes, LANES};
+use crate::simd::{dispatch_wide, min_lanes, sum_lanes, LANES};
 use serde::{Deserialize, Serialize};
 
 mod cost;

@@ -10,47 +10,15 @@
 
 use proguide::error::Result;
 use proguide::gaussian::{Covariance, Gaussian};
-use proguide::objective::{CostModel, Kind, Objective, TrajectoryCost};
+use proguide::objective::{CostModel, TrajectoryCost};
 use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig, OptimResult};
 use proguide::promp::{Demo, FitConfig, ProMp};
-use proguide::relevance::{relevance_into, Relevance, RelevanceConfig, RelevanceWorkspace};
-use proguide::tasks::fig4::{fig4_demonstrations, FIG4_CENTER, FIG4_END, FIG4_START};
+use proguide::relevance::{relevance_into, Relevance, RelevanceWorkspace};
+use proguide::tasks::fig4::{
+    fig4_config, fig4_demonstrations, fig4_objectives, FIG4_RELEVANCE_SAMPLES,
+};
 use serde::Serialize;
 use std::time::Instant;
-
-/// Number of relevance samples in Fig. 4.
-pub const RELEVANCE_SAMPLES: usize = 200;
-
-/// The Fig. 4 objectives: `start`, `via` (window center), `end`.
-pub fn objectives() -> Vec<Objective> {
-    vec![
-        Objective::new(Kind::Start {
-            point: FIG4_START.to_vec(),
-        }),
-        Objective::new(Kind::Via {
-            point: FIG4_CENTER.to_vec(),
-            dofs: None,
-        }),
-        Objective::new(Kind::End {
-            point: FIG4_END.to_vec(),
-        }),
-    ]
-}
-
-/// The Fig. 4 optimizer settings.
-pub fn config() -> OptimConfig {
-    OptimConfig {
-        beta: 100.0,
-        samples: 100,
-        relevance: RelevanceConfig {
-            samples: RELEVANCE_SAMPLES,
-            sigma2: 1e-5,
-            z_rel: 0.0,
-        },
-        max_iterations: 200,
-        ..OptimConfig::default()
-    }
-}
 
 /// One method's row of `summary.json`.
 #[derive(Debug, Clone, Serialize)]
@@ -115,7 +83,7 @@ pub struct Fig4Output {
 
 /// Distances of a trajectory to the start, window center and end.
 pub fn errors(traj: &[f64]) -> [f64; 3] {
-    let objs = objectives();
+    let objs = fig4_objectives();
     [
         objs[0].eval_trajectory(traj, 2),
         objs[1].eval_trajectory(traj, 2),
@@ -133,8 +101,8 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
     };
     let ds: Vec<Demo> = demos.iter().map(|d| Demo::from_points2(d)).collect();
     let initial = ProMp::fit(&ds, Some(vec!["x".into(), "y".into()]), &fit)?;
-    let cost = TrajectoryCost::new(&initial.basis, initial.steps, 2, objectives())?;
-    let cfg = config();
+    let cost = TrajectoryCost::new(&initial.basis, initial.steps, 2, fig4_objectives())?;
+    let cfg = fig4_config();
 
     // Relevance timing (Algorithm 1, 200 samples) at the initial mean.
     let mean = initial.weights.mean.clone();
@@ -226,7 +194,7 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
             pro,
             rwr,
             rwpo,
-            relevance_samples: RELEVANCE_SAMPLES,
+            relevance_samples: FIG4_RELEVANCE_SAMPLES,
             relevance_seconds_median: crate::summary::median(&via_times),
             relevance_seconds_all_median: crate::summary::median(&all_times),
             relevance_timing_calls: timing_calls,

@@ -3,13 +3,11 @@
 //!
 //! `cargo bench -p proguide --bench core`
 
-#[path = "support/fig4.rs"]
-mod fig4;
 use proguide::objective::TrajectoryCost;
 use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig};
 use proguide::promp::{Demo, FitConfig, ProMp};
 use proguide::relevance::{relevance_into, RelevanceWorkspace};
-use proguide::tasks::fig4::fig4_demonstrations;
+use proguide::tasks::fig4::{fig4_config, fig4_demonstrations, fig4_objectives};
 
 fn main() {
     divan::main();
@@ -19,8 +17,8 @@ fn fig4_setup() -> (ProMp, TrajectoryCost, OptimConfig) {
     let demos = fig4_demonstrations(&mut proguide::rng::stream(0, "fig4-demos", 0), 5);
     let ds: Vec<Demo> = demos.iter().map(|d| Demo::from_points2(d)).collect();
     let p = ProMp::fit(&ds, None, &FitConfig::default()).unwrap();
-    let cost = TrajectoryCost::new(&p.basis, p.steps, 2, fig4::objectives()).unwrap();
-    (p, cost, fig4::config())
+    let cost = TrajectoryCost::new(&p.basis, p.steps, 2, fig4_objectives()).unwrap();
+    (p, cost, fig4_config())
 }
 
 /// One Algorithm-1 call, 200 samples, 20 weights, T = 100 (target <= 50 µs for `via`).

@@ -19,8 +19,6 @@
 //! Run with `cargo bench --bench particle`.
 
 use divan::Bencher;
-#[path = "support/fig4.rs"]
-mod fig4;
 use proguide::gaussian::{Covariance, Gaussian};
 use proguide::mapping::Mapping;
 use proguide::objective::{CostModel, TrajectoryCost};
@@ -29,7 +27,7 @@ use proguide::promp::{Demo, FitConfig, ProMp};
 use proguide::relevance::{relevance_into, RelevanceWorkspace};
 use proguide::rng::{fill_normal, stream};
 use proguide::selfimprove::{LoopConfig, Task};
-use proguide::tasks::fig4::fig4_demonstrations;
+use proguide::tasks::fig4::{fig4_config, fig4_demonstrations, fig4_objectives};
 use proguide::tasks::particle::{particle_initial_dataset, ParticleTask};
 use std::sync::LazyLock;
 
@@ -206,14 +204,14 @@ static FIG4: LazyLock<(TrajectoryCost, Vec<f64>)> = LazyLock::new(|| {
     };
     let ds: Vec<Demo> = demos.iter().map(|d| Demo::from_points2(d)).collect();
     let p = ProMp::fit(&ds, None, &fit).unwrap();
-    let cost = TrajectoryCost::new(&p.basis, p.steps, 2, fig4::objectives()).unwrap();
+    let cost = TrajectoryCost::new(&p.basis, p.steps, 2, fig4_objectives()).unwrap();
     (cost, p.weights.mean.clone())
 });
 
 #[divan::bench]
 fn relevance_fig4_via(b: Bencher) {
     let (cost, mean) = &*FIG4;
-    let cfg = fig4::config().relevance;
+    let cfg = fig4_config().relevance;
     let mut rng = stream(0, "fig4-relevance", 0);
     let mut ws = RelevanceWorkspace::default();
     b.bench_local(|| relevance_into(cost, 1, mean, &cfg, &mut rng, &mut ws));

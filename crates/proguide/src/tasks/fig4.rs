@@ -5,6 +5,9 @@
 //! in a wall at `x = 0.5`.
 
 use crate::demonstrator::Demonstrator;
+use crate::objective::{Kind, Objective};
+use crate::optimizer::OptimConfig;
+use crate::relevance::RelevanceConfig;
 use rand::{Rng, RngExt};
 
 /// Start `s = (0.1, 0.1)`.
@@ -21,6 +24,41 @@ pub const FIG4_MISS_MAX: f64 = 0.2;
 /// Attempts per demonstration before [`fig4_demonstrations`] gives up
 /// (most attempts succeed, so this is never reached in practice).
 const MAX_ATTEMPTS: usize = 10_000;
+
+/// Number of relevance samples in Fig. 4.
+pub const FIG4_RELEVANCE_SAMPLES: usize = 200;
+
+/// The Fig. 4 objectives: `start`, `via` (window center), `end`.
+pub fn fig4_objectives() -> Vec<Objective> {
+    vec![
+        Objective::new(Kind::Start {
+            point: FIG4_START.to_vec(),
+        }),
+        Objective::new(Kind::Via {
+            point: FIG4_CENTER.to_vec(),
+            dofs: None,
+        }),
+        Objective::new(Kind::End {
+            point: FIG4_END.to_vec(),
+        }),
+    ]
+}
+
+/// The Fig. 4 PRO settings: `beta = 100`, 100 samples, 200 relevance
+/// samples (`sigma_rel^2 = 1e-5`, `z_rel = 0`), at most 200 iterations.
+pub fn fig4_config() -> OptimConfig {
+    OptimConfig {
+        beta: 100.0,
+        samples: 100,
+        relevance: RelevanceConfig {
+            samples: FIG4_RELEVANCE_SAMPLES,
+            sigma2: 1e-5,
+            z_rel: 0.0,
+        },
+        max_iterations: 200,
+        ..OptimConfig::default()
+    }
+}
 
 /// The y values at which the polyline `demo` crosses the line `x = 0.5`,
 /// found by linear interpolation between consecutive samples.

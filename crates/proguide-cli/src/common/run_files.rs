@@ -4,25 +4,20 @@
 
 use crate::common::output::g;
 use anyhow::Result;
-use proguide::mapping::{MappingModel, ModalMapping};
+use proguide::mapping::MappingModel;
+use proguide::selfimprove::LoopResult;
 use proguide::task::Task;
 use std::path::Path;
 
-/// `model.json` (and `model.npz` when `npz`) of the GPR+PRO mapping, and
-/// `model_gpr_only.json` of the baseline, both with the task's info.
-pub fn write_models(
-    dir: &Path,
-    task: &dyn Task,
-    mapping: &ModalMapping,
-    baseline: &ModalMapping,
-    npz: bool,
-) -> Result<()> {
-    let model = MappingModel::of_task(task, mapping.clone())?;
+/// `model.json` (and `model.npz` when `npz`) of the loop's GPR+PRO mapping,
+/// and `model_gpr_only.json` of its baseline, both with the task's info.
+pub fn write_models(dir: &Path, task: &dyn Task, result: &LoopResult, npz: bool) -> Result<()> {
+    let model = MappingModel::of_task(task, result.mapping.clone())?;
     model.save(&dir.join("model.json"))?;
     if npz {
         model.save_npz(&dir.join("model.npz"))?;
     }
-    MappingModel::of_task(task, baseline.clone())?.save(&dir.join("model_gpr_only.json"))?;
+    MappingModel::of_task(task, result.baseline.clone())?.save(&dir.join("model_gpr_only.json"))?;
     Ok(())
 }
 

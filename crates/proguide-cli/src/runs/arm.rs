@@ -51,26 +51,12 @@ fn write_files(dir: &Path, out: &ArmOutput, title: &str) -> Result<()> {
         dir,
         out.demos.iter().map(|(e, ds)| (e.to_vec(), ds.as_slice())),
     )?;
-    run_files::write_models(
-        dir,
-        &out.task,
-        &out.result.mapping,
-        &out.result.baseline,
-        false,
-    )?;
+    run_files::write_models(dir, &out.task, &out.result, false)?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     write_execution(dir, out)?;
     write_switching(dir, out)?;
-    let r = &out.result;
-    let drawn = super::held_out_draws(
-        &out.task,
-        [&r.mapping, &r.baseline],
-        &r.held_out_envs,
-        8,
-        0,
-        "",
-    )?;
+    let drawn = super::held_out_draws(&out.task, &out.result, 8, 0, "")?;
     plot::arm::held_out(&dir.join("held_out.png"), out, &drawn)?;
     plot::arm::execution(&dir.join("execution.png"), out)?;
     plot::arm::poses(&dir.join("poses.png"), out)?;

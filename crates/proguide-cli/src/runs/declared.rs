@@ -127,25 +127,11 @@ pub fn train(r: Run<'_>) -> Result<()> {
 
 fn write_files(dir: &Path, out: &DeclaredOutput) -> Result<()> {
     output::write_json(&dir.join("summary.json"), &out.summary)?;
-    run_files::write_models(
-        dir,
-        &out.task,
-        &out.result.mapping,
-        &out.result.baseline,
-        true,
-    )?;
+    run_files::write_models(dir, &out.task, &out.result, true)?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
     if out.task.dofs >= 2 {
-        let r = &out.result;
-        let drawn = super::held_out_draws(
-            &out.task,
-            [&r.mapping, &r.baseline],
-            &r.held_out_envs,
-            4,
-            5,
-            "declared-plot-samples",
-        )?;
+        let drawn = super::held_out_draws(&out.task, &out.result, 4, 5, "declared-plot-samples")?;
         plot::declared::held_out(&dir.join("held_out.png"), out, &drawn)?;
     }
     write_report(dir, out)

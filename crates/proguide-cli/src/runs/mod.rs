@@ -4,7 +4,7 @@
 
 use crate::plot::HeldOutDraw;
 use anyhow::Result;
-use proguide::mapping::ModalMapping;
+use proguide::selfimprove::LoopResult;
 use proguide::task::Task;
 
 pub mod arm;
@@ -12,23 +12,25 @@ pub mod declared;
 pub mod particle;
 
 /// The first `k` held-out environments' inferences for the held-out figure:
-/// per mapping (GPR+PRO, then GPR only) the best mode's ProMP at each
-/// environment (exact inference) and `samples` trajectories drawn from it
-/// (seeded by `purpose`, the mapping's index and the environment's).
+/// per mapping of the loop (GPR+PRO, then GPR only) the best mode's ProMP at
+/// each held-out environment (exact inference) and `samples` trajectories
+/// drawn from it (seeded by `purpose`, the mapping's index and the
+/// environment's).
 pub fn held_out_draws(
     task: &dyn Task,
-    mappings: [&ModalMapping; 2],
-    envs: &[Vec<f64>],
+    result: &LoopResult,
     k: usize,
     samples: usize,
     purpose: &str,
 ) -> Result<Vec<Vec<HeldOutDraw>>> {
     let shape = task.shape();
-    mappings
+    [&result.mapping, &result.baseline]
         .iter()
         .enumerate()
         .map(|(m, mapping)| {
-            envs.iter()
+            result
+                .held_out_envs
+                .iter()
                 .take(k)
                 .enumerate()
                 .map(|(i, e)| {

@@ -66,24 +66,10 @@ fn write_files(dir: &Path, out: &ParticleOutput, title: &str) -> Result<()> {
             .iter()
             .map(|(e, ds)| (e.to_layout(out.task.start), ds.as_slice())),
     )?;
-    run_files::write_models(
-        dir,
-        &out.task,
-        &out.result.mapping,
-        &out.result.baseline,
-        true,
-    )?;
+    run_files::write_models(dir, &out.task, &out.result, true)?;
     write_learning_curves(dir, out)?;
     write_held_out(dir, out)?;
-    let r = &out.result;
-    let drawn = super::held_out_draws(
-        &out.task,
-        [&r.mapping, &r.baseline],
-        &r.held_out_envs,
-        4,
-        5,
-        "particle-plot-samples",
-    )?;
+    let drawn = super::held_out_draws(&out.task, &out.result, 4, 5, "particle-plot-samples")?;
     plot::particle::held_out(&dir.join("held_out.png"), out, &drawn)?;
     plot::particle::demonstrations(&dir.join("demonstrations.png"), out)?;
     write_report(dir, out, title)

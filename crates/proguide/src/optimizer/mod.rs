@@ -347,18 +347,26 @@ pub fn optimize(
             ),
         ));
     }
+    if algo == Algo::Rwpo && cfg.full_covariance {
+        return Err(Error::invalid(
+            "cov",
+            "RWPO learns a diagonal covariance only; a full covariance is available with PRO and RWR",
+        ));
+    }
+    // Every variant explores by sampling: it needs some variance (the
+    // diagonal of a full covariance is its variances).
+    if init.variances().iter().all(|&v| v == 0.0) {
+        return Err(Error::invalid(
+            "cov",
+            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
+        ));
+    }
     let names = model.objective_names();
     if algo == Algo::Rwr && cfg.full_covariance {
         return rwr::optimize_rwr_full(model, init, cfg, rng, observer, &names);
     }
     if algo == Algo::Pro && cfg.full_covariance {
         return pro::optimize_pro_full(model, init, cfg, rng, observer, &names);
-    }
-    if algo == Algo::Rwpo && cfg.full_covariance {
-        return Err(Error::invalid(
-            "cov",
-            "RWPO learns a diagonal covariance only; a full covariance is available with PRO and RWR",
-        ));
     }
     pro::optimize_diag(model, init, algo, cfg, rng, observer, &names)
 }
@@ -381,6 +389,49 @@ mod tests {
             for (o, w) in out.iter_mut().zip(s.chunks_exact(2)) {
                 *o = (w[0] - 2.0).abs();
             }
+        }
+    }
+
+    #[test]
+    fn every_variant_refuses_a_start_without_variance() {
+        // One check before the variants: zero variance (diagonal, or a full
+        // covariance of zeros) is the same error for every optimizer; RWPO
+        // with a full covariance is refused for that first.
+        let cfg = OptimConfig::default();
+        for init in [
+            Gaussian::new(vec![0.0, 0.0], Covariance::Diag(vec![0.0, 0.0])).unwrap(),
+            Gaussian::new(vec![0.0, 0.0], Covariance::Full(vec![0.0; 4])).unwrap(),
+        ] {
+            for (algo, full) in [
+                (Algo::Pro, false),
+                (Algo::Rwr, false),
+                (Algo::Rwpo, false),
+                (Algo::Pro, true),
+                (Algo::Rwr, true),
+            ] {
+                let cfg = OptimConfig {
+                    full_covariance: full,
+                    ..cfg.clone()
+                };
+                let mut rng = crate::rng::stream(0, "zero-var", 0);
+                let e = optimize(&Line, &init, algo, &cfg, &mut rng, &mut NoObserver).unwrap_err();
+                assert!(
+                    matches!(&e, Error::Invalid { field, message } if field == "cov" && message.contains("zero variance")),
+                    "{algo:?} full={full}: {e}"
+                );
+            }
+            let full = OptimConfig {
+                full_covariance: true,
+                ..cfg.clone()
+            };
+            let mut rng = crate::rng::stream(0, "zero-var", 0);
+            let e =
+                optimize(&Line, &init, Algo::Rwpo, &full, &mut rng, &mut NoObserver).unwrap_err();
+            assert!(
+                e.to_string()
+                    .contains("RWPO learns a diagonal covariance only"),
+                "{e}"
+            );
         }
     }
 

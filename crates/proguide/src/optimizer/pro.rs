@@ -33,12 +33,6 @@ pub(super) fn optimize_diag(
     let k_obj = names.len();
     let mean = init.mean.clone();
     let var: Vec<f64> = init.variances();
-    if var.iter().all(|&v| v == 0.0) {
-        return Err(Error::invalid(
-            "cov",
-            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
-        ));
-    }
     let rwpo = if algo == Algo::Rwpo {
         let t0 = std::time::Instant::now();
         let rel = rwpo::learn_relevance(model, &mean, &var, rng)?;
@@ -189,12 +183,6 @@ pub(super) fn optimize_pro_full(
     let k_obj = names.len();
     let mean = init.mean.clone();
     let cov = init.full_cov();
-    if (0..dim).all(|i| cov[i * dim + i] == 0.0) {
-        return Err(Error::invalid(
-            "cov",
-            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
-        ));
-    }
     if let Err(e) = crate::linalg::psd_cholesky(&cov, dim, "cov") {
         return Err(Error::invalid(
             "cov",

@@ -3,7 +3,7 @@
 
 use super::run::{self, Pass, Step};
 use super::{check_values, reward_weights, Observer, OptimConfig, OptimResult};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::gaussian::{Covariance, Gaussian};
 use crate::objective::CostModel;
 use crate::rng::Rng;
@@ -22,12 +22,6 @@ pub(super) fn optimize_rwr_full(
     let dim = init.dim();
     let k_obj = names.len();
     let g = Gaussian::new(init.mean.clone(), Covariance::Full(init.full_cov()))?;
-    if g.variances().iter().all(|&v| v == 0.0) {
-        return Err(Error::invalid(
-            "cov",
-            "the initial distribution has zero variance, so the optimizer cannot explore; set an initial variance (--init-var)",
-        ));
-    }
     let s = cfg.samples;
     let mut step = RwrFullStep {
         cfg,

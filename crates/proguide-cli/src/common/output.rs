@@ -50,6 +50,15 @@ pub fn g(v: f64) -> String {
     }
 }
 
+/// `yes`, or a bold `**no**` that stands out in a report's Markdown table.
+pub fn yes_no(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "**no**"
+    }
+}
+
 /// Create a folder (and parents) with a clear error.
 pub fn mkdir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create folder", dir.display()))

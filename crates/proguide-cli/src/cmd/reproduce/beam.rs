@@ -253,14 +253,6 @@ fn cond_row(name: &str, c: &ConditionSummary) -> String {
     )
 }
 
-fn yes(b: bool) -> &'static str {
-    if b {
-        "yes"
-    } else {
-        "**no**"
-    }
-}
-
 fn write_report(dir: &Path, out: &BeamOutput, quick: bool, total: f64) -> Result<()> {
     let s = &out.summary;
     let st = &s.settings;
@@ -313,7 +305,7 @@ collision-free: {}.\n\
         s.fit.completed,
         o.via_distances_m.map(g).join(", "),
         o.orientation_errors_rad.map(g).join(", "),
-        yes(o.mean_collision_free),
+        output::yes_no(o.mean_collision_free),
         s.samples_checked,
         g(s.optimized_samples_collision_free),
         g(s.trials_samples_collision_free),
@@ -369,25 +361,25 @@ calls replaying the guided trials' states).\n\n",
         "| at least half of the 10 fitted trials collide | {} of {} | {} |\n",
         s.fit.collided,
         s.fit.trials,
-        yes(2 * s.fit.collided >= s.fit.trials)
+        output::yes_no(2 * s.fit.collided >= s.fit.trials)
     ));
     r.push_str(&format!(
         "| optimized ProMP: >= 95 % of samples collision-free | {} | {} |\n",
         g(s.optimized_samples_collision_free),
-        yes(s.optimized_samples_collision_free >= 0.95)
+        output::yes_no(s.optimized_samples_collision_free >= 0.95)
     ));
     r.push_str(&format!(
         "| guided collision rate <= 1/5 of unguided | {} / {} = {} | {} |\n",
         g(s.guided.collision_rate),
         g(s.unguided.collision_rate),
         g(s.collision_rate_ratio),
-        yes(s.guided.collision_rate * 5.0 <= s.unguided.collision_rate)
+        output::yes_no(s.guided.collision_rate * 5.0 <= s.unguided.collision_rate)
     ));
     r.push_str(&format!(
         "| guided completion rate >= unguided | {} vs {} | {} |\n\n",
         g(s.guided.completion_rate),
         g(s.unguided.completion_rate),
-        yes(s.guided.completion_rate >= s.unguided.completion_rate)
+        output::yes_no(s.guided.completion_rate >= s.unguided.completion_rate)
     ));
     r.push_str("![study](beam_study.png)\n\n");
     r.push_str(
@@ -401,7 +393,7 @@ fits the window. C, D: the study's trials from above.\n\n",
         r.push_str(&format!(
             "| default (this run) | {} | {} | {} | {} |\n",
             g(s.optimized_samples_collision_free),
-            yes(o.mean_collision_free),
+            output::yes_no(o.mean_collision_free),
             g(o.via_distances_m.iter().copied().fold(0.0, f64::max)),
             g(o.orientation_errors_rad.iter().copied().fold(0.0, f64::max)),
         ));
@@ -410,7 +402,7 @@ fits the window. C, D: the study's trials from above.\n\n",
                 "| {} | {} | {} | {} | {} |\n",
                 v.description,
                 g(v.optimized_samples_collision_free),
-                yes(v.mean_collision_free),
+                output::yes_no(v.mean_collision_free),
                 g(v.max_via_distance_m),
                 g(v.max_orientation_error_rad),
             ));

@@ -159,10 +159,10 @@ the sampled values of the last 5 iterations span at most `1e-3`; PRO uses 200 re
     r.push('\n');
     r.push_str(&format!(
         "All three errors below 0.01: PRO {}, RWR {}, RWPO {}, full-covariance PRO {}.\n\n",
-        if ok(&s.pro) { "yes" } else { "**no**" },
-        if ok(&s.rwr) { "yes" } else { "**no**" },
-        if ok(&s.rwpo) { "yes" } else { "**no**" },
-        if ok(&s.pro_full) { "yes" } else { "**no**" },
+        output::yes_no(ok(&s.pro)),
+        output::yes_no(ok(&s.rwr)),
+        output::yes_no(ok(&s.rwpo)),
+        output::yes_no(ok(&s.pro_full)),
     ));
     r.push_str(
         "Full-covariance PRO (`docs/math.md`, \"Full-covariance PRO\") starts from the same variances as PRO \

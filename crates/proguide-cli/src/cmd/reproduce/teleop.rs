@@ -314,14 +314,6 @@ fn cond_row(name: &str, c: &ConditionSummary) -> String {
     )
 }
 
-fn yes(b: bool) -> &'static str {
-    if b {
-        "yes"
-    } else {
-        "**no**"
-    }
-}
-
 fn write_report(
     dir: &Path,
     out: &TeleopOutput,
@@ -449,13 +441,13 @@ modelled {} s instead, so results do not depend on the machine.\n\n",
             g(ratio),
             // Rates are counts over the same number of trials: compare
             // with a rounding allowance, so 6/100 against 30/100 is met.
-            yes(c.collision_rate * 5.0 <= s.unguided.collision_rate + 1e-9)
+            output::yes_no(c.collision_rate * 5.0 <= s.unguided.collision_rate + 1e-9)
         ));
         r.push_str(&format!(
             "| completion rate >= unguided | {name} | {} vs {} | {} |\n",
             g(c.completion_rate),
             g(s.unguided.completion_rate),
-            yes(c.completion_rate >= s.unguided.completion_rate)
+            output::yes_no(c.completion_rate >= s.unguided.completion_rate)
         ));
     }
     r.push('\n');

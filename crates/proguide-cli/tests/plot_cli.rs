@@ -276,43 +276,6 @@ fn mapping_models_and_their_modes_are_drawn() {
     fails_with(&plot(&[&modes], &["--env", "5,5,9,5"]), "--env");
 }
 
-/// A small arm model: 40 grid environments with their direct paths (as in
-/// arm_cli.rs), for `plan` to write a CSV from.
-fn arm_model(dir: &Path) -> PathBuf {
-    use proguide::mapping::{GpConfig, Mapping, MappingModel, TaskInfo};
-    use proguide::selfimprove::Task;
-    use proguide::tasks::arm::{prior_grid, ArmSettings, ArmTask, ENV_NAMES, TABLE};
-    let task = ArmTask::new(ArmSettings::default()).unwrap();
-    let fitter = proguide::promp::WeightFitter::new(&task.settings.fit_config()).unwrap();
-    let grid: Vec<_> = prior_grid().into_iter().step_by(50).collect();
-    let envs: Vec<Vec<f64>> = grid.iter().map(|e| e.to_vec()).collect();
-    let means: Vec<Vec<f64>> = grid
-        .iter()
-        .map(|e| {
-            fitter
-                .weights(&proguide::promp::Demo::from_points2(&e.direct_path(100)))
-                .unwrap()
-        })
-        .collect();
-    let vars = vec![vec![1e-5; 20]; envs.len()];
-    let cfg = GpConfig {
-        alpha: 1.0,
-        ..Default::default()
-    };
-    let mut model =
-        MappingModel::single(task.shape(), Mapping::fit(cfg, envs, means, vars).unwrap()).unwrap();
-    model.task = Some(TaskInfo {
-        name: "arm".into(),
-        layout: None,
-        env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
-        env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
-        source: None,
-    });
-    let p = dir.join("arm_model.json");
-    model.save(&p).unwrap();
-    p
-}
-
 #[test]
 fn plans_and_arm_models_are_drawn() {
     let d = tmp("plot-plan");

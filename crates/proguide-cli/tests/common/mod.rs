@@ -71,3 +71,41 @@ pub fn task_file(name: &str) -> PathBuf {
         .join("../../examples/tasks")
         .join(name)
 }
+
+/// A small arm model saved as `dir/arm_model.json`: 40 grid environments
+/// with their direct paths (what `plan` and the plot tests read).
+pub fn arm_model(dir: &Path) -> PathBuf {
+    use proguide::mapping::{GpConfig, Mapping, MappingModel, TaskInfo};
+    use proguide::selfimprove::Task;
+    use proguide::tasks::arm::{prior_grid, ArmSettings, ArmTask, ENV_NAMES, TABLE};
+    let task = ArmTask::new(ArmSettings::default()).unwrap();
+    let fit = task.settings.fit_config();
+    let fitter = proguide::promp::WeightFitter::new(&fit).unwrap();
+    let grid: Vec<_> = prior_grid().into_iter().step_by(50).collect();
+    let envs: Vec<Vec<f64>> = grid.iter().map(|e| e.to_vec()).collect();
+    let means: Vec<Vec<f64>> = grid
+        .iter()
+        .map(|e| {
+            fitter
+                .weights(&proguide::promp::Demo::from_points2(&e.direct_path(100)))
+                .unwrap()
+        })
+        .collect();
+    let vars = vec![vec![1e-5; 20]; envs.len()];
+    let cfg = GpConfig {
+        alpha: 1.0,
+        ..Default::default()
+    };
+    let mapping = Mapping::fit(cfg, envs, means, vars).unwrap();
+    let mut model = MappingModel::single(task.shape(), mapping).unwrap();
+    model.task = Some(TaskInfo {
+        name: "arm".into(),
+        layout: None,
+        env_names: ENV_NAMES.iter().map(|s| s.to_string()).collect(),
+        env_ranges: vec![TABLE[0], TABLE[1], TABLE[0], TABLE[1]],
+        source: None,
+    });
+    let p = dir.join("arm_model.json");
+    model.save(&p).unwrap();
+    p
+}

@@ -95,6 +95,18 @@ pub fn parse_demos_npy(bytes: &[u8], path: &Path) -> Result<DemoSet> {
     }
     // npyz parses the header (Python literal, dtype, order). Its messages may
     // span lines (the literal parser draws the position): keep one line.
+    // npyz knows only explicit byte orders: a native ('=f8') or unmarked
+    // ('f8') float64 descriptor, which NumPy reads as this machine's order,
+    // is handed to it spelled out, in a version-2 header (whose 4-byte
+    // length takes the changed header).
+    let explicit = explicit_order(&bytes[start..data_start]).map(|header| {
+        let mut b = b"\x93NUMPY\x02\x00".to_vec();
+        b.extend((header.len() as u32).to_le_bytes());
+        b.extend(header.as_bytes());
+        b.extend(&bytes[data_start..]);
+        b
+    });
+    let bytes = explicit.as_deref().unwrap_or(bytes);
     let npy = npyz::NpyFile::new(bytes).map_err(|e| {
         let m = e.to_string();
         hdr(format!(
@@ -334,6 +346,26 @@ pub fn write_demos_npy(path: &Path, demos: &[Demo]) -> Result<()> {
     write_atomic(path, &buf)
 }
 
+/// The header with a native (`'=f8'`) or unmarked (`'f8'`) float64
+/// descriptor written with this machine's byte order (`'<f8'` or `'>f8'`);
+/// `None` when the descriptor is anything else (left to npyz).
+fn explicit_order(header: &[u8]) -> Option<String> {
+    let h = std::str::from_utf8(header).ok()?;
+    let order = if cfg!(target_endian = "little") {
+        '<'
+    } else {
+        '>'
+    };
+    ["'=f8'", "'f8'", "\"=f8\"", "\"f8\""].iter().find_map(|d| {
+        let at = h.find(d)?;
+        let q = &d[..1];
+        // Only the value of `descr`: its key, a colon, then the descriptor.
+        let before = h[..at].trim_end().strip_suffix(':')?.trim_end();
+        (before.ends_with("'descr'") || before.ends_with("\"descr\"")).then_some(())?;
+        Some(format!("{}{q}{order}f8{q}{}", &h[..at], &h[at + d.len()..]))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -367,6 +399,22 @@ mod tests {
         assert!(err(h, &[1.0, 2.0]).contains("unknown header key \"x\""));
         let h = "{'descr': '<f8', 'shape': (1, 2, 1), }";
         assert!(err(h, &[1.0, 2.0]).contains("missing header key 'fortran_order'"));
+    }
+
+    #[test]
+    fn native_and_unmarked_float64_descriptors_read_as_this_machines_order() {
+        // NumPy reads '=f8' and 'f8' in the reader's byte order; so do we.
+        let data = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        for d in ["'=f8'", "'f8'", "\"=f8\""] {
+            let h = format!("{{'descr': {d}, 'fortran_order': False, 'shape': (1, 3, 2), }}");
+            let set = parse_demos_npy(&npy(&h, &data), Path::new("t.npy")).unwrap();
+            assert_eq!(set.demos[0].points, data.to_vec(), "{d}");
+        }
+        // Another native type is still refused, in one line naming the file.
+        let h = "{'descr': '=f4', 'fortran_order': False, 'shape': (1, 3, 2), }";
+        assert!(err(h, &data).contains("invalid type string"));
+        // The key must be descr: a value elsewhere is not rewritten.
+        assert_eq!(explicit_order(b"{'descr': '<f8', 'x': 'f8'}"), None);
     }
 
     #[test]

@@ -114,9 +114,9 @@ fn fit_sample_condition_relevance_optimize_on_lasa() {
         .args(["--phase", "0.5", "--point", "-20,-5", "-o"])
         .arg(&cond)));
     let c = proguide::io::read_promp(&cond).unwrap();
-    let a = c.basis.activations(0.5);
-    let x: f64 = (0..10).map(|i| a[i] * c.weights.mean[i]).sum();
-    let y: f64 = (0..10).map(|i| a[i] * c.weights.mean[10 + i]).sum();
+    let a = c.basis().activations(0.5);
+    let x: f64 = (0..10).map(|i| a[i] * c.weights().mean[i]).sum();
+    let y: f64 = (0..10).map(|i| a[i] * c.weights().mean[10 + i]).sum();
     assert!(
         (x + 20.0).abs() < 1e-3 && (y + 5.0).abs() < 1e-3,
         "({x}, {y})"
@@ -199,12 +199,11 @@ fn assert_symmetric_psd(cov: &serde_json::Value) -> Vec<f64> {
         }
     }
     let trace: f64 = (0..n).map(|i| c[i * n + i]).sum();
-    let (vals, _) = proguide::linalg::sym_eigen(&c, n).unwrap();
-    assert!(
-        vals[0] >= -1e-12 * trace,
-        "eigenvalue {} (trace {trace})",
-        vals[0]
-    );
+    let min = nalgebra::DMatrix::from_row_slice(n, n, &c)
+        .symmetric_eigen()
+        .eigenvalues
+        .min();
+    assert!(min >= -1e-12 * trace, "eigenvalue {min} (trace {trace})");
     c
 }
 
@@ -252,7 +251,7 @@ fn optimize_pro_with_a_full_covariance_on_lasa() {
         let back = d.join(format!("back-{name}.json"));
         std::fs::write(&back, serde_json::to_string(p).unwrap()).unwrap();
         let q = proguide::io::read_promp(&back).unwrap();
-        assert_eq!(q.weights.full_cov(), c);
+        assert_eq!(q.weights().full_cov(), c);
     }
     // The task file's `cov = "full"` is the same run as the flag; `--cov diag` overrides it.
     let task_full = d.join("task-full.toml");

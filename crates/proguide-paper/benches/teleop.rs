@@ -79,7 +79,7 @@ fn cylinder_in_the_way() -> [f64; 2] {
         let g = Guide::new(&p, None, &s.guide).unwrap();
         let (p, z) = take_over(&p, &g, TOOL, scene().target).unwrap();
         let m = p.mean_trajectory();
-        let k = ((z + 1.0) / 2.0 * (p.steps - 1) as f64) as usize;
+        let k = ((z + 1.0) / 2.0 * (p.steps() - 1) as f64) as usize;
         [m[2 * k], m[2 * k + 1]]
     })
 }

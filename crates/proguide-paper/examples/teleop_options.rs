@@ -37,7 +37,7 @@ struct Refined<'a> {
 impl GuideSource for Refined<'_> {
     fn infer(&self, env: &[f64]) -> Result<ProMp> {
         let p = self.inner.infer(env)?;
-        let cost = TrajectoryCost::new(&p.basis, p.steps, p.dofs, self.task.objectives(env)?)?;
+        let cost = TrajectoryCost::new(p.basis(), p.steps(), p.dofs(), self.task.objectives(env)?)?;
         // A seed per environment, so the result does not depend on the
         // order the trials (threads) ask in.
         let mut key = 0u64;
@@ -48,16 +48,13 @@ impl GuideSource for Refined<'_> {
         let cfg = self.task.optim_config();
         let res = optimize(
             &cost,
-            &p.weights,
+            p.weights(),
             Algo::Pro,
             &cfg,
             &mut rng,
             &mut NoObserver,
         )?;
-        Ok(ProMp {
-            weights: res.distribution,
-            ..p
-        })
+        p.with_weights(res.distribution)
     }
 }
 

@@ -101,11 +101,11 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
     };
     let ds: Vec<Demo> = demos.iter().map(|d| Demo::from_points2(d)).collect();
     let initial = ProMp::fit(&ds, Some(vec!["x".into(), "y".into()]), &fit)?;
-    let cost = TrajectoryCost::new(&initial.basis, initial.steps, 2, fig4_objectives())?;
+    let cost = TrajectoryCost::new(initial.basis(), initial.steps(), 2, fig4_objectives())?;
     let cfg = fig4_config();
 
     // Relevance timing (Algorithm 1, 200 samples) at the initial mean.
-    let mean = initial.weights.mean.clone();
+    let mean = initial.weights().mean.clone();
     let mut ws = RelevanceWorkspace::default();
     let mut rng = proguide::rng::stream(seed, "fig4-relevance", 0);
     let mut pro_relevance = Vec::new();
@@ -142,8 +142,8 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
     // Full-covariance PRO starts from the variances PRO uses (the fitted
     // covariance of five demonstrations has rank 4 at most).
     let diag_start = Gaussian::new(
-        initial.weights.mean.clone(),
-        Covariance::Diag(initial.weights.variances()),
+        initial.weights().mean.clone(),
+        Covariance::Diag(initial.weights().variances()),
     )?;
     let full_cfg = OptimConfig {
         full_covariance: true,
@@ -159,13 +159,15 @@ pub fn run(seed: u64, timing_calls: usize) -> Result<Fig4Output> {
         let (start, c) = if name == "pro_full" {
             (&diag_start, &full_cfg)
         } else {
-            (&initial.weights, &cfg)
+            (initial.weights(), &cfg)
         };
         let t0 = Instant::now();
         let r = optimize(&cost, start, algo, c, &mut rng, &mut NoObserver)?;
         let seconds = t0.elapsed().as_secs_f64();
-        let mut p = initial.clone();
-        p.weights = Gaussian::new(r.distribution.mean.clone(), r.distribution.cov.clone())?;
+        let p = initial.with_weights(Gaussian::new(
+            r.distribution.mean.clone(),
+            r.distribution.cov.clone(),
+        )?)?;
         let e = errors(&p.mean_trajectory());
         let rel_secs = r.rwpo_relevance.as_ref().map(|(rel, s)| {
             rwpo_relevance = rel.clone();

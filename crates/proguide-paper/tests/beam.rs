@@ -297,7 +297,7 @@ fn optimized_promp_passes_the_window() {
             .map(|p| (p.position - v.position).norm())
             .fold(f64::INFINITY, f64::min);
         assert!(d < 0.01, "via point {k}: {d}");
-        let step = (f.opt.phases[k] * (f.opt.promp.steps - 1) as f64).round() as usize;
+        let step = (f.opt.phases[k] * (f.opt.promp.steps() - 1) as f64).round() as usize;
         let a = proguide::pose::angle_between(&mean[step].orientation, &v.orientation);
         assert!(a < 0.05, "orientation at via point {k}: {a} rad");
     }

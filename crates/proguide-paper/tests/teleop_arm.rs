@@ -434,7 +434,7 @@ fn the_detour_leaves_a_clear_mean_and_the_part_behind_the_tool_alone() {
     let g = end_of(&p);
     let (q, added) = detour(&p, 0.0, START, [0.70, -0.10], g, &s).unwrap();
     assert_eq!(added, 0);
-    assert_eq!(q.weights.mean, p.weights.mean);
+    assert_eq!(q.weights().mean, p.weights().mean);
     // A cylinder on the mean at phase 0.3, with the tool at phase 0.5: it
     // is behind the operator.
     let m = mean_points(&p);
@@ -444,16 +444,17 @@ fn the_detour_leaves_a_clear_mean_and_the_part_behind_the_tool_alone() {
     let (_, added) = detour(&p, 0.0, START, cyl, g, &s).unwrap();
     assert!(added > 0);
     // Not a 2-D distribution: an error.
-    let six = proguide::ProMp {
-        dofs: 1,
-        dof_names: vec!["x".into()],
-        weights: proguide::gaussian::Gaussian::new(
-            p.weights.mean[..p.basis.n].to_vec(),
-            proguide::gaussian::Covariance::Diag(vec![1e-4; p.basis.n]),
+    let six = proguide::ProMp::new(
+        p.basis().clone(),
+        p.steps(),
+        vec!["x".into()],
+        proguide::gaussian::Gaussian::new(
+            p.weights().mean[..p.basis().n()].to_vec(),
+            proguide::gaussian::Covariance::Diag(vec![1e-4; p.basis().n()]),
         )
         .unwrap(),
-        ..p.clone()
-    };
+    )
+    .unwrap();
     assert!(detour(&six, 0.0, START, cyl, g, &s).is_err());
     // Settings out of range: an error naming the field.
     for (bad, field) in [

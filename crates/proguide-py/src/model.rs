@@ -202,7 +202,7 @@ impl PyMapping {
     /// Basis functions per DoF of the ProMPs it infers.
     #[getter]
     fn n_basis(&self) -> usize {
-        self.model.shape.basis.n
+        self.model.shape.basis.n()
     }
 
     /// Time steps of the ProMPs it infers.

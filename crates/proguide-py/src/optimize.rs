@@ -326,11 +326,11 @@ pub fn optimize<'py>(
         for (j, o) in built.iter().enumerate() {
             let field = format!("objectives[{}] ({})", spec_index[j], o.name);
             o.kind
-                .validate(p.dofs, &field)
+                .validate(p.dofs(), &field)
                 .map_err(|e| err_named(e, &[]))?;
             for (i, t) in o.add.iter().enumerate() {
                 t.kind
-                    .validate(p.dofs, &format!("{field}.add[{i}]"))
+                    .validate(p.dofs(), &format!("{field}.add[{i}]"))
                     .map_err(|e| err_named(e, &[]))?;
             }
         }
@@ -357,14 +357,14 @@ pub fn optimize<'py>(
             None
         } else {
             Some(
-                TrajectoryCost::new(&p.basis, p.steps, p.dofs, built)
+                TrajectoryCost::new(p.basis(), p.steps(), p.dofs(), built)
                     .map_err(|e| reindex(e, &spec_index))?,
             )
         };
         let cost = MixedCost {
-            n: p.basis.n,
-            steps: p.steps,
-            dofs: p.dofs,
+            n: p.basis().n(),
+            steps: p.steps(),
+            dofs: p.dofs(),
             design: p.design(),
             builtin,
             slots: slots
@@ -418,12 +418,12 @@ pub fn optimize<'py>(
                     ));
                 }
                 Gaussian::new(
-                    p.weights.mean.clone(),
+                    p.weights().mean.clone(),
                     Covariance::Diag(vec![v; p.num_weights()]),
                 )
                 .map_err(err)?
             }
-            None => p.weights.clone(),
+            None => p.weights().clone(),
         };
         let result = py.detach(|| {
             let mut rng = proguide::rng::stream(seed, "cli-optimize", 0);
@@ -452,8 +452,7 @@ pub fn optimize<'py>(
             }
             skipped.push(row.skipped.clone());
         }
-        let mut out_p = p.clone();
-        out_p.weights = r.distribution.clone();
+        let out_p = p.with_weights(r.distribution.clone()).map_err(err)?;
         let d = PyDict::new(py);
         d.set_item(
             "promp",

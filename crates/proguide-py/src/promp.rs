@@ -206,14 +206,14 @@ impl PyProMp {
 
     /// Mean trajectory, `(steps, D)`.
     fn mean_trajectory<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        guard(|| arr2(py, self.p.mean_trajectory(), self.p.steps, self.p.dofs))
+        guard(|| arr2(py, self.p.mean_trajectory(), self.p.steps(), self.p.dofs()))
     }
 
     /// Per-step variance of each DoF, `(steps, D)`.
     fn var_trajectory<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         guard(|| {
             let v: Vec<f64> = self.p.std_trajectory().iter().map(|s| s * s).collect();
-            arr2(py, v, self.p.steps, self.p.dofs)
+            arr2(py, v, self.p.steps(), self.p.dofs())
         })
     }
 
@@ -225,7 +225,7 @@ impl PyProMp {
         dof_major: bool,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         guard(|| {
-            let (t_, d_) = (self.p.steps, self.p.dofs);
+            let (t_, d_) = (self.p.steps(), self.p.dofs());
             let dim = t_ * d_;
             proguide::limits::checked_product(
                 "steps",
@@ -271,7 +271,7 @@ impl PyProMp {
                 ));
             }
             finite("weights", &w)?;
-            arr2(py, self.p.trajectory(&w), self.p.steps, self.p.dofs)
+            arr2(py, self.p.trajectory(&w), self.p.steps(), self.p.dofs())
         })
     }
 
@@ -286,7 +286,7 @@ impl PyProMp {
         seed: u64,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         guard(|| {
-            let (steps, dofs) = (self.p.steps, self.p.dofs);
+            let (steps, dofs) = (self.p.steps(), self.p.dofs());
             check_count(n, steps * dofs)?;
             let p = &self.p;
             let flat = py
@@ -296,7 +296,7 @@ impl PyProMp {
                     Ok::<_, proguide::Error>(crate::batch::trajectories(
                         &p.design(),
                         steps,
-                        p.basis.n,
+                        p.basis().n(),
                         dofs,
                         &w,
                         n,
@@ -338,7 +338,7 @@ impl PyProMp {
     ) -> PyResult<Self> {
         guard(|| {
             let y = vec1(&y);
-            let d = self.p.dofs;
+            let d = self.p.dofs();
             let sy = match &y_cov {
                 Some(c) => {
                     let (c, r, k) = vec2(c);
@@ -378,9 +378,10 @@ impl PyProMp {
                 (None, Some(c)) => full_cov(&c, self.p.num_weights())?,
                 _ => return Err(value_error("cov", "give exactly one of var and cov")),
             };
-            let mut p = self.p.clone();
-            p.weights = Gaussian::new(vec1(&mean), cov).map_err(err)?;
-            p.validate().map_err(err)?;
+            let p = self
+                .p
+                .with_weights(Gaussian::new(vec1(&mean), cov).map_err(err)?)
+                .map_err(err)?;
             Ok(PyProMp {
                 p,
                 orientation_ref: self.orientation_ref,
@@ -390,7 +391,7 @@ impl PyProMp {
 
     /// The `(steps, N)` design matrix (basis activations at `t / (steps - 1)`).
     fn design<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        guard(|| arr2(py, self.p.design(), self.p.steps, self.p.basis.n))
+        guard(|| arr2(py, self.p.design(), self.p.steps(), self.p.basis().n()))
     }
 
     /// Basis activations at phases `z` (`(len(z), N)`).
@@ -402,10 +403,10 @@ impl PyProMp {
         guard(|| {
             let z = vec1(&z);
             finite("z", &z)?;
-            let n = self.p.basis.n;
+            let n = self.p.basis().n();
             let out: Vec<f64> = z
                 .iter()
-                .flat_map(|&x| self.p.basis.activations(x))
+                .flat_map(|&x| self.p.basis().activations(x))
                 .collect();
             arr2(py, out, z.len(), n)
         })
@@ -414,62 +415,62 @@ impl PyProMp {
     /// Mean of the weights (`D N`, DoF-major).
     #[getter]
     fn weight_mean<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        arr1(py, self.p.weights.mean.clone())
+        arr1(py, self.p.weights().mean.clone())
     }
 
     /// Full covariance of the weights (`D N x D N`).
     #[getter]
     fn weight_cov<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let w = self.p.num_weights();
-        arr2(py, self.p.weights.full_cov(), w, w)
+        arr2(py, self.p.weights().full_cov(), w, w)
     }
 
     /// Variances of the weights (the covariance's diagonal).
     #[getter]
     fn weight_var<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        arr1(py, self.p.weights.variances())
+        arr1(py, self.p.weights().variances())
     }
 
     /// True when the covariance is stored diagonal (PRO's output).
     #[getter]
     fn is_diagonal(&self) -> bool {
-        matches!(self.p.weights.cov, Covariance::Diag(_))
+        matches!(self.p.weights().cov, Covariance::Diag(_))
     }
 
     /// Number of DoFs `D`.
     #[getter]
     fn n_dims(&self) -> usize {
-        self.p.dofs
+        self.p.dofs()
     }
 
     /// Basis functions per DoF `N`.
     #[getter]
     fn n_basis(&self) -> usize {
-        self.p.basis.n
+        self.p.basis().n()
     }
 
     /// Time steps `T`.
     #[getter]
     fn steps(&self) -> usize {
-        self.p.steps
+        self.p.steps()
     }
 
     /// Basis width `b` (phase units).
     #[getter]
     fn width(&self) -> f64 {
-        self.p.basis.width
+        self.p.basis().width()
     }
 
     /// Basis centers.
     #[getter]
     fn centers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        arr1(py, self.p.basis.centers.clone())
+        arr1(py, self.p.basis().centers().to_vec())
     }
 
     /// DoF names.
     #[getter]
     fn dof_names(&self) -> Vec<String> {
-        self.p.dof_names.clone()
+        self.p.dof_names().to_vec()
     }
 
     /// Reference orientation `(w, x, y, z)` of a pose ProMP file, if any.
@@ -504,19 +505,7 @@ fn full_cov(c: &PyReadonlyArray2<'_, f64>, w: usize) -> PyResult<Covariance> {
         ));
     }
     finite("cov", &c)?;
-    let scale = c.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    for i in 0..w {
-        for j in (i + 1)..w {
-            let (a, b) = (c[i * w + j], c[j * w + i]);
-            if (a - b).abs() > proguide::io::promp_json::SYMMETRY_TOLERANCE * scale {
-                return Err(value_error(
-                    &format!("cov[{i}][{j}]"),
-                    format!("the matrix is not symmetric: {a} against cov[{j}][{i}] = {b}"),
-                ));
-            }
-        }
-    }
-    proguide::linalg::psd_sqrt(&c, w, "cov").map_err(err)?;
+    proguide::gaussian::check_full_covariance(&c, w).map_err(err)?;
     Ok(Covariance::Full(c))
 }
 

@@ -17,7 +17,7 @@ fn fig4_setup() -> (ProMp, TrajectoryCost, OptimConfig) {
     let demos = fig4_demonstrations(&mut proguide::rng::stream(0, "fig4-demos", 0), 5);
     let ds: Vec<Demo> = demos.iter().map(|d| Demo::from_points2(d)).collect();
     let p = ProMp::fit(&ds, None, &FitConfig::default()).unwrap();
-    let cost = TrajectoryCost::new(&p.basis, p.steps, 2, fig4_objectives()).unwrap();
+    let cost = TrajectoryCost::new(p.basis(), p.steps(), 2, fig4_objectives()).unwrap();
     (p, cost, fig4_config())
 }
 
@@ -32,7 +32,14 @@ fn relevance_fig4(bencher: divan::Bencher, objective: &str) {
     let mut rng = proguide::rng::stream(1, "bench", 0);
     let mut ws = RelevanceWorkspace::default();
     bencher.bench_local(|| {
-        relevance_into(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng, &mut ws)
+        relevance_into(
+            &cost,
+            k,
+            &p.weights().mean,
+            &cfg.relevance,
+            &mut rng,
+            &mut ws,
+        )
     });
 }
 
@@ -49,7 +56,7 @@ fn pro_iteration_fig4(bencher: divan::Bencher) {
         let mut rng = proguide::rng::stream(2, "bench", 0);
         optimize(
             &cost,
-            &p.weights,
+            p.weights(),
             Algo::Pro,
             &cfg,
             &mut rng,
@@ -96,7 +103,7 @@ fn evaluate_200(bencher: divan::Bencher, objective: &str) {
         .position(|o| *o == objective)
         .unwrap();
     let mut rng = proguide::rng::stream(4, "bench", 0);
-    let samples = p.weights.sample(200, &mut rng).unwrap();
+    let samples = p.weights().sample(200, &mut rng).unwrap();
     let mut out = vec![0.0; 200];
     let mut ws = Vec::new();
     bencher.bench_local(|| cost.evaluate(k, &samples, &mut out, &mut ws));

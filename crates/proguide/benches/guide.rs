@@ -115,12 +115,13 @@ fn eval_with_mode_tracking(bencher: divan::Bencher) {
     use proguide::guide::{ModeCandidate, ModeSelect, ModeTracker};
     use proguide::mapping::Mode;
     let (p, _) = promp(2);
-    let mut q = p.clone();
-    for (k, w) in q.weights.mean.iter_mut().enumerate() {
-        if k >= p.basis.n {
+    let mut g = p.weights().clone();
+    for (k, w) in g.mean.iter_mut().enumerate() {
+        if k >= p.basis().n() {
             *w += 0.1;
         }
     }
+    let q = p.with_weights(g).unwrap();
     let cands = vec![
         ModeCandidate {
             mode: Mode(0),

@@ -204,8 +204,8 @@ static FIG4: LazyLock<(TrajectoryCost, Vec<f64>)> = LazyLock::new(|| {
     };
     let ds: Vec<Demo> = demos.iter().map(|d| Demo::from_points2(d)).collect();
     let p = ProMp::fit(&ds, None, &fit).unwrap();
-    let cost = TrajectoryCost::new(&p.basis, p.steps, 2, fig4_objectives()).unwrap();
-    (cost, p.weights.mean.clone())
+    let cost = TrajectoryCost::new(p.basis(), p.steps(), 2, fig4_objectives()).unwrap();
+    (cost, p.weights().mean.clone())
 });
 
 #[divan::bench]

@@ -65,7 +65,7 @@ fn main() {
     let mut per: std::collections::BTreeMap<Mode, (Table, Table, Table)> = Default::default();
     for ((env, mu), var) in e.iter().zip(&m).zip(&v) {
         let traj =
-            proguide::promp::trajectory_from_design(&design, shape.steps, shape.basis.n, 2, mu);
+            proguide::promp::trajectory_from_design(&design, shape.steps, shape.basis.n(), 2, mu);
         if task.through_obstacle(env, &traj) {
             continue;
         }

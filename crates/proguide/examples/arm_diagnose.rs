@@ -60,7 +60,7 @@ fn main() {
     let map = Mapping::fit(gp, envs.clone(), means, vars).unwrap();
     let shape = task.shape();
     let design = shape.basis.design(shape.steps);
-    let path = |w: &[f64]| trajectory_from_design(&design, shape.steps, shape.basis.n, 2, w);
+    let path = |w: &[f64]| trajectory_from_design(&design, shape.steps, shape.basis.n(), 2, w);
     let axis = |e: &ArmEnv, w: &[f64]| {
         path(w)
             .chunks_exact(2)
@@ -158,7 +158,7 @@ fn ceiling(task: &ArmTask, side_scale: f64) {
             &trajectory_from_design(
                 &task.shape().basis.design(100),
                 100,
-                task.shape().basis.n,
+                task.shape().basis.n(),
                 2,
                 &w,
             ),
@@ -187,7 +187,7 @@ fn ceiling(task: &ArmTask, side_scale: f64) {
             .iter()
             .filter(|e| {
                 let w = map.query_mean(&feat(e, side_scale)).unwrap();
-                let p = trajectory_from_design(&design, shape.steps, shape.basis.n, 2, &w);
+                let p = trajectory_from_design(&design, shape.steps, shape.basis.n(), 2, &w);
                 task.solved(&task.metrics(e, &p))
             })
             .count();

@@ -10,15 +10,29 @@ use serde::{Deserialize, Serialize};
 /// The activations at every phase sum to 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Basis {
-    /// Number of basis functions per DoF (`N >= 2`).
-    pub n: usize,
-    /// Standard deviation `b` of each Gaussian, in phase units.
-    pub width: f64,
-    /// Centers `c_n` in phase units.
-    pub centers: Vec<f64>,
+    // Private to the crate: `new` (and deserialisation followed by `validate`) keep
+    // `centers.len() == n` and a positive width.
+    pub(crate) n: usize,
+    pub(crate) width: f64,
+    pub(crate) centers: Vec<f64>,
 }
 
 impl Basis {
+    /// Number of basis functions per DoF (`N >= 2`).
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Standard deviation `b` of each Gaussian, in phase units.
+    pub fn width(&self) -> f64 {
+        self.width
+    }
+
+    /// Centers `c_n` in phase units.
+    pub fn centers(&self) -> &[f64] {
+        &self.centers
+    }
+
     /// The default width `0.7 / (N - 1)` for `n` basis functions.
     pub fn default_width(n: usize) -> f64 {
         0.7 / (n.max(2) - 1) as f64
@@ -36,6 +50,18 @@ impl Basis {
         let width = width.unwrap_or_else(|| Self::default_width(n));
         let centers = (0..n).map(|i| i as f64 / (n - 1) as f64).collect();
         let b = Basis { n, width, centers };
+        b.validate()?;
+        Ok(b)
+    }
+
+    /// A basis with the given centers (in phase units) and width, checked by [`Basis::validate`]
+    /// (the form a ProMP file stores; [`Basis::new`] spaces the centers evenly).
+    pub fn from_centers(centers: Vec<f64>, width: f64) -> Result<Self> {
+        let b = Basis {
+            n: centers.len(),
+            width,
+            centers,
+        };
         b.validate()?;
         Ok(b)
     }

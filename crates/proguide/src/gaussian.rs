@@ -12,6 +12,49 @@ pub enum Covariance {
     Diag(Vec<f64>),
 }
 
+/// Relative tolerance of the symmetry check of a full covariance: entries `(i, j)` and `(j, i)`
+/// may differ by this times the largest absolute entry (rounding in files written elsewhere).
+pub const SYMMETRY_TOLERANCE: f64 = 1e-9;
+
+/// Check a full `w x w` row-major covariance given by a user (a file, a Python array): a
+/// non-negative diagonal, symmetric within [`SYMMETRY_TOLERANCE`], and positive semi-definite
+/// (eigenvalues down to `-1e-12` times the trace count as 0; rank-deficient covariances from few
+/// demonstrations are normal). The error is [`Error::Invalid`] naming the entry (`cov[i][j]`) or
+/// `cov`.
+pub fn check_full_covariance(c: &[f64], w: usize) -> Result<()> {
+    if c.len() != w * w {
+        return Err(Error::dimension("cov", w * w, c.len(), "entries"));
+    }
+    crate::error::check_finite("cov", c)?;
+    let scale = c.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let tol = SYMMETRY_TOLERANCE * scale;
+    for i in 0..w {
+        if c[i * w + i] < 0.0 {
+            return Err(Error::invalid(
+                format!("cov[{i}][{i}]"),
+                format!("diagonal entry {} is negative", c[i * w + i]),
+            ));
+        }
+        for j in (i + 1)..w {
+            let (a, b) = (c[i * w + j], c[j * w + i]);
+            if (a - b).abs() > tol {
+                return Err(Error::invalid(
+                    format!("cov[{i}][{j}]"),
+                    format!(
+                        "the matrix is not symmetric: cov[{i}][{j}] = {a} but cov[{j}][{i}] = {b}"
+                    ),
+                ));
+            }
+        }
+    }
+    linalg::psd_sqrt(c, w, "cov")
+        .map(|_| ())
+        .map_err(|e| match e {
+            Error::Numerical(m) => Error::invalid("cov", m.trim_start_matches("cov: ").to_string()),
+            other => other,
+        })
+}
+
 /// A Gaussian `N(mean, cov)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gaussian {

@@ -35,13 +35,13 @@
 //!
 //! // Optimize the end point with PRO.
 //! let cost = TrajectoryCost::new(
-//!     &promp.basis, promp.steps, 2,
+//!     promp.basis(), promp.steps(), 2,
 //!     vec![Objective::new(Kind::End { point: vec![1.0, 1.2] })],
 //! )?;
 //! let pro = Optimizer::pro()
 //!     .beta(50.0)
 //!     .relevance(RelevanceConfig { sigma2: 1e-4, ..Default::default() });
-//! let r = pro.run(&cost, &promp.weights, &mut stream(0, "doc", 0))?;
+//! let r = pro.run(&cost, promp.weights(), &mut stream(0, "doc", 0))?;
 //! assert!(cost.evaluate_all(&r.distribution.mean)[0] < 0.02);
 //!
 //! // A mapping for a task (here the particle through a hole in a wall,
@@ -51,7 +51,7 @@
 //! let cfg = LoopConfig { iterations: 3, held_out: 5, ..LoopConfig::default() };
 //! let model = Trainer::new(&task).config(cfg).fit(init)?.model;
 //! let here = model.infer(&[5.0, 5.0, 9.0, 5.0])?;
-//! assert_eq!((here.dofs, here.steps), (2, task.fit_config().steps));
+//! assert_eq!((here.dofs(), here.steps()), (2, task.fit_config().steps));
 //! # Ok::<(), proguide::Error>(())
 //! ```
 #![warn(missing_docs)]
@@ -66,7 +66,7 @@ pub mod geometry;
 pub mod guide;
 pub mod io;
 pub mod limits;
-pub mod linalg;
+pub(crate) mod linalg;
 pub mod mapping;
 pub mod modes;
 pub mod objective;

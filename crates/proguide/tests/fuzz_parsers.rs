@@ -787,8 +787,8 @@ fn check_demos(set: &io::DemoSet) -> Result<(), TestCaseError> {
         ..FitConfig::default()
     };
     if let Ok(p) = proguide::ProMp::fit(&set.demos, None, &cfg) {
-        finite("fitted mean", &p.weights.mean)?;
-        finite("fitted cov", &p.weights.full_cov())?;
+        finite("fitted mean", &p.weights().mean)?;
+        finite("fitted cov", &p.weights().full_cov())?;
         finite("mean trajectory", &p.mean_trajectory())?;
     }
     Ok(())
@@ -961,8 +961,8 @@ fn fuzz_promp_json() {
         inputs(promp_doc()),
         |b| match io::promp_from_bytes(b, p) {
             Ok(pr) => {
-                finite("mean", &pr.weights.mean)?;
-                finite("cov", &pr.weights.full_cov())?;
+                finite("mean", &pr.weights().mean)?;
+                finite("cov", &pr.weights().full_cov())?;
                 finite("mean trajectory", &pr.mean_trajectory())?;
                 finite("std trajectory", &pr.std_trajectory())?;
                 let mut rng = proguide::rng::stream(0, "fuzz", 0);
@@ -1025,16 +1025,16 @@ fn fuzz_task_toml() {
                     Ok(o) => o,
                     Err(e) => return check_error(&e, "fuzz_task.toml").map(|()| false),
                 };
-                let cost = match proguide::TrajectoryCost::new(&pr.basis, pr.steps, 2, objs) {
+                let cost = match proguide::TrajectoryCost::new(pr.basis(), pr.steps(), 2, objs) {
                     Ok(c) => c,
                     Err(_) => return Ok(true),
                 };
-                finite("objective values", &cost.evaluate_all(&pr.weights.mean))?;
+                finite("objective values", &cost.evaluate_all(&pr.weights().mean))?;
                 let mut cfg = task.optim_config().relevance;
                 cfg.samples = cfg.samples.min(30);
                 let mut rng = proguide::rng::stream(0, "fuzz", 0);
                 if let Ok(proguide::relevance::Relevance::Weights(f)) =
-                    proguide::relevance::try_relevance(&cost, 0, &pr.weights.mean, &cfg, &mut rng)
+                    proguide::relevance::try_relevance(&cost, 0, &pr.weights().mean, &cfg, &mut rng)
                 {
                     finite("relevance", &f)?;
                 }

@@ -84,14 +84,14 @@ fn helix3() -> ProMp {
 
 /// The exact mean (from the basis) and its phase derivative at `z`.
 fn exact(p: &ProMp, z: f64) -> (Vec<f64>, Vec<f64>) {
-    let n = p.basis.n;
-    let a = p.basis.activations(z);
-    let da = p.basis.derivatives(z);
-    let w = &p.weights.mean;
-    let m = (0..p.dofs)
+    let n = p.basis().n();
+    let a = p.basis().activations(z);
+    let da = p.basis().derivatives(z);
+    let w = &p.weights().mean;
+    let m = (0..p.dofs())
         .map(|d| (0..n).map(|i| a[i] * w[d * n + i]).sum())
         .collect();
-    let dm = (0..p.dofs)
+    let dm = (0..p.dofs())
         .map(|d| (0..n).map(|i| da[i] * w[d * n + i]).sum())
         .collect();
     (m, dm)
@@ -99,10 +99,10 @@ fn exact(p: &ProMp, z: f64) -> (Vec<f64>, Vec<f64>) {
 
 /// Trajectory covariance block of the positions (p x p) at phase z.
 fn pos_cov(pr: &ProMp, z: f64, p: usize) -> Vec<f64> {
-    let n = pr.basis.n;
+    let n = pr.basis().n();
     let w = pr.num_weights();
-    let a = pr.basis.activations(z);
-    let c = pr.weights.full_cov();
+    let a = pr.basis().activations(z);
+    let c = pr.weights().full_cov();
     let mut out = vec![0.0; p * p];
     for i in 0..p {
         for j in 0..p {
@@ -205,9 +205,10 @@ fn force_is_perpendicular_to_the_tangent() {
 #[test]
 fn stiffness_is_inversely_proportional_to_the_standard_deviation() {
     for promp in [arc2(), helix3()] {
-        let mut wide = promp.clone();
-        let c: Vec<f64> = promp.weights.full_cov().iter().map(|x| 4.0 * x).collect();
-        wide.weights = Gaussian::new(promp.weights.mean.clone(), Covariance::Full(c)).unwrap();
+        let c: Vec<f64> = promp.weights().full_cov().iter().map(|x| 4.0 * x).collect();
+        let wide = promp
+            .with_weights(Gaussian::new(promp.weights().mean.clone(), Covariance::Full(c)).unwrap())
+            .unwrap();
         let cfg = unclamped();
         let g1 = Guide::new(&promp, None, &cfg).unwrap();
         let g4 = Guide::new(&wide, None, &cfg).unwrap();
@@ -681,9 +682,10 @@ fn pose_guide_torque_pulls_towards_the_mean_orientation() {
 #[test]
 fn rotational_stiffness_is_inversely_proportional_too() {
     let (promp, _, frame) = pose_guide();
-    let mut wide = promp.clone();
-    let c: Vec<f64> = promp.weights.full_cov().iter().map(|x| 4.0 * x).collect();
-    wide.weights = Gaussian::new(promp.weights.mean.clone(), Covariance::Full(c)).unwrap();
+    let c: Vec<f64> = promp.weights().full_cov().iter().map(|x| 4.0 * x).collect();
+    let wide = promp
+        .with_weights(Gaussian::new(promp.weights().mean.clone(), Covariance::Full(c)).unwrap())
+        .unwrap();
     let cfg = GuideConfig {
         kr_min: 0.0,
         kr_max: 1e12,

@@ -36,8 +36,8 @@ fn model() -> MappingModel {
     let means: Vec<Vec<f64>> = envs
         .iter()
         .map(|e| {
-            let mut w: Vec<f64> = basis.centers.clone();
-            w.extend(basis.centers.iter().map(|c| c * e[0]));
+            let mut w: Vec<f64> = basis.centers().to_vec();
+            w.extend(basis.centers().iter().map(|c| c * e[0]));
             w
         })
         .collect();
@@ -537,12 +537,12 @@ fn infer_all_gives_every_mode_as_a_promp_best_first_and_infer_is_the_first() {
     assert_eq!(all.len(), 2);
     assert_ne!(all[0].mode(), all[1].mode());
     let best = model.infer(&env).unwrap();
-    assert_eq!(best.weights.mean, all[0].promp.weights.mean);
+    assert_eq!(best.weights().mean, all[0].promp.weights().mean);
     let alts = model.alternatives(&env).unwrap();
     for (a, m) in alts.iter().zip(&all) {
         assert_eq!(a.name, m.name);
-        assert_eq!(a.mean, m.promp.weights.mean);
-        assert_eq!(a.var, m.promp.weights.variances());
+        assert_eq!(a.mean, m.promp.weights().mean);
+        assert_eq!(a.var, m.promp.weights().variances());
     }
     // Mid-motion, the two means pass the cylinder on opposite sides.
     let (s, g) = ([0.45, -0.3], [0.6, 0.25]);

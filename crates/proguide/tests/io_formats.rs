@@ -625,7 +625,7 @@ fn promp_dof_names_default() {
     let mut v = promp_to_json(&sample_promp(true));
     v.as_object_mut().unwrap().remove("dof_names");
     let p = write(&dir, "p.json", v.to_string().as_bytes());
-    assert_eq!(read_promp(&p).unwrap().dof_names, vec!["x0", "x1"]);
+    assert_eq!(read_promp(&p).unwrap().dof_names(), vec!["x0", "x1"]);
 }
 
 /// Write a modified ProMP JSON and return the reader's error message.
@@ -988,8 +988,8 @@ fn task_checked_against_promp() {
     let t = TaskFile::read(&p).unwrap();
     let promp = sample_promp(true); // 2 DoFs, 100 steps
     assert_eq!(t.objectives_for(&promp, &p).unwrap().len(), 3);
-    let mut short = promp.clone();
-    short.steps = 50;
+    let (basis, _, names, weights) = promp.clone().into_parts();
+    let short = ProMp::new(basis, 50, names, weights).unwrap();
     assert_err(
         t.objectives_for(&short, &p),
         &p,

@@ -127,12 +127,12 @@ fn lasa_reconstruction_error_is_bounded_and_decreases_with_n() {
 
 /// The fitted ProMP's mean trajectory at phase `z` (evaluated exactly there).
 fn mean_at(p: &ProMp, z: f64) -> Vec<f64> {
-    let a = p.basis.activations(z);
-    let n = p.basis.n;
-    (0..p.dofs)
+    let a = p.basis().activations(z);
+    let n = p.basis().n();
+    (0..p.dofs())
         .map(|d| {
             a.iter()
-                .zip(&p.weights.mean[d * n..(d + 1) * n])
+                .zip(&p.weights().mean[d * n..(d + 1) * n])
                 .map(|(x, w)| x * w)
                 .sum()
         })
@@ -141,11 +141,11 @@ fn mean_at(p: &ProMp, z: f64) -> Vec<f64> {
 
 /// Per-DoF variance of the ProMP at phase `z`: `phi^T Sigma_dd phi`.
 fn var_at(p: &ProMp, z: f64) -> Vec<f64> {
-    let a = p.basis.activations(z);
-    let n = p.basis.n;
+    let a = p.basis().activations(z);
+    let n = p.basis().n();
     let w = p.num_weights();
-    let cov = p.weights.full_cov();
-    (0..p.dofs)
+    let cov = p.weights().full_cov();
+    (0..p.dofs())
         .map(|d| {
             let mut v = 0.0;
             for i in 0..n {

@@ -336,7 +336,7 @@ fn a_start_through_the_obstacle_is_bent_into_either_mode() {
         })
         .collect();
     let p = proguide::ProMp::fit(&demos, None, &t.fit_config()).unwrap();
-    let mean = p.weights.mean.clone();
+    let mean = p.weights().mean.clone();
     // A broad start, as the GP's prior is far from its data (the bend is a
     // conditioning: a narrow distribution barely moves).
     let var = vec![1.0; mean.len()];

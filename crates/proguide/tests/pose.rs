@@ -208,9 +208,9 @@ fn promp_fit_across_pi_reproduces_orientations() {
     };
     let (frame2, promp) = fit_pose_promp(&d7, &cfg).unwrap();
     assert_eq!(frame, frame2);
-    assert_eq!(promp.dofs, 6);
+    assert_eq!(promp.dofs(), 6);
     assert_eq!(
-        promp.dof_names,
+        promp.dof_names(),
         pose::POSE_DOF_NAMES.map(String::from).to_vec()
     );
     let poses = frame.poses(&promp.mean_trajectory()).unwrap();

@@ -11,7 +11,7 @@ use proguide::{Basis, Covariance, Gaussian};
 
 /// The objective `via` at (0.5, 0.2) computed directly from a weight vector.
 fn via_value(basis: &Basis, steps: usize, w: &[f64]) -> f64 {
-    let n = basis.n;
+    let n = basis.n();
     (0..steps)
         .map(|t| {
             let a = basis.activations(t as f64 / (steps - 1) as f64);

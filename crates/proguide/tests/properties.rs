@@ -2,20 +2,31 @@
 //! basis rows sum to 1; conditioning never increases the variance at the
 //! conditioned phase; covariances stay symmetric positive semi-definite; PRO
 //! never changes the mean or variance of a weight whose relevance is 0; the
-//! full-covariance PRO update keeps covariances positive semi-definite and
-//! reduces to the diagonal update along a single weight.
+//! full-covariance PRO keeps covariances positive semi-definite (the update's own properties
+//! are unit tests in `src/optimizer/update.rs`).
 
 use proguide::objective::CostModel;
-use proguide::optimizer::{
-    directional_update, optimize, weighted_update, Algo, NoObserver, OptimConfig,
-};
+use proguide::optimizer::{optimize, Algo, NoObserver, OptimConfig};
 use proguide::relevance::RelevanceConfig;
 use proguide::{Basis, Covariance, Demo, FitConfig, Gaussian, ProMp};
 use proptest::prelude::*;
 
+/// The smallest eigenvalue of a symmetric `n x n` row-major matrix (nalgebra's, independent of
+/// the library's own eigen solver).
 fn min_eigenvalue(a: &[f64], n: usize) -> f64 {
-    let (vals, _) = proguide::linalg::sym_eigen(a, n).unwrap();
-    vals[0]
+    let m = nalgebra::DMatrix::from_row_slice(n, n, a);
+    m.symmetric_eigen().eigenvalues.min()
+}
+
+/// `(A + A^T) / 2` in place.
+fn symmetrize(a: &mut [f64], n: usize) {
+    for i in 0..n {
+        for j in (i + 1)..n {
+            let v = 0.5 * (a[i * n + j] + a[j * n + i]);
+            a[i * n + j] = v;
+            a[j * n + i] = v;
+        }
+    }
 }
 
 fn demos_from(params: &[(f64, f64, f64)], len: usize) -> Vec<Demo> {
@@ -57,9 +68,9 @@ proptest! {
         let sy = [obs_var, 0.0, 0.0, obs_var];
         let c = p.condition(z, &y, Some(&sy)).unwrap();
         let var_at = |q: &ProMp| -> Vec<f64> {
-            let a = q.basis.activations(z);
-            let n = q.basis.n;
-            let cov = q.weights.full_cov();
+            let a = q.basis().activations(z);
+            let n = q.basis().n();
+            let cov = q.weights().full_cov();
             let w = q.num_weights();
             (0..2).map(|d| {
                 let mut v = 0.0;
@@ -73,7 +84,7 @@ proptest! {
             prop_assert!(after[d] <= before[d] + 1e-12 * (1.0 + before[d]), "dof {}: {} -> {}", d, before[d], after[d]);
         }
         // The conditioned covariance stays symmetric PSD (within rounding).
-        let cov = c.weights.full_cov();
+        let cov = c.weights().full_cov();
         let w = c.num_weights();
         for i in 0..w { for j in 0..w { prop_assert!((cov[i * w + j] - cov[j * w + i]).abs() < 1e-12); } }
         let tr: f64 = (0..w).map(|i| cov[i * w + i]).sum();
@@ -86,7 +97,7 @@ proptest! {
     ) {
         let demos = demos_from(&params, 40);
         let p = ProMp::fit(&demos, None, &FitConfig::default()).unwrap();
-        let cov = p.weights.full_cov();
+        let cov = p.weights().full_cov();
         let w = p.num_weights();
         for i in 0..w { for j in 0..w { prop_assert_eq!(cov[i * w + j], cov[j * w + i]); } }
         let tr: f64 = (0..w).map(|i| cov[i * w + i]).sum();
@@ -132,104 +143,6 @@ proptest! {
     }
 
     #[test]
-    fn full_covariance_update_stays_symmetric_psd(
-        dim in 1usize..9,
-        rank in 1usize..9,
-        factors in prop::collection::vec(-2.0f64..2.0, 81),
-        scale in prop::collection::vec(-6.0f64..2.0, 9),
-        dir in prop::collection::vec(-1.0f64..1.0, 9),
-        draws in prop::collection::vec(-3.0f64..3.0, 2..40),
-        costs in prop::collection::vec(0.0f64..5.0, 40),
-        beta in 0.1f64..200.0,
-    ) {
-        // Sigma = A A^T with A dim x rank (rank-deficient when rank < dim),
-        // rows scaled over eight orders of magnitude.
-        let rank = rank.min(dim);
-        let a: Vec<f64> = (0..dim * rank)
-            .map(|k| factors[k] * 10f64.powf(scale[k / rank]))
-            .collect();
-        let mut cov: Vec<f64> = (0..dim * dim)
-            .map(|k| (0..rank).map(|m| a[(k / dim) * rank + m] * a[(k % dim) * rank + m]).sum())
-            .collect();
-        proguide::linalg::symmetrize(&mut cov, dim);
-        let trace: f64 = (0..dim).map(|i| cov[i * dim + i]).sum();
-        let (l, active) = proguide::linalg::psd_cholesky(&cov, dim, "cov").unwrap();
-        // A unit whitened direction on the active coordinates, b = L d.
-        let mut d: Vec<f64> = (0..dim).map(|i| if active[i] { dir[i] } else { 0.0 }).collect();
-        let norm = d.iter().map(|x| x * x).sum::<f64>().sqrt();
-        prop_assume!(norm > 1e-3);
-        d.iter_mut().for_each(|x| *x /= norm);
-        let mut b = vec![0.0; dim];
-        proguide::linalg::lower_mat_vec(&l, dim, &d, &mut b);
-        let s = draws.len();
-        let mut r = vec![0.0; s];
-        let rsum = proguide::optimizer::reward_weights(&costs[..s], beta, &mut r, "o").unwrap();
-        let mut mean = vec![0.5; dim];
-        directional_update(&b, &draws, &r, rsum, &mut mean, &mut cov, 1e-10);
-        for i in 0..dim {
-            for j in 0..dim {
-                prop_assert_eq!(cov[i * dim + j].to_bits(), cov[j * dim + i].to_bits());
-            }
-        }
-        let lmin = min_eigenvalue(&cov, dim);
-        prop_assert!(lmin >= -1e-12 * trace.max(1e-300), "min eigenvalue {} (trace {})", lmin, trace);
-        prop_assert!(mean.iter().all(|m| m.is_finite()));
-        // And the result factors again (what the next iteration does).
-        prop_assert!(proguide::linalg::psd_cholesky(&cov, dim, "cov").is_ok());
-    }
-
-    #[test]
-    fn full_covariance_update_along_one_weight_is_the_diagonal_update(
-        var in prop::collection::vec(1e-6f64..10.0, 1..8),
-        pick in 0usize..8,
-        mu in prop::collection::vec(-5.0f64..5.0, 8),
-        draws in prop::collection::vec(-3.0f64..3.0, 2..30),
-        costs in prop::collection::vec(0.0f64..5.0, 30),
-        beta in 0.1f64..100.0,
-        floor_exp in -12.0f64..-2.0,
-    ) {
-        // Diagonal covariance, relevance on weight n only: full-covariance PRO
-        // samples w = mu + s sigma_n e_n (Eq. 2 with f = e_n) and must update
-        // as Eqs. 4 and 5 do, up to rounding; everything else bit for bit.
-        let dim = var.len();
-        let n = pick % dim;
-        let floor = 10f64.powf(floor_exp);
-        let mean: Vec<f64> = mu[..dim].to_vec();
-        let sd = var[n].sqrt();
-        let mut b = vec![0.0; dim];
-        b[n] = sd;
-        let s = draws.len();
-        let mut r = vec![0.0; s];
-        let rsum = proguide::optimizer::reward_weights(&costs[..s], beta, &mut r, "o").unwrap();
-        let w: Vec<f64> = draws
-            .iter()
-            .flat_map(|si| (0..dim).map(|m| if m == n { mean[m] + sd * si } else { mean[m] }).collect::<Vec<_>>())
-            .collect();
-        let mut f = vec![0.0; dim];
-        f[n] = 1.0;
-        let (mut m_diag, mut v_diag) = (mean.clone(), var.clone());
-        weighted_update(&w, &r, rsum, &f, &mut m_diag, &mut v_diag, floor);
-        let mut m_full = mean.clone();
-        let mut cov: Vec<f64> = (0..dim * dim).map(|k| if k / dim == k % dim { var[k / dim] } else { 0.0 }).collect();
-        directional_update(&b, &draws, &r, rsum, &mut m_full, &mut cov, floor);
-        let tol = 1e-12 * (1.0 + mean[n].abs() + sd * 3.0);
-        prop_assert!((m_full[n] - m_diag[n]).abs() <= tol, "mean {} vs {}", m_full[n], m_diag[n]);
-        prop_assert!((cov[n * dim + n] - v_diag[n]).abs() <= 1e-12 * (var[n] + v_diag[n]),
-            "variance {} vs {}", cov[n * dim + n], v_diag[n]);
-        for m in 0..dim {
-            if m != n {
-                prop_assert_eq!(m_full[m].to_bits(), mean[m].to_bits());
-                prop_assert_eq!(cov[m * dim + m].to_bits(), var[m].to_bits());
-            }
-            for k in 0..dim {
-                if k != m {
-                    prop_assert_eq!(cov[m * dim + k], 0.0);
-                }
-            }
-        }
-    }
-
-    #[test]
     fn full_covariance_pro_keeps_random_starts_psd(
         seed in 0u64..1000,
         dim in 2usize..6,
@@ -255,7 +168,7 @@ proptest! {
                     + if i == j { jitter } else { 0.0 }
             })
             .collect();
-        proguide::linalg::symmetrize(&mut cov, dim);
+        symmetrize(&mut cov, dim);
         let init = Gaussian::new(vec![0.0; dim], Covariance::Full(cov)).unwrap();
         let cfg = OptimConfig {
             beta: 20.0, samples: 20, max_iterations: 15, full_covariance: true,

@@ -118,9 +118,9 @@ fn phase_time_recovers_an_unevenly_sampled_curve_and_index_distorts_it() {
     };
     let err = |p: &ProMp| {
         let m = p.mean_trajectory();
-        (0..p.steps)
+        (0..p.steps())
             .map(|t| {
-                let c = curve(t as f64 / (p.steps - 1) as f64);
+                let c = curve(t as f64 / (p.steps() - 1) as f64);
                 ((m[2 * t] - c[0]).powi(2) + (m[2 * t + 1] - c[1]).powi(2)).sqrt()
             })
             .fold(0.0f64, f64::max)
@@ -185,12 +185,12 @@ fn phase_time_needs_valid_time_stamps() {
 fn velocity_per_second_divides_by_the_duration() {
     let set = parse_demos_csv(&uneven_csv(), Path::new("uneven.csv")).unwrap();
     let p = ProMp::fit(&set.demos, None, &FitConfig::default()).unwrap();
-    let v = p.velocity(&p.weights.mean);
-    let vs = p.velocity_per_second(&p.weights.mean, 2.0).unwrap();
+    let v = p.velocity(&p.weights().mean);
+    let vs = p.velocity_per_second(&p.weights().mean, 2.0).unwrap();
     for (a, b) in v.iter().zip(&vs) {
         assert!((a / 2.0 - b).abs() <= 1e-15 * a.abs().max(1.0));
     }
-    err_contains(p.velocity_per_second(&p.weights.mean, 0.0), &["duration"]);
+    err_contains(p.velocity_per_second(&p.weights().mean, 0.0), &["duration"]);
     err_contains(p.velocity_per_second(&[1.0], 1.0), &["weights"]);
 }
 
@@ -417,12 +417,8 @@ fn tiny_width_is_refused_where_the_math_breaks() {
     };
     err_contains(cfg.validate(), &["basis.width"]);
     // Narrow but valid widths and far centers give finite activations.
-    let b = Basis {
-        n: 3,
-        width: 1e-150,
-        centers: vec![0.0, 0.5, 1e100],
-    };
-    b.validate().unwrap();
+    let b = Basis::from_centers(vec![0.0, 0.5, 1e100], 1e-150).unwrap();
+    assert_eq!((b.n(), b.width()), (3, 1e-150));
     for z in [0.0, 0.2, 0.7, 1.0] {
         let a = b.activations(z);
         assert!(a.iter().all(|v| v.is_finite()), "{a:?}");
@@ -678,9 +674,11 @@ fn atomic_writes_keep_special_files_and_long_names() {
     err_contains(io::check_output(&d), &["folder"]);
     io::check_output(&d.join("fine.json")).unwrap();
     assert!(!d.join("fine.json").exists());
-    // Temporary names are unique and short.
-    let a = io::temp_name();
-    let b = io::temp_name();
-    assert_ne!(a, b);
-    assert!(a.len() <= 24 && a.starts_with(".pg-") && a.ends_with(".tmp"));
+    // The probe left nothing behind.
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".pg-"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }

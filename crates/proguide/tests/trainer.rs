@@ -42,8 +42,8 @@ fn fit_is_the_loop_with_the_tasks_models() {
     let env = task.sample_env(&mut proguide::rng::stream(9, "trainer-test", 0));
     let p = trained.model.infer(&env).unwrap();
     let best = want.alternatives(&env).unwrap().swap_remove(0);
-    assert_eq!(p.weights.mean, best.mean);
-    assert_eq!(p.dofs, 2);
+    assert_eq!(p.weights().mean, best.mean);
+    assert_eq!(p.dofs(), 2);
 }
 
 /// `LoopKind::Refine` runs the refinement loop: one inference per stored

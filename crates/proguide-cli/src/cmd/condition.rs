@@ -47,7 +47,7 @@ pub fn condition(a: ConditionArgs) -> Result<()> {
     }
     check_out(&a.out)?;
     let p = io::read_promp(&a.promp)?;
-    let d = p.dofs;
+    let d = p.dofs();
     let sy: Vec<f64> = (0..d * d)
         .map(|k| if k / d == k % d { a.var } else { 0.0 })
         .collect();

@@ -118,9 +118,9 @@ pub fn fit(a: FitArgs) -> Result<()> {
         } else {
             ""
         },
-        p.dofs,
-        p.basis.n,
-        p.steps,
+        p.dofs(),
+        p.basis().n(),
+        p.steps(),
         a.out.display()
     );
     Ok(())

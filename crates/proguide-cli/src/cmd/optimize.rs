@@ -133,10 +133,10 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
     }
     let init = match a.init_var {
         Some(v) => Gaussian::new(
-            p.weights.mean.clone(),
+            p.weights().mean.clone(),
             Covariance::Diag(vec![v; p.num_weights()]),
         )?,
-        None => p.weights.clone(),
+        None => p.weights().clone(),
     };
     let mut rng = proguide::rng::stream(a.seed, "cli-optimize", 0);
     let mut obs = Progress {
@@ -153,8 +153,7 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
         }
         e => anyhow::anyhow!("{}: {e}", a.promp.display()),
     })?;
-    let mut out = p.clone();
-    out.weights = r.distribution.clone();
+    let out = p.with_weights(r.distribution.clone())?;
     let trace: Vec<Value> = r
         .trace
         .iter()
@@ -181,12 +180,11 @@ pub fn optimize(a: OptimizeArgs) -> Result<()> {
     });
     // The distribution the optimizer started from (its diagonal unless it
     // learns a full covariance), for `proguide plot`.
-    let mut start = p.clone();
-    start.weights = if cfg.full_covariance {
+    let start = p.with_weights(if cfg.full_covariance {
         init
     } else {
         Gaussian::new(init.mean.clone(), Covariance::Diag(init.variances()))?
-    };
+    })?;
     result["start"] = io::promp_to_json(&start);
     if let Some((_, secs)) = &r.rwpo_relevance {
         result["relevance_seconds"] = json!(secs);

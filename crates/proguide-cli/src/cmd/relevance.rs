@@ -73,11 +73,17 @@ pub fn relevance(a: RelevanceArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let rel: Vec<Vec<f64>> = (0..cost.objective_names().len())
         .map(|k| {
-            proguide::relevance::try_relevance(&cost, k, &p.weights.mean, &cfg.relevance, &mut rng)
-                .map(|r| match r {
-                    Relevance::Weights(f) => f,
-                    Relevance::Skipped(_) => vec![0.0; cost.dim()],
-                })
+            proguide::relevance::try_relevance(
+                &cost,
+                k,
+                &p.weights().mean,
+                &cfg.relevance,
+                &mut rng,
+            )
+            .map(|r| match r {
+                Relevance::Weights(f) => f,
+                Relevance::Skipped(_) => vec![0.0; cost.dim()],
+            })
         })
         .collect::<proguide::Result<_>>()
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;

@@ -32,7 +32,7 @@ pub fn sample(a: SampleArgs) -> Result<()> {
     let p = io::read_promp(&a.promp)?;
     proguide::limits::checked_product(
         "--n",
-        &[a.n, p.steps, p.dofs],
+        &[a.n, p.steps(), p.dofs()],
         proguide::limits::MAX_BATCH_VALUES,
         "MAX_BATCH_VALUES (samples x steps x DoFs)",
     )?;
@@ -42,13 +42,13 @@ pub fn sample(a: SampleArgs) -> Result<()> {
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.promp.display()))?;
     // A pose ProMP (with its reference orientation) gives quaternions back.
     let frame = match io::read_orientation_ref(&a.promp)? {
-        Some(q) if p.dofs == 6 => Some(proguide::pose::PoseFrame::new(
+        Some(q) if p.dofs() == 6 => Some(proguide::pose::PoseFrame::new(
             proguide::pose::quat_from_wxyz(q)?,
         )),
         Some(_) => bail!(
             "{}: \"orientation_ref\" needs a 6-DoF ProMP (x, y, z, rx, ry, rz), this one has {} DoFs",
             a.promp.display(),
-            p.dofs
+            p.dofs()
         ),
         None => None,
     };
@@ -68,11 +68,11 @@ pub fn sample(a: SampleArgs) -> Result<()> {
             (io::POSE_QUAT_NAMES.map(String::from).to_vec(), demos)
         }
         None => (
-            p.dof_names.clone(),
+            p.dof_names().to_vec(),
             trajs
                 .into_iter()
                 .map(|t| proguide::Demo {
-                    dofs: p.dofs,
+                    dofs: p.dofs(),
                     points: t,
                     times: None,
                 })

@@ -38,17 +38,17 @@ pub fn check_no_null(v: &Value, at: &str) -> Result<()> {
 /// Load a task file and check it against a ProMP.
 pub fn load_task(task: &std::path::Path, p: &ProMp) -> Result<(TaskFile, TrajectoryCost)> {
     let t = TaskFile::read(task)?;
-    if t.steps != p.steps {
+    if t.steps != p.steps() {
         bail!(
             "{}: steps = {} but the ProMP has {} steps (fit it with --steps {})",
             task.display(),
             t.steps,
-            p.steps,
+            p.steps(),
             t.steps
         );
     }
     let objs = t.objectives().map_err(|e| e.in_file(task))?;
-    let cost = TrajectoryCost::new(&p.basis, p.steps, p.dofs, objs)
+    let cost = TrajectoryCost::new(p.basis(), p.steps(), p.dofs(), objs)
         .map_err(|e| anyhow::anyhow!("{}: {e}", task.display()))?;
     Ok((t, cost))
 }

@@ -59,11 +59,6 @@ pub fn yes_no(b: bool) -> &'static str {
     }
 }
 
-/// Create a folder (and parents) with a clear error.
-pub fn mkdir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create folder", dir.display()))
-}
-
 /// Format a duration in seconds with a readable unit (µs, ms or s).
 pub fn secs(v: f64) -> String {
     if !v.is_finite() {
@@ -77,57 +72,23 @@ pub fn secs(v: f64) -> String {
     }
 }
 
-/// A sibling of `path` that no other write uses (short, whatever the length
-/// of `path`'s name).
-fn sibling(path: &Path) -> std::path::PathBuf {
-    proguide::io::atomic::temp_path_for(path)
-}
-
 /// Write a results folder as a unit: `fill` writes into a fresh staging
 /// folder beside `dir`; on success the staging folder replaces `dir` (an
 /// existing `dir` is first renamed aside, then removed), on failure it is
-/// removed and `dir` is left as it was. A reader never sees old and new
-/// files mixed; a crash between the two renames leaves the old folder under
-/// a `.pg-*.tmp` name beside it.
+/// removed and `dir` is left as it was ([`proguide::io::Staged`]). A reader
+/// never sees old and new files mixed; a crash between the two renames leaves
+/// the old folder under a `.pg-*.tmp` name beside it.
 pub fn write_dir(dir: &Path, fill: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-        mkdir(parent)?;
-    }
-    if dir.exists() && !dir.is_dir() {
-        anyhow::bail!("{}: exists and is not a folder", dir.display());
-    }
-    let stage = sibling(dir);
-    std::fs::create_dir(&stage)
-        .with_context(|| format!("{}: cannot create staging folder", stage.display()))?;
-    if let Err(e) = fill(&stage) {
-        let _ = std::fs::remove_dir_all(&stage);
+    let stage = proguide::io::Staged::folder(dir)?;
+    if let Err(e) = fill(stage.path()) {
         // Name the folder the user asked for, not the staging folder.
-        let msg =
-            format!("{e:#}").replace(&stage.display().to_string(), &dir.display().to_string());
+        let msg = format!("{e:#}").replace(
+            &stage.path().display().to_string(),
+            &dir.display().to_string(),
+        );
         return Err(anyhow::anyhow!(msg));
     }
-    let old = sibling(dir);
-    let had_old = dir.exists();
-    if had_old {
-        if let Err(e) = std::fs::rename(dir, &old) {
-            let _ = std::fs::remove_dir_all(&stage);
-            anyhow::bail!(
-                "{}: cannot replace the folder (nothing was written): {e}",
-                dir.display()
-            );
-        }
-    }
-    if let Err(e) = std::fs::rename(&stage, dir) {
-        if had_old {
-            let _ = std::fs::rename(&old, dir);
-        }
-        let _ = std::fs::remove_dir_all(&stage);
-        return Err(e).with_context(|| format!("{}: cannot write the folder", dir.display()));
-    }
-    if had_old {
-        let _ = std::fs::remove_dir_all(&old);
-    }
-    Ok(())
+    Ok(stage.commit()?)
 }
 
 static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);

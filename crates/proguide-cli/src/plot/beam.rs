@@ -578,7 +578,7 @@ fn dof_plots(dir: &Path, out: &BeamOutput, frame: &PoseFrame) -> Result<()> {
     let stats = |p: &ProMp| (p.mean_trajectory(), p.std_trajectory());
     let (m0, s0) = stats(&out.trials_promp);
     let (m1, s1) = stats(&out.optimization.promp);
-    let steps = out.optimization.promp.steps;
+    let steps = out.optimization.promp.steps();
     let phases: Vec<f64> = (0..steps).map(|t| t as f64 / (steps - 1) as f64).collect();
     let vias = out.task.via_poses();
     for (d, name) in names.iter().enumerate() {

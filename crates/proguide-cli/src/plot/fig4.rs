@@ -88,7 +88,7 @@ pub fn fig4_plots(dir: &Path, out: &Fig4Output, samples: usize, seed: u64) -> Re
     )?;
 
     // Relevance per weight (x and y), PRO and RWPO.
-    let n = out.initial.basis.n;
+    let n = out.initial.basis().n();
     let cats: Vec<String> = (1..=n).map(|i| i.to_string()).collect();
     let mut rel_panels = Vec::new();
     for (method, rel) in [

@@ -15,17 +15,17 @@ pub fn render_png(
     panel_px: (u32, u32),
 ) -> anyhow::Result<()> {
     let (w, h) = figure_size(panels.len(), cols, panel_px, title)?;
-    let tmp = temp_path(path, "png")?;
+    let tmp = staged(path, "png")?;
     let result = (|| -> anyhow::Result<()> {
         let root = TextFix {
-            inner: BitMapBackend::new(&tmp, (w, h)),
+            inner: BitMapBackend::new(tmp.path(), (w, h)),
         }
         .into_drawing_area();
         draw_figure(&root, title, panels, cols, panel_px, true).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
         Ok(())
     })();
-    finish_atomic(result, &tmp, path)
+    finish_atomic(result, tmp, path)
 }
 
 /// Like [`render_png`] but writes an SVG file (text as SVG text elements).
@@ -37,14 +37,14 @@ pub fn render_svg(
     panel_px: (u32, u32),
 ) -> anyhow::Result<()> {
     let (w, h) = figure_size(panels.len(), cols, panel_px, title)?;
-    let tmp = temp_path(path, "svg")?;
+    let tmp = staged(path, "svg")?;
     let result = (|| -> anyhow::Result<()> {
-        let root = SVGBackend::new(&tmp, (w, h)).into_drawing_area();
+        let root = SVGBackend::new(tmp.path(), (w, h)).into_drawing_area();
         draw_figure(&root, title, panels, cols, panel_px, false).map_err(draw_err)?;
         root.present().map_err(draw_err)?;
         Ok(())
     })();
-    finish_atomic(result, &tmp, path)
+    finish_atomic(result, tmp, path)
 }
 
 /// Renders like [`render_png`] into memory: returns the RGB8 pixels (row
@@ -102,7 +102,9 @@ pub(crate) fn figure_size(
     Ok((w as u32, h as u32))
 }
 
-pub(crate) fn temp_path(path: &Path, ext: &str) -> anyhow::Result<PathBuf> {
+/// A staging file beside `path` whose extension tells the encoder the format
+/// (missing parent folders are created).
+pub(crate) fn staged(path: &Path, ext: &str) -> anyhow::Result<proguide::io::Staged> {
     path.file_name()
         .filter(|s| !s.is_empty())
         .with_context(|| format!("plot path {} has no file name", path.display()))?;
@@ -111,24 +113,19 @@ pub(crate) fn temp_path(path: &Path, ext: &str) -> anyhow::Result<PathBuf> {
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("creating folder {}", dir.display()))?;
-    // A unique, short name (two runs never collide; long names still fit);
-    // the extension tells the encoder the format.
-    Ok(dir.join(format!("{}.{ext}", proguide::io::atomic::temp_name())))
+    Ok(proguide::io::Staged::file(path, Some(ext))?)
 }
 
+/// Move a drawn figure into place, or drop the staging file if drawing failed.
 pub(crate) fn finish_atomic(
     result: anyhow::Result<()>,
-    tmp: &Path,
+    tmp: proguide::io::Staged,
     path: &Path,
 ) -> anyhow::Result<()> {
+    let what = || format!("writing plot {}", path.display());
     match result {
-        Ok(()) => {
-            std::fs::rename(tmp, path).with_context(|| format!("writing plot {}", path.display()))
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(tmp);
-            Err(e.context(format!("writing plot {}", path.display())))
-        }
+        Ok(()) => tmp.commit().with_context(what),
+        Err(e) => Err(e.context(what())),
     }
 }
 

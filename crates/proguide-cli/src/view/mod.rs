@@ -152,15 +152,15 @@ fn demos_for(path: &Path, p: &ProMp, pose: Option<[f64; 4]>) -> Result<Vec<Vec<f
         .iter()
         .enumerate()
         .map(|(i, d)| {
-            if d.dofs != p.dofs {
+            if d.dofs != p.dofs() {
                 bail!(
                     "--demos: {}: demonstration {i} has {} DoFs, the ProMP {}",
                     path.display(),
                     d.dofs,
-                    p.dofs
+                    p.dofs()
                 );
             }
-            d.resample(p.steps)
+            d.resample(p.steps())
                 .map_err(|e| anyhow!("--demos: {}: demonstration {i}: {e}", path.display()))
         })
         .collect()
@@ -194,7 +194,7 @@ fn figure(a: &PlotRequest, loaded: Vec<Loaded>) -> Result<Figure> {
                 figs.push(PrompFig {
                     name: name.clone(),
                     promp: p,
-                    pose: pose.is_some() && p.dofs == 6,
+                    pose: pose.is_some() && p.dofs() == 6,
                     demos,
                     demos_name: a.demos.as_deref().map(files::file_name).unwrap_or_default(),
                     samples: samples(p, a.samples, a.seed)?,
@@ -308,7 +308,7 @@ fn figure(a: &PlotRequest, loaded: Vec<Loaded>) -> Result<Figure> {
                     unreachable!("kinds checked")
                 };
                 let p0 = &m.alternatives[0].promp;
-                let dof_names = p0.dof_names.clone();
+                let dof_names = p0.dof_names().to_vec();
                 let extra = samples(p0, a.samples, a.seed)?;
                 let traces: Vec<files::Traces> = if extra.is_empty() {
                     Vec::new()

@@ -203,7 +203,7 @@ fn parse_result(path: &Path, v: &Value) -> Result<OptimizeData> {
         ),
         None => None,
     };
-    let pose = v["promp"].get("orientation_ref").is_some() && result.dofs == 6;
+    let pose = v["promp"].get("orientation_ref").is_some() && result.dofs() == 6;
     let trace = v["trace"]
         .as_array()
         .ok_or_else(|| field(path, "trace", "expected an array"))?;
@@ -265,7 +265,7 @@ fn parse_modes(path: &Path, v: &Value) -> Result<files::model::Modes> {
         .collect::<Result<Vec<_>>>()?;
     if alternatives
         .iter()
-        .any(|a| a.promp.dofs != alternatives[0].promp.dofs)
+        .any(|a| a.promp.dofs() != alternatives[0].promp.dofs())
     {
         return Err(field(path, "modes", "the modes' ProMPs differ in DoFs"));
     }

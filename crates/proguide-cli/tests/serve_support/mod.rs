@@ -99,15 +99,20 @@ pub fn arm_model(dir: &Path) -> PathBuf {
             })
             .collect();
         let p = ProMp::fit(&demos, Some(vec!["x".into(), "y".into()]), &cfg).unwrap();
-        let var: Vec<f64> = p.weights.variances().iter().map(|v| v.max(1e-6)).collect();
+        let var: Vec<f64> = p
+            .weights()
+            .variances()
+            .iter()
+            .map(|v| v.max(1e-6))
+            .collect();
         envs.push(vec![xp, yp, xg, yg]);
-        means.push(p.weights.mean.clone());
+        means.push(p.weights().mean.clone());
         vars.push(var);
         shape = Some(proguide::mapping::PrompShape {
             dofs: 2,
             dof_names: vec!["x".into(), "y".into()],
-            basis: p.basis.clone(),
-            steps: p.steps,
+            basis: p.basis().clone(),
+            steps: p.steps(),
         });
     }
     let mapping = Mapping::fit(GpConfig::default(), envs, means, vars).unwrap();
@@ -180,7 +185,7 @@ pub fn two_sided_arm_model(dir: &Path) -> PathBuf {
                     let traj = proguide::promp::trajectory_from_design(
                         &design,
                         shape.steps,
-                        shape.basis.n,
+                        shape.basis.n(),
                         2,
                         &w,
                     );

@@ -339,7 +339,7 @@ fn quality(task: &BeamTask, frame: &PoseFrame, opt: &BeamOptimization) -> Result
             .iter()
             .map(|p| (p.position - vias[k].position).norm())
             .fold(f64::INFINITY, f64::min);
-        let step = (opt.phases[k] * (opt.promp.steps - 1) as f64).round() as usize;
+        let step = (opt.phases[k] * (opt.promp.steps() - 1) as f64).round() as usize;
         orient_e[k] = pose::angle_between(&mean_poses[step].orientation, &vias[k].orientation);
     }
     Ok(Quality {

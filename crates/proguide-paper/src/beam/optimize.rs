@@ -76,11 +76,11 @@ pub(crate) fn four(v: &[f64], scale: f64) -> [f64; 4] {
 /// The weights of DoFs `dofs` (a contiguous range) of a ProMP as a diagonal
 /// Gaussian (PRO starts from the diagonal).
 pub(crate) fn block(promp: &ProMp, dofs: std::ops::Range<usize>) -> Result<Gaussian> {
-    let n = promp.basis.n;
+    let n = promp.basis().n();
     let r = dofs.start * n..dofs.end * n;
-    let var = promp.weights.variances();
+    let var = promp.weights().variances();
     Gaussian::new(
-        promp.weights.mean[r.clone()].to_vec(),
+        promp.weights().mean[r.clone()].to_vec(),
         Covariance::Diag(var[r].to_vec()),
     )
 }
@@ -127,18 +127,18 @@ pub fn optimize_beam(
     settings: &BeamSettings,
     seed: u64,
 ) -> Result<BeamOptimization> {
-    if promp.dofs != 6 {
+    if promp.dofs() != 6 {
         return Err(Error::invalid(
             "promp.dofs",
             format!(
                 "the beam task needs a 6-D pose ProMP, got {} DoFs",
-                promp.dofs
+                promp.dofs()
             ),
         ));
     }
     let t0 = Instant::now();
     let cfg = settings.optim_config();
-    let (basis, steps) = (&promp.basis, promp.steps);
+    let (basis, steps) = (promp.basis(), promp.steps());
     let pos_objs = position_objectives(task, settings);
     let pos_raw = TrajectoryCost::new(basis, steps, 3, without_terms(&pos_objs))?;
     let pos_cost = TrajectoryCost::new(basis, steps, 3, pos_objs)?;
@@ -180,10 +180,10 @@ pub fn optimize_beam(
     let mut targets = [[0.0; 3]; 4];
     for k in 0..4 {
         let a = basis.activations(phases[k]);
-        let n = basis.n;
+        let n = basis.n();
         let cur = Vector3::from_fn(|d, _| {
             (0..n)
-                .map(|i| a[i] * rot_promp0.weights.mean[d * n + i])
+                .map(|i| a[i] * rot_promp0.weights().mean[d * n + i])
                 .sum()
         });
         targets[k] = frame.rotvec_near(&vias[k].orientation, &cur).into();
@@ -231,7 +231,7 @@ pub fn optimize_beam(
     let out = ProMp::new(
         basis.clone(),
         steps,
-        promp.dof_names.clone(),
+        promp.dof_names().to_vec(),
         Gaussian::new(mean, Covariance::Diag(var))?,
     )?;
     Ok(BeamOptimization {

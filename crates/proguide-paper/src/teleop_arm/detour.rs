@@ -184,17 +184,17 @@ pub fn detour(
     target: [f64; 2],
     settings: &DetourSettings,
 ) -> Result<(ProMp, usize)> {
-    if p.dofs != 2 {
+    if p.dofs() != 2 {
         return Err(Error::invalid(
             "guide",
             format!(
                 "the detour bends a 2-D (x, y) distribution, got {} DoFs",
-                p.dofs
+                p.dofs()
             ),
         ));
     }
     settings.validate()?;
-    let steps = p.steps;
+    let steps = p.steps();
     let sy = settings.sd * settings.sd;
     let cov = [sy, 0.0, 0.0, sy];
     let r = &settings.region;

@@ -16,7 +16,7 @@ pub mod promp_json;
 pub mod task;
 pub mod text;
 
-pub use atomic::{check_output, temp_name, temp_path_for, write_atomic};
+pub use atomic::{check_output, write_atomic, Staged};
 pub use demos::{
     env_dataset_from_bytes, env_dataset_from_json, env_dataset_to_json, parse_demos_csv,
     parse_demos_csv_bytes, parse_demos_npy, read_demos, read_demos_csv, read_demos_npy,

@@ -31,8 +31,7 @@ use std::path::Path;
 /// The `format` string of ProMP JSON files.
 pub const PROMP_FORMAT: &str = "proguide.promp.v1";
 
-/// Relative tolerance of the symmetry check on `cov`.
-pub const SYMMETRY_TOLERANCE: f64 = 1e-9;
+pub use crate::gaussian::SYMMETRY_TOLERANCE;
 
 /// Encode a ProMP as JSON (docs/formats.md): `var` for a diagonal covariance,
 /// `cov` (rows) for a full one.
@@ -310,36 +309,10 @@ pub fn promp_from_json(v: &Value, path: &Path) -> Result<ProMp> {
                 }
                 c.extend(row);
             }
-            let scale = c.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            let tol = SYMMETRY_TOLERANCE * scale;
-            for i in 0..w {
-                if c[i * w + i] < 0.0 {
-                    return Err(Error::parse(
-                        path,
-                        loc(&format!("cov[{i}][{i}]")),
-                        format!("diagonal entry {} is negative", c[i * w + i]),
-                    ));
-                }
-                for j in (i + 1)..w {
-                    let (a, b) = (c[i * w + j], c[j * w + i]);
-                    if (a - b).abs() > tol {
-                        return Err(Error::parse(
-                            path,
-                            loc(&format!("cov[{i}][{j}]")),
-                            format!(
-                                "the matrix is not symmetric: cov[{i}][{j}] = {a} but cov[{j}][{i}] = {b}"
-                            ),
-                        ));
-                    }
-                }
-            }
-            if let Err(e) = crate::linalg::psd_sqrt(&c, w, "cov") {
-                let msg = match e {
-                    Error::Numerical(m) => m.trim_start_matches("cov: ").to_string(),
-                    other => other.to_string(),
-                };
-                return Err(Error::parse(path, loc("cov"), msg));
-            }
+            crate::gaussian::check_full_covariance(&c, w).map_err(|e| match e {
+                Error::Invalid { field, message } => Error::parse(path, loc(&field), message),
+                other => other.in_file(path),
+            })?;
             Covariance::Full(c)
         }
     };

@@ -4,13 +4,13 @@
 //! (one driver for every variant) in `run`, the diagonal and
 //! full-covariance PRO steps in `pro`, full-covariance RWR in `rwr`. The
 //! update rules live beside them and never import them:
-//! [`reward_weights`] and [`weighted_update`] (Eqs. 3–5) in `update`, the
+//! `reward_weights` and `weighted_update` (Eqs. 3–5) in `update`, the
 //! RWPO relevance learner in [`rwpo`].
 //!
 //! The loop is small and observable: every iteration produces one
 //! [`IterationRecord`] for an [`Observer`] (the trace, progress bars, plots and
 //! the web UI are all observers). The update is a pure function of the current
-//! state, the samples and their costs ([`weighted_update`]).
+//! state, the samples and their costs (`update::weighted_update`).
 
 use crate::error::{Error, Result};
 use crate::gaussian::Gaussian;
@@ -26,7 +26,7 @@ pub mod rwpo;
 mod rwr;
 pub use runner::Optimizer;
 mod update;
-pub use update::{directional_update, reward_weights, weighted_update};
+pub(crate) use update::{directional_update, reward_weights, weighted_update};
 
 /// Which optimizer to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -20,11 +20,11 @@ use crate::rng::Rng;
 ///     Demo::from_rows(&(0..20).map(|i| { let s = i as f64 / 19.0; vec![s, 0.9 * s] }).collect::<Vec<_>>())?,
 ///     Demo::from_rows(&(0..20).map(|i| { let s = i as f64 / 19.0; vec![s, 1.1 * s] }).collect::<Vec<_>>())?,
 /// ])?;
-/// let cost = TrajectoryCost::new(&promp.basis, promp.steps, 2,
+/// let cost = TrajectoryCost::new(promp.basis(), promp.steps(), 2,
 ///     vec![Objective::new(Kind::End { point: vec![1.0, 1.3] })])?;
 /// let pro = Optimizer::pro().beta(50.0).samples(50).iterations(100);
-/// let result = pro.run(&cost, &promp.weights, &mut proguide::rng::stream(0, "doc", 0))?;
-/// assert!(cost.evaluate_all(&result.distribution.mean)[0] < cost.evaluate_all(&promp.weights.mean)[0]);
+/// let result = pro.run(&cost, promp.weights(), &mut proguide::rng::stream(0, "doc", 0))?;
+/// assert!(cost.evaluate_all(&result.distribution.mean)[0] < cost.evaluate_all(&promp.weights().mean)[0]);
 /// # Ok::<(), proguide::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]

@@ -20,16 +20,13 @@ pub use self::fit::*;
 /// A trajectory distribution: basis, number of steps, DoFs and a weight Gaussian.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ProMp {
-    /// The basis (shared by all DoFs).
-    pub basis: Basis,
-    /// Number of time steps `T`.
-    pub steps: usize,
-    /// Number of DoFs `D`.
-    pub dofs: usize,
-    /// DoF names (default `x0`, `x1`, ...).
-    pub dof_names: Vec<String>,
-    /// Gaussian over the `D N` weights (DoF-major).
-    pub weights: Gaussian,
+    // The fields are private to the crate: `new` and `with_weights` check that the basis, the
+    // number of steps, the DoF names and the weight Gaussian agree, and every method relies on it.
+    pub(crate) basis: Basis,
+    pub(crate) steps: usize,
+    pub(crate) dofs: usize,
+    pub(crate) dof_names: Vec<String>,
+    pub(crate) weights: Gaussian,
 }
 
 /// Default DoF names `x0, x1, ...`.
@@ -54,6 +51,46 @@ impl ProMp {
         };
         p.validate()?;
         Ok(p)
+    }
+
+    /// The basis (shared by all DoFs).
+    pub fn basis(&self) -> &Basis {
+        &self.basis
+    }
+
+    /// Number of time steps `T`.
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Number of DoFs `D`.
+    pub fn dofs(&self) -> usize {
+        self.dofs
+    }
+
+    /// DoF names (default `x0`, `x1`, ...).
+    pub fn dof_names(&self) -> &[String] {
+        &self.dof_names
+    }
+
+    /// The Gaussian over the `D N` weights (DoF-major), eq. (1)'s `p(w) = N(mu_w, Sigma_w)`.
+    pub fn weights(&self) -> &Gaussian {
+        &self.weights
+    }
+
+    /// The same basis, steps and DoFs with another weight Gaussian, checked like [`ProMp::new`].
+    pub fn with_weights(&self, weights: Gaussian) -> Result<ProMp> {
+        ProMp::new(
+            self.basis.clone(),
+            self.steps,
+            self.dof_names.clone(),
+            weights,
+        )
+    }
+
+    /// Take the ProMP apart: basis, steps, DoF names and weight Gaussian.
+    pub fn into_parts(self) -> (Basis, usize, Vec<String>, Gaussian) {
+        (self.basis, self.steps, self.dof_names, self.weights)
     }
 
     /// Check shapes (within [`crate::limits`]) and values.

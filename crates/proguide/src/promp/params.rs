@@ -16,7 +16,7 @@ impl ProMp {
     ///     .map(|a| Demo::from_rows(&(0..30).map(|i| vec![a * i as f64 / 29.0]).collect::<Vec<_>>()))
     ///     .collect::<Result<_>>()?;
     /// let promp = ProMp::params().basis(8).ridge(1e-8).fit(&demos)?;
-    /// assert_eq!((promp.basis.n, promp.steps, promp.dofs), (8, 100, 1));
+    /// assert_eq!((promp.basis().n(), promp.steps(), promp.dofs()), (8, 100, 1));
     /// // Bad settings are one error naming the field, before any work.
     /// let e = ProMp::params().basis(0).fit(&demos).unwrap_err();
     /// assert!(e.to_string().starts_with("basis.n"));

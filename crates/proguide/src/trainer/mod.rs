@@ -26,7 +26,7 @@
 //! let trained = Trainer::new(&task).config(cfg).fit((envs, means, vars))?;
 //! assert_eq!(trained.result.records.len(), 3);
 //! let promp = trained.model.infer(&[5.0, 5.0, 9.0, 5.0])?;
-//! assert_eq!(promp.dofs, 2);
+//! assert_eq!(promp.dofs(), 2);
 //! # Ok::<(), proguide::Error>(())
 //! ```
 

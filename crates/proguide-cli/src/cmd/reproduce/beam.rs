@@ -162,7 +162,7 @@ fn write_csvs(dir: &Path, out: &BeamOutput) -> Result<()> {
     );
     let p1 = &out.optimization.promp;
     let (m1, s1) = (p1.mean_trajectory(), p1.std_trajectory());
-    let steps = p1.steps;
+    let steps = p1.steps();
     let dofs = ["x", "y", "z", "rx", "ry", "rz"];
     let mut header = vec!["step".to_string(), "phase".to_string()];
     for who in ["trials", "optimized"] {

@@ -219,7 +219,7 @@ pub fn modes_panels(
     let steps = m
         .alternatives
         .first()
-        .map(|a| a.promp.steps)
+        .map(|a| a.promp.steps())
         .unwrap_or_default();
     let mut out = path_panels(
         dof_names,

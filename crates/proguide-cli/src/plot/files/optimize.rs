@@ -65,19 +65,19 @@ pub fn panels(f: &OptimizeFig<'_>) -> Vec<Panel> {
         }]
     };
     let mut out = path_panels(
-        &p.dof_names,
-        p.dofs,
-        &projections(p.dofs, f.pose),
+        p.dof_names(),
+        p.dofs(),
+        &projections(p.dofs(), f.pose),
         &dists,
         &traces,
         &Scene::default(),
         &f.name,
     );
     out.extend(dof_panels(
-        &p.dof_names,
-        p.dofs,
+        p.dof_names(),
+        p.dofs(),
         f.pose,
-        &phases(p.steps),
+        &phases(p.steps()),
         "phase z",
         &dists,
         &traces,

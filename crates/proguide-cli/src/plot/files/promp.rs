@@ -26,7 +26,7 @@ pub struct PrompFig<'a> {
 /// The panels of one ProMP: paths in space first, then one per DoF.
 pub fn panels(f: &PrompFig<'_>) -> Vec<Panel> {
     let p = f.promp;
-    let names = &p.dof_names;
+    let names = p.dof_names();
     let dist = Dist::of(p, "mean", Rgb::BLUE);
     let mut traces = Vec::new();
     if !f.demos.is_empty() {
@@ -48,8 +48,8 @@ pub fn panels(f: &PrompFig<'_>) -> Vec<Panel> {
     let dists = [dist];
     let mut out = path_panels(
         names,
-        p.dofs,
-        &projections(p.dofs, f.pose),
+        p.dofs(),
+        &projections(p.dofs(), f.pose),
         &dists,
         &traces,
         &Scene::default(),
@@ -57,9 +57,9 @@ pub fn panels(f: &PrompFig<'_>) -> Vec<Panel> {
     );
     out.extend(dof_panels(
         names,
-        p.dofs,
+        p.dofs(),
         f.pose,
-        &phases(p.steps),
+        &phases(p.steps()),
         "phase z",
         &dists,
         &traces,
@@ -81,10 +81,12 @@ pub fn title(files: &[PrompFig<'_>]) -> String {
     let what = if f.pose {
         "pose ProMP (x, y, z, rotation vector relative to its reference orientation)".to_string()
     } else {
-        format!("ProMP of {} DoFs", f.promp.dofs)
+        format!("ProMP of {} DoFs", f.promp.dofs())
     };
     format!(
         "{}: {what}, {} basis functions, {} steps; mean and ±2σ over phase",
-        f.name, f.promp.basis.n, f.promp.steps,
+        f.name,
+        f.promp.basis().n(),
+        f.promp.steps(),
     )
 }

@@ -16,16 +16,20 @@ pub fn run_loop(
     let optim = state.su.optim.clone();
     while state.remaining() > 0 {
         let jobs = state.take_jobs(cfg.batch)?;
-        let outcomes = if jobs.len() == 1 {
-            // One environment: its PRO run(s) beside the next batch's solves
-            // (rayon::join), which are brought up to date just before use.
-            let (out, ()) = rayon::join(|| run_job(task, &optim, &jobs[0]), || state.advance());
-            vec![out?]
-        } else {
-            jobs.par_iter()
-                .map(|j| run_job(task, &optim, j))
-                .collect::<Result<Vec<_>>>()?
-        };
+        // The batch's PRO runs beside the next inferences' solves
+        // (rayon::join), which are brought up to date just before use: a
+        // core that finishes its PRO run early works on them.
+        let (outcomes, ()) = rayon::join(
+            || -> Result<Vec<JobOutcome>> {
+                if jobs.len() == 1 {
+                    Ok(vec![run_job(task, &optim, &jobs[0])?])
+                } else {
+                    jobs.par_iter().map(|j| run_job(task, &optim, j)).collect()
+                }
+            },
+            || state.advance(),
+        );
+        let outcomes = outcomes?;
         state.commit(outcomes, observer)?;
     }
     state.finish()

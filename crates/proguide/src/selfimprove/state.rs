@@ -155,9 +155,13 @@ impl<'a> LoopState<'a> {
     }
 
     /// Extend the next batch's solves by a share of the rows still to do
-    /// (what [`run_loop`] does beside each PRO run).
+    /// (what [`run_loop`] does beside each batch of PRO runs): the rows left
+    /// divided by the number of batches of the jobs handed out (at least
+    /// one) until those solves are needed. Only when the work is done
+    /// changes, never its result.
     pub fn advance(&mut self) {
-        let left = self.current.len() + 1;
+        let per_batch = self.pending.len().max(1);
+        let left = self.current.len().div_ceil(per_batch) + 1;
         let (mapping, next) = (&self.mapping, &mut self.next);
         mapping.advance_inferences(next, |gp, done| {
             gp.len().saturating_sub(done).div_ceil(left)

@@ -284,7 +284,7 @@ pub enum DirectionalRelevance {
 /// (docs/math.md, "Full-covariance PRO").
 ///
 /// `factor` is a lower-triangular `L` with `L L^T = Sigma` (row-major, from
-/// [`crate::linalg::psd_cholesky`]; `active[n]` false where column `n` is 0).
+/// `linalg::psd_cholesky`; `active[n]` false where column `n` is 0).
 /// Draws `S_rel` perturbations `w = mu + eps L xi`, `xi ~ N(0, I)`, with
 /// `eps^2 = sigma_rel^2 W / trace(Sigma)` (so for `Sigma = s^2 I` they are
 /// exactly Algorithm 1's `N(mu, sigma_rel^2 I)`), evaluates objective `k`,

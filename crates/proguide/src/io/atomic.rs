@@ -1,7 +1,7 @@
 //! Atomic file writes (docs/choices.md): write to a temporary file in the same
 //! folder, flush and sync it, then rename it over the destination.
 //!
-//! * Temporary names are `.pg-<16 hex digits>.tmp` ([`temp_name`]): unique
+//! * Temporary names are `.pg-<16 hex digits>.tmp` (`temp_name`): unique
 //!   per write (process id, a process-wide counter and the time), and short,
 //!   so any valid destination name works whatever its length.
 //! * A destination that exists and is not a regular file (`/dev/null`,

@@ -152,52 +152,80 @@ impl Demo {
                 format!("a demonstration needs at least 2 samples, got {n}"),
             ));
         }
+        if rule == PhaseRule::Index {
+            return self.resample_on(&index_stencil(n, steps));
+        }
         check_finite("demo", &self.points)?;
         let mut out = vec![0.0; steps * d];
-        if rule == PhaseRule::Index {
-            for t in 0..steps {
-                let u = phase(t, steps) * (n - 1) as f64;
-                let i0 = (u.floor() as usize).min(n - 2);
-                let a = u - i0 as f64;
-                for k in 0..d {
-                    let p0 = self.points[i0 * d + k];
-                    let p1 = self.points[(i0 + 1) * d + k];
-                    out[t * d + k] = p0 + a * (p1 - p0);
-                }
+        let s = self.phases(rule)?;
+        let mut i0 = 0;
+        for t in 0..steps {
+            let z = phase(t, steps);
+            while i0 < n - 2 && s[i0 + 1] <= z {
+                i0 += 1;
             }
-        } else {
-            let s = self.phases(rule)?;
-            let mut i0 = 0;
-            for t in 0..steps {
-                let z = phase(t, steps);
-                while i0 < n - 2 && s[i0 + 1] <= z {
-                    i0 += 1;
-                }
-                let width = s[i0 + 1] - s[i0];
-                let a = if width > 0.0 {
-                    ((z - s[i0]) / width).clamp(0.0, 1.0)
-                } else {
-                    1.0
-                };
-                for k in 0..d {
-                    let p0 = self.points[i0 * d + k];
-                    let p1 = self.points[(i0 + 1) * d + k];
-                    out[t * d + k] = p0 + a * (p1 - p0);
-                }
+            let width = s[i0 + 1] - s[i0];
+            let a = if width > 0.0 {
+                ((z - s[i0]) / width).clamp(0.0, 1.0)
+            } else {
+                1.0
+            };
+            for k in 0..d {
+                let p0 = self.points[i0 * d + k];
+                let p1 = self.points[(i0 + 1) * d + k];
+                out[t * d + k] = p0 + a * (p1 - p0);
             }
         }
-        if let Some(i) = out.iter().position(|v| !v.is_finite()) {
-            return Err(Error::invalid(
-                "demo",
-                format!(
-                    "resampling gives a non-finite value at step {} (DoF {}): the values are too large",
-                    i / d.max(1),
-                    i % d.max(1)
-                ),
-            ));
-        }
+        check_resampled(&out, d)?;
         Ok(out)
     }
+
+    /// Resample by linear interpolation at the points of a stencil of
+    /// [`index_stencil`] made for this demonstration's length (`n >= 2`):
+    /// one row of `D` values per entry.
+    pub(super) fn resample_on(&self, stencil: &[(usize, f64)]) -> Result<Vec<f64>> {
+        check_finite("demo", &self.points)?;
+        let d = self.dofs;
+        let mut out = vec![0.0; stencil.len() * d];
+        for (row, &(i0, a)) in out.chunks_exact_mut(d.max(1)).zip(stencil) {
+            for (k, o) in row.iter_mut().enumerate() {
+                let p0 = self.points[i0 * d + k];
+                let p1 = self.points[(i0 + 1) * d + k];
+                *o = p0 + a * (p1 - p0);
+            }
+        }
+        check_resampled(&out, d)?;
+        Ok(out)
+    }
+}
+
+/// Where step `t` of `steps` falls among `n >= 2` samples under the index
+/// phase rule: `(i0, a)`, the sample before it and the fraction of the way
+/// to the next (docs/math.md). The same for every demonstration of length
+/// `n`, so a fit computes it once per length.
+pub(super) fn index_stencil(n: usize, steps: usize) -> Vec<(usize, f64)> {
+    (0..steps)
+        .map(|t| {
+            let u = phase(t, steps) * (n - 1) as f64;
+            let i0 = (u.floor() as usize).min(n - 2);
+            (i0, u - i0 as f64)
+        })
+        .collect()
+}
+
+/// The error for a resampled value that is not finite.
+fn check_resampled(out: &[f64], d: usize) -> Result<()> {
+    if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(
+            "demo",
+            format!(
+                "resampling gives a non-finite value at step {} (DoF {}): the values are too large",
+                i / d.max(1),
+                i % d.max(1)
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Check time stamps: `n` of them, finite, strictly increasing.

@@ -86,8 +86,9 @@ pub struct WeightFitter {
     steps: usize,
     phase: PhaseRule,
     phi: Vec<f64>,
-    /// `(Phi^T Phi + lambda I)^-1 Phi^T`, `N x T`, computed by a Cholesky solve.
-    projector: Vec<f64>,
+    /// `((Phi^T Phi + lambda I)^-1 Phi^T)^T`, `T x N` (row `t` holds the
+    /// `N` coefficients of sample `t`), computed by a Cholesky solve.
+    projector_t: Vec<f64>,
 }
 
 impl WeightFitter {
@@ -97,44 +98,66 @@ impl WeightFitter {
         let n = basis.n;
         let steps = config.steps;
         let phi = basis.checked_design(steps)?;
+        // The upper triangle, mirrored: entry (j, i) would add the same
+        // products in the same order.
         let mut gram = vec![0.0; n * n];
         for t in 0..steps {
             let row = &phi[t * n..(t + 1) * n];
             for i in 0..n {
-                for j in 0..n {
-                    gram[i * n + j] += row[i] * row[j];
+                let ri = row[i];
+                for (g, rj) in gram[i * n + i..(i + 1) * n].iter_mut().zip(&row[i..]) {
+                    *g += ri * rj;
                 }
+            }
+        }
+        for i in 0..n {
+            for j in 0..i {
+                gram[i * n + j] = gram[j * n + i];
             }
         }
         for i in 0..n {
             gram[i * n + i] += config.ridge;
         }
-        // Phi^T as N x T.
-        let mut phit = vec![0.0; n * steps];
-        for t in 0..steps {
-            for i in 0..n {
-                phit[i * steps + t] = phi[t * n + i];
+        // projector = (Phi^T Phi + lambda I)^-1 Phi^T by the Cholesky solve
+        // of `linalg::spd_solve`, with two differences that leave the numbers
+        // as they are: the right-hand side Phi^T is read from `phi` as it is
+        // (row-major T x N is column-major N x T), and the solve runs on this
+        // thread (its columns are independent; waking a thread pool for a
+        // 10 x 1000 solve costs more than the solve).
+        let llt = linalg::view(&gram, n, n)
+            .to_owned()
+            .llt(faer::Side::Lower)
+            .map_err(|_| {
+                Error::invalid(
+                    "ridge",
+                    "Phi^T Phi + lambda I is not positive definite; increase --ridge",
+                )
+            })?;
+        let mut x = faer::MatRef::from_column_major_slice(&phi, n, steps).to_owned();
+        let par = faer::Par::Seq;
+        let mut mem = faer::dyn_stack::MemBuffer::new(
+            faer::linalg::cholesky::llt::solve::solve_in_place_scratch::<f64>(n, steps, par),
+        );
+        faer::linalg::cholesky::llt::solve::solve_in_place_with_conj(
+            llt.L(),
+            faer::Conj::No,
+            x.as_mut(),
+            par,
+            faer::dyn_stack::MemStack::new(&mut mem),
+        );
+        // Its transpose, T x N: row t holds the coefficients of sample t.
+        let mut projector_t = vec![0.0; steps * n];
+        for (t, row) in projector_t.chunks_exact_mut(n).enumerate() {
+            for (i, v) in row.iter_mut().enumerate() {
+                *v = x[(i, t)];
             }
         }
-        let projector = linalg::spd_solve(
-            &gram,
-            n,
-            &phit,
-            steps,
-            "ridge regression (Phi^T Phi + lambda I)",
-        )
-        .map_err(|_| {
-            Error::invalid(
-                "ridge",
-                "Phi^T Phi + lambda I is not positive definite; increase --ridge",
-            )
-        })?;
         Ok(WeightFitter {
             basis,
             steps,
             phase: config.phase,
             phi,
-            projector,
+            projector_t,
         })
     }
 
@@ -150,14 +173,42 @@ impl WeightFitter {
 
     /// Weights (length `D N`, DoF-major) of one demonstration.
     pub fn weights(&self, demo: &Demo) -> Result<Vec<f64>> {
-        let y = demo.resample_with(self.steps, self.phase)?;
+        self.weights_cached(demo, &mut Vec::new())
+    }
+
+    /// [`WeightFitter::weights`], with the resampling stencils of the index
+    /// phase rule kept in `stencils` by demonstration length (demonstrations
+    /// of one length share one; the numbers are the same).
+    fn weights_cached(
+        &self,
+        demo: &Demo,
+        stencils: &mut Vec<(usize, Vec<(usize, f64)>)>,
+    ) -> Result<Vec<f64>> {
+        let len = demo.len();
+        let y = if self.phase == PhaseRule::Index && len >= 2 {
+            let i = match stencils.iter().position(|(m, _)| *m == len) {
+                Some(i) => i,
+                None => {
+                    stencils.push((len, index_stencil(len, self.steps)));
+                    stencils.len() - 1
+                }
+            };
+            demo.resample_on(&stencils[i].1)?
+        } else {
+            demo.resample_with(self.steps, self.phase)?
+        };
         let d = demo.dofs;
         let n = self.basis.n;
-        let mut w = vec![0.0; d * n];
-        for k in 0..d {
-            for i in 0..n {
-                let row = &self.projector[i * self.steps..(i + 1) * self.steps];
-                w[k * n + i] = (0..self.steps).map(|t| row[t] * y[t * d + k]).sum();
+        // w[k N + i] = sum_t P[i, t] y[t, k], each sum in the order of t
+        // (from -0.0, as `Iterator::sum` starts), all `D N` of them in one
+        // pass over the samples: the sums are independent, so they need not
+        // wait for each other's additions.
+        let mut w = vec![-0.0; d * n];
+        for (p, yt) in self.projector_t.chunks_exact(n).zip(y.chunks_exact(d)) {
+            for (wk, &v) in w.chunks_exact_mut(n).zip(yt) {
+                for (a, c) in wk.iter_mut().zip(p) {
+                    *a += c * v;
+                }
             }
         }
         if let Some(i) = w.iter().position(|v| !v.is_finite()) {
@@ -279,10 +330,15 @@ pub fn fit_weights(demos: &[Demo], config: &FitConfig) -> Result<(WeightFitter, 
         }
     }
     let fitter = WeightFitter::new(config)?;
+    let mut stencils = Vec::new();
     let ws = demos
         .iter()
         .enumerate()
-        .map(|(i, demo)| fitter.weights(demo).map_err(|e| prefix(e, i)))
+        .map(|(i, demo)| {
+            fitter
+                .weights_cached(demo, &mut stencils)
+                .map_err(|e| prefix(e, i))
+        })
         .collect::<Result<Vec<_>>>()?;
     Ok((fitter, ws))
 }

@@ -333,6 +333,113 @@ mod tests {
         }
     }
 
+    /// The weights as the fitter computed them before the one-pass sums:
+    /// the full Gram loop, the `N x T` projector and one `Iterator::sum`
+    /// per weight. The reference the current fitter must equal.
+    fn weights_before(cfg: &FitConfig, demo: &Demo) -> Vec<f64> {
+        let basis = Basis::new(cfg.basis, cfg.width).unwrap();
+        let (n, steps) = (basis.n, cfg.steps);
+        let phi = basis.design(steps);
+        let mut gram = vec![0.0; n * n];
+        for t in 0..steps {
+            let row = &phi[t * n..(t + 1) * n];
+            for i in 0..n {
+                for j in 0..n {
+                    gram[i * n + j] += row[i] * row[j];
+                }
+            }
+        }
+        for i in 0..n {
+            gram[i * n + i] += cfg.ridge;
+        }
+        let mut phit = vec![0.0; n * steps];
+        for t in 0..steps {
+            for i in 0..n {
+                phit[i * steps + t] = phi[t * n + i];
+            }
+        }
+        let proj = linalg::spd_solve(&gram, n, &phit, steps, "test").unwrap();
+        // The resampling over the index phase as it was computed per step.
+        assert_eq!(cfg.phase, PhaseRule::Index);
+        let (len, d) = (demo.len(), demo.dofs);
+        let mut y = vec![0.0; steps * d];
+        for t in 0..steps {
+            let u = phase(t, steps) * (len - 1) as f64;
+            let i0 = (u.floor() as usize).min(len - 2);
+            let a = u - i0 as f64;
+            for k in 0..d {
+                let p0 = demo.points[i0 * d + k];
+                let p1 = demo.points[(i0 + 1) * d + k];
+                y[t * d + k] = p0 + a * (p1 - p0);
+            }
+        }
+        let mut w = vec![0.0; d * n];
+        for k in 0..d {
+            for i in 0..n {
+                let row = &proj[i * steps..(i + 1) * steps];
+                w[k * n + i] = (0..steps).map(|t| row[t] * y[t * d + k]).sum();
+            }
+        }
+        w
+    }
+
+    #[test]
+    fn one_pass_weights_equal_the_per_weight_sums() {
+        // Demonstrations of several lengths and DoFs, resampled to more and
+        // to fewer steps than they have, with the default and a narrow basis.
+        let wavy = |len: usize, d: usize, m: usize| {
+            let rows: Vec<Vec<f64>> = (0..len)
+                .map(|t| {
+                    let z = t as f64 / (len - 1) as f64;
+                    (0..d)
+                        .map(|k| {
+                            (4.0 * z + 0.9 * m as f64 + k as f64).sin() * 3.0 - 1e-3 * k as f64
+                        })
+                        .collect()
+                })
+                .collect();
+            Demo::from_rows(&rows).unwrap()
+        };
+        let mut checked = 0;
+        for &(d, lens, basis, width, steps) in &[
+            (
+                2usize,
+                &[1000usize, 1000, 1000][..],
+                10usize,
+                None,
+                1000usize,
+            ),
+            (1, &[37, 80][..], 5, None, 100),
+            (3, &[250, 120, 333][..], 12, Some(0.01), 64),
+        ] {
+            let demos: Vec<Demo> = lens
+                .iter()
+                .enumerate()
+                .map(|(m, &len)| wavy(len, d, m))
+                .collect();
+            let cfg = FitConfig {
+                basis,
+                width,
+                ridge: 1e-6,
+                steps,
+                phase: PhaseRule::Index,
+            };
+            let (_, ws) = fit_weights(&demos, &cfg).unwrap();
+            let before: Vec<Vec<f64>> = demos.iter().map(|x| weights_before(&cfg, x)).collect();
+            // `==` per value: the same numbers.
+            assert_eq!(ws, before, "d {d} basis {basis} steps {steps}");
+            assert!(ws.iter().flatten().any(|v| v.abs() > 0.1));
+            let p = ProMp::fit(&demos, None, &cfg).unwrap();
+            let (mean, cov) = mean_and_covariance(&before);
+            assert_eq!(
+                p.weights,
+                Gaussian::new(mean, Covariance::Full(cov)).unwrap()
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 3);
+    }
+
     #[test]
     fn conditioning_passes_through_point() {
         let demos: Vec<Demo> = [0.2, 0.7, 1.0, 1.4, 2.0]

@@ -10,7 +10,33 @@ impl ProMp {
     /// `L = Sigma Psi (Sigma_y + Psi^T Sigma Psi)^-1`, `mu' = mu + L (y - Psi^T mu)`,
     /// `Sigma' = Sigma - L Psi^T Sigma`. The `D x D` system is solved by Cholesky.
     pub fn condition(&self, z: f64, y: &[f64], sigma_y: Option<&[f64]>) -> Result<ProMp> {
+        let weights = self.conditioned_weights(z, y, sigma_y)?;
+        // Only the weights change: the rest is copied, the old weights are
+        // never cloned.
+        Ok(ProMp {
+            basis: self.basis.clone(),
+            steps: self.steps,
+            dofs: self.dofs,
+            dof_names: self.dof_names.clone(),
+            weights,
+        })
+    }
+
+    /// The weight distribution of [`ProMp::condition`] (the same numbers,
+    /// bit for bit), without building a ProMp.
+    ///
+    /// `Psi` (`D N x D`) is block-diagonal: column `k` holds the activations
+    /// in DoF `k`'s block and zeros elsewhere, so the products with it run
+    /// over that block only. The skipped terms are exact zeros, so every
+    /// sum is the dense one's (up to the sign of an exactly zero result).
+    pub fn conditioned_weights(
+        &self,
+        z: f64,
+        y: &[f64],
+        sigma_y: Option<&[f64]>,
+    ) -> Result<Gaussian> {
         let d_ = self.dofs;
+        let n = self.basis.n;
         let w = self.num_weights();
         if !(z.is_finite() && (0.0..=1.0).contains(&z)) {
             return Err(Error::invalid(
@@ -25,44 +51,51 @@ impl ProMp {
             ));
         }
         check_finite("point", y)?;
-        let default_sy: Vec<f64> = (0..d_ * d_)
-            .map(|k| if k / d_ == k % d_ { 1e-6 } else { 0.0 })
-            .collect();
-        let sy = sigma_y.unwrap_or(&default_sy);
-        if sy.len() != d_ * d_ {
-            return Err(Error::invalid(
-                "var",
-                "observation covariance has the wrong size",
-            ));
-        }
-        check_finite("var", sy)?;
-        let sigma = self.weights.full_cov();
+        // G = Sigma_y + Psi^T S Psi: D x D, starting from Sigma_y.
+        let mut g = match sigma_y {
+            Some(sy) => {
+                if sy.len() != d_ * d_ {
+                    return Err(Error::invalid(
+                        "var",
+                        "observation covariance has the wrong size",
+                    ));
+                }
+                check_finite("var", sy)?;
+                sy.to_vec()
+            }
+            None => (0..d_ * d_)
+                .map(|k| if k / d_ == k % d_ { 1e-6 } else { 0.0 })
+                .collect(),
+        };
+        let sigma: std::borrow::Cow<'_, [f64]> = match &self.weights.cov {
+            Covariance::Full(c) => std::borrow::Cow::Borrowed(c),
+            Covariance::Diag(_) => std::borrow::Cow::Owned(self.weights.full_cov()),
+        };
         let mu = &self.weights.mean;
-        let psi = self.psi(z);
-        // S Psi: W x D
-        let mut sp = vec![0.0; w * d_];
+        let a = self.basis.activations(z);
+        // (S Psi)^T: D x W, row k = Sigma's columns of block k times a.
+        let mut spt = vec![0.0; d_ * w];
         for i in 0..w {
+            let row = &sigma[i * w..(i + 1) * w];
             for k in 0..d_ {
-                sp[i * d_ + k] = (0..w).map(|j| sigma[i * w + j] * psi[j * d_ + k]).sum();
+                spt[k * w + i] = row[k * n..(k + 1) * n]
+                    .iter()
+                    .zip(&a)
+                    .map(|(s, p)| s * p)
+                    .sum();
             }
         }
-        // G = Sigma_y + Psi^T S Psi: D x D
-        let mut g = sy.to_vec();
-        for a in 0..d_ {
-            for b in 0..d_ {
-                g[a * d_ + b] += (0..w)
-                    .map(|i| psi[i * d_ + a] * sp[i * d_ + b])
+        for ka in 0..d_ {
+            for kb in 0..d_ {
+                g[ka * d_ + kb] += a
+                    .iter()
+                    .enumerate()
+                    .map(|(j, p)| p * spt[kb * w + ka * n + j])
                     .sum::<f64>();
             }
         }
         linalg::symmetrize(&mut g, d_);
         // L^T = G^-1 (S Psi)^T : D x W
-        let mut spt = vec![0.0; d_ * w];
-        for i in 0..w {
-            for k in 0..d_ {
-                spt[k * w + i] = sp[i * d_ + k];
-            }
-        }
         let lt = linalg::spd_solve(&g, d_, &spt, w, "conditioning (Sigma_y + Psi^T Sigma Psi)")
             .map_err(|_| {
                 Error::invalid(
@@ -72,22 +105,26 @@ impl ProMp {
             })?;
         // residual r = y - Psi^T mu
         let r: Vec<f64> = (0..d_)
-            .map(|k| y[k] - (0..w).map(|i| psi[i * d_ + k] * mu[i]).sum::<f64>())
+            .map(|k| {
+                y[k] - a
+                    .iter()
+                    .zip(&mu[k * n..(k + 1) * n])
+                    .map(|(p, m)| p * m)
+                    .sum::<f64>()
+            })
             .collect();
         let new_mu: Vec<f64> = (0..w)
             .map(|i| mu[i] + (0..d_).map(|k| lt[k * w + i] * r[k]).sum::<f64>())
             .collect();
         // Sigma' = Sigma - L (S Psi)^T = Sigma - L^T^T spt
-        let mut new_cov = sigma.clone();
+        let mut new_cov = sigma.into_owned();
         for i in 0..w {
             for j in 0..w {
                 new_cov[i * w + j] -= (0..d_).map(|k| lt[k * w + i] * spt[k * w + j]).sum::<f64>();
             }
         }
         linalg::symmetrize(&mut new_cov, w);
-        let mut out = self.clone();
-        out.weights = Gaussian::new(new_mu, Covariance::Full(new_cov))?;
-        Ok(out)
+        Gaussian::new(new_mu, Covariance::Full(new_cov))
     }
 
     /// Condition on several via points in sequence.
@@ -101,5 +138,149 @@ impl ProMp {
             p = p.condition(*z, y, sigma_y)?;
         }
         Ok(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The conditioning as it was computed before the block-sparse products
+    /// (dense `Psi`, every sum over all `D N` weights): the reference the
+    /// current code must equal.
+    fn dense(p: &ProMp, z: f64, y: &[f64], sigma_y: Option<&[f64]>) -> Gaussian {
+        let d_ = p.dofs;
+        let n = p.basis.n;
+        let w = p.num_weights();
+        let default_sy: Vec<f64> = (0..d_ * d_)
+            .map(|k| if k / d_ == k % d_ { 1e-6 } else { 0.0 })
+            .collect();
+        let sy = sigma_y.unwrap_or(&default_sy);
+        let sigma = p.weights.full_cov();
+        let mu = &p.weights.mean;
+        let a = p.basis.activations(z);
+        let mut psi = vec![0.0; d_ * n * d_];
+        for d in 0..d_ {
+            for i in 0..n {
+                psi[(d * n + i) * d_ + d] = a[i];
+            }
+        }
+        let mut sp = vec![0.0; w * d_];
+        for i in 0..w {
+            for k in 0..d_ {
+                sp[i * d_ + k] = (0..w).map(|j| sigma[i * w + j] * psi[j * d_ + k]).sum();
+            }
+        }
+        let mut g = sy.to_vec();
+        for a in 0..d_ {
+            for b in 0..d_ {
+                g[a * d_ + b] += (0..w)
+                    .map(|i| psi[i * d_ + a] * sp[i * d_ + b])
+                    .sum::<f64>();
+            }
+        }
+        linalg::symmetrize(&mut g, d_);
+        let mut spt = vec![0.0; d_ * w];
+        for i in 0..w {
+            for k in 0..d_ {
+                spt[k * w + i] = sp[i * d_ + k];
+            }
+        }
+        let lt = linalg::spd_solve(&g, d_, &spt, w, "test").unwrap();
+        let r: Vec<f64> = (0..d_)
+            .map(|k| y[k] - (0..w).map(|i| psi[i * d_ + k] * mu[i]).sum::<f64>())
+            .collect();
+        let new_mu: Vec<f64> = (0..w)
+            .map(|i| mu[i] + (0..d_).map(|k| lt[k * w + i] * r[k]).sum::<f64>())
+            .collect();
+        let mut new_cov = sigma.clone();
+        for i in 0..w {
+            for j in 0..w {
+                new_cov[i * w + j] -= (0..d_).map(|k| lt[k * w + i] * spt[k * w + j]).sum::<f64>();
+            }
+        }
+        linalg::symmetrize(&mut new_cov, w);
+        Gaussian::new(new_mu, Covariance::Full(new_cov)).unwrap()
+    }
+
+    /// A ProMP with `d` DoFs whose full covariance has correlations within
+    /// and across DoFs (a fit to wavy demonstrations), or its diagonal.
+    fn promp(d: usize, n: usize, width: Option<f64>, diagonal: bool) -> ProMp {
+        let demos: Vec<Demo> = (0..6)
+            .map(|m| {
+                let rows: Vec<Vec<f64>> = (0..40)
+                    .map(|t| {
+                        let z = t as f64 / 39.0;
+                        (0..d)
+                            .map(|k| {
+                                (3.0 * z + m as f64 * 0.7 + k as f64).sin() * (1.0 + 0.1 * m as f64)
+                                    + 0.3 * k as f64 * z
+                            })
+                            .collect()
+                    })
+                    .collect();
+                Demo::from_rows(&rows).unwrap()
+            })
+            .collect();
+        let cfg = FitConfig {
+            basis: n,
+            width,
+            ridge: 1e-6,
+            steps: 50,
+            phase: PhaseRule::Index,
+        };
+        let mut p = ProMp::fit(&demos, None, &cfg).unwrap();
+        if diagonal {
+            p.weights = Gaussian::new(
+                p.weights.mean.clone(),
+                Covariance::Diag(p.weights.variances()),
+            )
+            .unwrap();
+        }
+        p
+    }
+
+    #[test]
+    fn block_sparse_conditioning_equals_the_dense_products() {
+        let mut checked = 0;
+        for &(d, n, width, diagonal) in &[
+            (1, 8, None, false),
+            (2, 10, None, false),
+            (2, 10, None, true),
+            (3, 7, None, false),
+            // Narrow basis: most activations at a phase are exactly 0.
+            (2, 12, Some(0.004), false),
+        ] {
+            let p = promp(d, n, width, diagonal);
+            for &z in &[0.0, 0.13, 0.5, 0.77, 1.0] {
+                let mean = p.mean_trajectory_at(z);
+                let y: Vec<f64> = mean
+                    .iter()
+                    .enumerate()
+                    .map(|(k, m)| m + 0.3 - 0.2 * k as f64)
+                    .collect();
+                let mut sy = vec![0.0; d * d];
+                for k in 0..d {
+                    sy[k * d + k] = 1e-2 * (1.0 + k as f64);
+                    if k + 1 < d {
+                        sy[k * d + k + 1] = 2e-3;
+                        sy[(k + 1) * d + k] = 2e-3;
+                    }
+                }
+                for s in [None, Some(sy.as_slice())] {
+                    let want = dense(&p, z, &y, s);
+                    let got = p.condition(z, &y, s).unwrap();
+                    // `==` per value: equal numbers (a zero's sign aside).
+                    assert_eq!(got.weights, want, "d {d} n {n} z {z} diagonal {diagonal}");
+                    assert_eq!(got.basis, p.basis);
+                    assert_eq!((got.steps, got.dofs), (p.steps, p.dofs));
+                    assert_eq!(got.dof_names, p.dof_names);
+                    // Not a trivially unchanged distribution.
+                    assert!(got.weights.mean != p.weights.mean);
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 50);
     }
 }

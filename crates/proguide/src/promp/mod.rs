@@ -267,20 +267,6 @@ impl ProMp {
             .map(|wi| trajectory_from_design(&phi, self.steps, self.basis.n, self.dofs, wi))
             .collect())
     }
-
-    /// `Psi` at phase `z` (`D N x D`, row-major): the activations block-wise.
-    fn psi(&self, z: f64) -> Vec<f64> {
-        let n = self.basis.n;
-        let d_ = self.dofs;
-        let a = self.basis.activations(z);
-        let mut psi = vec![0.0; d_ * n * d_];
-        for d in 0..d_ {
-            for i in 0..n {
-                psi[(d * n + i) * d_ + d] = a[i];
-            }
-        }
-        psi
-    }
 }
 
 #[cfg(test)]

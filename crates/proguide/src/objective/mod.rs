@@ -162,6 +162,14 @@ pub trait CostModel: Sync {
     fn values_per_sample(&self) -> usize {
         self.dim()
     }
+    /// True when a call of objective `k` costs much more than a row of its
+    /// batch (a Python callable behind a binding): the optimizer then
+    /// evaluates it on the mean of an iteration's trace as one extra row of
+    /// its next batch instead of in a call of its own. Its rows must be
+    /// evaluated independently of each other. Default: false.
+    fn prefers_fewer_calls(&self, _k: usize) -> bool {
+        false
+    }
 }
 
 #[cfg(test)]

@@ -392,6 +392,134 @@ mod tests {
         }
     }
 
+    /// Two objectives on R^3, one of which skips now and then (its value is
+    /// flat in a region), counting calls and rows; `prefer` says whether
+    /// they ask for the mean as an extra row.
+    struct Counting {
+        prefer: bool,
+        calls: std::sync::atomic::AtomicUsize,
+        rows: std::sync::atomic::AtomicUsize,
+    }
+    impl Counting {
+        fn new(prefer: bool) -> Self {
+            Counting {
+                prefer,
+                calls: 0.into(),
+                rows: 0.into(),
+            }
+        }
+    }
+    impl CostModel for Counting {
+        fn dim(&self) -> usize {
+            3
+        }
+        fn objective_names(&self) -> Vec<String> {
+            vec!["a".into(), "b".into()]
+        }
+        fn evaluate(&self, k: usize, s: &[f64], out: &mut [f64], _: &mut Vec<f64>) {
+            use std::sync::atomic::Ordering::Relaxed;
+            self.calls.fetch_add(1, Relaxed);
+            self.rows.fetch_add(out.len(), Relaxed);
+            for (o, w) in out.iter_mut().zip(s.chunks_exact(3)) {
+                *o = if k == 0 {
+                    (w[0] - 2.0).abs() + 0.1 * (w[1] * w[2]).sin()
+                } else {
+                    (w[1] + 1.0).max(0.0).powi(2) + 0.5 * (w[2] - w[0]).abs()
+                };
+            }
+        }
+        fn prefers_fewer_calls(&self, _k: usize) -> bool {
+            self.prefer
+        }
+    }
+
+    /// Every record the observer gets, as numbers.
+    #[derive(Default)]
+    struct Records(Vec<(usize, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)>);
+    impl Observer for Records {
+        fn on_iteration(&mut self, r: &IterationRecord<'_>) {
+            self.0.push((
+                r.iteration,
+                r.objectives.iter().map(|o| o.mean_sampled).collect(),
+                r.mean_objectives.to_vec(),
+                r.mean.to_vec(),
+                r.var.to_vec(),
+            ));
+        }
+    }
+
+    #[test]
+    fn the_mean_as_an_extra_row_gives_the_same_run_in_fewer_calls() {
+        use std::sync::atomic::Ordering::Relaxed;
+        let init =
+            Gaussian::new(vec![0.0, 0.5, -0.5], Covariance::Diag(vec![1.0, 0.5, 2.0])).unwrap();
+        let mut checked = 0;
+        for (algo, full, epsilon, iters) in [
+            (Algo::Pro, false, 1e-12, 30),
+            // Converges before the last iteration (the record at once).
+            (Algo::Pro, false, 0.5, 200),
+            (Algo::Rwr, false, 1e-12, 12),
+            (Algo::Rwpo, false, 1e-12, 12),
+            (Algo::Pro, true, 1e-12, 15),
+            (Algo::Rwr, true, 1e-12, 15),
+        ] {
+            let cfg = OptimConfig {
+                beta: 5.0,
+                samples: 20,
+                relevance: RelevanceConfig {
+                    samples: 30,
+                    sigma2: 1e-3,
+                    z_rel: 1.0,
+                },
+                max_iterations: iters,
+                epsilon,
+                window: 3,
+                full_covariance: full,
+                ..OptimConfig::default()
+            };
+            let run = |m: &Counting| {
+                let mut rng = crate::rng::stream(3, "rows", 0);
+                let mut obs = Records::default();
+                let r = optimize(m, &init, algo, &cfg, &mut rng, &mut obs).unwrap();
+                (r, obs.0)
+            };
+            let (plain, merged) = (Counting::new(false), Counting::new(true));
+            let (a, ra) = run(&plain);
+            let (b, rb) = run(&merged);
+            let what = format!("{algo:?} full {full} epsilon {epsilon}");
+            assert_eq!(a.distribution, b.distribution, "{what}");
+            assert_eq!(
+                (a.iterations, a.stopped),
+                (b.iterations, b.stopped),
+                "{what}"
+            );
+            assert_eq!(a.trace, b.trace, "{what}");
+            assert_eq!(ra, rb, "{what}");
+            assert_eq!(ra.len(), a.iterations);
+            if epsilon > 0.1 {
+                assert!(
+                    a.stopped == Stopped::Converged && a.iterations < iters,
+                    "{what}"
+                );
+            }
+            // One call per objective and iteration fewer (but the last
+            // iteration's, made on their own), one row more.
+            let (ca, cb) = (plain.calls.load(Relaxed), merged.calls.load(Relaxed));
+            assert_eq!(
+                ca - cb,
+                2 * (a.iterations - 1),
+                "{what}: {ca} calls against {cb}"
+            );
+            assert_eq!(
+                plain.rows.load(Relaxed),
+                merged.rows.load(Relaxed),
+                "{what}"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 6);
+    }
+
     #[test]
     fn every_variant_refuses_a_start_without_variance() {
         // One check before the variants: zero variance (diagonal, or a full

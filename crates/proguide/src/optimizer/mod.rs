@@ -433,9 +433,13 @@ mod tests {
         }
     }
 
-    /// Every record the observer gets, as numbers.
+    /// One record as numbers: iteration, mean sampled values, values on the
+    /// mean, mean, variances.
+    type Record = (usize, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
+    /// Every record the observer gets.
     #[derive(Default)]
-    struct Records(Vec<(usize, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)>);
+    struct Records(Vec<Record>);
     impl Observer for Records {
         fn on_iteration(&mut self, r: &IterationRecord<'_>) {
             self.0.push((

@@ -184,7 +184,8 @@ def main() -> None:
         median_time(lambda: proguide.optimize(ours, [py_end], **kw), r),
     )
     # The binding's cost alone: a Python objective that costs nothing
-    # (zeros: the relevance is skipped, 3 calls per iteration).
+    # (zeros: the relevance is skipped; 2 calls per iteration, the mean
+    # riding along as an extra row, and 1 for the last mean).
     calls = [0]
 
     def nothing(tr):

@@ -92,7 +92,10 @@ def optimize(
     ``N(mean, init_var I)`` instead of the ProMP's covariance).
 
     A Python objective gets each batch of trajectories ``(S, steps, D)`` in
-    one call (with the GIL held only for that call) and returns ``S`` costs;
+    one call (with the GIL held only for that call) and returns ``S`` costs,
+    one per trajectory from its own row (the first batch of an iteration
+    carries the previous iteration's mean trajectory as an extra last row:
+    its cost is the trace's value on the mean);
     if it raises, :class:`ObjectiveError` names it (the original exception
     is the ``__cause__``); a wrong shape or a non-finite cost is a
     ``ValueError`` naming it.

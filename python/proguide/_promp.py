@@ -47,9 +47,8 @@ def read_demos(file: PathLike) -> Demos:
     return Demos(list(names), list(trajs), list(times))
 
 
-def _is_f64(x: Any, ndim: int) -> bool:
-    """True for a float64 ndarray of ``ndim`` dimensions (no conversion needed)."""
-    return type(x) is np.ndarray and x.dtype == np.float64 and x.ndim == ndim
+# A ProMP wrapper without ``__init__``'s check, for natives made here.
+_new = object.__new__
 
 
 def _trajectories(trajectories: Any) -> List[np.ndarray]:
@@ -248,20 +247,31 @@ class ProMP:
         (Paraschos et al. 2013: ``mu' = mu + L (y - Psi^T mu)``,
         ``Sigma' = Sigma - L Psi^T Sigma``, ``L = Sigma Psi (y_cov + Psi^T Sigma Psi)^-1``,
         solved by Cholesky)."""
-        # Float64 arrays and floats go straight through (this is called in
-        # loops); anything else is converted and checked.
-        y = y_mean if _is_f64(y_mean, 1) else array(y_mean, "y_mean", 1)
-        z = t if type(t) is float else number(t, "t")
+        if t_max == 1.0:
+            # The usual call (float64 arrays, a float phase) goes straight
+            # through (this is called in loops); the native call refuses
+            # anything else with a TypeError, and then the arguments are
+            # converted and checked below.
+            try:
+                native = self._p.condition_position(y_mean, t, y_cov)
+            except TypeError:
+                pass
+            else:
+                out = _new(ProMP)
+                out._p = native
+                return out
+        y = array(y_mean, "y_mean", 1)
+        z = number(t, "t")
         if t_max != 1.0:
             tm = number(t_max, "t_max")
             if not (math.isfinite(tm) and tm > 0.0):
                 raise ValueError(f"t_max: must be a positive number, got {tm}")
             z = z / tm
         c = y_cov
-        if c is not None and not _is_f64(c, 2):
-            c = array(y_cov, "y_cov")
-            if c.ndim == 0:
-                c = c * np.eye(self.n_dims)
+        if c is not None:
+            if np.ndim(c) == 0:
+                c = array(c, "y_cov").reshape(()) * np.eye(self.n_dims)
+            c = array(c, "y_cov")
             if c.ndim != 2:
                 raise ValueError(
                     f"y_cov: expected a ({self.n_dims}, {self.n_dims}) matrix, got shape {tuple(c.shape)}"

@@ -95,6 +95,7 @@ def test_python_objective_gives_the_built_in_result(angle, algo):
     assert np.abs(a.promp.weight_mean - b.promp.weight_mean).max() <= 1e-9 * scale
     assert np.allclose(a.promp.weight_var, b.promp.weight_var, rtol=1e-7, atol=0)
     assert np.allclose(a.trace, b.trace, rtol=1e-9, atol=1e-12)
+    assert np.allclose(a.trace_mean, b.trace_mean, rtol=1e-9, atol=1e-12)
     # And the optimization did something: the end moved towards the target
     # (RWPO, whose relevance is learned once, barely moves in 30 iterations).
     before = np.linalg.norm(angle.mean_trajectory()[-1] - goal)
@@ -113,19 +114,41 @@ def test_mixing_built_in_and_python_objectives(angle):
 
 
 def test_callables_get_whole_batches(angle):
-    shapes = []
+    batches = []
+    end = end_cost([0.0, 0.0])
 
     def cost(tr):
-        shapes.append(tr.shape)
-        return end_cost([0.0, 0.0])(tr)
+        batches.append(tr.copy())
+        return end(tr)
 
     r = proguide.optimize(angle, [cost], beta=2.0, samples=37, iterations=6, seed=0, relevance_samples=23)
-    # Per iteration: one batch of relevance samples, one of samples, one mean.
-    assert len(shapes) == 3 * r.iterations
-    assert set(shapes) == {(23, 100, 2), (37, 100, 2), (1, 100, 2)}
-    # The batch is the trajectories of the samples: the mean's batch is the
-    # mean trajectory of the iteration's distribution.
+    # Per iteration: one batch of relevance samples and one of samples; from
+    # the second iteration on, the relevance batch carries the previous
+    # iteration's mean trajectory as one extra last row (its value is the
+    # trace's value on the mean), and the last iteration's mean comes alone.
+    assert r.iterations == 6
+    shapes = [b.shape for b in batches]
+    assert shapes == [(23, 100, 2), (37, 100, 2)] + [(24, 100, 2), (37, 100, 2)] * 5 + [(1, 100, 2)]
+    means = [batches[2 * it][-1] for it in range(1, 6)] + [batches[-1][0]]
+    assert np.array_equal(r.trace_mean[:, 0], end(np.array(means)))
+    # The last mean is the result's mean trajectory (to the rounding of
+    # another product).
+    assert np.allclose(means[-1], r.promp.mean_trajectory(), rtol=0, atol=1e-12)
+    # The sampled values are the batches' own rows (their mean, summed in
+    # another order than NumPy's).
+    for it in range(6):
+        assert np.isclose(r.trace[it, 0], end(batches[2 * it + 1]).mean(), rtol=1e-14, atol=0)
     assert r.trace.shape == (r.iterations, 1)
+
+
+def test_the_mean_rows_give_the_built_in_trace(angle):
+    # The trace's values on the mean, taken from the extra rows, agree with
+    # the built-in objective's (computed on the mean alone) to rounding.
+    kw = dict(beta=2.0, iterations=12, seed=4)
+    a = proguide.optimize(angle, [O.Start([-40.0, 0.0]), O.End([0.0, 0.0])], **kw)
+    b = proguide.optimize(angle, [O.Start([-40.0, 0.0]), O.Custom(end_cost([0.0, 0.0]), name="end")], **kw)
+    assert a.iterations == b.iterations == 12
+    assert np.allclose(a.trace_mean, b.trace_mean, rtol=1e-9, atol=1e-12)
 
 
 def test_a_batch_the_callable_keeps_is_never_overwritten(angle):
@@ -138,10 +161,22 @@ def test_a_batch_the_callable_keeps_is_never_overwritten(angle):
         return end_cost([0.0, 0.0])(tr)
 
     a = proguide.optimize(angle, [keeper], beta=2.0, iterations=8, seed=2)
-    assert len(kept) == 3 * a.iterations
+    assert len(kept) == 2 * a.iterations + 1
     assert len({id(t) for t, _, _ in kept}) == len(kept)
     for tr, copy, view in kept:
         assert np.array_equal(tr, copy) and np.array_equal(view, copy[:, -1, :])
+    # A kept view keeps its batch from being reused too.
+    views = []
+
+    def view_keeper(tr):
+        v = tr[:, -1, :]
+        views.append((v, v.copy()))
+        return end_cost([0.0, 0.0])(tr)
+
+    proguide.optimize(angle, [view_keeper], beta=2.0, iterations=8, seed=2)
+    assert len(views) == 2 * 8 + 1
+    for v, copy in views:
+        assert np.array_equal(v, copy)
     # Reused or not, the same numbers.
     b = proguide.optimize(angle, [end_cost([0.0, 0.0])], beta=2.0, iterations=8, seed=2)
     assert np.array_equal(a.promp.weight_mean, b.promp.weight_mean)

@@ -143,3 +143,39 @@ def test_from_weight_distribution_round_trips():
     phi = d.design()
     v = np.stack([phi**2 @ d.weight_var[:5], phi**2 @ d.weight_var[5:]], axis=1)
     assert np.allclose(d.var_trajectory(), v, rtol=1e-12)
+
+
+def test_conditioning_argument_forms_give_the_same_numbers():
+    # Float64 arrays and a float go straight to the native call; lists, ints,
+    # other dtypes and views are converted first: the same numbers either way.
+    _, demos, _ = read_csv_demos(LASA / "Angle.csv")
+    p = proguide.ProMP.fit(demos, n_basis=8, steps=60)
+    y = p.mean_trajectory()[20] + np.array([2.0, -1.0])
+    c = np.array([[2e-2, 5e-3], [5e-3, 1e-2]])
+    fast = p.condition_position(y, 0.25, y_cov=c)
+    ys = np.stack([y, y])  # a strided view below
+    for args in [
+        (list(y), 0.25, c.tolist()),
+        (y.astype(object), np.float64(0.25), c),
+        (y.copy(), 0.25, np.asfortranarray(c)),
+        (np.ascontiguousarray(ys.T)[:, 0], 0.25, c),  # the column view y
+    ]:
+        q = p.condition_position(*args)
+        assert np.array_equal(q.weight_mean, fast.weight_mean)
+        assert np.array_equal(q.weight_cov, fast.weight_cov)
+    # An integer phase (1 = the end), and the default observation noise.
+    assert np.array_equal(
+        p.condition_position(y, 1).weight_mean, p.condition_position(list(y), 1.0, None).weight_mean
+    )
+    # A number as y_cov is that times the identity.
+    assert np.array_equal(
+        p.condition_position(y, 0.25, y_cov=0.02).weight_cov,
+        p.condition_position(y, 0.25, y_cov=0.02 * np.eye(2)).weight_cov,
+    )
+    # The native result is the library's conditioning: the mean passes through y.
+    a = fast.activations([0.25])[0]
+    assert np.allclose([a @ fast.weight_mean[:8], a @ fast.weight_mean[8:]], y, atol=0.05)
+    with pytest.raises(ValueError, match="y_mean"):
+        p.condition_position(np.zeros((2, 2)), 0.5)
+    with pytest.raises(TypeError, match="t"):
+        p.condition_position(y, True)

@@ -1,67 +1,86 @@
 //! Trajectories of many weight vectors at once (sampling, Python objectives).
 
-/// The positions of `s` weight vectors (`samples` row-major `s x (dofs n)`,
-/// DoF-major within a vector) into `cols`, laid out `(s, dofs, steps)`: the
-/// samples are the `n x (s dofs)` column-major matrix whose column
-/// `i * dofs + d` holds sample `i`'s weights of DoF `d`, so one product
-/// `Phi W` (`design` is `steps x n`, row-major) gives them all.
-pub(crate) fn positions(
+/// The trajectories of `s` weight vectors (`samples` row-major `s x (dofs
+/// n)`, DoF-major within a vector), one plane per DoF: `planes[d s steps +
+/// i steps + t]` is DoF `d` of trajectory `i` at step `t`. Each plane is
+/// one product `W_d Phi^T` (`W_d` the `s x n` block of DoF `d`'s weights,
+/// `Phi` the row-major `steps x n` design) written with unit strides;
+/// [`interleave`] turns the planes into trajectories. `planes` only grows.
+pub(crate) fn planes(
     design: &[f64],
     steps: usize,
     n: usize,
     dofs: usize,
     samples: &[f64],
     s: usize,
-    cols: &mut Vec<f64>,
+    planes: &mut Vec<f64>,
 ) {
-    // Only grow: the product overwrites every entry it uses.
-    let len = steps * s * dofs;
-    if cols.len() < len {
-        cols.resize(len, 0.0);
+    let len = s * steps * dofs;
+    assert!(
+        design.len() == steps * n && samples.len() >= s * dofs * n,
+        "batch::planes: sizes do not agree"
+    );
+    if planes.len() < len {
+        planes.resize(len, 0.0);
     }
-    let phi = faer::MatRef::from_row_major_slice(design, steps, n);
-    let w = faer::MatRef::from_column_major_slice(&samples[..s * dofs * n], n, s * dofs);
-    let dst = faer::MatMut::from_column_major_slice_mut(&mut cols[..len], steps, s * dofs);
-    faer::linalg::matmul::matmul(dst, faer::Accum::Replace, phi, w, 1.0, faer::Par::Seq);
+    if len == 0 {
+        return;
+    }
+    if s == 1 {
+        // One trajectory: the product `Phi W` (`W` the `n x dofs` weights),
+        // column-major `steps x dofs`, which is the planes' layout for one
+        // row. (For one row faer picks another kernel for `W_d Phi^T` than
+        // for `Phi W`, and the last bits would differ from the trajectories
+        // this binding gave before; for two or more rows both give the same
+        // numbers.)
+        let phi = faer::MatRef::from_row_major_slice(design, steps, n);
+        let w = faer::MatRef::from_column_major_slice(&samples[..dofs * n], n, dofs);
+        let out = faer::MatMut::from_column_major_slice_mut(&mut planes[..len], steps, dofs);
+        faer::linalg::matmul::matmul(out, faer::Accum::Replace, phi, w, 1.0, faer::Par::Seq);
+        return;
+    }
+    // Phi^T, n x steps: entry (k, t) is design[t n + k].
+    let phit = faer::MatRef::from_column_major_slice(design, n, steps);
+    for (d, plane) in planes[..len].chunks_exact_mut(s * steps).enumerate() {
+        // W_d, s x n: entry (i, k) is samples[i dofs n + d n + k].
+        let w = faer::MatRef::from_row_major_slice_with_stride(
+            &samples[d * n..s * dofs * n],
+            s,
+            n,
+            dofs * n,
+        );
+        let out = faer::MatMut::from_row_major_slice_mut(plane, s, steps);
+        faer::linalg::matmul::matmul(out, faer::Accum::Replace, w, phit, 1.0, faer::Par::Seq);
+    }
 }
 
-/// `cols` laid out `(s, dofs, steps)` into `dst` laid out `(s, steps, dofs)`
-/// (the trajectories' row-major `steps x dofs` layout). `cols` may be
-/// longer than `dst` (a reused buffer): only its first `dst.len()` count.
-pub(crate) fn to_rows(cols: &[f64], steps: usize, dofs: usize, dst: &mut [f64]) {
-    let block = steps * dofs;
-    for (out, src) in dst.chunks_exact_mut(block).zip(cols.chunks_exact(block)) {
-        if dofs == 1 {
-            out.copy_from_slice(src);
-            continue;
+/// The planes of [`planes`] as trajectories laid out `(s, steps, dofs)`
+/// (each row-major `steps x dofs`, as NumPy gets them) into `dst`, whose
+/// length says how many values count; every entry of `dst` is written.
+pub(crate) fn interleave(planes: &[f64], dofs: usize, dst: &mut [f64]) {
+    let m = dst.len() / dofs.max(1);
+    match dofs {
+        0 => {}
+        1 => dst.copy_from_slice(&planes[..m]),
+        2 => {
+            let (a, b) = (&planes[..m], &planes[m..2 * m]);
+            for (o, (x, y)) in dst.chunks_exact_mut(2).zip(a.iter().zip(b)) {
+                o[0] = *x;
+                o[1] = *y;
+            }
         }
-        for (d, plane) in src.chunks_exact(steps).enumerate() {
-            for (o, v) in out[d..].iter_mut().step_by(dofs).zip(plane) {
-                *o = *v;
+        _ => {
+            for (j, o) in dst.chunks_exact_mut(dofs).enumerate() {
+                for (d, v) in o.iter_mut().enumerate() {
+                    *v = planes[d * m + j];
+                }
             }
         }
     }
 }
 
-/// [`to_rows`] into a new vector (filled once, never zeroed first: it is
-/// handed to NumPy as it is), of the first `len` entries of `cols`.
-pub(crate) fn rows_vec(cols: &[f64], len: usize, steps: usize, dofs: usize) -> Vec<f64> {
-    let mut out = Vec::with_capacity(len);
-    let block = steps * dofs;
-    for src in cols[..len].chunks_exact(block) {
-        if dofs == 1 {
-            out.extend_from_slice(src);
-            continue;
-        }
-        for t in 0..steps {
-            out.extend((0..dofs).map(|d| src[d * steps + t]));
-        }
-    }
-    out
-}
-
 /// The trajectories `(s, steps, dofs)` of `s` weight vectors, computed in
-/// chunks of samples (one product each).
+/// chunks of samples ([`planes`] and [`interleave`] each).
 pub(crate) fn trajectories(
     design: &[f64],
     steps: usize,
@@ -74,13 +93,12 @@ pub(crate) fn trajectories(
     let w = dofs * n;
     let block = steps * dofs;
     let mut out = vec![0.0; s * block];
-    let mut cols = Vec::new();
+    let mut work = Vec::new();
     for (i, chunk) in samples[..s * w].chunks(CHUNK * w).enumerate() {
         let k = chunk.len() / w;
-        positions(design, steps, n, dofs, chunk, k, &mut cols);
-        to_rows(
-            &cols,
-            steps,
+        planes(design, steps, n, dofs, chunk, k, &mut work);
+        interleave(
+            &work,
             dofs,
             &mut out[i * CHUNK * block..(i * CHUNK + k) * block],
         );

@@ -2,16 +2,23 @@
 //!
 //! A Python objective is a [`CostModel`] entry like the built-in ones: the
 //! optimizer hands it a batch of weight vectors, the batch becomes one
-//! `(S, steps, D)` array of trajectories (one matrix product `Phi W` for all
-//! samples and DoFs), and the callable is called once for the whole batch
-//! with the GIL re-acquired for that call only. Its first failure (an
+//! `(S, steps, D)` array of trajectories (one matrix product per DoF for all
+//! samples, then copied into the array, which is reused from call to call
+//! when the callable kept no reference to it), and the callable is called
+//! once for the whole batch with the GIL re-acquired for the copy and the
+//! call only. The optimizer adds the trace's mean to the callable's next
+//! batch as an extra row rather than calling it on the mean alone
+//! ([`CostModel::prefers_fewer_calls`]). Its first failure (an
 //! exception, a wrong shape, a non-finite cost) is kept, every later
 //! evaluation returns NaN without calling Python, the optimizer stops on the
 //! NaN, and the kept failure is raised instead of the optimizer's message.
 
-use crate::convert::{arr2, arr3, err, err_named, guard, value_error};
+use crate::convert::{arr2, err, err_named, guard, value_error};
 use crate::promp::PyProMp;
-use numpy::{AllowTypeChange, PyArray3, PyArrayLikeDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{
+    AllowTypeChange, PyArray1, PyArray3, PyArrayDescrMethods, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
+};
 use proguide::objective::{objectives_from_specs, CostModel, ObjectiveSpec, TrajectoryCost};
 use proguide::optimizer::{optimize as run, Algo, NoObserver, OptimConfig, Stopped};
 use proguide::{Covariance, Gaussian};
@@ -65,7 +72,9 @@ impl MixedCost {
         }
     }
 
-    /// A spare batch array of `shape` that only the pool refers to.
+    /// A spare batch array of `shape` that only the pool refers to and that
+    /// is still a writeable, C-contiguous float64 array (the callable may
+    /// have changed its flags, shape or dtype in place).
     fn spare_array<'py>(
         &self,
         py: Python<'py>,
@@ -75,11 +84,43 @@ impl MixedCost {
         let i = spare.iter().position(|a| {
             let b = a.bind(py);
             // SAFETY: `b` is a live object (the pool owns a reference) and
-            // the GIL is held; reading its reference count is a plain load.
+            // the GIL is held; reading its reference count and its flags
+            // are plain loads.
             let refs = unsafe { pyo3::ffi::Py_REFCNT(b.as_ptr()) };
-            refs == 1 && b.shape() == shape
+            let flags = unsafe { (*numpy::npyffi::_PyArray_GET_ITEM_DATA(b.as_array_ptr())).flags };
+            refs == 1
+                && flags & numpy::npyffi::NPY_ARRAY_WRITEABLE != 0
+                && b.is_c_contiguous()
+                && b.shape() == shape
+                && b.dtype().is_equiv_to(&numpy::dtype::<f64>(py))
         })?;
         Some(spare.swap_remove(i).into_bound(py))
+    }
+
+    /// The batch `(s, steps, dofs)` of the trajectories whose planes
+    /// ([`crate::batch::planes`]) are in `planes`: an array from an earlier
+    /// call if only the pool still refers to it (the callable kept no
+    /// reference, not even a view), else a new one, filled from the planes.
+    fn batch<'py>(
+        &self,
+        py: Python<'py>,
+        planes: &[f64],
+        s: usize,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let shape = [s, self.steps, self.dofs];
+        let batch = match self.spare_array(py, shape) {
+            Some(a) => a,
+            // SAFETY: every entry is written below before anyone reads it.
+            None => unsafe { PyArray3::<f64>::new(py, shape, false) },
+        };
+        // SAFETY: the array is C-contiguous and writeable (new, or checked by
+        // `spare_array`), nothing else refers to it (new, or a reference
+        // count of 1), and the GIL is held, so no other code can read or
+        // write it while the slice lives.
+        let buf = unsafe { batch.as_slice_mut() }
+            .map_err(|e| PyRuntimeError::new_err(format!("internal error: batch array: {e}")))?;
+        crate::batch::interleave(planes, self.dofs, buf);
+        Ok(batch)
     }
 
     fn eval_python(
@@ -88,32 +129,19 @@ impl MixedCost {
         f: &Py<PyAny>,
         samples: &[f64],
         out: &mut [f64],
-        cols: &mut Vec<f64>,
+        planes: &mut Vec<f64>,
     ) {
         out.fill(f64::NAN);
         if self.failed() {
             return;
         }
         let s = out.len();
-        let (t_, d_) = (self.steps, self.dofs);
-        crate::batch::positions(&self.design, t_, self.n, d_, samples, s, cols);
         let name = &self.names[k];
+        // The products without the GIL; only the copy into the array and
+        // the call with it.
+        crate::batch::planes(&self.design, self.steps, self.n, self.dofs, samples, s, planes);
         let r = Python::attach(|py| -> PyResult<()> {
-            // The batch (s, steps, dofs). An array from an earlier call is
-            // refilled if only this pool still refers to it (the callable
-            // kept no reference, not even a view, and left it writeable);
-            // otherwise a new one gets the buffer.
-            let len = s * t_ * d_;
-            let batch = self.spare_array(py, [s, t_, d_]).and_then(|a| {
-                let mut rw = a.try_readwrite().ok()?;
-                crate::batch::to_rows(cols, t_, d_, rw.as_slice_mut().ok()?);
-                drop(rw);
-                Some(a)
-            });
-            let batch = match batch {
-                Some(a) => a,
-                None => arr3(py, crate::batch::rows_vec(cols, len, t_, d_), s, t_, d_)?,
-            };
+            let batch = self.batch(py, planes, s)?;
             let ret = f
                 .bind(py)
                 .call1((&batch,))
@@ -121,6 +149,13 @@ impl MixedCost {
             if let Ok(mut spare) = self.spare.lock() {
                 if spare.len() < 8 {
                     spare.push(batch.unbind());
+                }
+            }
+            // The usual answer, a float64 vector, is read as it is; anything
+            // else goes through NumPy's conversion.
+            if let Ok(a) = ret.cast::<PyArray1<f64>>() {
+                if let Ok(v) = a.try_readonly() {
+                    return self.copy_costs(name, s, v.as_array().iter(), &[a.len()], out);
                 }
             }
             let costs: PyArrayLikeDyn<'_, f64, AllowTypeChange> = ret.extract().map_err(|e| {
@@ -131,30 +166,43 @@ impl MixedCost {
                 ))
             })?;
             let shape = costs.shape().to_vec();
-            if shape != [s] {
-                return Err(PyValueError::new_err(format!(
-                    "objective {name:?}: the callable returned an array of shape {}; expected ({s},): \
-                     one cost per trajectory of the batch of shape ({s}, {}, {})",
-                    shape_str(&shape),
-                    self.steps,
-                    self.dofs
-                )));
-            }
-            for (i, (o, v)) in out.iter_mut().zip(costs.as_array().iter()).enumerate() {
-                if !v.is_finite() {
-                    return Err(PyValueError::new_err(format!(
-                        "objective {name:?}: the callable returned {v} for trajectory {i} of the \
-                         batch; costs must be finite numbers"
-                    )));
-                }
-                *o = *v;
-            }
-            Ok(())
+            self.copy_costs(name, s, costs.as_array().iter(), &shape, out)
         });
         if let Err(e) = r {
             out.fill(f64::NAN);
             self.fail(e);
         }
+    }
+
+    /// Check the shape `(s,)` and the finiteness of a callable's costs and
+    /// copy them into `out`.
+    fn copy_costs<'a>(
+        &self,
+        name: &str,
+        s: usize,
+        values: impl Iterator<Item = &'a f64>,
+        shape: &[usize],
+        out: &mut [f64],
+    ) -> PyResult<()> {
+        if shape != [s] {
+            return Err(PyValueError::new_err(format!(
+                "objective {name:?}: the callable returned an array of shape {}; expected ({s},): \
+                 one cost per trajectory of the batch of shape ({s}, {}, {})",
+                shape_str(shape),
+                self.steps,
+                self.dofs
+            )));
+        }
+        for (i, (o, v)) in out.iter_mut().zip(values).enumerate() {
+            if !v.is_finite() {
+                return Err(PyValueError::new_err(format!(
+                    "objective {name:?}: the callable returned {v} for trajectory {i} of the \
+                     batch; costs must be finite numbers"
+                )));
+            }
+            *o = *v;
+        }
+        Ok(())
     }
 }
 
@@ -220,6 +268,12 @@ impl CostModel for MixedCost {
 
     fn blocks(&self) -> (usize, usize) {
         (self.dofs, self.n)
+    }
+
+    /// A Python callable: each call costs several microseconds beyond its
+    /// rows, so the optimizer adds the trace's mean to its next batch.
+    fn prefers_fewer_calls(&self, k: usize) -> bool {
+        matches!(self.slots.get(k), Some(Slot::Python(_)))
     }
 
     fn values_per_sample(&self) -> usize {

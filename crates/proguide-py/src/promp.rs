@@ -1,10 +1,12 @@
 //! `ProMP`: a trajectory distribution (the library's [`ProMp`]).
 
 use crate::convert::{arr1, arr2, arr3, err, err_named, finite, guard, value_error, vec1, vec2};
-use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use proguide::io::{promp_from_bytes, promp_to_json};
 use proguide::{Basis, Covariance, Demo, FitConfig, Gaussian, PhaseRule, ProMp};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
+use pyo3::types::PyFloat;
 use std::path::{Path, PathBuf};
 
 /// Field names of the library's fit settings and their Python parameters.
@@ -329,26 +331,40 @@ impl PyProMp {
 
     /// Condition on a via point `y` (`D`) at phase `t` with observation
     /// covariance `y_cov` (`D x D`; None: `1e-6 I`).
+    ///
+    /// Called in loops, so it takes only what the wrapper's fast path passes
+    /// (float64 arrays, a float phase) and reads them without NumPy's borrow
+    /// bookkeeping; anything else is a `TypeError`, on which the wrapper
+    /// converts and checks the arguments and calls again.
     #[pyo3(signature = (y, t, y_cov=None))]
     fn condition_position(
         &self,
-        y: PyReadonlyArray1<'_, f64>,
-        t: f64,
-        y_cov: Option<PyReadonlyArray2<'_, f64>>,
+        y: &Bound<'_, PyArray1<f64>>,
+        t: &Bound<'_, PyAny>,
+        y_cov: Option<&Bound<'_, PyArray2<f64>>>,
     ) -> PyResult<Self> {
         guard(|| {
-            let y = vec1(&y);
+            let t = t
+                .cast::<PyFloat>()
+                .map_err(|_| PyTypeError::new_err("t: expected a float"))?
+                .value();
+            // SAFETY: the GIL is held and the values are copied at once; no
+            // code of this extension keeps a mutable view of a caller's array
+            // with the GIL released.
+            let y = unsafe { y.as_array() }.to_vec();
             let d = self.p.dofs;
-            let sy = match &y_cov {
+            let sy = match y_cov {
                 Some(c) => {
-                    let (c, r, k) = vec2(c);
+                    // SAFETY: as for `y`.
+                    let c = unsafe { c.as_array() };
+                    let (r, k) = c.dim();
                     if r != d || k != d {
                         return Err(value_error(
                             "y_cov",
                             format!("expected a {d} x {d} matrix, got {r} x {k}"),
                         ));
                     }
-                    Some(c)
+                    Some(c.iter().copied().collect::<Vec<f64>>())
                 }
                 None => None,
             };

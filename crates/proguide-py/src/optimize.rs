@@ -139,7 +139,15 @@ impl MixedCost {
         let name = &self.names[k];
         // The products without the GIL; only the copy into the array and
         // the call with it.
-        crate::batch::planes(&self.design, self.steps, self.n, self.dofs, samples, s, planes);
+        crate::batch::planes(
+            &self.design,
+            self.steps,
+            self.n,
+            self.dofs,
+            samples,
+            s,
+            planes,
+        );
         let r = Python::attach(|py| -> PyResult<()> {
             let batch = self.batch(py, planes, s)?;
             let ret = f

@@ -714,3 +714,58 @@ fn rotational_stiffness_is_inversely_proportional_too() {
         b.torque
     );
 }
+
+#[test]
+fn end_capture_holds_the_end_of_a_mean_that_hooks_past_it() {
+    // A 2-D mean from (0, 0) that overshoots to (1.05, 0) and hooks back
+    // to end near (1.0, 0.04): a device at (0.97, 0.005), 4-5 cm from the
+    // end, is closest to the outgoing stretch, where the guide would hold
+    // it across the mean, short of the end.
+    let d = demos(3, 200, |s, k| {
+        let dy = 0.001 * k as f64;
+        if s <= 0.8 {
+            vec![1.05 * s / 0.8, dy]
+        } else {
+            let u = (s - 0.8) / 0.2;
+            vec![1.05 - 0.05 * u, 0.04 * u + dy]
+        }
+    });
+    let p = fit(&d, 12, 100);
+    let end = p.mean_trajectory_at(1.0);
+    let x = [0.97, 0.005];
+    let r = (end[0] - x[0]).hypot(end[1] - x[1]);
+    assert!(r > 0.03 && r < 0.05, "{r} {end:?}");
+    let plain = Guide::new(&p, None, &GuideConfig::default()).unwrap();
+    let zp = plain.closest_phase(&[x[0], x[1], 0.0], None);
+    assert!(
+        zp < 0.85,
+        "without the capture the device sits at phase {zp}"
+    );
+    let cfg = GuideConfig {
+        end_capture: 0.05,
+        ..GuideConfig::default()
+    };
+    let g = Guide::new(&p, None, &cfg).unwrap();
+    let out = g.eval(&GuideInput::at(&x).unwrap()).unwrap();
+    assert_eq!(out.phase, 1.0);
+    // The force pulls towards the end point's side of the final direction.
+    let f = out.force();
+    let to_end = [end[0] - x[0], end[1] - x[1]];
+    assert!(dot(f, &to_end) > 0.0, "{f:?} {to_end:?}");
+    // Farther than the capture distance nothing changes.
+    let far = [end[0] - 0.2, end[1]];
+    assert_eq!(
+        g.closest_phase(&[far[0], far[1], 0.0], None),
+        plain.closest_phase(&[far[0], far[1], 0.0], None)
+    );
+    // A negative distance is an error naming the field.
+    let bad = GuideConfig {
+        end_capture: -1.0,
+        ..GuideConfig::default()
+    };
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .to_string()
+        .contains("end_capture"));
+}

@@ -10,6 +10,14 @@ use super::*;
 /// of the target for the rest of the 12 s; with it 1.
 pub const REACQUIRE: f64 = 0.03;
 
+/// The guide's end capture in the study ([`GuideConfig::end_capture`]), m:
+/// half the smallest distance between the target and the cylinder's axis
+/// ([`MIN_SEPARATION`]), so the captured region keeps 0.05 m from the
+/// axis. Without it (seed 0, 100 trials, the arm model of `reproduce all`)
+/// 5 guided trials ended held 2–6 cm from the target where the mode's mean,
+/// ended on the target, hooks past it first; with it none.
+pub const END_CAPTURE: f64 = 0.05;
+
 /// Settings of the teleoperated-arm study (defaults: the documented model).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TeleopSettings {
@@ -62,6 +70,10 @@ pub struct TeleopSettings {
     /// on the tool and the target ([`take_over`]). `None`: every guide is
     /// the mapping's best-scored mode (the `as_inferred` variant).
     pub track_modes: Option<proguide::guide::ModeSelect>,
+    /// With [`TeleopSettings::track_modes`]: `Some(m)` withholds (no force)
+    /// a guide whose join margin ([`proguide::guide::Joined::margin`]) is
+    /// below `m` until another takes over (default `None`: never).
+    pub withhold_margin: Option<f64>,
     /// Also run the variants of the guided condition ([`run_variants`]) in
     /// [`run`].
     pub variants: bool,
@@ -111,6 +123,7 @@ impl Default for TeleopSettings {
             device: Device::default(),
             guide: GuideConfig {
                 reacquire: REACQUIRE,
+                end_capture: END_CAPTURE,
                 ..GuideConfig::default()
             },
             cylinder_scale: 1.0,
@@ -123,6 +136,7 @@ impl Default for TeleopSettings {
             withhold_below: None,
             detour: None,
             track_modes: Some(proguide::guide::ModeSelect::default()),
+            withhold_margin: None,
             variants: true,
             goal_tolerance: 0.02,
             goal_speed: 0.05,

@@ -74,44 +74,53 @@ pub fn swap_in(
 /// success clearance, m).
 pub const MODE_CLEARANCE: f64 = proguide::tasks::arm::MIN_SEPARATION;
 
+/// The join settings of the study's guide in `scene`
+/// ([`proguide::guide::ModeTracker::join`]): the end on the target, the
+/// cylinder a keep-out at [`MODE_CLEARANCE`] from its axis, conditioned
+/// with [`CONDITION_COV`] at most at [`CONDITION_MAX_PHASE`].
+pub fn join_settings(scene: &ArmScene) -> proguide::guide::JoinSettings {
+    proguide::guide::JoinSettings {
+        max_phase: CONDITION_MAX_PHASE,
+        var: CONDITION_COV[0],
+        end: proguide::guide::JoinEnd::At(scene.target.to_vec()),
+        keepouts: vec![proguide::guide::Keepout {
+            dofs: [0, 1],
+            point: scene.cylinder,
+            clearance: MODE_CLEARANCE,
+        }],
+        ..Default::default()
+    }
+}
+
 /// The guide of the mode that takes over from the tool at `tool` in
-/// `scene` ([`TeleopSettings::track_modes`]): the tracker's mode (the one
-/// the operator is in) when its distribution, conditioned on the tool and
-/// the target ([`swap_in`]), keeps [`MODE_CLEARANCE`] from the cylinder's
-/// axis ahead of the tool; else the first other mode whose mean passes the
-/// task's success test, in the mapping's score order, that does; else the
-/// tracker's. Makes the chosen mode the
-/// tracker's current one. Returns the mode's index, the conditioned
-/// distribution and its guide.
+/// `scene` ([`TeleopSettings::track_modes`]): the library's clear-ahead
+/// rule ([`proguide::guide::ModeTracker::join`] with [`join_settings`],
+/// preferring `prefer`, e.g. the mode the tracker moved to), then, in the
+/// bent variant ([`TeleopSettings::detour`]), the [`detour`] from the tool.
+/// Returns the mode's index, the distribution, its guide and the join's
+/// margin ([`proguide::guide::Joined::margin`]).
 pub fn take_mode(
     settings: &TeleopSettings,
     tracker: &mut proguide::guide::ModeTracker,
     tool: [f64; 2],
     scene: &ArmScene,
-) -> Result<(usize, ProMp, Guide)> {
-    let cur = tracker.current();
-    let order = std::iter::once(cur)
-        .chain((0..tracker.modes().len()).filter(|&k| k != cur && tracker.modes()[k].solved));
-    let mut first = None;
-    for k in order {
-        let m = &tracker.modes()[k];
-        let (p, g) = swap_in(settings, m.promp.clone(), m.guide().clone(), tool, scene)?;
-        let z = g.closest_phase(&[tool[0], tool[1], 0.0], None);
-        let mean = p.mean_trajectory();
-        let steps = mean.len() / 2;
-        let from = (z * (steps - 1) as f64).floor() as usize;
-        let clear = mean
-            .chunks_exact(2)
-            .skip(from)
-            .map(|q| dist2([q[0], q[1]], scene.cylinder))
-            .fold(f64::INFINITY, f64::min);
-        if clear >= MODE_CLEARANCE {
-            tracker.take_over(k)?;
-            return Ok((k, p, g));
+    prefer: Option<usize>,
+) -> Result<(usize, ProMp, Guide, f64)> {
+    let j = tracker.join(
+        &[tool[0], tool[1], 0.0],
+        prefer,
+        &join_settings(scene),
+        None,
+        &settings.guide,
+    )?;
+    let margin = j.margin;
+    let (mut p, mut g) = (j.promp, j.guide);
+    if let Some(d) = &settings.detour {
+        let (q, added) = detour(&p, j.phase, tool, scene.cylinder, scene.target, d)?;
+        if added > 0 {
+            g = Guide::new(&q, None, &settings.guide)?;
         }
-        first.get_or_insert((k, p, g));
+        p = q;
     }
-    let (k, p, g) = first.expect("at least one mode");
-    tracker.take_over(k)?;
-    Ok((k, p, g))
+    Ok((j.mode, p, g, margin))
 }

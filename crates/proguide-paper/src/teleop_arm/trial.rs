@@ -179,36 +179,41 @@ pub fn simulate_trial(
     let mut guides = Vec::new();
     let mut tracker: Option<proguide::guide::ModeTracker> = None;
     let mut mode_switches = 0usize;
+    // Whether the acting guide's join was clear of the cylinder.
+    let mut acting_clear = true;
+    let mut acting_margin = f64::INFINITY;
+    let keep = |m: f64| settings.withhold_margin.is_none_or(|w| m >= w);
     if guided {
         let alts = source.infer_modes(&scene.env())?;
-        let mut p = match &settings.track_modes {
+        let p = match &settings.track_modes {
             Some(sel) => {
                 let mut tr =
                     proguide::guide::ModeTracker::new(alts, None, &settings.guide, *sel, [])?;
                 // At the start the tool is where every mode begins: the
-                // mapping's best-scored mode, unless its mean leads into
-                // the cylinder and another's does not.
-                let ts = TeleopSettings {
-                    condition_on_tool: false,
-                    detour: None,
-                    ..settings.clone()
-                };
-                let (_, p, _) = take_mode(&ts, &mut tr, START, &scene)?;
+                // mapping's best-scored mode, unless its mean, joined to
+                // the tool and ended on the target, leads into the cylinder
+                // and another's does not (the bend, when on, included).
+                let (_, p, _, margin) = take_mode(settings, &mut tr, START, &scene, None)?;
+                acting_clear = margin >= 0.0;
+                acting_margin = margin;
                 tracker = Some(tr);
                 p
             }
-            None => alts.into_iter().next().expect("at least one mode").promp,
+            None => {
+                let mut p = alts.into_iter().next().expect("at least one mode").promp;
+                if settings.condition_on_tool {
+                    // The target is known from the start: the first guide ends on
+                    // it, as every guide that takes over later does ([`take_over`]).
+                    p = p.condition(1.0, &scene.target, Some(&CONDITION_COV))?;
+                }
+                if let Some(d) = &settings.detour {
+                    p = detour(&p, 0.0, START, scene.cylinder, scene.target, d)?.0;
+                }
+                p
+            }
         };
-        if settings.condition_on_tool {
-            // The target is known from the start: the first guide ends on
-            // it, as every guide that takes over later does ([`take_over`]).
-            p = p.condition(1.0, &scene.target, Some(&CONDITION_COV))?;
-        }
-        if let Some(d) = &settings.detour {
-            p = detour(&p, 0.0, START, scene.cylinder, scene.target, d)?.0;
-        }
         let rec = guide_record(0.0, scene, &p);
-        live.guide = usable(settings, &rec, scene.cylinder)
+        live.guide = (usable(settings, &rec, scene.cylinder) && keep(acting_margin))
             .then(|| Guide::new(&p, None, &settings.guide))
             .transpose()?;
         guides.push(rec);
@@ -329,7 +334,10 @@ pub fn simulate_trial(
                         *sel,
                         history,
                     )?;
-                    let (_, p, g) = take_mode(settings, &mut tr, [tool.x, tool.y], &sc)?;
+                    let (_, p, g, margin) =
+                        take_mode(settings, &mut tr, [tool.x, tool.y], &sc, None)?;
+                    acting_clear = margin >= 0.0;
+                    acting_margin = margin;
                     tracker = Some(tr);
                     (p, g)
                 }
@@ -341,7 +349,7 @@ pub fn simulate_trial(
             };
             reinfer_ms.push(el + t0.elapsed().as_secs_f64() * 1e3);
             let rec = guide_record(t, sc, &p);
-            live.guide = usable(settings, &rec, sc.cylinder).then_some(g);
+            live.guide = (usable(settings, &rec, sc.cylinder) && keep(acting_margin)).then_some(g);
             live.prev = None;
             changes[ci].guide_swapped = Some(t);
             guides.push(rec);
@@ -382,15 +390,24 @@ pub fn simulate_trial(
         if let Some(tr) = tracker.as_mut().filter(|_| guided) {
             if let Some(next) = tr.observe(&[tool.x, tool.y, 0.0]) {
                 let before = tr.current();
-                tr.take_over(next)?;
-                let (chosen, p, g) = take_mode(settings, tr, [tool.x, tool.y], &scene)?;
-                if chosen != before {
+                let (chosen, p, g, margin) =
+                    take_mode(settings, tr, [tool.x, tool.y], &scene, Some(next))?;
+                let clear = margin >= 0.0;
+                // A new mode, or a clear join where the acting guide was
+                // not: the new guide acts. Otherwise the acting one stays.
+                if chosen != before || (clear && !acting_clear) {
                     let rec = guide_record(t, scene, &p);
-                    live.guide = usable(settings, &rec, scene.cylinder).then_some(g);
+                    live.guide =
+                        (usable(settings, &rec, scene.cylinder) && keep(margin)).then_some(g);
+                    acting_margin = margin;
                     live.prev = None;
                     guides.push(rec);
-                    mode_switches += 1;
+                    if chosen != before {
+                        mode_switches += 1;
+                    }
                 }
+                acting_clear = clear || acting_clear && chosen == before;
+                tr.set_acting_clear(acting_clear);
             }
         }
         let track = (tool - cmd).norm();

@@ -38,7 +38,10 @@ pub mod protocol;
 pub mod server;
 
 pub use force::{Guide, GuideConfig, GuideInput, GuideOutput};
-pub use modal::{conditioned_guide, ModeCandidate, ModeSelect, ModeTracker, TrackedMode};
+pub use modal::{
+    conditioned_guide, JoinEnd, JoinSettings, Joined, Keepout, ModeCandidate, ModeSelect,
+    ModeTracker, TrackedMode,
+};
 pub use protocol::{ErrorCode, Message};
 pub use server::{
     run_bench, BenchConfig, BenchReport, GuideServer, GuideSource, ServerConfig, ServerHandle,

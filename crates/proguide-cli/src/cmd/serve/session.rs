@@ -6,15 +6,17 @@
 //! for one client, the modes of the model and environment it last asked
 //! about in a [`ModeTracker`] (the device's recent positions choose the
 //! mode, with hysteresis; [`super::state::mode_select`]) and the acting guide:
-//! the tracked mode's, conditioned on the device's position when the mode
-//! changes (as `proguide guide serve --model` does). A WebSocket
+//! the tracked mode's, joined to the device's position when the mode
+//! changes by the library's clear-ahead rule ([`ModeTracker::join`]: a mode
+//! whose conditioned mean would lead into one of the task's obstacles gives
+//! way to one that does not), as `proguide guide serve --model` does. A WebSocket
 //! connection is one session; HTTP clients name theirs (`"session"` in
 //! `/api/guide`, kept in [`Sessions`]).
 
 use super::error::ApiError;
 use super::modes;
 use super::state::Served;
-use proguide::guide::{conditioned_guide, Guide, ModeCandidate, ModeTracker};
+use proguide::guide::{Guide, JoinSettings, Keepout, ModeCandidate, ModeTracker};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -38,6 +40,8 @@ struct Tracking {
     env: Vec<u64>,
     /// The modes and the device's recent positions (multimodal models).
     tracker: Option<ModeTracker>,
+    /// How a mode joins the device here (the task's obstacles as keep-outs).
+    join: JoinSettings,
     /// The acting guide.
     guide: Guide,
     /// The current mode's name.
@@ -64,17 +68,41 @@ pub struct Followed<'a> {
     pub switches: u64,
 }
 
-/// The guide of the current mode of `tracker`: its distribution
-/// conditioned on the device at `at` when given (falling back to the
-/// unconditioned one should the conditioning fail), else its own.
-fn mode_guide(s: &Served, tracker: &ModeTracker, at: Option<[f64; 3]>) -> Result<Guide, ApiError> {
-    let m = &tracker.modes()[tracker.current()];
-    if let Some(x) = at {
-        if let Ok((_, g)) = conditioned_guide(m, &x, SWITCH_MAX_PHASE, SWITCH_VAR, None, &s.guide) {
-            return Ok(g);
-        }
+/// How a mode joins the device in `env` of the model `s`: conditioned at
+/// most at [`SWITCH_MAX_PHASE`] with [`SWITCH_VAR`], the end kept where the
+/// mode ends, the task's point obstacles as keep-outs.
+fn join_settings(s: &Served, env: &[f64]) -> JoinSettings {
+    JoinSettings {
+        max_phase: SWITCH_MAX_PHASE,
+        var: SWITCH_VAR,
+        keepouts: s
+            .scoring
+            .as_deref()
+            .map(|t| Keepout::of_task(t, env))
+            .unwrap_or_default(),
+        ..JoinSettings::default()
     }
-    Guide::new(&m.promp, None, &s.guide).map_err(|e| ApiError::bad(e.to_string()))
+}
+
+/// The guide of a mode of `tracker` joined to the device at `at` (its
+/// current mode's start without one) by the clear-ahead rule, preferring
+/// `prefer`; the tracker's current mode becomes the joined one.
+fn mode_guide(
+    s: &Served,
+    tracker: &mut ModeTracker,
+    prefer: Option<usize>,
+    at: Option<[f64; 3]>,
+    join: &JoinSettings,
+) -> Result<Guide, ApiError> {
+    let x = at.unwrap_or_else(|| {
+        tracker.modes()[tracker.current()]
+            .guide()
+            .mean_position(0.0)
+    });
+    tracker
+        .join(&x, prefer, join, None, &s.guide)
+        .map(|j| j.guide)
+        .map_err(|e| ApiError::bad(e.to_string()))
 }
 
 impl GuideSession {
@@ -100,6 +128,7 @@ impl GuideSession {
                 model: s.clone(),
                 env: key,
                 tracker: None,
+                join: JoinSettings::default(),
                 guide,
                 name: m.name,
                 switches,
@@ -115,14 +144,16 @@ impl GuideSession {
             })
             .collect();
         let at = at.filter(|_| !history.is_empty());
-        let tracker = ModeTracker::new(cands, None, &s.guide, s.select, history)
+        let mut tracker = ModeTracker::new(cands, None, &s.guide, s.select, history)
             .map_err(|e| ApiError::bad(e.to_string()))?;
-        let guide = mode_guide(s, &tracker, at)?;
+        let join = join_settings(s, env);
+        let guide = mode_guide(s, &mut tracker, None, at, &join)?;
         let name = tracker.modes()[tracker.current()].name.clone();
         Ok(Tracking {
             model: s.clone(),
             env: key,
             tracker: Some(tracker),
+            join,
             guide,
             name,
             switches,
@@ -170,19 +201,16 @@ impl GuideSession {
         let t = self.state.as_mut().expect("built above");
         if let Some(tr) = &mut t.tracker {
             if let Some(k) = tr.observe(master) {
-                // A failed conditioning keeps the current mode; the next
-                // recorded position asks again.
-                if let Ok((_, g)) = conditioned_guide(
-                    &tr.modes()[k],
-                    pos,
-                    SWITCH_MAX_PHASE,
-                    SWITCH_VAR,
-                    None,
-                    &s.guide,
-                ) {
-                    if tr.take_over(k).is_ok() {
-                        t.guide = g;
-                        t.name = tr.modes()[k].name.clone();
+                // The clear-ahead rule may keep the current mode. A failed
+                // conditioning keeps the acting guide; the next recorded
+                // position asks again.
+                let before = tr.current();
+                let mut next = tr.clone();
+                if let Ok(g) = mode_guide(s, &mut next, Some(k), Some(*pos), &t.join) {
+                    *tr = next;
+                    t.guide = g;
+                    if tr.current() != before {
+                        t.name = tr.modes()[tr.current()].name.clone();
                         t.switches += 1;
                     }
                 }

@@ -99,12 +99,15 @@ pub fn guide_config(task: &str) -> GuideConfig {
 /// position (`every = 1`) and the window is the last 15 (0.3 s, the span of
 /// the device server's default at 1 kHz); the observation spread `obs_sd`
 /// is the library's 1 cm for the arm (metres) and, like the guide's lengths,
-/// 50 times that in the particle world (10 units wide).
+/// 50 times that in the particle world (10 units wide). A guide that is not
+/// clear of the task's obstacles is joined again every 3 steps (60 ms, near
+/// the device server's 50 ms).
 pub fn mode_select(task: &str) -> ModeSelect {
     let d = ModeSelect::default();
     ModeSelect {
         window: 15,
         every: 1,
+        retry: 3,
         obs_sd: if task == "particle" { 0.5 } else { d.obs_sd },
         ..d
     }

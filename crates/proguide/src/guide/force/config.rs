@@ -46,6 +46,19 @@ pub struct GuideConfig {
     /// below this) the phase never jumps, so a self-crossing path is still
     /// followed through its crossing.
     pub reacquire: f64,
+    /// End capture distance (`>= 0`, position units; `0` = off): a device
+    /// closer than this to the mean's end point is at phase 1, so the
+    /// guide pulls it across the mean's final direction onto the end
+    /// instead of holding it where a mean that hooks or winds near its end
+    /// passes the device. For means whose start and other passes lie
+    /// farther than this from their end. Left out of a written
+    /// configuration when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub end_capture: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for GuideConfig {
@@ -68,6 +81,7 @@ impl Default for GuideConfig {
             window: 0.1,
             grid: 0,
             reacquire: 0.0,
+            end_capture: 0.0,
         }
     }
 }
@@ -102,6 +116,7 @@ impl GuideConfig {
             ("kr_max", self.kr_max),
             ("damping_r", self.damping_r),
             ("reacquire", self.reacquire),
+            ("end_capture", self.end_capture),
         ];
         for (name, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {

@@ -43,7 +43,18 @@ impl Guide {
 
     /// The closest phase to `x` on the mean, within the window around
     /// `prev` (whole curve for `None`). Inputs must be finite (see [`Guide::eval`]).
+    /// With [`GuideConfig::end_capture`] on, a device that close to the
+    /// mean's end is at phase 1.
     pub fn closest_phase(&self, x: &[f64; 3], prev: Option<f64>) -> f64 {
+        let c = self.config.end_capture;
+        if c > 0.0 {
+            if let Some(end) = self.pts.last() {
+                let e = sub3(x, end);
+                if dot3(&e, &e) < c * c {
+                    return 1.0;
+                }
+            }
+        }
         let (z, d2) = self.closest_in_window(x, prev);
         let r = self.config.reacquire;
         if prev.is_some() && r > 0.0 && d2 > r * r {

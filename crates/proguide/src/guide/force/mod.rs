@@ -61,7 +61,8 @@
 //! [`Guide::new`]; [`Guide::eval`] allocates nothing and scans at most
 //! `2 w (G - 1) + 1` grid nodes (201 by default; with
 //! [`GuideConfig::reacquire`] on, a device that far from the mean also scans
-//! the whole grid once). Measured in `benches/guide.rs`.
+//! the whole grid once; [`GuideConfig::end_capture`] adds one distance).
+//! Measured in `benches/guide.rs`.
 
 // Small fixed-size index arithmetic reads best as index loops.
 #![allow(clippy::needless_range_loop)]

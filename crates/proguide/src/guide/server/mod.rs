@@ -43,7 +43,9 @@ use crate::guide::protocol::{
     self, decode_request, encode_env_ack, encode_error, encode_pose, encode_reply, DecodeError,
     EnvAckMsg, ErrorCode, Message, PoseMsg, ReplyMsg, MAX_DATAGRAM,
 };
-use crate::guide::{conditioned_guide, Guide, GuideConfig, GuideInput, GuideOutput, ModeTracker};
+use crate::guide::{
+    Guide, GuideConfig, GuideInput, GuideOutput, JoinSettings, Joined, Keepout, ModeTracker,
+};
 use crate::mapping::MappingModel;
 use crate::pose::PoseFrame;
 use crate::promp::ProMp;

@@ -11,11 +11,13 @@ pub(super) enum Job {
         env: Vec<f64>,
         history: Vec<[f64; 3]>,
     },
-    /// The device moved into mode `mode` of `tracker`: its acting guide.
+    /// The device moved into mode `mode` of `tracker` (or its guide is not
+    /// clear and a retry is due): join it by the clear-ahead rule.
     Mode {
         tracker: Box<ModeTracker>,
         mode: usize,
         at: [f64; 3],
+        join: Box<JoinSettings>,
     },
 }
 
@@ -24,13 +26,15 @@ pub(super) enum Done {
     Env {
         addr: SocketAddr,
         seq: u64,
-        result: Result<(Guide, Option<ModeTracker>)>,
+        result: Result<(Guide, Option<(ModeTracker, JoinSettings)>)>,
         seconds: f64,
     },
     Mode {
+        /// The tracker after the join (its current mode the joined one).
         tracker: Box<ModeTracker>,
-        mode: usize,
-        guide: Result<Guide>,
+        /// Its current mode before.
+        before: usize,
+        joined: Result<Joined>,
     },
 }
 
@@ -49,6 +53,8 @@ pub struct GuideServer {
     pub(super) worker: Option<Worker>,
     /// The modes of the current environment (a multimodal mapping).
     pub(super) tracker: Option<ModeTracker>,
+    /// How a mode joins the device in the current environment.
+    pub(super) join: JoinSettings,
     /// A mode switch was handed to the worker and is not back yet.
     pub(super) switching: bool,
     /// The last position a pose carried.
@@ -85,9 +91,15 @@ impl GuideServer {
                 (Guide::new(&promp, frame, &config.guide)?, None, None)
             }
             GuideSource::Mapping { model, env, frame } => {
-                let (guide, tracker) = env_guide(&model, &env, frame, &config, Vec::new())?;
+                let task = model.scoring_task()?;
+                let (guide, tracker) =
+                    env_guide(&model, task.as_deref(), &env, frame, &config, Vec::new())?;
                 (guide, Some(spawn_worker(*model, frame, config)?), tracker)
             }
+        };
+        let (tracker, join) = match tracker {
+            Some((t, j)) => (Some(t), j),
+            None => (None, JoinSettings::default()),
         };
         let socket = UdpSocket::bind(addr).map_err(|e| Error::network("guide server socket", e))?;
         socket
@@ -99,6 +111,7 @@ impl GuideServer {
             config,
             worker,
             tracker,
+            join,
             switching: false,
             last: None,
         })
@@ -262,6 +275,7 @@ impl GuideServer {
                     tracker: Box::new(t.clone()),
                     mode: k,
                     at: p.position,
+                    join: Box::new(self.join.clone()),
                 };
                 // Full queue: the next recorded position asks again.
                 if w.jobs.try_send(job).is_ok() {
@@ -336,7 +350,12 @@ impl GuideServer {
                     seconds,
                 } => {
                     self.guide = g;
+                    let (tracker, join) = match tracker {
+                        Some((t, j)) => (Some(t), j),
+                        None => (None, JoinSettings::default()),
+                    };
                     self.tracker = tracker;
+                    self.join = join;
                     self.switching = false;
                     stats.swaps += 1;
                     let ack = EnvAckMsg {
@@ -361,8 +380,8 @@ impl GuideServer {
                 }
                 Done::Mode {
                     mut tracker,
-                    mode,
-                    guide,
+                    before,
+                    joined,
                 } => {
                     self.switching = false;
                     // A newer environment replaced the tracker meanwhile: drop it.
@@ -372,14 +391,14 @@ impl GuideServer {
                                 a.mode == b.mode && a.promp.weights.mean == b.promp.weights.mean
                             })
                     });
-                    if let (true, Ok(g)) = (same, guide) {
-                        if tracker.take_over(mode).is_ok() {
-                            // Keep the positions recorded since the job left.
-                            if let Some(t) = self.tracker.take() {
-                                let _ = tracker.adopt_history(&t);
-                            }
-                            self.tracker = Some(*tracker);
-                            self.guide = g;
+                    if let (true, Ok(j)) = (same, joined) {
+                        // Keep the positions recorded since the job left.
+                        if let Some(t) = self.tracker.take() {
+                            let _ = tracker.adopt_history(&t);
+                        }
+                        self.tracker = Some(*tracker);
+                        self.guide = j.guide;
+                        if j.mode != before {
                             stats.mode_switches += 1;
                         }
                     }

@@ -16,31 +16,42 @@ pub(super) fn evict(
     }
 }
 
-/// Condition mode `k` of `tracker` on the device at `at` (at most at
-/// phase 0.9, 0.1 mm observation standard deviation) and build its guide.
-pub(super) fn mode_guide(
-    tracker: &ModeTracker,
-    k: usize,
-    at: Option<[f64; 3]>,
-    frame: Option<PoseFrame>,
-    config: &ServerConfig,
-) -> Result<Guide> {
-    let m = &tracker.modes()[k];
-    match at {
-        Some(x) => Ok(conditioned_guide(m, &x, 0.9, 1e-8, frame, &config.guide)?.1),
-        None => Guide::new(&m.promp, frame, &config.guide),
+/// The join settings of a mode taking over at `env`
+/// ([`ModeTracker::join`]): conditioned at most at phase 0.9 with 0.1 mm
+/// observation standard deviation, the end kept where the mode ends, and
+/// the model's task's point obstacles as keep-outs (none for a model
+/// without a task).
+pub(super) fn join_settings(task: Option<&dyn crate::task::Task>, env: &[f64]) -> JoinSettings {
+    JoinSettings {
+        keepouts: task.map(|t| Keepout::of_task(t, env)).unwrap_or_default(),
+        ..JoinSettings::default()
     }
 }
 
+/// Join a mode of `tracker` to the device at `at` by the clear-ahead rule
+/// ([`ModeTracker::join`], preferring `prefer`) and build its guide.
+pub(super) fn mode_guide(
+    tracker: &mut ModeTracker,
+    prefer: Option<usize>,
+    at: [f64; 3],
+    join: &JoinSettings,
+    frame: Option<PoseFrame>,
+    config: &ServerConfig,
+) -> Result<Joined> {
+    tracker.join(&at, prefer, join, frame, &config.guide)
+}
+
 /// The guide for `env` and, when the model has several modes, its tracker
-/// (initial mode from `history`, the guide conditioned on its last position).
+/// (initial mode from `history`, joined to its last position, or to the
+/// mode's start without one, by the clear-ahead rule) and join settings.
 pub(super) fn env_guide(
     model: &MappingModel,
+    task: Option<&dyn crate::task::Task>,
     env: &[f64],
     frame: Option<PoseFrame>,
     config: &ServerConfig,
     history: Vec<[f64; 3]>,
-) -> Result<(Guide, Option<ModeTracker>)> {
+) -> Result<(Guide, Option<(ModeTracker, JoinSettings)>)> {
     let mut modes = model.infer_all(env)?;
     if modes.len() == 1 {
         let p = modes.swap_remove(0).promp;
@@ -56,9 +67,11 @@ pub(super) fn env_guide(
         })
         .collect::<Vec<_>>();
     let last = history.last().copied();
-    let t = ModeTracker::new(cands, frame, &config.guide, config.modes, history)?;
-    let g = mode_guide(&t, t.current(), last, frame, config)?;
-    Ok((g, Some(t)))
+    let mut t = ModeTracker::new(cands, frame, &config.guide, config.modes, history)?;
+    let join = join_settings(task, env);
+    let at = last.unwrap_or_else(|| t.modes()[t.current()].guide().mean_position(0.0));
+    let g = mode_guide(&mut t, None, at, &join, frame, config)?.guide;
+    Ok((g, Some((t, join))))
 }
 
 pub(super) fn spawn_worker(
@@ -72,6 +85,9 @@ pub(super) fn spawn_worker(
     let thread = std::thread::Builder::new()
         .name("proguide-guide-env".into())
         .spawn(move || {
+            // The task that scores the modes also names their obstacles
+            // (none for a model of one mode).
+            let task = model.scoring_task().ok().flatten();
             while let Ok(job) = jobs_rx.recv() {
                 let d = match job {
                     Job::Env {
@@ -81,7 +97,8 @@ pub(super) fn spawn_worker(
                         history,
                     } => {
                         let t0 = Instant::now();
-                        let result = env_guide(&model, &env, frame, &config, history);
+                        let result =
+                            env_guide(&model, task.as_deref(), &env, frame, &config, history);
                         Done::Env {
                             addr,
                             seq,
@@ -89,11 +106,21 @@ pub(super) fn spawn_worker(
                             seconds: t0.elapsed().as_secs_f64(),
                         }
                     }
-                    Job::Mode { tracker, mode, at } => Done::Mode {
-                        guide: mode_guide(&tracker, mode, Some(at), frame, &config),
-                        tracker,
+                    Job::Mode {
+                        mut tracker,
                         mode,
-                    },
+                        at,
+                        join,
+                    } => {
+                        let before = tracker.current();
+                        let joined =
+                            mode_guide(&mut tracker, Some(mode), at, &join, frame, &config);
+                        Done::Mode {
+                            tracker,
+                            before,
+                            joined,
+                        }
+                    }
                 };
                 if done_tx.send(d).is_err() {
                     break;

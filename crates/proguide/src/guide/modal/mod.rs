@@ -21,6 +21,9 @@
 //! device; the teleoperation study: on the tool and the target) and builds
 //! the guide that acts ([`ModeTracker::take_over`]).
 
+mod join;
+pub use join::{JoinEnd, JoinSettings, Joined, Keepout};
+
 use super::{Guide, GuideConfig};
 use crate::error::{Error, Result};
 use crate::mapping::Mode;
@@ -48,6 +51,12 @@ pub struct ModeSelect {
     pub hysteresis: f64,
     /// Positions recorded before the choice may change (default 5).
     pub min_positions: usize,
+    /// While the acting guide is not clear of the keep-outs
+    /// ([`Joined::clear`]), [`ModeTracker::observe`] asks for a new join
+    /// every this many evaluations (default 50: every 50 ms at 1 kHz; 0 =
+    /// never): the device has moved, and joining a mode from where it is
+    /// now may clear what joining from where it was did not.
+    pub retry: usize,
 }
 
 impl Default for ModeSelect {
@@ -58,6 +67,7 @@ impl Default for ModeSelect {
             obs_sd: 0.01,
             hysteresis: 10.0,
             min_positions: 5,
+            retry: 50,
         }
     }
 }
@@ -96,6 +106,15 @@ impl ModeSelect {
             return Err(Error::invalid(
                 "obs_sd",
                 format!("must be a positive number, got {}", self.obs_sd),
+            ));
+        }
+        if self.retry > 1_000_000 {
+            return Err(Error::invalid(
+                "retry",
+                format!(
+                    "must be at most 1000000 evaluations (0 = never), got {}",
+                    self.retry
+                ),
             ));
         }
         if !(self.hysteresis.is_finite() && self.hysteresis >= 0.0) {
@@ -165,6 +184,10 @@ pub struct ModeTracker {
     /// The recorded positions, oldest first (kept across environments).
     history: VecDeque<[f64; 3]>,
     calls: usize,
+    /// Whether the last join ([`ModeTracker::join`]) found a clear guide.
+    acting_clear: bool,
+    /// Evaluations since the last join.
+    since_join: usize,
 }
 
 /// `log N(x; m, S + s^2 I)` over the first `p` coordinates.
@@ -243,6 +266,8 @@ impl ModeTracker {
             current: 0,
             history: VecDeque::with_capacity(select.window),
             calls: 0,
+            acting_clear: true,
+            since_join: 0,
         };
         let hist: Vec<[f64; 3]> = history.into_iter().collect();
         let skip = hist.len().saturating_sub(select.window);
@@ -324,19 +349,48 @@ impl ModeTracker {
     /// Note one device position (call once per guide evaluation): every
     /// [`ModeSelect::every`] calls it is recorded and the mode choice runs.
     /// Returns the index of a mode that should take over, if the operator
-    /// has moved into another mode (then call [`ModeTracker::take_over`]).
+    /// has moved into another mode, or the current mode when the acting
+    /// guide is not clear of its keep-outs and a retry is due
+    /// ([`ModeSelect::retry`]); then call [`ModeTracker::join`] preferring
+    /// it (or [`ModeTracker::take_over`] to switch without the rule).
     /// Non-finite positions are ignored.
     pub fn observe(&mut self, x: &[f64; 3]) -> Option<usize> {
         if x.iter().any(|v| !v.is_finite()) {
             return None;
         }
         self.calls += 1;
+        self.since_join += 1;
+        let retry =
+            !self.acting_clear && self.select.retry > 0 && self.since_join >= self.select.retry;
         if !self.calls.is_multiple_of(self.select.every) {
+            if retry {
+                // Not clear: ask for a new join of the current mode from
+                // here (the caller calls [`ModeTracker::join`]).
+                self.since_join = 0;
+                return Some(self.current);
+            }
             return None;
         }
         self.record(x);
         let next = self.leader(self.current);
-        (next != self.current).then_some(next)
+        if next != self.current || retry {
+            self.since_join = 0;
+            return Some(next);
+        }
+        None
+    }
+
+    /// Whether the last [`ModeTracker::join`] found a guide clear of its
+    /// keep-outs (true before any join).
+    pub fn acting_clear(&self) -> bool {
+        self.acting_clear
+    }
+
+    /// Say whether the guide the caller serves is clear (e.g. it kept an
+    /// earlier clear guide instead of a join that was not):
+    /// [`ModeTracker::observe`] asks for retries only while it is not.
+    pub fn set_acting_clear(&mut self, clear: bool) {
+        self.acting_clear = clear;
     }
 
     /// Take over the positions `other` recorded (the same environment's

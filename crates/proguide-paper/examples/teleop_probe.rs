@@ -74,7 +74,7 @@ fn main() {
             continue;
         }
         for (u, g) in un.iter().zip(&gu) {
-            if !(g.collided || !g.completed) {
+            if !g.collided && g.completed {
                 continue;
             }
             println!(

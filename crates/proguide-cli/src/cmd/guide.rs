@@ -89,6 +89,10 @@ pub struct LawArgs {
     /// half as far [0 = off; position units].
     #[arg(long, allow_hyphen_values = true)]
     pub reacquire: Option<f64>,
+    /// End capture distance: closer than this to the mean's end, the phase
+    /// is 1 (the guide pulls onto the end) [0 = off; position units].
+    #[arg(long, allow_hyphen_values = true)]
+    pub end_capture: Option<f64>,
 }
 
 impl LawArgs {
@@ -110,6 +114,7 @@ impl LawArgs {
         set(&mut c.tau_max, self.tau_max);
         set(&mut c.window, self.window);
         set(&mut c.reacquire, self.reacquire);
+        set(&mut c.end_capture, self.end_capture);
         c.validate().map_err(|e| match e {
             proguide::Error::Invalid { field, message } => {
                 anyhow::anyhow!("--{}: {message}", field.replace('_', "-"))

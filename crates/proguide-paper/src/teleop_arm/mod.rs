@@ -64,11 +64,16 @@
 //!    replaces the old one [`TeleopSettings::reinfer_latency`] after the
 //!    change (the modelled time of tracking the object and re-inferring; the
 //!    measured latency is reported beside it, never used in the simulation,
-//!    so results do not depend on the machine). When it takes over it is
-//!    conditioned on the tool and the target ([`take_over`]) and (the
-//!    default, [`TeleopSettings::detour`]) mended where its mean leads into
-//!    the cylinder, off the table or round the target ([`detour`]); the
-//!    first guide is mended too.
+//!    so results do not depend on the machine). With a multimodal mapping
+//!    the mode the operator is in is tracked ([`TeleopSettings::track_modes`])
+//!    and a mode takes over by the library's clear-ahead rule
+//!    ([`proguide::guide::ModeTracker::join`], [`take_mode`]): conditioned on
+//!    the tool and the target, refused when its mean ahead of the tool passes
+//!    the cylinder's axis closer than [`MODE_CLEARANCE`]. The guide captures
+//!    the tool near the end of its mean ([`END_CAPTURE`]). In the bent
+//!    variant ([`TeleopSettings::detour`], off by default) the guide is then
+//!    mended where its mean leads into the cylinder, off the table or round
+//!    the target ([`detour`]).
 //!    After a swap the guide's
 //!    phase is searched on the whole new mean. The guided operator sees the
 //!    guide's tube (as in Fig. 11) and takes its side of the cylinder when it

@@ -66,9 +66,10 @@ pub struct TeleopSettings {
     /// mode the operator is in ([`proguide::guide::ModeTracker`]: the
     /// likelihood of the tool's recent positions under each mode, with
     /// hysteresis), at the start, after every change and whenever the
-    /// operator moves into another mode; a mode taking over is conditioned
-    /// on the tool and the target ([`take_over`]). `None`: every guide is
-    /// the mapping's best-scored mode (the `as_inferred` variant).
+    /// operator moves into another mode; a mode takes over by the clear-ahead
+    /// rule ([`take_mode`], [`proguide::guide::ModeTracker::join`]). `None`:
+    /// every guide is the mapping's best-scored mode conditioned on the tool
+    /// and the target ([`take_over`]; the `as_inferred` variant).
     pub track_modes: Option<proguide::guide::ModeSelect>,
     /// With [`TeleopSettings::track_modes`]: `Some(m)` withholds (no force)
     /// a guide whose join margin ([`proguide::guide::Joined::margin`]) is

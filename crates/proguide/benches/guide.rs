@@ -155,3 +155,55 @@ fn eval_with_mode_tracking(bencher: divan::Bencher) {
         out
     });
 }
+
+/// A mode taking over by the clear-ahead rule ([`ModeTracker::join`]): two
+/// 2-D modes, a keep-out that no join clears (the worst case: every mode
+/// at its closest and 8 later phases, then the guide of the best). Runs
+/// when a mode takes over, off the 1 kHz loop.
+///
+/// [`ModeTracker::join`]: proguide::guide::ModeTracker::join
+#[divan::bench]
+fn join_two_modes_none_clear(bencher: divan::Bencher) {
+    use proguide::guide::{JoinSettings, Keepout, ModeCandidate, ModeSelect, ModeTracker};
+    use proguide::mapping::Mode;
+    let (p, _) = promp(2);
+    let mut q = p.clone();
+    for (k, w) in q.weights.mean.iter_mut().enumerate() {
+        if k >= p.basis.n {
+            *w += 0.1;
+        }
+    }
+    let cands = vec![
+        ModeCandidate {
+            mode: Mode(0),
+            name: "a".into(),
+            promp: p.clone(),
+            solved: true,
+        },
+        ModeCandidate {
+            mode: Mode(1),
+            name: "b".into(),
+            promp: q,
+            solved: true,
+        },
+    ];
+    let cfg = GuideConfig::default();
+    let t = ModeTracker::new(cands, None, &cfg, ModeSelect::default(), []).unwrap();
+    let g = Guide::new(&p, None, &cfg).unwrap();
+    let end = g.mean_position(1.0);
+    let join = JoinSettings {
+        keepouts: vec![Keepout {
+            dofs: [0, 1],
+            point: [end[0], end[1]],
+            clearance: 1e3,
+        }],
+        ..JoinSettings::default()
+    };
+    let x = g.mean_position(0.3);
+    bencher.bench_local(|| {
+        let mut t = t.clone();
+        t.join(divan::black_box(&x), None, &join, None, &cfg)
+            .unwrap()
+            .margin
+    });
+}

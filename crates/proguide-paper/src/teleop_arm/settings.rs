@@ -49,7 +49,9 @@ pub struct TeleopSettings {
     /// guide starts where the operator is instead of pulling it straight
     /// across to a mean that may lie on the cylinder's other side, and still
     /// ends at the target; the first guide is conditioned on the target at
-    /// its end too.
+    /// its end too. (The path without [`TeleopSettings::track_modes`]; with
+    /// it, every mode taking over is joined to the tool and the target by
+    /// [`take_mode`].)
     pub condition_on_tool: bool,
     /// `Some(d)`: a guide whose mean passes closer than `d` to the (tracked)
     /// cylinder's axis is withheld (no force) until the next change, instead

@@ -234,7 +234,7 @@ impl ModeTracker {
     /// skip a stretch that, pulled to the device, would cross the obstacle.
     /// When no join is clear, the one with the largest margin is taken and
     /// [`Joined::clear`] says so (the caller may withhold it; the tracker
-    /// asks for a retry every [`ModeSelect::retry`] evaluations).
+    /// asks for a retry every [`ModeSelect::retry`](super::ModeSelect::retry) evaluations).
     ///
     /// The chosen mode becomes the current one. What it costs: one or two
     /// rank-`D` conditionings (Eq. 5) and one mean trajectory per try, and

@@ -96,3 +96,41 @@ fn plan_errors_are_one_line() {
     );
     assert!(!out.exists(), "no partial output");
 }
+
+/// `guide eval --model` on an arm model starts from the arm task's guide
+/// lengths (end capture 0.05 m, re-acquisition 0.03 m, as the teleoperation
+/// study): a device 3 cm before the mean's end is at phase 1, and
+/// `--end-capture 0` turns that off.
+#[test]
+fn guide_eval_with_an_arm_model_uses_the_arm_guide_lengths() {
+    let d = tmp("arm-guide");
+    let model = arm_model(&d);
+    let m = model.to_str().unwrap();
+    let eval = |pos: [f64; 2], extra: &[&str]| -> serde_json::Value {
+        let o = run(bin()
+            .args(["guide", "eval", "--model", m, "--env", "0.65,0.2,0.55,0.30"])
+            .arg("--pos")
+            .arg(format!("{},{}", pos[0], pos[1]))
+            .args(extra));
+        ok(&o);
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    let xy = |v: &serde_json::Value| {
+        [
+            v["mean"][0].as_f64().unwrap(),
+            v["mean"][1].as_f64().unwrap(),
+        ]
+    };
+    // The mean's end: where the guide of a device at the target points.
+    let end = eval([0.55, 0.30], &["--prev-phase", "1"]);
+    let e = xy(&end);
+    let start = proguide::tasks::arm::START;
+    let (dx, dy) = (e[0] - start[0], e[1] - start[1]);
+    let len = dx.hypot(dy);
+    let before = [e[0] - 0.03 * dx / len, e[1] - 0.03 * dy / len];
+    let captured = eval(before, &[]);
+    assert_eq!(num(&captured, "phase"), 1.0, "{captured}");
+    let free = eval(before, &["--end-capture", "0"]);
+    assert!(num(&free, "phase") < 0.99, "{free}");
+}

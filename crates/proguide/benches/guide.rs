@@ -106,13 +106,9 @@ fn construct(bencher: divan::Bencher, dofs: usize) {
     bencher.bench_local(|| Guide::new(&p, Some(frame), &GuideConfig::default()).unwrap());
 }
 
-/// One eval of the acting guide plus the mode tracker's bookkeeping (two
-/// modes; a position recorded and the modes' likelihoods updated every 10
-/// calls, [`proguide::guide::ModeSelect`]): the 1 kHz loop of a served
-/// multimodal mapping. Target: at most 5 µs.
-#[divan::bench]
-fn eval_with_mode_tracking(bencher: divan::Bencher) {
-    use proguide::guide::{ModeCandidate, ModeSelect, ModeTracker};
+/// Two 2-D modes: the test ProMP and a copy whose y weights are 0.1 higher.
+fn two_modes() -> (ProMp, Vec<proguide::guide::ModeCandidate>) {
+    use proguide::guide::ModeCandidate;
     use proguide::mapping::Mode;
     let (p, _) = promp(2);
     let mut g = p.weights().clone();
@@ -122,20 +118,24 @@ fn eval_with_mode_tracking(bencher: divan::Bencher) {
         }
     }
     let q = p.with_weights(g).unwrap();
-    let cands = vec![
-        ModeCandidate {
-            mode: Mode(0),
-            name: "a".into(),
-            promp: p.clone(),
-            solved: true,
-        },
-        ModeCandidate {
-            mode: Mode(1),
-            name: "b".into(),
-            promp: q,
-            solved: true,
-        },
-    ];
+    let cand = |mode, name: &str, promp| ModeCandidate {
+        mode: Mode(mode),
+        name: name.into(),
+        promp,
+        solved: true,
+    };
+    let cands = vec![cand(0, "a", p.clone()), cand(1, "b", q)];
+    (p, cands)
+}
+
+/// One eval of the acting guide plus the mode tracker's bookkeeping (two
+/// modes; a position recorded and the modes' likelihoods updated every 10
+/// calls, [`proguide::guide::ModeSelect`]): the 1 kHz loop of a served
+/// multimodal mapping. Target: at most 5 µs.
+#[divan::bench]
+fn eval_with_mode_tracking(bencher: divan::Bencher) {
+    use proguide::guide::{ModeSelect, ModeTracker};
+    let (p, cands) = two_modes();
     let cfg = GuideConfig::default();
     let mut t = ModeTracker::new(cands, None, &cfg, ModeSelect::default(), []).unwrap();
     let g = Guide::new(&p, None, &cfg).unwrap();
@@ -165,29 +165,8 @@ fn eval_with_mode_tracking(bencher: divan::Bencher) {
 /// [`ModeTracker::join`]: proguide::guide::ModeTracker::join
 #[divan::bench]
 fn join_two_modes_none_clear(bencher: divan::Bencher) {
-    use proguide::guide::{JoinSettings, Keepout, ModeCandidate, ModeSelect, ModeTracker};
-    use proguide::mapping::Mode;
-    let (p, _) = promp(2);
-    let mut q = p.clone();
-    for (k, w) in q.weights.mean.iter_mut().enumerate() {
-        if k >= p.basis.n {
-            *w += 0.1;
-        }
-    }
-    let cands = vec![
-        ModeCandidate {
-            mode: Mode(0),
-            name: "a".into(),
-            promp: p.clone(),
-            solved: true,
-        },
-        ModeCandidate {
-            mode: Mode(1),
-            name: "b".into(),
-            promp: q,
-            solved: true,
-        },
-    ];
+    use proguide::guide::{JoinSettings, Keepout, ModeSelect, ModeTracker};
+    let (p, cands) = two_modes();
     let cfg = GuideConfig::default();
     let t = ModeTracker::new(cands, None, &cfg, ModeSelect::default(), []).unwrap();
     let g = Guide::new(&p, None, &cfg).unwrap();

@@ -459,6 +459,17 @@ pub fn best_promp(
 }
 
 impl crate::mapping::MappingModel {
+    /// The guide lengths of the task the model records
+    /// ([`Task::guide_lengths`]); both off when it records none or one that
+    /// cannot be rebuilt.
+    pub fn guide_lengths(&self) -> crate::task::GuideLengths {
+        self.task
+            .as_ref()
+            .and_then(|info| crate::tasks::from_info(info, &self.shape).ok().flatten())
+            .map(|t| t.guide_lengths())
+            .unwrap_or_default()
+    }
+
     /// The task the model records, rebuilt to score its modes
     /// ([`crate::tasks::from_info`]); `None` for a model of one mode (no
     /// scoring needed). Errors when a multimodal model records no task that

@@ -12,6 +12,18 @@ use crate::optimizer::OptimConfig;
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
 
+/// A task's defaults for two lengths of the virtual guide
+/// (`guide::GuideConfig::reacquire` and `end_capture`; 0 = off).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GuideLengths {
+    /// Re-acquisition distance: a device farther than this from the mean in
+    /// the search window may pick the mean up ahead.
+    pub reacquire: f64,
+    /// End capture distance: a device closer than this to the mean's end is
+    /// at phase 1.
+    pub end_capture: f64,
+}
+
 /// A task the self-improvement loop can learn (docs/math.md, docs/tasks.md): it owns the
 /// environment distribution, the PRO objectives, the metrics and the success
 /// test.
@@ -58,6 +70,12 @@ pub trait Task: Send + Sync {
     fn through_obstacle(&self, env: &[f64], traj: &[f64]) -> bool {
         let _ = (env, traj);
         false
+    }
+    /// Lengths a virtual guide for this task uses by default (in the units
+    /// of the trajectory's positions): `guide serve --model`, the workbench
+    /// and the teleoperation study start from them. Default: both off.
+    fn guide_lengths(&self) -> GuideLengths {
+        GuideLengths::default()
     }
     /// The obstacles as points with the clearance the success test asks of
     /// them (none by default).

@@ -96,8 +96,16 @@ pub struct LawArgs {
 }
 
 impl LawArgs {
-    fn config(&self) -> Result<GuideConfig> {
-        let mut c = GuideConfig::default();
+    /// The guide settings: the library's defaults, with the model's task's
+    /// re-acquisition and end-capture lengths for `--model` (the arm: 0.03
+    /// and 0.05 m, those of the teleoperation study), then the flags.
+    fn config(&self, src: Option<&GuideSource>) -> Result<GuideConfig> {
+        let mut c = match src {
+            Some(GuideSource::Mapping { model, .. }) => {
+                GuideConfig::default().with_lengths(model.guide_lengths())
+            }
+            _ => GuideConfig::default(),
+        };
         let set = |dst: &mut f64, v: Option<f64>| {
             if let Some(v) = v {
                 *dst = v;
@@ -283,10 +291,11 @@ fn build(src: &GuideSource, cfg: &GuideConfig) -> Result<Guide> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let cfg = a.law.config()?;
+    a.law.config(None)?;
     let Some(src) = source(&a.source)? else {
         bail!("give a ProMP file or --model MODEL --env V1,...");
     };
+    let cfg = a.law.config(Some(&src))?;
     let guide = build(&src, &cfg)?;
     let p = guide.positions();
     coords("--pos", &a.pos, &[p])?;
@@ -345,10 +354,11 @@ fn parse_addr(s: &str) -> Result<SocketAddr> {
 }
 
 fn serve(a: ServeArgs) -> Result<()> {
-    let cfg = a.law.config()?;
+    a.law.config(None)?;
     let Some(src) = source(&a.source)? else {
         bail!("give a ProMP file or --model MODEL --env V1,...");
     };
+    let cfg = a.law.config(Some(&src))?;
     if let Some(d) = a.duration {
         if !(d.is_finite() && d > 0.0) {
             bail!("--duration: must be a positive number of seconds, got {d}");

@@ -60,7 +60,7 @@
 //! 5. **The guide** (guided condition): at the start and after every change
 //!    the environment goes to the mapping ([`GuideSource`]), the inferred
 //!    ProMP becomes a new [`Guide`] (2-D, the default force law with
-//!    re-acquisition, [`REACQUIRE`]), and it
+//!    re-acquisition, [`proguide::tasks::arm::GUIDE_REACQUIRE`]), and it
 //!    replaces the old one [`TeleopSettings::reinfer_latency`] after the
 //!    change (the modelled time of tracking the object and re-inferring; the
 //!    measured latency is reported beside it, never used in the simulation,
@@ -70,7 +70,7 @@
 //!    ([`proguide::guide::ModeTracker::join`], [`take_mode`]): conditioned on
 //!    the tool and the target, refused when its mean ahead of the tool passes
 //!    the cylinder's axis closer than [`MODE_CLEARANCE`]. The guide captures
-//!    the tool near the end of its mean ([`END_CAPTURE`]). In the bent
+//!    the tool near the end of its mean ([`proguide::tasks::arm::GUIDE_END_CAPTURE`]). In the bent
 //!    variant ([`TeleopSettings::detour`], off by default) the guide is then
 //!    mended where its mean leads into the cylinder, off the table or round
 //!    the target ([`detour`]).

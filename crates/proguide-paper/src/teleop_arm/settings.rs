@@ -2,22 +2,6 @@
 
 use super::*;
 
-/// The guide's re-acquisition distance in the study ([`GuideConfig::reacquire`]),
-/// m: an operator who has cut across a loop or hook of the mean more than
-/// this far from it picks the mean up ahead. Without it (seed 0, 100
-/// trials, the arm model of `reproduce all`, the guides as inferred) 8
-/// guided trials stalled behind such loops, held by the guide 5–7 cm short
-/// of the target for the rest of the 12 s; with it 1.
-pub const REACQUIRE: f64 = 0.03;
-
-/// The guide's end capture in the study ([`GuideConfig::end_capture`]), m:
-/// half the smallest distance between the target and the cylinder's axis
-/// ([`MIN_SEPARATION`]), so the captured region keeps 0.05 m from the
-/// axis. Without it (seed 0, 100 trials, the arm model of `reproduce all`)
-/// 5 guided trials ended held 2–6 cm from the target where the mode's mean,
-/// ended on the target, hooks past it first; with it none.
-pub const END_CAPTURE: f64 = 0.05;
-
 /// Settings of the teleoperated-arm study (defaults: the documented model).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TeleopSettings {
@@ -124,11 +108,9 @@ impl Default for TeleopSettings {
             script: ScriptSettings::default(),
             operator,
             device: Device::default(),
-            guide: GuideConfig {
-                reacquire: REACQUIRE,
-                end_capture: END_CAPTURE,
-                ..GuideConfig::default()
-            },
+            // The arm task's guide lengths (`guide serve --model` uses the
+            // same): re-acquisition 0.03 m, end capture 0.05 m.
+            guide: GuideConfig::default().with_lengths(proguide::tasks::arm::GUIDE_LENGTHS),
             cylinder_scale: 1.0,
             target_scale: 0.3,
             intended_clearance: 0.10,

@@ -51,7 +51,7 @@ impl Served {
         let fast = model.mapping.fast_paths(FAST_PATH_TOL)?;
         let scoring = model.scoring_task()?;
         let scorer = proguide::modes::Scorer::new(&model.shape, Default::default())?;
-        let guide = guide_config(&task.name);
+        let guide = guide_config(&task.name).with_lengths(model.guide_lengths());
         let select = mode_select(&task.name);
         Ok(Served {
             name,

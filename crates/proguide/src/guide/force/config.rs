@@ -87,6 +87,16 @@ impl Default for GuideConfig {
 }
 
 impl GuideConfig {
+    /// These settings with a task's re-acquisition and end-capture lengths
+    /// ([`crate::task::Task::guide_lengths`]; the arm's are 0.03 m and 0.05 m).
+    pub fn with_lengths(self, lengths: crate::task::GuideLengths) -> GuideConfig {
+        GuideConfig {
+            reacquire: lengths.reacquire,
+            end_capture: lengths.end_capture,
+            ..self
+        }
+    }
+
     /// Check every parameter (finite, signs, `min <= max`, window in `(0, 1]`).
     pub fn validate(&self) -> Result<()> {
         let pos = [

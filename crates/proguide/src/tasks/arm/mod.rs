@@ -54,6 +54,28 @@ pub const TABLE: [[f64; 2]; 2] = [[0.40, 0.70], [-0.35, 0.35]];
 /// Environments whose cylinder and target are closer than this, or whose
 /// cylinder is closer than this to the start, are excluded (m).
 pub const MIN_SEPARATION: f64 = 0.10;
+
+/// The virtual guide's re-acquisition distance for the arm (m,
+/// `GuideConfig::reacquire`): an operator who has cut across a loop or hook
+/// of the mean more than this far from it picks the mean up ahead. Without
+/// it (seed 0, 100 trials of the teleoperation study, the arm model of
+/// `reproduce all`, the guides as inferred) 8 guided trials stalled behind
+/// such loops, held 5–7 cm short of the target; with it 1.
+pub const GUIDE_REACQUIRE: f64 = 0.03;
+
+/// The virtual guide's end capture for the arm (m, `GuideConfig::end_capture`):
+/// half of [`MIN_SEPARATION`], the smallest distance between the target and
+/// the cylinder's axis, so the captured region keeps 0.05 m from the axis.
+/// Without it (seed 0, 100 trials of the teleoperation study) 5 guided
+/// trials ended held 2–6 cm from the target where the mode's mean, ended on
+/// the target, hooks past it first; with it none.
+pub const GUIDE_END_CAPTURE: f64 = 0.5 * MIN_SEPARATION;
+
+/// Both guide lengths of the arm ([`crate::task::Task::guide_lengths`]).
+pub const GUIDE_LENGTHS: crate::task::GuideLengths = crate::task::GuideLengths {
+    reacquire: GUIDE_REACQUIRE,
+    end_capture: GUIDE_END_CAPTURE,
+};
 /// The clip of `o2`: distances to the cylinder beyond it earn nothing more (m).
 pub const CLEARANCE_CLIP: f64 = 0.2;
 /// Grid points per coordinate of the prior-knowledge grid.

@@ -280,6 +280,10 @@ impl crate::task::Task for ArmTask {
         "arm"
     }
 
+    fn guide_lengths(&self) -> crate::task::GuideLengths {
+        super::GUIDE_LENGTHS
+    }
+
     fn env_dim(&self) -> usize {
         4
     }

@@ -382,7 +382,10 @@ misperceptions and motor noise. Mapping: {} ({} environments{}).\n\n",
         r.push_str(
             "\nThe guided condition is what `proguide guide serve --model` serves: of the mapping's modes (one \
 GP per side of the cylinder) the one the operator is in, by the likelihood of the tool's recent positions \
-with hysteresis (`TeleopSettings::track_modes`), conditioned on the tool. The `bend` variant also bends \
+with hysteresis (`TeleopSettings::track_modes`), conditioned on the tool and taking over only where its \
+mean ahead keeps clear of the cylinder (the clear-ahead rule: other modes and later join phases are tried, \
+`ModeTracker::join`), and within 0.05 m of its end the guide pulls onto the target (the end capture, the \
+arm task's guide lengths, which the served guide uses too). The `bend` variant also bends \
 every guide where its mean, ahead of the tool, leads into the cylinder, off the table or round the target \
 (`TeleopSettings::detour`, off by default): it uses what the guide knows at run time and the mapping's \
 inputs do not say. The `as_inferred` variant takes the mapping's best-scored mode without tracking \

@@ -520,7 +520,6 @@ fn full_cov(c: &PyReadonlyArray2<'_, f64>, w: usize) -> PyResult<Covariance> {
             format!("expected a {w} x {w} matrix, got {r} x {k}"),
         ));
     }
-    finite("cov", &c)?;
     proguide::gaussian::check_full_covariance(&c, w).map_err(err)?;
     Ok(Covariance::Full(c))
 }

@@ -291,6 +291,7 @@ fn build(src: &GuideSource, cfg: &GuideConfig) -> Result<Guide> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
+    // Bad flags are reported before the model is read.
     a.law.config(None)?;
     let Some(src) = source(&a.source)? else {
         bail!("give a ProMP file or --model MODEL --env V1,...");
@@ -354,6 +355,7 @@ fn parse_addr(s: &str) -> Result<SocketAddr> {
 }
 
 fn serve(a: ServeArgs) -> Result<()> {
+    // Bad flags are reported before the model is read.
     a.law.config(None)?;
     let Some(src) = source(&a.source)? else {
         bail!("give a ProMP file or --model MODEL --env V1,...");

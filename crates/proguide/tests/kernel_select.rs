@@ -6,7 +6,7 @@
 
 // Everything lives in `mod kernel_select` so `cargo test kernel_select` selects it.
 mod kernel_select {
-    use proguide::mapping::select::{loo_predictions, refine_alpha};
+    use proguide::mapping::select::{loo_predictions, refine_alpha, AlphaRule};
     use proguide::mapping::{
         loo_log_likelihood, select_alpha, AlphaGrid, AlphaSetting, GpConfig, KernelSelection,
         KernelTracker, Mapping, ModalMapping, Mode,
@@ -208,11 +208,32 @@ mod kernel_select {
         (envs, means, vars)
     }
 
+    /// The search returning the LOO peak itself.
+    fn best_rule() -> AlphaGrid {
+        AlphaGrid {
+            rule: AlphaRule::Best,
+            ..AlphaGrid::default()
+        }
+    }
+
     #[test]
     fn auto_recovers_the_alpha_of_gp_samples() {
         for (seed, e, alpha) in [(10, 2, 0.05), (11, 2, 0.5), (12, 4, 0.02), (13, 1, 2.0)] {
             let (envs, means, vars) = gp_sample(seed, 150, e, 6, alpha, 1e-4);
-            let sel = select_alpha(&envs, &means, &vars, 1e-10, &AlphaGrid::default()).unwrap();
+            // The default: the smoothest within one standard error of the peak.
+            let auto = select_alpha(&envs, &means, &vars, 1e-10, &AlphaGrid::default()).unwrap();
+            let ratio = auto.alpha / alpha;
+            assert!(
+                (0.5..=2.0).contains(&ratio),
+                "true alpha {alpha}, chosen {} (peak {}, tried {:?})",
+                auto.alpha,
+                auto.peak_alpha,
+                auto.tried
+            );
+            let sel = select_alpha(&envs, &means, &vars, 1e-10, &best_rule()).unwrap();
+            assert_eq!(sel.alpha, sel.peak_alpha);
+            assert_eq!(auto.peak_alpha, sel.alpha);
+            assert!(auto.alpha <= sel.alpha);
             let ratio = sel.alpha / alpha;
             assert!(
                 (0.5..=2.0).contains(&ratio),
@@ -237,22 +258,60 @@ mod kernel_select {
                 assert!(nb.1 < sel.loo_log_likelihood);
             }
             // Refining from a value 3x off lands on the same lattice point.
-            let r = refine_alpha(
-                &envs,
-                &means,
-                &vars,
-                1e-10,
-                &AlphaGrid::default(),
-                3.0 * alpha,
-            )
-            .unwrap();
+            for (grid, want) in [(best_rule(), &sel), (AlphaGrid::default(), &auto)] {
+                let r = refine_alpha(&envs, &means, &vars, 1e-10, &grid, 3.0 * alpha).unwrap();
+                assert!(
+                    (r.alpha / want.alpha - 1.0).abs() < 1e-12,
+                    "{} vs {}",
+                    r.alpha,
+                    want.alpha
+                );
+                assert!(r.tried.len() < want.tried.len());
+            }
+        }
+    }
+
+    #[test]
+    fn the_one_standard_error_rule_takes_the_smoothest_candidate_within_it() {
+        for (seed, e, alpha) in [(40, 2, 0.05), (41, 3, 0.2)] {
+            let (envs, means, vars) = gp_sample(seed, 60, e, 4, alpha, 1e-3);
+            let sel = select_alpha(&envs, &means, &vars, 1e-10, &AlphaGrid::default()).unwrap();
+            // The standard error, recomputed from the public predictions:
+            // each entry's term of the profiled LOO log-likelihood, summed
+            // over the weights (module docs), and sqrt(M) times their
+            // sample standard deviation.
+            let p = loo_predictions(&envs, &means, &vars, sel.peak_alpha, 1e-10).unwrap();
+            let m = envs.len();
+            let terms: Vec<f64> = (0..m)
+                .map(|i| {
+                    (0..4)
+                        .map(|n| {
+                            let (r, v, s2) = (means[i][n] - p.mean[i][n], p.var[i][n], p.scale[n]);
+                            -0.5 * (2.0 * std::f64::consts::PI * s2 * v).ln()
+                                - r * r / (2.0 * s2 * v)
+                        })
+                        .sum()
+                })
+                .collect();
+            let total: f64 = terms.iter().sum();
+            assert!((total - sel.peak_log_likelihood).abs() < 1e-8 * total.abs().max(1.0));
+            let mean = total / m as f64;
+            let sd = (terms.iter().map(|t| (t - mean) * (t - mean)).sum::<f64>()
+                / (m as f64 - 1.0))
+                .sqrt();
+            let se = (m as f64).sqrt() * sd;
             assert!(
-                (r.alpha / sel.alpha - 1.0).abs() < 1e-12,
-                "{} vs {}",
-                r.alpha,
-                sel.alpha
+                (se - sel.std_error).abs() < 1e-8 * se,
+                "{se} vs {}",
+                sel.std_error
             );
-            assert!(r.tried.len() < sel.tried.len());
+            // The choice is within one standard error of the peak, and the
+            // next lattice point below it is not.
+            assert!(sel.alpha < sel.peak_alpha, "{sel:?}");
+            assert!(sel.loo_log_likelihood >= sel.peak_log_likelihood - sel.std_error);
+            let below = sel.alpha * 10f64.powf(-1.0 / 16.0);
+            let lb = loo_log_likelihood(&envs, &means, &vars, below, 1e-10).unwrap();
+            assert!(lb < sel.peak_log_likelihood - sel.std_error, "{lb}");
         }
     }
 
@@ -269,7 +328,8 @@ mod kernel_select {
                 .map(|r| r.iter().map(|v| 30.0 * (v - 3.0)).collect())
                 .collect();
             let vars = vec![vec![1e-6; 6]; 150];
-            let sel = select_alpha(&envs, &big, &vars, 1e-10, &AlphaGrid::default()).unwrap();
+            // The score's peak (the rule after it is tested above).
+            let sel = select_alpha(&envs, &big, &vars, 1e-10, &best_rule()).unwrap();
             let ratio = sel.alpha / alpha;
             assert!(
                 (0.5..=2.0).contains(&ratio),
@@ -435,8 +495,13 @@ mod kernel_select {
         let mut vars = v0.clone();
         vars.extend(v1.iter().cloned());
         let modes: Vec<Mode> = (0..160).map(|i| Mode((i >= 80) as u32)).collect();
+        // The LOO peak itself: the re-choice below then moves alpha, so the
+        // mode is refitted (the smoothest-within-one-error choice of 70
+        // entries stays put on 75, and the mode then keeps its incremental
+        // factors).
         let settings = KernelSelection {
             every: 5,
+            grid: best_rule(),
             ..KernelSelection::default()
         };
         let cfg = GpConfig::default();
@@ -457,14 +522,8 @@ mod kernel_select {
         assert!((1.0..=4.0).contains(&a1), "{a1}");
         assert_eq!(tracker.history().len(), 2);
         // Each mode's choice equals select_alpha on its entries alone.
-        let s1 = select_alpha(
-            &e1[..70],
-            &m1[..70],
-            &v1[..70],
-            cfg.var_floor,
-            &AlphaGrid::default(),
-        )
-        .unwrap();
+        let s1 =
+            select_alpha(&e1[..70], &m1[..70], &v1[..70], cfg.var_floor, &best_rule()).unwrap();
         assert_eq!(s1.alpha, a1);
         // Inference made before a refit ...
         let env = vec![4.0, 5.0];

@@ -168,17 +168,22 @@ pub fn alpha_history_table(kernel: Option<&proguide::mapping::KernelReport>) -> 
         return String::new();
     };
     let mut r = String::from(
-        "## Kernel choices\n\n| mode | after iteration | entries | alpha | before | LOO log-likelihood | candidates |\n|---|---|---|---|---|---|---|\n",
+        "## Kernel choices\n\nEach choice is the smallest `alpha` (the smoothest mapping) whose leave-one-out \
+         log-likelihood is within one standard error of the highest found (the peak).\n\n\
+         | mode | after iteration | entries | alpha | before | LOO log-likelihood | peak alpha | standard error | candidates |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
     );
     for h in &k.alpha_history {
         r.push_str(&format!(
-            "| {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             h.mode,
             h.iteration.map_or("start".to_string(), |i| i.to_string()),
             h.entries,
             g(h.alpha),
             h.previous.map_or("-".to_string(), g),
             g(h.loo_log_likelihood),
+            g(h.peak_alpha),
+            g(h.std_error),
             h.evaluations
         ));
     }

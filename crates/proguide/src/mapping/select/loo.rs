@@ -111,8 +111,10 @@ pub(super) fn spread_indices(m: usize, n: usize) -> Vec<usize> {
 }
 
 /// One weight's LOO: `None` if the factorization fails at this jitter
-/// (`Err(())`: the candidate is numerically unreliable).
-pub(super) type WeightLoo = std::result::Result<Option<(f64, Option<Prediction>)>, ()>;
+/// (`Err(())`: the candidate is numerically unreliable); else its profiled
+/// log-likelihood, the predictions if asked for, and the log-likelihood's
+/// per-entry terms (they sum to it).
+pub(super) type WeightLoo = std::result::Result<Option<(f64, Option<Prediction>, Vec<f64>)>, ()>;
 
 /// One weight's LOO means, variances (unscaled) and the scale `s^2`.
 pub(super) type Prediction = (Vec<f64>, Vec<f64>, f64);
@@ -176,6 +178,8 @@ pub(super) fn loo_weight(
     }
     // c = L^-T u, d = L^-T v, z = squared column norms of L^-1.
     let (mut sum_lz, mut sum_q) = (0.0, 0.0);
+    // Per entry: ln z_i and r_i^2 z_i, for the per-entry terms below.
+    let mut terms = Vec::with_capacity(m);
     let mut pred = predict.then(|| (Vec::with_capacity(m), Vec::with_capacity(m)));
     let scale = 1.0 / (m as f64 - 1.0);
     for j in 0..m {
@@ -193,6 +197,7 @@ pub(super) fn loo_weight(
         let r = (c + yc[j] * d * scale) / z;
         sum_lz += z.ln();
         sum_q += r * r * z;
+        terms.push((z.ln(), r * r * z));
         if let Some((mu, vv)) = pred.as_mut() {
             mu.push(y[j] - r);
             vv.push(var);
@@ -203,25 +208,40 @@ pub(super) fn loo_weight(
     // all equal (every residual exactly 0) says nothing about alpha.
     let mf = m as f64;
     let s2 = sum_q / mf;
-    let ll = if s2 > 0.0 {
-        -0.5 * mf * ((2.0 * std::f64::consts::PI).ln() + 1.0 + s2.ln()) + 0.5 * sum_lz
+    let (ll, per_entry) = if s2 > 0.0 {
+        let c0 = -0.5 * ((2.0 * std::f64::consts::PI).ln() + s2.ln());
+        (
+            -0.5 * mf * ((2.0 * std::f64::consts::PI).ln() + 1.0 + s2.ln()) + 0.5 * sum_lz,
+            terms
+                .iter()
+                .map(|&(lz, q)| c0 + 0.5 * lz - 0.5 * q / s2)
+                .collect(),
+        )
     } else {
-        0.0
+        (0.0, vec![0.0; m])
     };
     if !ll.is_finite() {
         return Err(());
     }
-    Ok(Some((ll, pred.map(|(mu, v)| (mu, v, s2)))))
+    Ok(Some((ll, pred.map(|(mu, v)| (mu, v, s2)), per_entry)))
 }
 
-/// Score `alpha` on `data`: `Some((log-likelihood, predictions, jitter))`,
-/// `None` when rejected (see the module docs).
-#[allow(clippy::type_complexity)]
-pub(super) fn score(
-    data: &Data,
-    alpha: f64,
-    predict: bool,
-) -> Option<(f64, Vec<Option<Prediction>>, f64)> {
+/// A scored candidate ([`score`]).
+pub(super) struct Scored {
+    /// The LOO log-likelihood, summed over entries and weights.
+    pub(super) total: f64,
+    /// Per weight, the predictions if asked for.
+    pub(super) preds: Vec<Option<Prediction>>,
+    /// The jitter used.
+    pub(super) jitter: f64,
+    /// The standard error of `total` over the entries: `sqrt(M)` times the
+    /// sample standard deviation of the entries' terms (each summed over the
+    /// weights).
+    pub(super) std_error: f64,
+}
+
+/// Score `alpha` on `data`, `None` when rejected (see the module docs).
+pub(super) fn score(data: &Data, alpha: f64, predict: bool) -> Option<Scored> {
     let m = data.m;
     let kmat = data.kmat(alpha);
     for &jit in JITTER_LEVELS.iter() {
@@ -239,12 +259,24 @@ pub(super) fn score(
         }
         let mut total = 0.0;
         let mut preds = Vec::with_capacity(per.len());
+        let mut entry = vec![0.0; m];
         for p in per {
-            let (ll, pr) = p.expect("checked").expect("checked");
+            let (ll, pr, terms) = p.expect("checked").expect("checked");
             total += ll;
             preds.push(pr);
+            for (e, t) in entry.iter_mut().zip(&terms) {
+                *e += t;
+            }
         }
-        return Some((total, preds, jit));
+        let mean = entry.iter().sum::<f64>() / m as f64;
+        let ss: f64 = entry.iter().map(|e| (e - mean) * (e - mean)).sum();
+        let std_error = (m as f64 * ss / (m as f64 - 1.0)).sqrt();
+        return Some(Scored {
+            total,
+            preds,
+            jitter: jit,
+            std_error,
+        });
     }
     None
 }
@@ -263,7 +295,7 @@ pub fn loo_log_likelihood(
 ) -> Result<f64> {
     GpConfig { alpha, var_floor }.validate()?;
     let data = Data::new(envs, means, vars, var_floor)?;
-    Ok(score(&data, alpha, false).map_or(f64::NEG_INFINITY, |s| s.0))
+    Ok(score(&data, alpha, false).map_or(f64::NEG_INFINITY, |s| s.total))
 }
 
 /// The LOO predictive means and variances of every entry and weight for one
@@ -278,7 +310,12 @@ pub fn loo_predictions(
 ) -> Result<LooPredictions> {
     GpConfig { alpha, var_floor }.validate()?;
     let data = Data::new(envs, means, vars, var_floor)?;
-    let (ll, preds, jitter) = score(&data, alpha, true).ok_or_else(|| {
+    let Scored {
+        total: ll,
+        preds,
+        jitter,
+        ..
+    } = score(&data, alpha, true).ok_or_else(|| {
         Error::Numerical(format!(
             "leave-one-out at alpha = {alpha:e}: K + Sigma is too ill-conditioned for diag(A^-1) \
              (or not positive definite with any jitter)"

@@ -76,10 +76,24 @@
 //!    decade from the best decade (evaluate both neighbours, move while one
 //!    is better), then the same in steps of 1/16 decade
 //!    ([`AlphaGrid::refine_levels`] = 2). The result is within a factor
-//!    `10^(1/32) = 1.075` of the best lattice point of its neighbourhood.
+//!    `10^(1/32) = 1.075` of the best lattice point of its neighbourhood:
+//!    the **peak**.
+//! 3. **The one-standard-error rule** ([`AlphaRule::OneStandardError`], the
+//!    default): the choice is the smallest `alpha` (the smoothest mapping)
+//!    whose score is within one standard error of the peak's, found by
+//!    walking down from the peak in quarter decades while the score stays
+//!    within it, then in sixteenths. The standard error is `sqrt(M)` times
+//!    the sample standard deviation of the entries' terms
+//!    `l_i = sum_n log p_i` (the score is `sum_i l_i`). Candidates closer
+//!    than that are not told apart by the data (Hastie, Tibshirani and
+//!    Friedman, *The Elements of Statistical Learning*, §7.10); in the loop,
+//!    where the stored PRO solutions carry the imprint of the mapping they
+//!    started from, the peak drifts to rough kernels and the rule keeps the
+//!    mapping smooth (docs/math.md has the measurements).
+//!    [`AlphaRule::Best`] returns the peak.
 //!
-//! The loop's re-choices ([`KernelTracker`]) skip the coarse scan and only
-//! climb from the current `alpha`.
+//! The loop's re-choices ([`KernelTracker`]) skip the coarse scan: they
+//! climb from the current `alpha` to the peak and apply the rule.
 //!
 //! # Cost (measured in BENCHMARKS.md, "Kernel selection")
 //! One evaluation is `W` Cholesky factorizations and triangular inverses of
@@ -268,6 +282,9 @@ pub struct AlphaGrid {
     /// Entries the coarse scan scores at most: above it, an evenly spaced
     /// subsample of this many (default 500, at least 2).
     pub coarse_max_entries: usize,
+    /// Which candidate is chosen once the best is found (default
+    /// [`AlphaRule::OneStandardError`]).
+    pub rule: AlphaRule,
 }
 
 impl Default for AlphaGrid {
@@ -276,8 +293,23 @@ impl Default for AlphaGrid {
             decades: None,
             refine_levels: 2,
             coarse_max_entries: 500,
+            rule: AlphaRule::default(),
         }
     }
+}
+
+/// Which `alpha` the search returns ([`AlphaGrid::rule`]; module docs,
+/// "The one-standard-error rule").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlphaRule {
+    /// The lattice point of the highest LOO log-likelihood.
+    Best,
+    /// The smallest `alpha` (the smoothest mapping) whose LOO
+    /// log-likelihood is within one standard error of the best's (the
+    /// cross-validation "one-standard-error rule").
+    #[default]
+    OneStandardError,
 }
 
 impl AlphaGrid {
@@ -363,6 +395,14 @@ pub struct Selection {
     pub alpha: f64,
     /// Its LOO log-likelihood, summed over entries and weights.
     pub loo_log_likelihood: f64,
+    /// The lattice point of the highest LOO log-likelihood found (equal to
+    /// `alpha` with [`AlphaRule::Best`]).
+    pub peak_alpha: f64,
+    /// Its LOO log-likelihood.
+    pub peak_log_likelihood: f64,
+    /// The standard error of the peak's LOO log-likelihood over the entries
+    /// (`sqrt(M)` times the standard deviation of the entries' terms).
+    pub std_error: f64,
     /// Every candidate scored on all entries, in evaluation order:
     /// `(alpha, LOO log-likelihood)`, `-inf` for a rejected candidate.
     pub tried: Vec<(f64, f64)>,

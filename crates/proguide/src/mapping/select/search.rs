@@ -50,7 +50,8 @@ pub(super) fn spread_decades(data: &Data) -> [i64; 2] {
 /// Scores by lattice index, evaluated on demand (all on one dataset).
 pub(super) struct Scores<'a> {
     data: &'a Data,
-    cache: BTreeMap<i64, f64>,
+    /// Per lattice index: the score and its standard error.
+    cache: BTreeMap<i64, (f64, f64)>,
     tried: Vec<(f64, f64)>,
     bounds: [i64; 2],
 }
@@ -66,14 +67,50 @@ impl<'a> Scores<'a> {
     }
 
     pub(super) fn get(&mut self, k: i64) -> f64 {
+        self.get_with_error(k).0
+    }
+
+    /// The score of `k` and its standard error over the entries.
+    pub(super) fn get_with_error(&mut self, k: i64) -> (f64, f64) {
         if let Some(v) = self.cache.get(&k) {
             return *v;
         }
         let a = lattice_alpha(k);
-        let v = score(self.data, a, false).map_or(f64::NEG_INFINITY, |s| s.0);
+        let v =
+            score(self.data, a, false).map_or((f64::NEG_INFINITY, 0.0), |s| (s.total, s.std_error));
         self.cache.insert(k, v);
-        self.tried.push((a, v));
+        self.tried.push((a, v.0));
         v
+    }
+
+    /// The one-standard-error rule from the best point `k` (module docs):
+    /// the smallest `alpha` (the smoothest mapping) whose score is within
+    /// one standard error of `k`'s, found by walking down from `k` in
+    /// quarter decades while the score stays within it, then in sixteenths
+    /// between the last point within and the first one outside.
+    pub(super) fn smoothest_within_one_error(&mut self, k: i64) -> i64 {
+        let (best, se) = self.get_with_error(k);
+        if best == f64::NEG_INFINITY {
+            return k;
+        }
+        let floor = best - se;
+        let within = |s: &mut Self, j: i64| j >= s.bounds[0] && s.get(j) >= floor;
+        let quarter = LATTICE / 4;
+        let mut last = k;
+        while within(self, last - quarter) {
+            last -= quarter;
+        }
+        // The first quarter step below `last` is outside; try the
+        // sixteenths between them, from the nearest.
+        let top = last;
+        for j in (1..quarter).map(|d| top - d) {
+            if within(self, j) {
+                last = j;
+            } else {
+                break;
+            }
+        }
+        last
     }
 
     /// Hill climb in steps of `step` lattice units from `k`: score both
@@ -151,14 +188,13 @@ pub fn select_alpha(
     for dec in a..=b {
         coarse.get(dec * LATTICE);
     }
-    let best_of = |s: &Scores<'_>, a: i64, b: i64| -> (i64, f64) {
-        (a..=b)
-            .map(|d| (d, s.cache[&(d * LATTICE)]))
-            .fold(
+    let best_of =
+        |s: &Scores<'_>, a: i64, b: i64| -> (i64, f64) {
+            (a..=b).map(|d| (d, s.cache[&(d * LATTICE)].0)).fold(
                 (a, f64::NEG_INFINITY),
                 |acc, x| if x.1 > acc.1 { x } else { acc },
             )
-    };
+        };
     let mut ext = 0;
     loop {
         let (d, v) = best_of(&coarse, a, b);
@@ -194,6 +230,7 @@ pub fn select_alpha(
     finish(
         full,
         k,
+        grid.rule,
         if sub.is_some() {
             coarse_tried
         } else {
@@ -240,7 +277,7 @@ pub fn refine_alpha(
     for step in steps {
         k = full.climb(k, step);
     }
-    finish(full, k, Vec::new(), 0)
+    finish(full, k, grid.rule, Vec::new(), 0)
 }
 
 pub(super) fn no_candidate(tried: &[(f64, f64)]) -> Error {
@@ -258,16 +295,24 @@ pub(super) fn no_candidate(tried: &[(f64, f64)]) -> Error {
 pub(super) fn finish(
     mut s: Scores<'_>,
     k: i64,
+    rule: AlphaRule,
     coarse: Vec<(f64, f64)>,
     coarse_entries: usize,
 ) -> Result<Selection> {
-    let v = s.get(k);
-    if v == f64::NEG_INFINITY {
+    let (peak, std_error) = s.get_with_error(k);
+    if peak == f64::NEG_INFINITY {
         return Err(no_candidate(&s.tried));
     }
+    let chosen = match rule {
+        AlphaRule::Best => k,
+        AlphaRule::OneStandardError => s.smoothest_within_one_error(k),
+    };
     Ok(Selection {
-        alpha: lattice_alpha(k),
-        loo_log_likelihood: v,
+        alpha: lattice_alpha(chosen),
+        loo_log_likelihood: s.get(chosen),
+        peak_alpha: lattice_alpha(k),
+        peak_log_likelihood: peak,
+        std_error,
         tried: s.tried,
         coarse,
         coarse_entries,

@@ -21,6 +21,13 @@ pub struct AlphaRecord {
     pub previous: Option<f64>,
     /// The LOO log-likelihood of the choice (summed over entries and weights).
     pub loo_log_likelihood: f64,
+    /// The `alpha` of the highest LOO log-likelihood found; the choice is
+    /// the smallest `alpha` within one standard error of it
+    /// ([`AlphaRule::OneStandardError`], the default) or the peak itself
+    /// ([`AlphaRule::Best`]).
+    pub peak_alpha: f64,
+    /// The standard error of the peak's LOO log-likelihood over the entries.
+    pub std_error: f64,
     /// Candidates scored on all entries.
     pub evaluations: usize,
     /// Wall-clock seconds of the choice and the refit (not deterministic).
@@ -133,6 +140,8 @@ impl KernelTracker {
                 alpha: sel.alpha,
                 previous: None,
                 loo_log_likelihood: sel.loo_log_likelihood,
+                peak_alpha: sel.peak_alpha,
+                std_error: sel.std_error,
                 evaluations: sel.tried.len(),
                 seconds: tm.elapsed().as_secs_f64(),
             });
@@ -227,6 +236,8 @@ impl KernelTracker {
             alpha: sel.alpha,
             previous: Some(current),
             loo_log_likelihood: sel.loo_log_likelihood,
+            peak_alpha: sel.peak_alpha,
+            std_error: sel.std_error,
             evaluations: sel.tried.len(),
             seconds,
         });

@@ -124,6 +124,34 @@ impl Gaussian {
         }
     }
 
+    /// Per-dimension **conditional** variances `1 / [Sigma^-1]_ii`: the
+    /// variance of dimension `i` given all the others (docs/math.md,
+    /// "Full-covariance PRO in the loop"). For a diagonal covariance these are
+    /// the variances themselves (returned as they are). For a full one they
+    /// are computed from `Sigma + floor I` by Cholesky (`floor > 0` makes a
+    /// rank-deficient covariance invertible; a dimension fixed by the others
+    /// then gets about `floor`), and are at most the marginal variances.
+    pub fn conditional_variances(&self, floor: f64) -> Result<Vec<f64>> {
+        let d = self.dim();
+        match &self.cov {
+            Covariance::Diag(v) => Ok(v.clone()),
+            Covariance::Full(c) => {
+                let mut a = c.clone();
+                for i in 0..d {
+                    a[i * d + i] += floor;
+                }
+                let mut eye = vec![0.0; d * d];
+                for i in 0..d {
+                    eye[i * d + i] = 1.0;
+                }
+                let inv = linalg::spd_solve(&a, d, &eye, d, "conditional variances")?;
+                Ok((0..d)
+                    .map(|i| (1.0 / inv[i * d + i]).min(c[i * d + i]).max(0.0))
+                    .collect())
+            }
+        }
+    }
+
     /// The covariance as a full row-major matrix.
     pub fn full_cov(&self) -> Vec<f64> {
         let d = self.dim();
@@ -202,6 +230,7 @@ impl Sampler {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::RngExt;
 
     #[test]
     fn sample_moments_match() {
@@ -215,6 +244,56 @@ mod tests {
         let c00: f64 = s.chunks(2).map(|r| (r[0] - m0).powi(2)).sum::<f64>() / k as f64;
         assert!((m0 - 1.0).abs() < 0.01 && (m1 + 2.0).abs() < 0.01);
         assert!((c01 - 0.6).abs() < 0.01 && (c00 - 2.0).abs() < 0.03);
+    }
+
+    #[test]
+    fn conditional_variances_are_the_schur_complements() {
+        // Diagonal: the variances themselves, bit for bit.
+        let d = Gaussian::new(vec![0.0; 3], Covariance::Diag(vec![0.3, 1e-9, 2.0])).unwrap();
+        assert_eq!(d.conditional_variances(1e-10).unwrap(), d.variances());
+        // Full 3 x 3: Var(w_i | rest) = S_ii - S_ir S_rr^-1 S_ri, with the
+        // 2 x 2 inverse written out (independent of the Cholesky path).
+        let mut rng = crate::rng::stream(7, "test", 0);
+        for _ in 0..20 {
+            let a: Vec<f64> = (0..9).map(|_| rng.random_range(-1.0..1.0)).collect();
+            // S = A A^T + 0.1 I.
+            let mut c = vec![0.0; 9];
+            for i in 0..3 {
+                for j in 0..3 {
+                    c[i * 3 + j] = (0..3).map(|k| a[i * 3 + k] * a[j * 3 + k]).sum::<f64>()
+                        + if i == j { 0.1 } else { 0.0 };
+                }
+            }
+            let g = Gaussian::new(vec![0.0; 3], Covariance::Full(c.clone())).unwrap();
+            let cv = g.conditional_variances(0.0).unwrap();
+            for i in 0..3 {
+                let r: Vec<usize> = (0..3).filter(|&j| j != i).collect();
+                let (p, q) = (r[0], r[1]);
+                let (spp, sqq, spq) = (c[p * 3 + p], c[q * 3 + q], c[p * 3 + q]);
+                let det = spp * sqq - spq * spq;
+                let (sip, siq) = (c[i * 3 + p], c[i * 3 + q]);
+                let quad = (sip * sip * sqq - 2.0 * sip * siq * spq + siq * siq * spp) / det;
+                let want = c[i * 3 + i] - quad;
+                assert!(
+                    (cv[i] - want).abs() < 1e-12 * c[i * 3 + i],
+                    "{} vs {want}",
+                    cv[i]
+                );
+                assert!(cv[i] <= c[i * 3 + i]);
+            }
+        }
+        // Rank-deficient: w_0 = w_1 exactly (the variance lies along the
+        // line w_0 = w_1, as a via point on w_0 - w_1 leaves it): each
+        // weight is fixed by the other, so its conditional variance is
+        // about the floor, while the free weight w_2 keeps its variance.
+        let g = Gaussian::new(
+            vec![0.0; 3],
+            Covariance::Full(vec![1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.5]),
+        )
+        .unwrap();
+        let cv = g.conditional_variances(1e-10).unwrap();
+        assert!(cv[0] < 3e-10 && cv[1] < 3e-10, "{cv:?}");
+        assert!((cv[2] - 0.5).abs() < 1e-9, "{cv:?}");
     }
 
     #[test]

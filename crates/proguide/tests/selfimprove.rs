@@ -720,3 +720,95 @@ fn a_loop_driven_step_by_step_hands_out_between_1_and_max_batch_jobs() {
     // Fewer at the end: three iterations left, five asked for.
     assert_eq!(state.take_jobs(5).unwrap().len(), 3);
 }
+
+#[test]
+fn with_a_full_covariance_a_job_stores_the_conditional_variances() {
+    use proguide::gaussian::{Covariance, Gaussian};
+    use proguide::objective::TrajectoryCost;
+    use proguide::optimizer::{optimize, Algo, NoObserver};
+    use proguide::rng::stream;
+    use proguide::selfimprove::{run_job, LoopState};
+    let task = ParticleTask::default();
+    let (envs, means, vars, _) = particle_initial_dataset(2, &task.fit_config()).unwrap();
+    let mut state = LoopState::new(&task as &dyn Task, (envs, means, vars), &small(2, 4)).unwrap();
+    let jobs = state.take_jobs(2).unwrap();
+    let shape = task.shape();
+    for (full, job) in [(false, &jobs[0]), (true, &jobs[1])] {
+        let optim = proguide::optimizer::OptimConfig {
+            full_covariance: full,
+            max_iterations: 40,
+            ..task.optim_config()
+        };
+        let out = run_job(&task, &optim, job).unwrap();
+        // The same PRO run by hand, from the job's start and stream.
+        let r = &job.runs[0];
+        let cost = TrajectoryCost::new(
+            &shape.basis,
+            shape.steps,
+            shape.dofs,
+            task.objectives(&job.env).unwrap(),
+        )
+        .unwrap();
+        let start = Gaussian::new(r.mean.clone(), Covariance::Diag(r.var.clone())).unwrap();
+        let mut rng = stream(job.seed, &r.purpose, job.index as u64);
+        let res = optimize(&cost, &start, Algo::Pro, &optim, &mut rng, &mut NoObserver).unwrap();
+        assert_eq!(out.runs[0].mean, res.distribution.mean);
+        let marginal = res.distribution.variances();
+        if !full {
+            // The paper's diagonal PRO: its variances, bit for bit.
+            assert_eq!(out.runs[0].var, marginal);
+            continue;
+        }
+        // Full covariance: Var(w_i | the other weights) = 1 / [Sigma^-1]_ii,
+        // here from a dense Gauss-Jordan inverse of Sigma + floor I (not the
+        // library's Cholesky path), and at most the marginal variances;
+        // where PRO kept variance along directions no objective sees, the
+        // conditional variances are far below the marginal ones.
+        let w = r.mean.len();
+        let mut a = res.distribution.full_cov();
+        for i in 0..w {
+            a[i * w + i] += optim.var_floor;
+        }
+        let mut inv = vec![0.0; w * w];
+        for i in 0..w {
+            inv[i * w + i] = 1.0;
+        }
+        for c in 0..w {
+            let p = (c..w)
+                .max_by(|&x, &y| a[x * w + c].abs().total_cmp(&a[y * w + c].abs()))
+                .unwrap();
+            for k in 0..w {
+                a.swap(c * w + k, p * w + k);
+                inv.swap(c * w + k, p * w + k);
+            }
+            let d = a[c * w + c];
+            for k in 0..w {
+                a[c * w + k] /= d;
+                inv[c * w + k] /= d;
+            }
+            for r2 in 0..w {
+                if r2 != c {
+                    let f = a[r2 * w + c];
+                    for k in 0..w {
+                        a[r2 * w + k] -= f * a[c * w + k];
+                        inv[r2 * w + k] -= f * inv[c * w + k];
+                    }
+                }
+            }
+        }
+        let mut below = 0;
+        for i in 0..w {
+            let want = (1.0 / inv[i * w + i]).min(marginal[i]);
+            let got = out.runs[0].var[i];
+            assert!(
+                (got - want).abs() <= 1e-6 * want + 1e-15,
+                "weight {i}: {got} vs {want}"
+            );
+            assert!(got <= marginal[i]);
+            if got < 0.5 * marginal[i] {
+                below += 1;
+            }
+        }
+        assert!(below > 0, "{:?} vs {marginal:?}", out.runs[0].var);
+    }
+}

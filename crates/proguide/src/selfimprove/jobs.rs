@@ -94,7 +94,9 @@ pub struct RunOutcome {
     pub mode: Mode,
     /// PRO's final mean (empty when it failed).
     pub mean: Vec<f64>,
-    /// PRO's final variances, the diagonal of its covariance (empty when it failed).
+    /// PRO's final variances (empty when it failed): the diagonal PRO's
+    /// variances; with a full covariance the conditional variances
+    /// `1 / [Sigma^-1]_ii` ([`Gaussian::conditional_variances`]).
     pub var: Vec<f64>,
     /// Iterations run.
     pub iterations: usize,
@@ -147,7 +149,11 @@ pub fn run_job_with(
         match optimize(&cost, &start, Algo::Pro, optim, &mut rng, &mut NoObserver) {
             Ok(res) => Ok(RunOutcome {
                 mode: r.mode,
-                var: res.distribution.variances(),
+                // What the mapping stores as the entry's variances: PRO's
+                // variances (the paper's diagonal PRO), or with a full
+                // covariance each weight's variance given the others
+                // (docs/math.md, "Full-covariance PRO in the loop").
+                var: res.distribution.conditional_variances(optim.var_floor)?,
                 mean: res.distribution.mean,
                 iterations: res.iterations,
                 stopped: res.stopped,

@@ -287,6 +287,13 @@ class Trainer:
         for :func:`run_job`. Commit their outcomes before taking more."""
         return self._t.take_jobs(count(n, "n", 1))
 
+    def advance(self) -> None:
+        """Compute part of the next batch's inferences now, while the jobs
+        handed out run elsewhere (``proguide train`` does this beside each
+        batch). Only when that work is done changes, never a result; call
+        it between :meth:`take_jobs` and :meth:`commit`, or not at all."""
+        self._t.advance()
+
     def run_jobs(self, jobs: Sequence[str]) -> List[str]:
         """Run jobs here, in parallel over this machine's cores (equal to
         :func:`run_job` on each)."""
@@ -357,7 +364,11 @@ def train(
         while tr.remaining:
             jobs = tr.take_jobs(b)
             n = len(jobs)
-            tr.commit(list(executor.map(run_job, [spec] * n, jobs, [optim] * n)))
+            # Executor.map submits every job at once; while they run, this
+            # process works ahead on the next batch's inferences.
+            running = executor.map(run_job, [spec] * n, jobs, [optim] * n)
+            tr.advance()
+            tr.commit(list(running))
         return tr.finish()
     dpath, djson = _demos(demos)
     options = dict(options, modes=_modes(modes), batch=b)

@@ -204,5 +204,27 @@ def test_trainer_steps_and_errors(demos_file):
         proguide.train(TASK, demos=demos_file, iterations=2, executor=object())
 
 
+def test_working_ahead_on_the_next_inferences_changes_no_result(demos_file):
+    # Trainer.advance between take_jobs and commit (what train(executor=...)
+    # does while the executor runs a batch) only moves work earlier.
+    def run(ahead):
+        tr = proguide.Trainer(TASK, demos=demos_file, iterations=7, seed=3, batch=2, held_out=10)
+        while tr.remaining:
+            jobs = tr.take_jobs(2)
+            for _ in range(ahead):
+                tr.advance()
+            tr.commit(tr.run_jobs(jobs))
+        return tr.finish()
+
+    plain, ahead = run(0), run(3)
+    assert ahead.to_json() == plain.to_json()
+    assert untimed(ahead.summary) == untimed(plain.summary)
+    done = proguide.Trainer(TASK, demos=demos_file, iterations=1, seed=3, held_out=10)
+    done.commit(done.run_jobs(done.take_jobs(1)))
+    done.finish()
+    with pytest.raises(ValueError, match="the loop's result was taken"):
+        done.advance()
+
+
 def spec_text(tr):
     return tr.task_spec

@@ -594,6 +594,18 @@ impl PyTrainer {
         })
     }
 
+    /// Compute part of the next batch's inferences now, while the jobs
+    /// handed out run elsewhere (the command line's loop does this beside
+    /// each batch of PRO runs). It changes only when that work is done,
+    /// never a result; without it `take_jobs` does the rest.
+    fn advance(&mut self, py: Python<'_>) -> PyResult<()> {
+        guard(|| {
+            let state = self.state()?;
+            py.detach(|| state.advance());
+            Ok(())
+        })
+    }
+
     /// Run jobs in this process (in parallel over the machine's cores): the
     /// outcomes `run_job` gives, in order.
     fn run_jobs(&self, py: Python<'_>, jobs: Vec<String>) -> PyResult<Vec<String>> {

@@ -524,6 +524,23 @@ mod mapping {
         assert_eq!(vars, model.mapping.as_single().unwrap().vars().concat());
         let means = npz.by_name("means").unwrap().unwrap();
         assert_eq!(means.shape(), &[20, 6]);
+        // Every member's ZIP time stamp (local header and central directory)
+        // is 1980-01-01 00:00 (DOS time 0, date 0x0021), not the time of
+        // writing: the same model gives the same file.
+        let bytes = std::fs::read(&pz).unwrap();
+        let le16 = |at: usize| u16::from_le_bytes([bytes[at], bytes[at + 1]]);
+        let mut stamps = Vec::new();
+        for i in 0..bytes.len().saturating_sub(16) {
+            match &bytes[i..i + 4] {
+                [0x50, 0x4b, 0x03, 0x04] => stamps.push((le16(i + 10), le16(i + 12))),
+                [0x50, 0x4b, 0x01, 0x02] => stamps.push((le16(i + 12), le16(i + 14))),
+                _ => {}
+            }
+        }
+        assert_eq!(stamps, vec![(0, 0x21); 6], "3 members, 2 headers each");
+        let again = tmp("m2.npz");
+        model.save_npz(&again).unwrap();
+        assert_eq!(std::fs::read(&again).unwrap(), bytes);
     }
 
     /// A two-mode model: the v2 file round-trips byte for byte, keeps each

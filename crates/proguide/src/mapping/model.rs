@@ -628,8 +628,15 @@ impl MappingModel {
 
     /// Write the arrays `envs` (`M x E`), `means` (`M x W`) and `vars`
     /// (`M x W`, floored) as float64 to a NumPy `.npz` archive, atomically.
+    /// The archive's members carry the ZIP format's earliest time stamp
+    /// (1980-01-01 00:00) instead of the time of writing, so the same model
+    /// gives the same file, byte for byte.
     pub fn save_npz(&self, path: &Path) -> Result<()> {
         use npyz::WriterBuilder;
+        let member = || {
+            npyz::zip::write::FileOptions::default()
+                .last_modified_time(npyz::zip::DateTime::default())
+        };
         let m = &self.mapping;
         let io = |e: std::io::Error| Error::io(path, e);
         let (mut envs, mut means, mut vars, mut modes) =
@@ -649,7 +656,7 @@ impl MappingModel {
                 ("vars", &vars, m.weights()),
             ] {
                 let mut wr = npz
-                    .array::<f64>(name, Default::default())
+                    .array::<f64>(name, member())
                     .map_err(io)?
                     .default_dtype()
                     .shape(&[rows.len() as u64, cols as u64])
@@ -662,7 +669,7 @@ impl MappingModel {
             }
             if !self.is_single() {
                 let mut wr = npz
-                    .array::<i64>("modes", Default::default())
+                    .array::<i64>("modes", member())
                     .map_err(io)?
                     .default_dtype()
                     .shape(&[modes.len() as u64])

@@ -348,12 +348,23 @@ impl PyProMp {
                 .cast::<PyFloat>()
                 .map_err(|_| PyTypeError::new_err("t: expected a float"))?
                 .value();
-            // SAFETY: the GIL is held and the values are copied at once; no
+            // SAFETY: the GIL is held from here until the values have been
+            // read (the conditioning below runs without releasing it), and no
             // code of this extension keeps a mutable view of a caller's array
             // with the GIL released.
-            let y = unsafe { y.as_array() }.to_vec();
+            let y = unsafe { y.as_array() };
+            // Contiguous arrays (the usual case) are read in place, others copied.
+            let y_copy: Vec<f64>;
+            let y: &[f64] = match y.as_slice() {
+                Some(s) => s,
+                None => {
+                    y_copy = y.to_vec();
+                    &y_copy
+                }
+            };
             let d = self.p.dofs();
-            let sy = match y_cov {
+            let sy_copy: Vec<f64>;
+            let sy: Option<&[f64]> = match y_cov {
                 Some(c) => {
                     // SAFETY: as for `y`.
                     let c = unsafe { c.as_array() };
@@ -364,13 +375,19 @@ impl PyProMp {
                             format!("expected a {d} x {d} matrix, got {r} x {k}"),
                         ));
                     }
-                    Some(c.iter().copied().collect::<Vec<f64>>())
+                    match c.to_slice() {
+                        Some(s) => Some(s),
+                        None => {
+                            sy_copy = c.iter().copied().collect();
+                            Some(&sy_copy)
+                        }
+                    }
                 }
                 None => None,
             };
             let p = self
                 .p
-                .condition(t, &y, sy.as_deref())
+                .condition(t, y, sy)
                 .map_err(|e| err_named(e, &[("phase", "t"), ("point", "y"), ("var", "y_cov")]))?;
             Ok(PyProMp {
                 p,

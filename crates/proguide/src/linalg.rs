@@ -25,6 +25,9 @@ pub(crate) fn to_row_major(m: MatRef<'_, f64>) -> Vec<f64> {
 
 /// Solve `A X = B` for symmetric positive definite `A` (`n x n`) and `B` (`n x k`),
 /// by Cholesky. Errors with `what` in the message if `A` is not positive definite.
+///
+/// The tests' reference for [`spd_solve_in_place`], which the library uses.
+#[cfg(test)]
 pub fn spd_solve(a: &[f64], n: usize, b: &[f64], k: usize, what: &str) -> Result<Vec<f64>> {
     let am = view(a, n, n).to_owned();
     let llt = am
@@ -33,6 +36,64 @@ pub fn spd_solve(a: &[f64], n: usize, b: &[f64], k: usize, what: &str) -> Result
     let bm = view(b, n, k).to_owned();
     let x = faer::linalg::solvers::Solve::solve(&llt, &bm);
     Ok(to_row_major(x.as_ref()))
+}
+
+/// [`spd_solve`] in caller-provided memory (the same faer routines with the
+/// same settings, so the same numbers bit for bit): factor `A` (`n x n`,
+/// row-major, only its lower triangle read) into `l` (`n x n` scratch) and
+/// overwrite `x`, which holds `B` (`n x k`) **column-major** on entry (entry
+/// `(r, c)` at `c n + r`, i.e. `B^T` row-major), with `X = A^-1 B` in the same
+/// layout. Allocates only for systems too large for a small stack buffer
+/// (faer's `n` values of scratch). Errors with `what` if `A` is not positive definite.
+pub(crate) fn spd_solve_in_place(
+    a: &[f64],
+    n: usize,
+    l: &mut [f64],
+    x: &mut [f64],
+    k: usize,
+    what: &str,
+) -> Result<()> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::cholesky::llt;
+    assert!(
+        a.len() == n * n && l.len() == n * n && x.len() == n * k,
+        "spd_solve_in_place: wrong buffer sizes"
+    );
+    // What `Mat::llt` does: the lower triangle into a zeroed column-major
+    // matrix, factored in place with faer's defaults, the upper part zeroed.
+    for j in 0..n {
+        for i in 0..n {
+            l[j * n + i] = if i >= j { a[i * n + j] } else { 0.0 };
+        }
+    }
+    let par = faer::get_global_parallelism();
+    let req = llt::factor::cholesky_in_place_scratch::<f64>(n, par, Default::default());
+    let mut stack_buf = [core::mem::MaybeUninit::<u8>::uninit(); 512];
+    let mut heap;
+    let stack = if req.unaligned_bytes_required() <= stack_buf.len() {
+        MemStack::new(&mut stack_buf)
+    } else {
+        heap = MemBuffer::new(req);
+        MemStack::new(&mut heap)
+    };
+    let mut lm = faer::MatMut::from_column_major_slice_mut(l, n, n);
+    llt::factor::cholesky_in_place(
+        lm.as_mut(),
+        Default::default(),
+        par,
+        stack,
+        Default::default(),
+    )
+    .map_err(|_| Error::not_positive_definite(format!("{what}: matrix")))?;
+    for j in 1..n {
+        for i in 0..j {
+            lm[(i, j)] = 0.0;
+        }
+    }
+    // `Solve::solve`: the solve in place on the right-hand side (it needs no scratch).
+    let rhs = faer::MatMut::from_column_major_slice_mut(x, n, k);
+    llt::solve::solve_in_place_with_conj(lm.as_ref(), faer::Conj::No, rhs, par, stack);
+    Ok(())
 }
 
 /// Symmetrize a square row-major matrix in place: `A <- (A + A^T) / 2`.
@@ -162,6 +223,63 @@ mod tests {
         let x = spd_solve(&[4.0, 2.0, 2.0, 3.0], 2, &[2.0, 1.0], 1, "t").unwrap();
         assert!((x[0] - 0.5).abs() < 1e-14 && x[1].abs() < 1e-14);
         assert!(spd_solve(&[1.0, 2.0, 2.0, 1.0], 2, &[1.0, 1.0], 1, "t").is_err());
+    }
+
+    /// The in-place solve gives [`spd_solve`]'s numbers bit for bit, on
+    /// random systems of every size up to past faer's recursion thresholds
+    /// (`n` > 4 blocks the triangular solves, `k` > 64 splits the columns),
+    /// badly scaled ones included, and refuses what it refuses.
+    #[test]
+    fn spd_solve_in_place_equals_spd_solve() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut checked = 0;
+        for &n in &[1usize, 2, 3, 4, 5, 7, 9] {
+            for &k in &[1usize, 2, 20, 65, 140] {
+                for rep in 0..20 {
+                    let scale = 10f64.powi(rep % 9 - 4);
+                    let m: Vec<f64> = (0..n * (n + 2)).map(|_| next()).collect();
+                    let mut a = vec![0.0; n * n];
+                    for i in 0..n {
+                        for j in 0..n {
+                            a[i * n + j] = scale
+                                * (0..n + 2)
+                                    .map(|q| m[i * (n + 2) + q] * m[j * (n + 2) + q])
+                                    .sum::<f64>();
+                        }
+                        a[i * n + i] += 1e-9 * scale;
+                    }
+                    let b: Vec<f64> = (0..n * k).map(|_| next() * 10f64.powi(rep % 5)).collect();
+                    let want = spd_solve(&a, n, &b, k, "t").unwrap();
+                    // B^T row-major is B column-major.
+                    let mut x: Vec<f64> = (0..n * k).map(|q| b[(q % n) * k + q / n]).collect();
+                    let mut l = vec![f64::NAN; n * n];
+                    spd_solve_in_place(&a, n, &mut l, &mut x, k, "t").unwrap();
+                    for r in 0..n {
+                        for c in 0..k {
+                            assert_eq!(
+                                x[c * n + r].to_bits(),
+                                want[r * k + c].to_bits(),
+                                "n {n} k {k} rep {rep} entry ({r}, {c})"
+                            );
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 7 * 5 * 20);
+        let mut l = [0.0; 4];
+        let mut x = [1.0, 1.0];
+        assert!(spd_solve_in_place(&[1.0, 2.0, 2.0, 1.0], 2, &mut l, &mut x, 1, "t").is_err());
+        let mut x = [2.0, 1.0];
+        spd_solve_in_place(&[4.0, 2.0, 2.0, 3.0], 2, &mut l, &mut x, 1, "t").unwrap();
+        assert!((x[0] - 0.5).abs() < 1e-14 && x[1].abs() < 1e-14);
     }
 
     fn gram(l: &[f64], n: usize) -> Vec<f64> {

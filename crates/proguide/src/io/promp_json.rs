@@ -59,7 +59,7 @@ pub fn promp_header_json(p: &ProMp) -> Value {
     json!({
         "format": PROMP_FORMAT,
         "dofs": p.dofs,
-        "dof_names": p.dof_names,
+        "dof_names": p.dof_names(),
         "basis": {"n": p.basis.n, "width": p.basis.width, "centers": p.basis.centers},
         "steps": p.steps,
     })

@@ -11,13 +11,13 @@ impl ProMp {
     /// `Sigma' = Sigma - L Psi^T Sigma`. The `D x D` system is solved by Cholesky.
     pub fn condition(&self, z: f64, y: &[f64], sigma_y: Option<&[f64]>) -> Result<ProMp> {
         let weights = self.conditioned_weights(z, y, sigma_y)?;
-        // Only the weights change: the rest is copied, the old weights are
-        // never cloned.
+        // Only the weights change: the basis and the names are shared, the
+        // old weights are never cloned.
         Ok(ProMp {
-            basis: self.basis.clone(),
+            basis: std::sync::Arc::clone(&self.basis),
             steps: self.steps,
             dofs: self.dofs,
-            dof_names: self.dof_names.clone(),
+            dof_names: std::sync::Arc::clone(&self.dof_names),
             weights,
         })
     }
@@ -51,80 +51,114 @@ impl ProMp {
             ));
         }
         check_finite("point", y)?;
-        // G = Sigma_y + Psi^T S Psi: D x D, starting from Sigma_y.
-        let mut g = match sigma_y {
-            Some(sy) => {
-                if sy.len() != d_ * d_ {
-                    return Err(Error::invalid(
-                        "var",
-                        "observation covariance has the wrong size",
-                    ));
-                }
-                check_finite("var", sy)?;
-                sy.to_vec()
+        if let Some(sy) = sigma_y {
+            if sy.len() != d_ * d_ {
+                return Err(Error::invalid(
+                    "var",
+                    "observation covariance has the wrong size",
+                ));
             }
-            None => (0..d_ * d_)
-                .map(|k| if k / d_ == k % d_ { 1e-6 } else { 0.0 })
-                .collect(),
-        };
+            check_finite("var", sy)?;
+        }
         let sigma: std::borrow::Cow<'_, [f64]> = match &self.weights.cov {
             Covariance::Full(c) => std::borrow::Cow::Borrowed(c),
             Covariance::Diag(_) => std::borrow::Cow::Owned(self.weights.full_cov()),
         };
         let mu = &self.weights.mean;
-        let a = self.basis.activations(z);
-        // (S Psi)^T: D x W, row k = Sigma's columns of block k times a.
-        let mut spt = vec![0.0; d_ * w];
-        for i in 0..w {
-            let row = &sigma[i * w..(i + 1) * w];
-            for k in 0..d_ {
-                spt[k * w + i] = row[k * n..(k + 1) * n]
-                    .iter()
-                    .zip(&a)
-                    .map(|(s, p)| s * p)
-                    .sum();
+        // Scratch (on the stack for small ProMPs): the activations, S Psi
+        // twice (kept, and overwritten by the solve), G and its factor, the
+        // residual.
+        let len = n + 2 * w * d_ + 2 * d_ * d_ + d_;
+        with_scratch(len, |buf| {
+            let (a, rest) = buf.split_at_mut(n);
+            let (sp, rest) = rest.split_at_mut(w * d_);
+            let (lt, rest) = rest.split_at_mut(w * d_);
+            let (g, rest) = rest.split_at_mut(d_ * d_);
+            let (factor, r) = rest.split_at_mut(d_ * d_);
+            self.basis.activations_into(z, a);
+            // G = Sigma_y + Psi^T S Psi: D x D, starting from Sigma_y.
+            match sigma_y {
+                Some(sy) => g.copy_from_slice(sy),
+                None => {
+                    for (k, v) in g.iter_mut().enumerate() {
+                        *v = if k / d_ == k % d_ { 1e-6 } else { 0.0 };
+                    }
+                }
             }
-        }
-        for ka in 0..d_ {
-            for kb in 0..d_ {
-                g[ka * d_ + kb] += a
-                    .iter()
-                    .enumerate()
-                    .map(|(j, p)| p * spt[kb * w + ka * n + j])
-                    .sum::<f64>();
+            // S Psi: W x D (row-major, entry (i, k) at i D + k): row i, column
+            // k = Sigma's row i over block k times a.
+            for i in 0..w {
+                let row = &sigma[i * w..(i + 1) * w];
+                for k in 0..d_ {
+                    sp[i * d_ + k] = row[k * n..(k + 1) * n]
+                        .iter()
+                        .zip(&*a)
+                        .map(|(s, p)| s * p)
+                        .sum();
+                }
             }
-        }
-        linalg::symmetrize(&mut g, d_);
-        // L^T = G^-1 (S Psi)^T : D x W
-        let lt = linalg::spd_solve(&g, d_, &spt, w, "conditioning (Sigma_y + Psi^T Sigma Psi)")
+            for ka in 0..d_ {
+                for kb in 0..d_ {
+                    g[ka * d_ + kb] += a
+                        .iter()
+                        .enumerate()
+                        .map(|(j, p)| p * sp[(ka * n + j) * d_ + kb])
+                        .sum::<f64>();
+                }
+            }
+            linalg::symmetrize(g, d_);
+            // L^T = G^-1 (S Psi)^T : D x W, solved in place over a copy of
+            // S Psi (which is (S Psi)^T column-major) and left in its layout:
+            // entry (k, i) at i D + k.
+            lt.copy_from_slice(sp);
+            linalg::spd_solve_in_place(
+                g,
+                d_,
+                factor,
+                lt,
+                w,
+                "conditioning (Sigma_y + Psi^T Sigma Psi)",
+            )
             .map_err(|_| {
                 Error::invalid(
                     "var",
                     "Sigma_y + Psi^T Sigma Psi is not positive definite; use a positive observation variance",
                 )
             })?;
-        // residual r = y - Psi^T mu
-        let r: Vec<f64> = (0..d_)
-            .map(|k| {
-                y[k] - a
-                    .iter()
-                    .zip(&mu[k * n..(k + 1) * n])
-                    .map(|(p, m)| p * m)
-                    .sum::<f64>()
-            })
-            .collect();
-        let new_mu: Vec<f64> = (0..w)
-            .map(|i| mu[i] + (0..d_).map(|k| lt[k * w + i] * r[k]).sum::<f64>())
-            .collect();
-        // Sigma' = Sigma - L (S Psi)^T = Sigma - L^T^T spt
-        let mut new_cov = sigma.into_owned();
-        for i in 0..w {
-            for j in 0..w {
-                new_cov[i * w + j] -= (0..d_).map(|k| lt[k * w + i] * spt[k * w + j]).sum::<f64>();
+            // residual r = y - Psi^T mu
+            for (k, rk) in r.iter_mut().enumerate() {
+                *rk = y[k]
+                    - a.iter()
+                        .zip(&mu[k * n..(k + 1) * n])
+                        .map(|(p, m)| p * m)
+                        .sum::<f64>();
             }
-        }
-        linalg::symmetrize(&mut new_cov, w);
-        Gaussian::new(new_mu, Covariance::Full(new_cov))
+            let new_mu: Vec<f64> = (0..w)
+                .map(|i| {
+                    mu[i]
+                        + lt[i * d_..(i + 1) * d_]
+                            .iter()
+                            .zip(&*r)
+                            .map(|(l, r)| l * r)
+                            .sum::<f64>()
+                })
+                .collect();
+            // Sigma' = Sigma - L (S Psi)^T
+            let mut new_cov = sigma.into_owned();
+            for i in 0..w {
+                let li = &lt[i * d_..(i + 1) * d_];
+                let out = &mut new_cov[i * w..(i + 1) * w];
+                for (j, o) in out.iter_mut().enumerate() {
+                    *o -= li
+                        .iter()
+                        .zip(&sp[j * d_..(j + 1) * d_])
+                        .map(|(l, s)| l * s)
+                        .sum::<f64>();
+                }
+            }
+            linalg::symmetrize(&mut new_cov, w);
+            Gaussian::new(new_mu, Covariance::Full(new_cov))
+        })
     }
 
     /// Condition on several via points in sequence.
@@ -138,6 +172,18 @@ impl ProMp {
             p = p.condition(*z, y, sigma_y)?;
         }
         Ok(p)
+    }
+}
+
+/// Run `f` on `len` zeroed values of scratch: on the stack when they fit
+/// (small ProMPs, the common case), on the heap otherwise.
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    const STACK: usize = 256;
+    if len <= STACK {
+        let mut buf = [0.0; STACK];
+        f(&mut buf[..len])
+    } else {
+        f(&mut vec![0.0; len])
     }
 }
 

@@ -294,10 +294,10 @@ impl ProMp {
         let names = dof_names.unwrap_or_else(|| default_dof_names(d));
         // The fitter checked the design over `config.steps` already.
         let p = ProMp {
-            basis: fitter.basis.clone(),
+            basis: std::sync::Arc::new(fitter.basis.clone()),
             steps: config.steps,
             dofs: names.len(),
-            dof_names: names,
+            dof_names: std::sync::Arc::new(names),
             weights: Gaussian::new(mean, Covariance::Full(cov))?,
         };
         p.validate_fields()?;

@@ -8,6 +8,7 @@ use crate::basis::{phase, Basis};
 use crate::error::{check_finite, Error, Result};
 use crate::gaussian::{Covariance, Gaussian};
 use crate::linalg;
+use std::sync::Arc;
 
 mod condition;
 mod demo;
@@ -22,10 +23,12 @@ pub use self::fit::*;
 pub struct ProMp {
     // The fields are private to the crate: `new` and `with_weights` check that the basis, the
     // number of steps, the DoF names and the weight Gaussian agree, and every method relies on it.
-    pub(crate) basis: Basis,
+    // The basis and the names are shared (never changed once built): a conditioned or
+    // re-weighted ProMP refers to its parent's instead of copying them.
+    pub(crate) basis: Arc<Basis>,
     pub(crate) steps: usize,
     pub(crate) dofs: usize,
-    pub(crate) dof_names: Vec<String>,
+    pub(crate) dof_names: Arc<Vec<String>>,
     pub(crate) weights: Gaussian,
 }
 
@@ -43,10 +46,10 @@ impl ProMp {
         weights: Gaussian,
     ) -> Result<Self> {
         let p = ProMp {
-            basis,
+            basis: Arc::new(basis),
             steps,
             dofs: dof_names.len(),
-            dof_names,
+            dof_names: Arc::new(dof_names),
             weights,
         };
         p.validate()?;
@@ -80,17 +83,26 @@ impl ProMp {
 
     /// The same basis, steps and DoFs with another weight Gaussian, checked like [`ProMp::new`].
     pub fn with_weights(&self, weights: Gaussian) -> Result<ProMp> {
-        ProMp::new(
-            self.basis.clone(),
-            self.steps,
-            self.dof_names.clone(),
+        let p = ProMp {
+            basis: Arc::clone(&self.basis),
+            steps: self.steps,
+            dofs: self.dofs,
+            dof_names: Arc::clone(&self.dof_names),
             weights,
-        )
+        };
+        // The basis's design over `steps` was checked when `self` was built.
+        p.validate_fields()?;
+        Ok(p)
     }
 
     /// Take the ProMP apart: basis, steps, DoF names and weight Gaussian.
     pub fn into_parts(self) -> (Basis, usize, Vec<String>, Gaussian) {
-        (self.basis, self.steps, self.dof_names, self.weights)
+        (
+            Arc::unwrap_or_clone(self.basis),
+            self.steps,
+            Arc::unwrap_or_clone(self.dof_names),
+            self.weights,
+        )
     }
 
     /// Check shapes (within [`crate::limits`]) and values.

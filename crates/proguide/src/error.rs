@@ -254,6 +254,14 @@ impl Error {
 
 /// Check that every value is finite; `field` names the data in the error.
 pub fn check_finite(field: &str, values: &[f64]) -> Result<()> {
+    // A pass without early exit first (it vectorises): all finite is the
+    // common case (`|v| < inf` is false for infinities and NaN).
+    if values
+        .chunks(16)
+        .all(|c| c.iter().fold(true, |ok, v| ok & (v.abs() < f64::INFINITY)))
+    {
+        return Ok(());
+    }
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
         return Err(Error::invalid(
             field,

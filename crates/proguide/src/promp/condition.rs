@@ -66,15 +66,22 @@ impl ProMp {
         };
         let mu = &self.weights.mean;
         // Scratch (on the stack for small ProMPs): the activations, S Psi
-        // twice (kept, and overwritten by the solve), G and its factor, the
-        // residual.
-        let len = n + 2 * w * d_ + 2 * d_ * d_ + d_;
+        // in two layouts and a copy the solve overwrites, G and its factor,
+        // the residual, one row of the covariance update.
+        //
+        // Every sum below adds its terms in the order of the plain loops
+        // (`Iterator::sum`, which starts from -0.0), so the numbers are the
+        // same bit for bit; independent sums are only run side by side (or in
+        // SIMD lanes) instead of one after the other.
+        let len = n + 3 * w * d_ + 2 * d_ * d_ + d_ + w;
         with_scratch(len, |buf| {
             let (a, rest) = buf.split_at_mut(n);
             let (sp, rest) = rest.split_at_mut(w * d_);
+            let (spt, rest) = rest.split_at_mut(w * d_);
             let (lt, rest) = rest.split_at_mut(w * d_);
             let (g, rest) = rest.split_at_mut(d_ * d_);
-            let (factor, r) = rest.split_at_mut(d_ * d_);
+            let (factor, rest) = rest.split_at_mut(d_ * d_);
+            let (r, acc) = rest.split_at_mut(d_);
             self.basis.activations_into(z, a);
             // G = Sigma_y + Psi^T S Psi: D x D, starting from Sigma_y.
             match sigma_y {
@@ -86,23 +93,35 @@ impl ProMp {
                 }
             }
             // S Psi: W x D (row-major, entry (i, k) at i D + k): row i, column
-            // k = Sigma's row i over block k times a.
+            // k = Sigma's row i over block k times a. Eight entries at a time.
+            let mut start = 0;
+            while start < w * d_ {
+                let m = (w * d_ - start).min(8);
+                let mut base = [0usize; 8];
+                for (c, b) in base[..m].iter_mut().enumerate() {
+                    let (i, k) = ((start + c) / d_, (start + c) % d_);
+                    *b = i * w + k * n;
+                }
+                let mut s8 = [-0.0f64; 8];
+                for (j, p) in a.iter().enumerate() {
+                    for c in 0..m {
+                        s8[c] += sigma[base[c] + j] * p;
+                    }
+                }
+                sp[start..start + m].copy_from_slice(&s8[..m]);
+                start += m;
+            }
             for i in 0..w {
-                let row = &sigma[i * w..(i + 1) * w];
                 for k in 0..d_ {
-                    sp[i * d_ + k] = row[k * n..(k + 1) * n]
-                        .iter()
-                        .zip(&*a)
-                        .map(|(s, p)| s * p)
-                        .sum();
+                    spt[k * w + i] = sp[i * d_ + k];
                 }
             }
             for ka in 0..d_ {
                 for kb in 0..d_ {
                     g[ka * d_ + kb] += a
                         .iter()
-                        .enumerate()
-                        .map(|(j, p)| p * sp[(ka * n + j) * d_ + kb])
+                        .zip(&spt[kb * w + ka * n..kb * w + (ka + 1) * n])
+                        .map(|(p, s)| p * s)
                         .sum::<f64>();
                 }
             }
@@ -143,17 +162,28 @@ impl ProMp {
                             .sum::<f64>()
                 })
                 .collect();
-            // Sigma' = Sigma - L (S Psi)^T
-            let mut new_cov = sigma.into_owned();
-            for i in 0..w {
-                let li = &lt[i * d_..(i + 1) * d_];
-                let out = &mut new_cov[i * w..(i + 1) * w];
-                for (j, o) in out.iter_mut().enumerate() {
-                    *o -= li
-                        .iter()
-                        .zip(&sp[j * d_..(j + 1) * d_])
-                        .map(|(l, s)| l * s)
-                        .sum::<f64>();
+            // Sigma' = Sigma - L (S Psi)^T, a row at a time: acc_j =
+            // sum_k L^T_ki (S Psi)^T_kj for all j together.
+            let mut new_cov = Vec::with_capacity(w * w);
+            match d_ {
+                1 => cov_update::<1>(&sigma, lt, spt, w, &mut new_cov),
+                2 => cov_update::<2>(&sigma, lt, spt, w, &mut new_cov),
+                3 => cov_update::<3>(&sigma, lt, spt, w, &mut new_cov),
+                _ => {
+                    for i in 0..w {
+                        acc.fill(-0.0);
+                        for (k, l) in lt[i * d_..(i + 1) * d_].iter().enumerate() {
+                            for (x, s) in acc.iter_mut().zip(&spt[k * w..(k + 1) * w]) {
+                                *x += l * s;
+                            }
+                        }
+                        new_cov.extend(
+                            sigma[i * w..(i + 1) * w]
+                                .iter()
+                                .zip(&*acc)
+                                .map(|(s, x)| s - x),
+                        );
+                    }
                 }
             }
             linalg::symmetrize(&mut new_cov, w);
@@ -172,6 +202,32 @@ impl ProMp {
             p = p.condition(*z, y, sigma_y)?;
         }
         Ok(p)
+    }
+}
+
+/// `Sigma' = Sigma - L (S Psi)^T` for `D` DoFs known at compile time (the
+/// sum over `k` unrolled, the rows' entries in SIMD lanes), appended to
+/// `out` row by row: entry `(i, j)` is `Sigma_ij - (-0.0 + L^T_0i (S Psi)^T_0j
+/// + L^T_1i (S Psi)^T_1j + ...)`, the general loop's numbers.
+fn cov_update<const D: usize>(
+    sigma: &[f64],
+    lt: &[f64],
+    spt: &[f64],
+    w: usize,
+    out: &mut Vec<f64>,
+) {
+    let rows: [&[f64]; D] = std::array::from_fn(|k| &spt[k * w..][..w]);
+    out.extend_from_slice(&sigma[..w * w]);
+    for (i, row) in out.chunks_exact_mut(w).enumerate() {
+        let l: [f64; D] = std::array::from_fn(|k| lt[i * D + k]);
+        let row = &mut row[..w];
+        for j in 0..w {
+            let mut x = -0.0;
+            for k in 0..D {
+                x += l[k] * rows[k][j];
+            }
+            row[j] -= x;
+        }
     }
 }
 

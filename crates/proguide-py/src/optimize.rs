@@ -57,6 +57,11 @@ struct MixedCost {
     /// Batch arrays handed to Python that nobody else holds any more: reused
     /// (refilled) instead of allocating a new one per call.
     spare: Mutex<Vec<Py<PyArray3<f64>>>>,
+    /// The planes of the batch being computed: one buffer for every call
+    /// (rather than the optimizer's workspaces, one for the relevance
+    /// batches and one for the sampled ones), so that less memory is
+    /// touched from call to call.
+    planes: Mutex<Vec<f64>>,
 }
 
 impl MixedCost {
@@ -270,7 +275,12 @@ impl CostModel for MixedCost {
                 Some(b) => b.evaluate(*j, samples, out, workspace),
                 None => out.fill(f64::NAN),
             },
-            Slot::Python(f) => self.eval_python(k, f, samples, out, workspace),
+            // (An evaluation while another holds the buffer uses the
+            // optimizer's workspace.)
+            Slot::Python(f) => match self.planes.try_lock() {
+                Ok(mut planes) => self.eval_python(k, f, samples, out, &mut planes),
+                Err(_) => self.eval_python(k, f, samples, out, workspace),
+            },
         }
     }
 
@@ -436,6 +446,7 @@ pub fn optimize<'py>(
             names,
             failure: Mutex::new(None),
             spare: Mutex::new(Vec::new()),
+            planes: Mutex::new(Vec::new()),
         };
         let mut cfg = OptimConfig {
             beta,

@@ -11,13 +11,13 @@ impl ProMp {
     /// `Sigma' = Sigma - L Psi^T Sigma`. The `D x D` system is solved by Cholesky.
     pub fn condition(&self, z: f64, y: &[f64], sigma_y: Option<&[f64]>) -> Result<ProMp> {
         let weights = self.conditioned_weights(z, y, sigma_y)?;
-        // Only the weights change: the rest is copied, the old weights are
-        // never cloned.
+        // Only the weights change: the basis and the names are shared, the
+        // old weights are never cloned.
         Ok(ProMp {
-            basis: self.basis.clone(),
+            basis: std::sync::Arc::clone(&self.basis),
             steps: self.steps,
             dofs: self.dofs,
-            dof_names: self.dof_names.clone(),
+            dof_names: std::sync::Arc::clone(&self.dof_names),
             weights,
         })
     }
@@ -51,80 +51,144 @@ impl ProMp {
             ));
         }
         check_finite("point", y)?;
-        // G = Sigma_y + Psi^T S Psi: D x D, starting from Sigma_y.
-        let mut g = match sigma_y {
-            Some(sy) => {
-                if sy.len() != d_ * d_ {
-                    return Err(Error::invalid(
-                        "var",
-                        "observation covariance has the wrong size",
-                    ));
-                }
-                check_finite("var", sy)?;
-                sy.to_vec()
+        if let Some(sy) = sigma_y {
+            if sy.len() != d_ * d_ {
+                return Err(Error::invalid(
+                    "var",
+                    "observation covariance has the wrong size",
+                ));
             }
-            None => (0..d_ * d_)
-                .map(|k| if k / d_ == k % d_ { 1e-6 } else { 0.0 })
-                .collect(),
-        };
+            check_finite("var", sy)?;
+        }
         let sigma: std::borrow::Cow<'_, [f64]> = match &self.weights.cov {
             Covariance::Full(c) => std::borrow::Cow::Borrowed(c),
             Covariance::Diag(_) => std::borrow::Cow::Owned(self.weights.full_cov()),
         };
         let mu = &self.weights.mean;
-        let a = self.basis.activations(z);
-        // (S Psi)^T: D x W, row k = Sigma's columns of block k times a.
-        let mut spt = vec![0.0; d_ * w];
-        for i in 0..w {
-            let row = &sigma[i * w..(i + 1) * w];
-            for k in 0..d_ {
-                spt[k * w + i] = row[k * n..(k + 1) * n]
-                    .iter()
-                    .zip(&a)
-                    .map(|(s, p)| s * p)
-                    .sum();
+        // Scratch (on the stack for small ProMPs): the activations, S Psi
+        // in two layouts and a copy the solve overwrites, G and its factor,
+        // the residual, one row of the covariance update.
+        //
+        // Every sum below adds its terms in the order of the plain loops
+        // (`Iterator::sum`, which starts from -0.0), so the numbers are the
+        // same bit for bit; independent sums are only run side by side (or in
+        // SIMD lanes) instead of one after the other.
+        let len = n + 3 * w * d_ + 2 * d_ * d_ + d_ + w;
+        with_scratch(len, |buf| {
+            let (a, rest) = buf.split_at_mut(n);
+            let (sp, rest) = rest.split_at_mut(w * d_);
+            let (spt, rest) = rest.split_at_mut(w * d_);
+            let (lt, rest) = rest.split_at_mut(w * d_);
+            let (g, rest) = rest.split_at_mut(d_ * d_);
+            let (factor, rest) = rest.split_at_mut(d_ * d_);
+            let (r, acc) = rest.split_at_mut(d_);
+            self.basis.activations_into(z, a);
+            // G = Sigma_y + Psi^T S Psi: D x D, starting from Sigma_y.
+            match sigma_y {
+                Some(sy) => g.copy_from_slice(sy),
+                None => {
+                    for (k, v) in g.iter_mut().enumerate() {
+                        *v = if k / d_ == k % d_ { 1e-6 } else { 0.0 };
+                    }
+                }
             }
-        }
-        for ka in 0..d_ {
-            for kb in 0..d_ {
-                g[ka * d_ + kb] += a
-                    .iter()
-                    .enumerate()
-                    .map(|(j, p)| p * spt[kb * w + ka * n + j])
-                    .sum::<f64>();
+            // S Psi: W x D (row-major, entry (i, k) at i D + k): row i, column
+            // k = Sigma's row i over block k times a. Eight entries at a time.
+            let mut start = 0;
+            while start < w * d_ {
+                let m = (w * d_ - start).min(8);
+                let mut base = [0usize; 8];
+                for (c, b) in base[..m].iter_mut().enumerate() {
+                    let (i, k) = ((start + c) / d_, (start + c) % d_);
+                    *b = i * w + k * n;
+                }
+                let mut s8 = [-0.0f64; 8];
+                for (j, p) in a.iter().enumerate() {
+                    for c in 0..m {
+                        s8[c] += sigma[base[c] + j] * p;
+                    }
+                }
+                sp[start..start + m].copy_from_slice(&s8[..m]);
+                start += m;
             }
-        }
-        linalg::symmetrize(&mut g, d_);
-        // L^T = G^-1 (S Psi)^T : D x W
-        let lt = linalg::spd_solve(&g, d_, &spt, w, "conditioning (Sigma_y + Psi^T Sigma Psi)")
+            for i in 0..w {
+                for k in 0..d_ {
+                    spt[k * w + i] = sp[i * d_ + k];
+                }
+            }
+            for ka in 0..d_ {
+                for kb in 0..d_ {
+                    g[ka * d_ + kb] += a
+                        .iter()
+                        .zip(&spt[kb * w + ka * n..kb * w + (ka + 1) * n])
+                        .map(|(p, s)| p * s)
+                        .sum::<f64>();
+                }
+            }
+            linalg::symmetrize(g, d_);
+            // L^T = G^-1 (S Psi)^T : D x W, solved in place over a copy of
+            // S Psi (which is (S Psi)^T column-major) and left in its layout:
+            // entry (k, i) at i D + k.
+            lt.copy_from_slice(sp);
+            linalg::spd_solve_in_place(
+                g,
+                d_,
+                factor,
+                lt,
+                w,
+                "conditioning (Sigma_y + Psi^T Sigma Psi)",
+            )
             .map_err(|_| {
                 Error::invalid(
                     "var",
                     "Sigma_y + Psi^T Sigma Psi is not positive definite; use a positive observation variance",
                 )
             })?;
-        // residual r = y - Psi^T mu
-        let r: Vec<f64> = (0..d_)
-            .map(|k| {
-                y[k] - a
-                    .iter()
-                    .zip(&mu[k * n..(k + 1) * n])
-                    .map(|(p, m)| p * m)
-                    .sum::<f64>()
-            })
-            .collect();
-        let new_mu: Vec<f64> = (0..w)
-            .map(|i| mu[i] + (0..d_).map(|k| lt[k * w + i] * r[k]).sum::<f64>())
-            .collect();
-        // Sigma' = Sigma - L (S Psi)^T = Sigma - L^T^T spt
-        let mut new_cov = sigma.into_owned();
-        for i in 0..w {
-            for j in 0..w {
-                new_cov[i * w + j] -= (0..d_).map(|k| lt[k * w + i] * spt[k * w + j]).sum::<f64>();
+            // residual r = y - Psi^T mu
+            for (k, rk) in r.iter_mut().enumerate() {
+                *rk = y[k]
+                    - a.iter()
+                        .zip(&mu[k * n..(k + 1) * n])
+                        .map(|(p, m)| p * m)
+                        .sum::<f64>();
             }
-        }
-        linalg::symmetrize(&mut new_cov, w);
-        Gaussian::new(new_mu, Covariance::Full(new_cov))
+            let new_mu: Vec<f64> = (0..w)
+                .map(|i| {
+                    mu[i]
+                        + lt[i * d_..(i + 1) * d_]
+                            .iter()
+                            .zip(&*r)
+                            .map(|(l, r)| l * r)
+                            .sum::<f64>()
+                })
+                .collect();
+            // Sigma' = Sigma - L (S Psi)^T, a row at a time: acc_j =
+            // sum_k L^T_ki (S Psi)^T_kj for all j together.
+            let mut new_cov = Vec::with_capacity(w * w);
+            match d_ {
+                1 => cov_update::<1>(&sigma, lt, spt, w, &mut new_cov),
+                2 => cov_update::<2>(&sigma, lt, spt, w, &mut new_cov),
+                3 => cov_update::<3>(&sigma, lt, spt, w, &mut new_cov),
+                _ => {
+                    for i in 0..w {
+                        acc.fill(-0.0);
+                        for (k, l) in lt[i * d_..(i + 1) * d_].iter().enumerate() {
+                            for (x, s) in acc.iter_mut().zip(&spt[k * w..(k + 1) * w]) {
+                                *x += l * s;
+                            }
+                        }
+                        new_cov.extend(
+                            sigma[i * w..(i + 1) * w]
+                                .iter()
+                                .zip(&*acc)
+                                .map(|(s, x)| s - x),
+                        );
+                    }
+                }
+            }
+            linalg::symmetrize(&mut new_cov, w);
+            Gaussian::new(new_mu, Covariance::Full(new_cov))
+        })
     }
 
     /// Condition on several via points in sequence.
@@ -138,6 +202,44 @@ impl ProMp {
             p = p.condition(*z, y, sigma_y)?;
         }
         Ok(p)
+    }
+}
+
+/// `Sigma' = Sigma - L (S Psi)^T` for `D` DoFs known at compile time (the
+/// sum over `k` unrolled, the rows' entries in SIMD lanes), appended to
+/// `out` row by row: entry `(i, j)` is `Sigma_ij - (-0.0 + L^T_0i (S Psi)^T_0j
+/// + L^T_1i (S Psi)^T_1j + ...)`, the general loop's numbers.
+fn cov_update<const D: usize>(
+    sigma: &[f64],
+    lt: &[f64],
+    spt: &[f64],
+    w: usize,
+    out: &mut Vec<f64>,
+) {
+    let rows: [&[f64]; D] = std::array::from_fn(|k| &spt[k * w..][..w]);
+    out.extend_from_slice(&sigma[..w * w]);
+    for (i, row) in out.chunks_exact_mut(w).enumerate() {
+        let l: [f64; D] = std::array::from_fn(|k| lt[i * D + k]);
+        let row = &mut row[..w];
+        for j in 0..w {
+            let mut x = -0.0;
+            for k in 0..D {
+                x += l[k] * rows[k][j];
+            }
+            row[j] -= x;
+        }
+    }
+}
+
+/// Run `f` on `len` zeroed values of scratch: on the stack when they fit
+/// (small ProMPs, the common case), on the heap otherwise.
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f64]) -> R) -> R {
+    const STACK: usize = 256;
+    if len <= STACK {
+        let mut buf = [0.0; STACK];
+        f(&mut buf[..len])
+    } else {
+        f(&mut vec![0.0; len])
     }
 }
 

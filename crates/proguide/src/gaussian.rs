@@ -140,11 +140,21 @@ impl Gaussian {
                 for i in 0..d {
                     a[i * d + i] += floor;
                 }
-                let mut eye = vec![0.0; d * d];
+                // The identity is the same in either layout, and so is the
+                // diagonal of the inverse that overwrites it.
+                let mut inv = vec![0.0; d * d];
                 for i in 0..d {
-                    eye[i * d + i] = 1.0;
+                    inv[i * d + i] = 1.0;
                 }
-                let inv = linalg::spd_solve(&a, d, &eye, d, "conditional variances")?;
+                let mut factor = vec![0.0; d * d];
+                linalg::spd_solve_in_place(
+                    &a,
+                    d,
+                    &mut factor,
+                    &mut inv,
+                    d,
+                    "conditional variances",
+                )?;
                 Ok((0..d)
                     .map(|i| (1.0 / inv[i * d + i]).min(c[i * d + i]).max(0.0))
                     .collect())

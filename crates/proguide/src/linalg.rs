@@ -26,9 +26,8 @@ pub(crate) fn to_row_major(m: MatRef<'_, f64>) -> Vec<f64> {
 /// Solve `A X = B` for symmetric positive definite `A` (`n x n`) and `B` (`n x k`),
 /// by Cholesky. Errors with `what` in the message if `A` is not positive definite.
 ///
-/// Allocates its results; the conditioning's hot path uses
-/// [`spd_solve_in_place`] (the same numbers, bit for bit), whose tests take
-/// this function as their reference.
+/// The tests' reference for [`spd_solve_in_place`], which the library uses.
+#[cfg(test)]
 pub fn spd_solve(a: &[f64], n: usize, b: &[f64], k: usize, what: &str) -> Result<Vec<f64>> {
     let am = view(a, n, n).to_owned();
     let llt = am

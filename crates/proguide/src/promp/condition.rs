@@ -10,16 +10,9 @@ impl ProMp {
     /// `L = Sigma Psi (Sigma_y + Psi^T Sigma Psi)^-1`, `mu' = mu + L (y - Psi^T mu)`,
     /// `Sigma' = Sigma - L Psi^T Sigma`. The `D x D` system is solved by Cholesky.
     pub fn condition(&self, z: f64, y: &[f64], sigma_y: Option<&[f64]>) -> Result<ProMp> {
-        let weights = self.conditioned_weights(z, y, sigma_y)?;
         // Only the weights change: the basis and the names are shared, the
         // old weights are never cloned.
-        Ok(ProMp {
-            basis: std::sync::Arc::clone(&self.basis),
-            steps: self.steps,
-            dofs: self.dofs,
-            dof_names: std::sync::Arc::clone(&self.dof_names),
-            weights,
-        })
+        Ok(self.sharing(self.conditioned_weights(z, y, sigma_y)?))
     }
 
     /// The weight distribution of [`ProMp::condition`] (the same numbers,

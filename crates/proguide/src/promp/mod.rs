@@ -83,16 +83,22 @@ impl ProMp {
 
     /// The same basis, steps and DoFs with another weight Gaussian, checked like [`ProMp::new`].
     pub fn with_weights(&self, weights: Gaussian) -> Result<ProMp> {
-        let p = ProMp {
+        let p = self.sharing(weights);
+        // The basis's design over `steps` was checked when `self` was built.
+        p.validate_fields()?;
+        Ok(p)
+    }
+
+    /// This ProMP's basis, steps and names (shared, not copied) with
+    /// `weights`, unchecked: for weights the caller built to fit them.
+    pub(crate) fn sharing(&self, weights: Gaussian) -> ProMp {
+        ProMp {
             basis: Arc::clone(&self.basis),
             steps: self.steps,
             dofs: self.dofs,
             dof_names: Arc::clone(&self.dof_names),
             weights,
-        };
-        // The basis's design over `steps` was checked when `self` was built.
-        p.validate_fields()?;
-        Ok(p)
+        }
     }
 
     /// Take the ProMP apart: basis, steps, DoF names and weight Gaussian.

@@ -34,6 +34,32 @@ pub struct AlphaRecord {
     pub seconds: f64,
 }
 
+impl AlphaRecord {
+    /// The record of selection `sel` for `mode` (the search's fields from
+    /// `sel`, the loop's from the arguments).
+    fn of(
+        sel: &Selection,
+        mode: String,
+        iteration: Option<usize>,
+        entries: usize,
+        previous: Option<f64>,
+        seconds: f64,
+    ) -> AlphaRecord {
+        AlphaRecord {
+            mode,
+            iteration,
+            entries,
+            alpha: sel.alpha,
+            previous,
+            loo_log_likelihood: sel.loo_log_likelihood,
+            peak_alpha: sel.peak_alpha,
+            std_error: sel.std_error,
+            evaluations: sel.tried.len(),
+            seconds,
+        }
+    }
+}
+
 /// What the loop's automatic choice did (the `alpha_chosen`,
 /// `alpha_history` and `alpha_selection_seconds` keys of `summary.json`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -133,18 +159,14 @@ impl KernelTracker {
             )?;
             alphas.insert(mode, sel.alpha);
             tracker.chosen.push(mode);
-            tracker.history.push(AlphaRecord {
-                mode: mode.name(&obstacles),
-                iteration: None,
-                entries: idx.len(),
-                alpha: sel.alpha,
-                previous: None,
-                loo_log_likelihood: sel.loo_log_likelihood,
-                peak_alpha: sel.peak_alpha,
-                std_error: sel.std_error,
-                evaluations: sel.tried.len(),
-                seconds: tm.elapsed().as_secs_f64(),
-            });
+            tracker.history.push(AlphaRecord::of(
+                &sel,
+                mode.name(&obstacles),
+                None,
+                idx.len(),
+                None,
+                tm.elapsed().as_secs_f64(),
+            ));
         }
         let fallback = largest
             .and_then(|(_, m)| alphas.get(&m).copied())
@@ -229,18 +251,14 @@ impl KernelTracker {
         }
         let seconds = t.elapsed().as_secs_f64();
         self.seconds += seconds;
-        self.history.push(AlphaRecord {
-            mode: mapping.mode_name(mode),
-            iteration: Some(iteration),
+        self.history.push(AlphaRecord::of(
+            &sel,
+            mapping.mode_name(mode),
+            Some(iteration),
             entries,
-            alpha: sel.alpha,
-            previous: Some(current),
-            loo_log_likelihood: sel.loo_log_likelihood,
-            peak_alpha: sel.peak_alpha,
-            std_error: sel.std_error,
-            evaluations: sel.tried.len(),
+            Some(current),
             seconds,
-        });
+        ));
         Ok(())
     }
 

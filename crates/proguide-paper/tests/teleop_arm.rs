@@ -721,16 +721,18 @@ fn the_detour_puts_the_end_of_the_mean_on_the_target() {
 
 #[test]
 fn with_a_trained_mapping_the_bent_guide_beats_the_guide_as_inferred() {
-    // The study's pipeline end to end on a mapping trained here (the arm
-    // task's initial dataset improved by 150 self-improvement iterations,
-    // the `--quick` mapping, one GP per side of the cylinder): bent at run
-    // time the guide leads the operator into the cylinder less often than
-    // no guide and than the best-scored mode as inferred, at a completion
-    // rate at least as high. Measured (seed 0, 60 trials): collision /
-    // completion unguided 0.283 / 1.00, bent 0.167 / 1.00, as inferred
-    // 0.217 / 1.00, the served guide (the operator's mode, no bend) 0.283 /
-    // 0.967.
-    let (model, _, _) = train_mapping(0, 150).unwrap();
+    // The study's pipeline end to end on a mapping trained here (the one
+    // `reproduce arm --quick` trains: the arm task's initial dataset refined
+    // by 400 inferences, one GP per side of the cylinder): the served guide
+    // (the operator's mode, no bend) halves the collisions of no guide, and
+    // bent at run time the guide leads the operator into the cylinder less
+    // often than no guide and than the best-scored mode as inferred, at a
+    // completion rate at least as high. Measured (seed 0, 60 trials):
+    // collision / completion unguided 0.283 / 1.00, served 0.100 / 0.983,
+    // bent 0.083 / 1.00, as inferred 0.133 / 1.00 (with the mapping of 150
+    // iterations of the sequential loop this test used before: served 0.283
+    // / 0.967, bent 0.167 / 1.00, as inferred 0.217 / 1.00).
+    let (model, _, _, _) = train_mapping(0, true).unwrap();
     let source = MappingSource::new(&model).unwrap();
     let n = 60;
     let s = TeleopSettings {
@@ -767,4 +769,6 @@ fn with_a_trained_mapping_the_bent_guide_beats_the_guide_as_inferred() {
     assert!(bent.collision_rate < plain.collision_rate);
     assert!(bent.completion_rate >= u.completion_rate);
     assert!(plain.collision_rate < u.collision_rate);
+    assert!(served.collision_rate <= 0.5 * u.collision_rate);
+    assert!(served.completion_rate >= 0.95);
 }

@@ -220,3 +220,26 @@ fn small_refinement_loop_fixes_what_gpr_only_gets_wrong() {
     assert!(wrong >= 3, "{wrong}");
     assert!(fixed * 4 >= wrong, "{fixed} of {wrong}");
 }
+
+#[test]
+fn train_mapping_trains_what_the_experiment_saves() {
+    // The teleoperation study trains its mapping with `train_mapping` when
+    // no arm model is at hand: it must be the mapping `run` (`reproduce
+    // arm`) saves for the same settings, entry for entry (a small run: 12
+    // inferences, 6 held-out environments, 2 switching trials).
+    let cfg = ArmConfig {
+        inferences: Some(12),
+        held_out: 6,
+        switch_trials: 2,
+        ..ArmConfig::new(3, true)
+    };
+    let (model, r) = proguide::trainer::arm::train_mapping(&cfg, &mut NoLoopObserver).unwrap();
+    let out = proguide::trainer::arm::run(&cfg, &mut NoLoopObserver).unwrap();
+    assert_eq!(r.records.len(), 12);
+    let saved =
+        proguide::mapping::MappingModel::of_task(&out.task, out.result.mapping.clone()).unwrap();
+    assert_eq!(model.to_json(), saved.to_json());
+    assert_eq!(r.gpr_pro.success_rate, out.result.gpr_pro.success_rate);
+    // One GP per side of the cylinder, as the experiment's default.
+    assert_eq!(model.mapping.modes().len(), 2);
+}

@@ -136,24 +136,17 @@ pub fn run(settings: &TeleopSettings, source: &dyn GuideSource, seed: u64) -> Re
     })
 }
 
-/// A mapping for the guide when no trained arm model is at hand: the arm
-/// task's initial dataset (20 demonstrated environments and the prior grid,
-/// [`proguide::tasks::arm::arm_initial_dataset`]) improved by `iterations`
-/// environments of the self-improvement loop (GP `alpha = 1`, 10 held-out
-/// environments). Returns the model and the loop's held-out success rate.
-pub fn train_mapping(seed: u64, iterations: usize) -> Result<(MappingModel, f64, f64)> {
-    use proguide::selfimprove::{run_loop, LoopConfig, NoLoopObserver, Task};
-    use proguide::tasks::arm::{arm_initial_dataset, ArmSettings, ArmTask};
-    let task = ArmTask::new(ArmSettings::default())?;
-    let (envs, means, vars, _, _) = arm_initial_dataset(seed, &task.settings.fit_config())?;
-    let mut cfg = LoopConfig {
-        iterations,
-        seed,
-        held_out: 10,
-        ..LoopConfig::default()
-    };
-    cfg.gp.alpha = 1.0;
-    let r = run_loop(&task, (envs, means, vars), &cfg, &mut NoLoopObserver)?;
-    let model = MappingModel::new(task.shape(), r.mapping)?;
-    Ok((model, r.gpr_pro.success_rate, r.seconds))
+/// A mapping for the guide when no trained arm model is at hand: the one
+/// `reproduce arm [--quick]` trains for `seed` (the arm task's initial
+/// dataset, 20 demonstrated environments and the prior grid, improved by the
+/// refinement loop: one inference per stored environment, or
+/// [`proguide::trainer::arm::QUICK_INFERENCES`] with `quick`;
+/// [`proguide::trainer::arm::train_mapping`]). Returns the model, the
+/// loop's held-out success rate (200 environments), the seconds taken and
+/// the loop's inferences.
+pub fn train_mapping(seed: u64, quick: bool) -> Result<(MappingModel, f64, f64, usize)> {
+    use proguide::selfimprove::NoLoopObserver;
+    use proguide::trainer::arm::{train_mapping, ArmConfig};
+    let (model, r) = train_mapping(&ArmConfig::new(seed, quick), &mut NoLoopObserver)?;
+    Ok((model, r.gpr_pro.success_rate, r.seconds, r.records.len()))
 }

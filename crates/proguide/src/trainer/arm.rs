@@ -607,6 +607,52 @@ pub fn run_with_dataset(
     run_from(task, init, demos, grid, info, cfg, observer, t0)
 }
 
+/// The refinement loop of [`run`] on `init` (its loop settings from `cfg`).
+fn refine(
+    task: &ArmTask,
+    init: crate::mapping::Dataset,
+    cfg: &ArmConfig,
+    observer: &mut dyn LoopObserver,
+) -> Result<(LoopConfig, LoopResult)> {
+    let (alpha, auto_alpha) = cfg.alpha.validated()?.split(1.0);
+    let lc = LoopConfig {
+        iterations: cfg.inferences.unwrap_or(init.0.len()),
+        seed: cfg.seed,
+        held_out: cfg.held_out,
+        gp: crate::mapping::GpConfig {
+            alpha,
+            ..Default::default()
+        },
+        auto_alpha,
+        modes: cfg.modes,
+        batch: cfg.batch,
+        ..LoopConfig::default()
+    };
+    let result = super::Trainer::new(task)
+        .config(lc.clone())
+        .kind(super::LoopKind::Refine)
+        .run(init, observer)?;
+    Ok((lc, result))
+}
+
+/// Train the arm task's mapping exactly as [`run`] does (the simulated
+/// demonstrations of `cfg.seed` with the prior-knowledge grid, then the
+/// refinement loop), without the kinematic re-evaluation of the held-out
+/// set, the executions and the switching trials: the mapping `run` would
+/// save, and the loop's result (its held-out figures are the loop's own,
+/// on `cfg.held_out` environments). What the teleoperation study trains
+/// when it finds no arm model.
+pub fn train_mapping(
+    cfg: &ArmConfig,
+    observer: &mut dyn LoopObserver,
+) -> Result<(crate::mapping::MappingModel, LoopResult)> {
+    let task = ArmTask::new(cfg.settings.clone())?;
+    let (envs, means, vars, _, _) = arm_initial_dataset(cfg.seed, &task.settings.fit_config())?;
+    let (_, result) = refine(&task, (envs, means, vars), cfg, observer)?;
+    let model = crate::mapping::MappingModel::of_task(&task, result.mapping.clone())?;
+    Ok((model, result))
+}
+
 #[allow(clippy::too_many_arguments)]
 fn run_from(
     task: ArmTask,
@@ -619,24 +665,7 @@ fn run_from(
     t0: std::time::Instant,
 ) -> Result<ArmOutput> {
     let m = init.0.len();
-    let (alpha, auto_alpha) = cfg.alpha.validated()?.split(1.0);
-    let lc = LoopConfig {
-        iterations: cfg.inferences.unwrap_or(m),
-        seed: cfg.seed,
-        held_out: cfg.held_out,
-        gp: crate::mapping::GpConfig {
-            alpha,
-            ..Default::default()
-        },
-        auto_alpha,
-        modes: cfg.modes,
-        batch: cfg.batch,
-        ..LoopConfig::default()
-    };
-    let result = super::Trainer::new(&task)
-        .config(lc.clone())
-        .kind(super::LoopKind::Refine)
-        .run(init, observer)?;
+    let (lc, result) = refine(&task, init, cfg, observer)?;
 
     // The held-out set again with every kinematic check (for the collision rate).
     let full = ArmTask {

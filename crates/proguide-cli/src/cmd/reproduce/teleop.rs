@@ -12,8 +12,6 @@ use std::path::Path;
 
 /// Trials per condition with `--quick`.
 pub const QUICK_TRIALS: usize = 20;
-/// Self-improvement iterations when no arm model is found (full run, `--quick`).
-pub const TRAIN_ITERATIONS: (usize, usize) = (400, 150);
 /// Trials whose paths go to `paths.csv` and whose guides go to `guides.csv`.
 const SHOWN: usize = 6;
 
@@ -53,17 +51,13 @@ fn load_or_train(
         };
         return Ok((m, info));
     }
-    let it = if quick {
-        TRAIN_ITERATIONS.1
-    } else {
-        TRAIN_ITERATIONS.0
-    };
     output::note(format!(
-        "teleop: no arm model found, training one ({it} self-improvement iterations of the arm task) ..."
+        "teleop: no arm model found, training the one `reproduce arm{}` trains ...",
+        if quick { " --quick" } else { "" }
     ));
-    let (m, ok, s) = exp::train_mapping(seed, it)?;
+    let (m, ok, s, it) = exp::train_mapping(seed, quick)?;
     let info = MappingInfo {
-        source: "trained here (arm task, self-improvement loop)".into(),
+        source: "trained here (arm task, the refinement loop of `reproduce arm`)".into(),
         environments: m.mapping.len(),
         trained_here: true,
         iterations: Some(it),
@@ -355,7 +349,7 @@ misperceptions and motor noise. Mapping: {} ({} environments{}).\n\n",
         info.environments,
         match (info.iterations, info.held_out_success) {
             (Some(i), Some(h)) => format!(
-                "; {i} self-improvement iterations, held-out success of its inferred means {} on 10 environments",
+                "; {i} inferences of the refinement loop, held-out success of its inferred means {} on 200 environments",
                 g(h)
             ),
             _ => String::new(),

@@ -141,15 +141,14 @@ fn default_particle(data_dir: &Path) -> Result<MappingModel> {
     })
 }
 
-/// The default arm model (the settings of `reproduce arm`: one inference
-/// per stored environment; no switching trials).
+/// The default arm model: the mapping `reproduce arm` trains (one
+/// inference per stored environment, seed 0), without its executions and
+/// switching trials.
 fn default_arm(data_dir: &Path) -> Result<MappingModel> {
-    let mut cfg = proguide::trainer::arm::ArmConfig::new(0, false);
-    cfg.switch_trials = 0;
-    let what = "one self-improvement iteration per stored environment, seed 0; about a minute";
+    let cfg = proguide::trainer::arm::ArmConfig::new(0, false);
+    let what = "one self-improvement iteration per stored environment, seed 0; about half a minute";
     default_model(data_dir, "arm", what, |obs| {
-        let out = proguide::trainer::arm::run(&cfg, obs)?;
-        Ok(MappingModel::of_task(&out.task, out.result.mapping)?)
+        Ok(proguide::trainer::arm::train_mapping(&cfg, obs)?.0)
     })
 }
 

@@ -95,7 +95,8 @@ def optimize(
     one call (with the GIL held only for that call) and returns ``S`` costs,
     one per trajectory from its own row (the first batch of an iteration
     carries the previous iteration's mean trajectory as an extra last row:
-    its cost is the trace's value on the mean);
+    its cost is the trace's value on the mean; the batch is a view whose
+    DoFs are each a contiguous ``(S, steps)`` block, not C order);
     if it raises, :class:`ObjectiveError` names it (the original exception
     is the ``__cause__``); a wrong shape or a non-finite cost is a
     ``ValueError`` naming it.

@@ -195,7 +195,8 @@ class DirectPath(Objective):
 class Custom:
     """A Python objective with a name: ``fn(trajectories)`` gets an array
     ``(S, steps, D)`` (one batch of sampled trajectories; ``S`` varies
-    between calls) and returns ``S`` finite costs."""
+    between calls; a view whose DoFs are each a contiguous ``(S, steps)``
+    block, not C order) and returns ``S`` finite costs."""
 
     def __init__(self, fn: Callable[[np.ndarray], Any], name: Optional[str] = None) -> None:
         if not callable(fn):

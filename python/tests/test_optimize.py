@@ -183,6 +183,30 @@ def test_a_batch_the_callable_keeps_is_never_overwritten(angle):
     assert np.array_equal(a.trace, b.trace)
 
 
+def test_a_callable_that_writes_into_its_batch_changes_nothing(angle):
+    # The batch is a view of the binding's own buffer (each DoF's (S, steps)
+    # block contiguous, no copy): a callable that overwrites it in place
+    # gets the run of one that does not, bit for bit.
+    goal = [0.0, 0.0]
+    layouts = []
+
+    def spoiler(tr):
+        layouts.append((tr.shape[1:], tr.strides, tr[:, :, 0].flags.c_contiguous))
+        c = end_cost(goal)(tr)
+        tr -= 1e3
+        tr[:, -1, :] = np.nan
+        return c
+
+    a = proguide.optimize(angle, [spoiler], beta=2.0, iterations=8, seed=2)
+    b = proguide.optimize(angle, [end_cost(goal)], beta=2.0, iterations=8, seed=2)
+    assert np.array_equal(a.promp.weight_mean, b.promp.weight_mean)
+    assert np.array_equal(a.trace, b.trace) and np.array_equal(a.trace_mean, b.trace_mean)
+    steps = angle.steps
+    for shape, strides, block in layouts:
+        assert shape == (steps, 2) and block
+        assert strides[1] == 8 and strides[0] == 8 * steps
+
+
 def test_the_gil_is_released(angle):
     # A long optimization with built-in objectives only runs without the GIL:
     # this thread keeps running Python while it is under way.

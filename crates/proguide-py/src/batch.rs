@@ -16,13 +16,28 @@ pub(crate) fn planes(
     planes: &mut Vec<f64>,
 ) {
     let len = s * steps * dofs;
-    assert!(
-        design.len() == steps * n && samples.len() >= s * dofs * n,
-        "batch::planes: sizes do not agree"
-    );
     if planes.len() < len {
         planes.resize(len, 0.0);
     }
+    planes_into(design, steps, n, dofs, samples, s, &mut planes[..len]);
+}
+
+/// [`planes`] into `out`, of exactly `s x steps x dofs` values (laid out
+/// `(dofs, s, steps)`, C order).
+pub(crate) fn planes_into(
+    design: &[f64],
+    steps: usize,
+    n: usize,
+    dofs: usize,
+    samples: &[f64],
+    s: usize,
+    planes: &mut [f64],
+) {
+    let len = s * steps * dofs;
+    assert!(
+        design.len() == steps * n && samples.len() >= s * dofs * n && planes.len() == len,
+        "batch::planes: sizes do not agree"
+    );
     if len == 0 {
         return;
     }

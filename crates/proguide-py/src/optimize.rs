@@ -54,14 +54,10 @@ struct MixedCost {
     names: Vec<String>,
     /// The first failure of a Python objective.
     failure: Mutex<Option<PyErr>>,
-    /// Batch arrays handed to Python that nobody else holds any more: reused
+    /// Batch buffers (the planes' layout `(dofs, s, steps)`, handed to
+    /// Python as transposed views) that nobody else holds any more: reused
     /// (refilled) instead of allocating a new one per call.
     spare: Mutex<Vec<Py<PyArray3<f64>>>>,
-    /// The planes of the batch being computed: one buffer for every call
-    /// (rather than the optimizer's workspaces, one for the relevance
-    /// batches and one for the sampled ones), so that less memory is
-    /// touched from call to call.
-    planes: Mutex<Vec<f64>>,
 }
 
 impl MixedCost {
@@ -77,9 +73,9 @@ impl MixedCost {
         }
     }
 
-    /// A spare batch array of `shape` that only the pool refers to and that
-    /// is still a writeable, C-contiguous float64 array (the callable may
-    /// have changed its flags, shape or dtype in place).
+    /// A spare batch buffer of `shape` (the planes' layout `(dofs, s,
+    /// steps)`) that only the pool refers to (no view of it is alive) and
+    /// that is still a writeable, C-contiguous float64 array.
     fn spare_array<'py>(
         &self,
         py: Python<'py>,
@@ -102,66 +98,46 @@ impl MixedCost {
         Some(spare.swap_remove(i).into_bound(py))
     }
 
-    /// The batch `(s, steps, dofs)` of the trajectories whose planes
-    /// ([`crate::batch::planes`]) are in `planes`: an array from an earlier
-    /// call if only the pool still refers to it (the callable kept no
-    /// reference, not even a view), else a new one, filled from the planes.
-    fn batch<'py>(
-        &self,
-        py: Python<'py>,
-        planes: &[f64],
-        s: usize,
-    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let shape = [s, self.steps, self.dofs];
-        let batch = match self.spare_array(py, shape) {
-            Some(a) => a,
-            // SAFETY: every entry is written below before anyone reads it.
-            None => unsafe { PyArray3::<f64>::new(py, shape, false) },
-        };
-        // SAFETY: the array is C-contiguous and writeable (new, or checked by
-        // `spare_array`), nothing else refers to it (new, or a reference
-        // count of 1), and the GIL is held, so no other code can read or
-        // write it while the slice lives.
-        let buf = unsafe { batch.as_slice_mut() }
-            .map_err(|e| PyRuntimeError::new_err(format!("internal error: batch array: {e}")))?;
-        crate::batch::interleave(planes, self.dofs, buf);
-        Ok(batch)
-    }
-
-    fn eval_python(
-        &self,
-        k: usize,
-        f: &Py<PyAny>,
-        samples: &[f64],
-        out: &mut [f64],
-        planes: &mut Vec<f64>,
-    ) {
+    fn eval_python(&self, k: usize, f: &Py<PyAny>, samples: &[f64], out: &mut [f64]) {
         out.fill(f64::NAN);
         if self.failed() {
             return;
         }
         let s = out.len();
         let name = &self.names[k];
-        // The products without the GIL; only the copy into the array and
-        // the call with it.
-        crate::batch::planes(
-            &self.design,
-            self.steps,
-            self.n,
-            self.dofs,
-            samples,
-            s,
-            planes,
-        );
         let r = Python::attach(|py| -> PyResult<()> {
-            let batch = self.batch(py, planes, s)?;
+            // The batch's buffer holds the planes ([`crate::batch::planes`],
+            // `(dofs, s, steps)`), computed in place without the GIL; the
+            // callable gets them as `(s, steps, dofs)` through a transposed
+            // view, so no copy is made. A buffer from an earlier call is
+            // reused when nothing else refers to it (the callable kept no
+            // view), else a new one is made.
+            let shape = [self.dofs, s, self.steps];
+            let base = match self.spare_array(py, shape) {
+                Some(a) => a,
+                // SAFETY: every entry is written below before anyone reads it.
+                None => unsafe { PyArray3::<f64>::new(py, shape, false) },
+            };
+            {
+                // SAFETY: the array is C-contiguous and writeable (new, or
+                // checked by `spare_array`), and only this function refers
+                // to it (new, or a reference count of 1): no Python code can
+                // reach it while the products write it, GIL or not.
+                let buf = unsafe { base.as_slice_mut() }.map_err(|e| {
+                    PyRuntimeError::new_err(format!("internal error: batch array: {e}"))
+                })?;
+                let (design, steps, n, dofs) = (&self.design, self.steps, self.n, self.dofs);
+                py.detach(|| crate::batch::planes_into(design, steps, n, dofs, samples, s, buf));
+            }
+            let batch = base.permute(Some([1, 2, 0]))?;
             let ret = f
                 .bind(py)
                 .call1((&batch,))
                 .map_err(|e| raised(py, name, e))?;
+            drop(batch);
             if let Ok(mut spare) = self.spare.lock() {
                 if spare.len() < 8 {
-                    spare.push(batch.unbind());
+                    spare.push(base.unbind());
                 }
             }
             // The usual answer, a float64 vector, is read as it is; anything
@@ -275,12 +251,7 @@ impl CostModel for MixedCost {
                 Some(b) => b.evaluate(*j, samples, out, workspace),
                 None => out.fill(f64::NAN),
             },
-            // (An evaluation while another holds the buffer uses the
-            // optimizer's workspace.)
-            Slot::Python(f) => match self.planes.try_lock() {
-                Ok(mut planes) => self.eval_python(k, f, samples, out, &mut planes),
-                Err(_) => self.eval_python(k, f, samples, out, workspace),
-            },
+            Slot::Python(f) => self.eval_python(k, f, samples, out),
         }
     }
 
@@ -446,7 +417,6 @@ pub fn optimize<'py>(
             names,
             failure: Mutex::new(None),
             spare: Mutex::new(Vec::new()),
-            planes: Mutex::new(Vec::new()),
         };
         let mut cfg = OptimConfig {
             beta,

@@ -194,7 +194,16 @@ def main() -> None:
 
     t_nothing = median_time(lambda: proguide.optimize(ours, [nothing], **kw), r)
     per_call = t_nothing / (calls[0] / (r + 1))
-    tr100 = ours.sample_trajectories(100, seed=0)
+    # The objectives' own NumPy time, on a batch as the optimizer hands it
+    # over (a sampled batch of 100 trajectories, in the binding's layout).
+    grabbed = []
+
+    def grab(tr):
+        grabbed.append(tr)
+        return np.zeros(len(tr))
+
+    proguide.optimize(ours, [grab], **dict(kw, iterations=1))
+    tr100 = next(t for t in grabbed if len(t) == 100)
     user = {f.__name__: median_time(lambda f=f: [f(tr100) for _ in range(100)], r) / 100 for f in python}
 
     print()
@@ -210,7 +219,7 @@ def main() -> None:
         out["results"][k] = {"built_in_s": tb, "python_s": tp, "ratio": tp / tb}
     print(f"a Python objective that does nothing: {t_nothing * 1e3:.2f} ms per run, "
           f"{per_call * 1e6:.1f} us per call (binding + optimizer)")
-    print("the objectives' own NumPy time per call on 100 trajectories: "
+    print("the objectives' own NumPy time per call on a batch of 100 trajectories as handed over: "
           + ", ".join(f"{k} {v * 1e6:.1f} us" for k, v in user.items()))
     out["results"]["python objective that does nothing"] = {"run_s": t_nothing, "per_call_s": per_call}
     out["results"]["numpy time per call, 100 trajectories"] = user

@@ -732,7 +732,8 @@ fn with_a_trained_mapping_the_bent_guide_beats_the_guide_as_inferred() {
     // bent 0.083 / 1.00, as inferred 0.133 / 1.00 (with the mapping of 150
     // iterations of the sequential loop this test used before: served 0.283
     // / 0.967, bent 0.167 / 1.00, as inferred 0.217 / 1.00).
-    let (model, _, _, _) = train_mapping(0, true).unwrap();
+    let (model, _, _, _) =
+        train_mapping(0, true, &mut proguide::selfimprove::NoLoopObserver).unwrap();
     let source = MappingSource::new(&model).unwrap();
     let n = 60;
     let s = TeleopSettings {

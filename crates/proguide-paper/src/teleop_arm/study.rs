@@ -143,10 +143,13 @@ pub fn run(settings: &TeleopSettings, source: &dyn GuideSource, seed: u64) -> Re
 /// [`proguide::trainer::arm::QUICK_INFERENCES`] with `quick`;
 /// [`proguide::trainer::arm::train_mapping`]). Returns the model, the
 /// loop's held-out success rate (200 environments), the seconds taken and
-/// the loop's inferences.
-pub fn train_mapping(seed: u64, quick: bool) -> Result<(MappingModel, f64, f64, usize)> {
-    use proguide::selfimprove::NoLoopObserver;
+/// the loop's inferences; `observer` sees the loop's progress.
+pub fn train_mapping(
+    seed: u64,
+    quick: bool,
+    observer: &mut dyn proguide::selfimprove::LoopObserver,
+) -> Result<(MappingModel, f64, f64, usize)> {
     use proguide::trainer::arm::{train_mapping, ArmConfig};
-    let (model, r) = train_mapping(&ArmConfig::new(seed, quick), &mut NoLoopObserver)?;
+    let (model, r) = train_mapping(&ArmConfig::new(seed, quick), observer)?;
     Ok((model, r.gpr_pro.success_rate, r.seconds, r.records.len()))
 }

@@ -55,7 +55,15 @@ fn load_or_train(
         "teleop: no arm model found, training the one `reproduce arm{}` trains ...",
         if quick { " --quick" } else { "" }
     ));
-    let (m, ok, s, it) = exp::train_mapping(seed, quick)?;
+    let total = if quick {
+        proguide::trainer::arm::QUICK_INFERENCES
+    } else {
+        2010
+    };
+    let mut progress = crate::common::progress::LoopProgress::new(total, output::quiet());
+    let trained = exp::train_mapping(seed, quick, &mut progress);
+    progress.finish();
+    let (m, ok, s, it) = trained?;
     let info = MappingInfo {
         source: "trained here (arm task, the refinement loop of `reproduce arm`)".into(),
         environments: m.mapping.len(),

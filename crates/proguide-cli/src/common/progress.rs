@@ -12,7 +12,9 @@ pub struct LoopProgress {
 }
 
 impl LoopProgress {
-    /// A bar over `total` environments, hidden when `quiet`.
+    /// A bar over `total` environments (0 when not known yet: the loop's
+    /// own count replaces it from the first environment on), hidden when
+    /// `quiet`.
     pub fn new(total: usize, quiet: bool) -> Self {
         let bar = if quiet || !std::io::stderr().is_terminal() {
             ProgressBar::with_draw_target(Some(total as u64), ProgressDrawTarget::hidden())
@@ -37,8 +39,9 @@ impl LoopProgress {
 }
 
 impl LoopObserver for LoopProgress {
-    fn on_env(&mut self, rec: &EnvRecord, done: usize, _total: usize) {
+    fn on_env(&mut self, rec: &EnvRecord, done: usize, total: usize) {
         self.solved += rec.solved as usize;
+        self.bar.set_length(total as u64);
         self.bar.set_position(done as u64);
         if done.is_multiple_of(10) || rec.solved {
             self.bar.set_message(format!(

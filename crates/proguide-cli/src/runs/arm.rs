@@ -19,8 +19,9 @@ pub fn run_experiment(
     init_var: Option<f64>,
     quiet: bool,
 ) -> Result<ArmOutput> {
-    let total = cfg.inferences.unwrap_or(2010);
-    let mut progress = LoopProgress::new(total, quiet);
+    // (One inference per stored environment unless told: the loop gives
+    // the bar its count.)
+    let mut progress = LoopProgress::new(cfg.inferences.unwrap_or(0), quiet);
     let out = match demos {
         None => exp::run(cfg, &mut progress)?,
         Some(path) => {

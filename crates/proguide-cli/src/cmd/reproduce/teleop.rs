@@ -55,12 +55,7 @@ fn load_or_train(
         "teleop: no arm model found, training the one `reproduce arm{}` trains ...",
         if quick { " --quick" } else { "" }
     ));
-    let total = if quick {
-        proguide::trainer::arm::QUICK_INFERENCES
-    } else {
-        2010
-    };
-    let mut progress = crate::common::progress::LoopProgress::new(total, output::quiet());
+    let mut progress = crate::common::progress::LoopProgress::new(0, output::quiet());
     let trained = exp::train_mapping(seed, quick, &mut progress);
     progress.finish();
     let (m, ok, s, it) = trained?;

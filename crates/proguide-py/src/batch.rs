@@ -1,30 +1,13 @@
 //! Trajectories of many weight vectors at once (sampling, Python objectives).
 
 /// The trajectories of `s` weight vectors (`samples` row-major `s x (dofs
-/// n)`, DoF-major within a vector), one plane per DoF: `planes[d s steps +
-/// i steps + t]` is DoF `d` of trajectory `i` at step `t`. Each plane is
-/// one product `W_d Phi^T` (`W_d` the `s x n` block of DoF `d`'s weights,
-/// `Phi` the row-major `steps x n` design) written with unit strides;
-/// [`interleave`] turns the planes into trajectories. `planes` only grows.
+/// n)`, DoF-major within a vector) into `planes`, of exactly `s x steps x
+/// dofs` values, one plane per DoF: `planes[d s steps + i steps + t]` is
+/// DoF `d` of trajectory `i` at step `t` (the layout `(dofs, s, steps)`, C
+/// order). Each plane is one product `W_d Phi^T` (`W_d` the `s x n` block
+/// of DoF `d`'s weights, `Phi` the row-major `steps x n` design) written
+/// with unit strides; [`interleave`] turns the planes into trajectories.
 pub(crate) fn planes(
-    design: &[f64],
-    steps: usize,
-    n: usize,
-    dofs: usize,
-    samples: &[f64],
-    s: usize,
-    planes: &mut Vec<f64>,
-) {
-    let len = s * steps * dofs;
-    if planes.len() < len {
-        planes.resize(len, 0.0);
-    }
-    planes_into(design, steps, n, dofs, samples, s, &mut planes[..len]);
-}
-
-/// [`planes`] into `out`, of exactly `s x steps x dofs` values (laid out
-/// `(dofs, s, steps)`, C order).
-pub(crate) fn planes_into(
     design: &[f64],
     steps: usize,
     n: usize,
@@ -111,6 +94,7 @@ pub(crate) fn trajectories(
     let mut work = Vec::new();
     for (i, chunk) in samples[..s * w].chunks(CHUNK * w).enumerate() {
         let k = chunk.len() / w;
+        work.resize(k * block, 0.0);
         planes(design, steps, n, dofs, chunk, k, &mut work);
         interleave(
             &work,

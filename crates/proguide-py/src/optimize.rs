@@ -127,7 +127,7 @@ impl MixedCost {
                     PyRuntimeError::new_err(format!("internal error: batch array: {e}"))
                 })?;
                 let (design, steps, n, dofs) = (&self.design, self.steps, self.n, self.dofs);
-                py.detach(|| crate::batch::planes_into(design, steps, n, dofs, samples, s, buf));
+                py.detach(|| crate::batch::planes(design, steps, n, dofs, samples, s, buf));
             }
             let batch = base.permute(Some([1, 2, 0]))?;
             let ret = f

@@ -346,7 +346,8 @@ def train(
     ("fixed" | "free"), ``objective`` ("walls" | "hole_center"), ``basis``,
     ``width``, ``ridge``, ``steps``, ``phase``, ``beta``, ``samples``,
     ``max_iterations``, ...; arm: ``basis``, ``steps``, ``beta``, ...,
-    ``held_out``, ``switch_trials``, ``duration``, ``alpha``), of the loop
+    ``held_out``, ``switch_trials``, ``duration``; every task: ``alpha``, a number or
+    ``"auto"``, and ``cov``, ``"diag"`` or ``"full"``, as ``--alpha`` and ``--cov``), of the loop
     (``held_out``, ``held_out_seed``, ``stored_variance``, ``mode_margin``,
     ``mode_start``) and ``init_var`` (a variance floor that admits
     single-demonstration environments). Unknown options are a ``TypeError``

@@ -21,8 +21,8 @@ class OptimizeResult:
     """What :func:`optimize` returns."""
 
     promp: ProMP
-    """The optimized distribution (diagonal covariance for PRO, RWPO and RWR;
-    full for RWR with ``full_covariance=True``)."""
+    """The optimized distribution: a diagonal covariance, or a full one for
+    PRO and RWR with ``full_covariance=True``."""
     iterations: int
     """Iterations run."""
     converged: bool
@@ -39,6 +39,17 @@ class OptimizeResult:
     """Per iteration, the objectives skipped (no relevant weight)."""
     relevance_seconds: Optional[float]
     """RWPO only: seconds spent learning the relevance."""
+
+    def __repr__(self) -> str:
+        # The traces and the skipped lists have one row per iteration: the
+        # summary shows the last row of the mean's trace instead.
+        last = ", ".join(
+            f"{n}={v:.6g}" for n, v in zip(self.names, self.trace_mean[-1])
+        ) if len(self.trace_mean) else ""
+        return (
+            f"OptimizeResult(iterations={self.iterations}, converged={self.converged}, "
+            f"final_on_mean={{{last}}}, promp={self.promp!r})"
+        )
 
 
 def _callable_name(fn: Any, k: int) -> str:
@@ -88,8 +99,10 @@ def optimize(
 
     ``settings``: ``relevance_samples`` (100), ``sigma_rel2`` (1e-5),
     ``z_rel`` (0), ``epsilon`` (1e-3), ``window`` (5), ``var_floor`` (1e-10),
-    ``full_covariance`` (RWR only), ``init_var`` (start from
-    ``N(mean, init_var I)`` instead of the ProMP's covariance).
+    ``full_covariance`` (False; PRO and RWR: start from the ProMP's full
+    covariance and learn a full one, the relevance of directions in weight
+    space for PRO, ``proguide optimize --cov full``), ``init_var`` (start
+    from ``N(mean, init_var I)`` instead of the ProMP's covariance).
 
     A Python objective gets each batch of trajectories ``(S, steps, D)`` in
     one call (with the GIL held only for that call) and returns ``S`` costs,

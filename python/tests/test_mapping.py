@@ -78,6 +78,36 @@ def test_options_and_user_datasets(tmp_path, particle_cli):
     assert (s.steps, s.n_basis) == (60, 6) and s.summary["held_out"] == 10
 
 
+def test_alpha_and_cov_equal_the_command_line(tmp_path):
+    # The kernel chosen from the data and the full-covariance PRO, as
+    # `--alpha auto --cov full`; a fixed alpha overriding a task file's.
+    run_cli(
+        "train", "--task", "particle", "--iterations", ITER, "--seed", "4", "--alpha", "auto",
+        "--cov", "full", "--out-dir", tmp_path / "auto", "--quiet",
+    )
+    m = proguide.train("particle", iterations=ITER, seed=4, alpha="auto", cov="full")
+    assert m.to_json() == (tmp_path / "auto" / "model.json").read_text()
+    cli = read_json(tmp_path / "auto" / "summary.json")
+    assert m.summary["alpha_chosen"] == cli["alpha_chosen"] and cli["alpha_history"]
+    untimed = lambda h: [{k: v for k, v in r.items() if k != "seconds"} for r in h]  # noqa: E731
+    assert untimed(m.summary["alpha_history"]) == untimed(cli["alpha_history"])
+    assert m.summary["gpr_pro"] == cli["gpr_pro"]
+    # Not the default kernel's model.
+    assert m.to_json() != proguide.train("particle", iterations=ITER, seed=4, cov="full").to_json()
+    demos = tmp_path / "auto" / "demonstrations.json"
+    task = REPO / "examples" / "tasks" / "particle.toml"
+    run_cli(
+        "train", "--task-file", task, "--demos", demos, "--iterations", 6, "--seed", "2",
+        "--alpha", "0.01", "--out-dir", tmp_path / "fixed", "--quiet",
+    )
+    f = proguide.train(task, demos=demos, iterations=6, seed=2, alpha=0.01)
+    assert f.to_json() == (tmp_path / "fixed" / "model.json").read_text()
+    assert json.loads(f.to_json())["alpha"] == 0.01
+    for bad in ("sometimes", -1.0, 0, [1.0]):
+        with pytest.raises(ValueError, match="alpha"):
+            proguide.train("particle", iterations=2, alpha=bad)
+
+
 def test_train_errors(tmp_path):
     with pytest.raises(TypeError, match=r"unexpected option bases; options: .*basis"):
         proguide.train("particle", iterations=2, bases=3)

@@ -279,3 +279,59 @@ def test_bad_settings_and_specs(angle):
         proguide.optimize(one, [O.End([0.0, 0.0])])
     r = proguide.optimize(one, [O.End([0.0, 0.0])], init_var=1.0, beta=1.0, iterations=50, seed=1)
     assert np.linalg.norm(r.promp.mean_trajectory()[-1]) < np.linalg.norm(one.mean_trajectory()[-1])
+
+
+def test_the_result_prints_a_summary_not_its_traces(angle):
+    r = proguide.optimize(angle, [O.Start([-40.0, 0.0]), O.End([0.0, 0.0])], beta=2.0, iterations=30, seed=1)
+    text = repr(r)
+    # One line whatever the number of iterations, with the last values on the mean.
+    assert "\n" not in text and len(text) < 300
+    assert f"iterations={r.iterations}" in text
+    end = float(np.linalg.norm(r.promp.mean_trajectory()[-1] - [0.0, 0.0]))
+    assert r.trace_mean[-1][1] == pytest.approx(end, rel=1e-9, abs=1e-12)
+    assert f"end={r.trace_mean[-1][1]:.6g}" in text
+
+
+@pytest.mark.parametrize("algo", ["pro", "rwr"])
+def test_full_covariance_equals_the_command_line(tmp_path, angle, algo):
+    f = tmp_path / "p.json"
+    angle.save(f)
+    (tmp_path / "task.toml").write_text(TASK)
+    out = tmp_path / "r.json"
+    run_cli(
+        "optimize", f, "--task", tmp_path / "task.toml", "--algo", algo, "--cov", "full", "--seed", "3",
+        "-o", out, "--quiet",
+    )
+    cli = read_json(out)
+    objs = [O.Start([-40.0, 0.0]), O.Via([-20.0, 20.0]).plus(0.01, O.Length()), O.End([0.0, 0.0])]
+    r = proguide.optimize(angle, objs, algo=algo, beta=2.0, iterations=40, seed=3, full_covariance=True)
+    assert r.iterations == cli["iterations"]
+    p = r.promp
+    assert not p.is_diagonal
+    assert p.weight_mean.tolist() == cli["promp"]["mean"]
+    assert p.weight_cov.tolist() == cli["promp"]["cov"]
+    trace = np.array([[row["objectives"][n] for n in r.names] for row in cli["trace"]])
+    assert np.array_equal(r.trace, trace)
+    # A full covariance, positive semi-definite (7 demonstrations give the
+    # fitted covariance rank 6 of 20: the directions no sample explores
+    # keep their zero variance), and not the diagonal run's.
+    ev = np.linalg.eigvalsh(p.weight_cov)
+    assert ev.min() >= -1e-10 * ev.max() and ev.max() > 0
+    d = proguide.optimize(angle, objs, algo=algo, beta=2.0, iterations=40, seed=3)
+    assert np.abs(p.weight_cov - np.diag(np.diag(p.weight_cov))).max() > 1e-6 * np.abs(p.weight_cov).max()
+    assert not np.allclose(p.weight_mean, d.promp.weight_mean)
+
+
+def test_full_covariance_pro_with_a_python_objective(angle):
+    kw = dict(beta=5.0, iterations=30, seed=11, full_covariance=True)
+    goal = [-5.0, 10.0]
+    a = proguide.optimize(angle, [O.End(goal)], **kw)
+    b = proguide.optimize(angle, [end_cost(goal)], **kw)
+    assert a.iterations == b.iterations
+    scale = np.abs(a.promp.weight_mean).max()
+    assert np.abs(a.promp.weight_mean - b.promp.weight_mean).max() <= 1e-9 * scale
+    assert np.allclose(a.promp.weight_cov, b.promp.weight_cov, rtol=1e-7, atol=1e-12 * np.abs(a.promp.weight_cov).max())
+    before = np.linalg.norm(angle.mean_trajectory()[-1] - goal)
+    assert np.linalg.norm(b.promp.mean_trajectory()[-1] - goal) < 0.5 * before
+    with pytest.raises(ValueError, match="full_covariance: RWPO learns a diagonal covariance only"):
+        proguide.optimize(angle, [end_cost(goal)], algo="rwpo", iterations=2, full_covariance=True)

@@ -128,6 +128,32 @@ fn init_var(opts: &mut Map<String, Value>, known: &mut Vec<String>) -> PyResult<
     }
 }
 
+/// `alpha` from the options: the GP kernel's parameter as a positive number
+/// or `"auto"` (chosen by leave-one-out in the loop), the command line's
+/// `--alpha` (the arm's settings take it as a field of their own).
+fn alpha(
+    opts: &mut Map<String, Value>,
+    known: &mut Vec<String>,
+) -> PyResult<Option<proguide::mapping::AlphaSetting>> {
+    known.push("alpha".into());
+    match opts.remove("alpha") {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::String(t)) => proguide::mapping::AlphaSetting::parse(&t)
+            .map(Some)
+            .map_err(err),
+        Some(Value::Number(n)) => {
+            proguide::mapping::AlphaSetting::Fixed(n.as_f64().unwrap_or(f64::NAN))
+                .validated()
+                .map(Some)
+                .map_err(err)
+        }
+        Some(v) => Err(value_error(
+            "alpha",
+            format!("expected a positive number or \"auto\", got {v}"),
+        )),
+    }
+}
+
 /// A library error from a run on a dataset, prefixed with the data's source.
 fn data_err(e: proguide::Error, source: Option<&str>) -> PyErr {
     match (e, source) {
@@ -175,6 +201,9 @@ fn particle_setup(
     let mut lc: LoopConfig = overlay(&base, &mut opts, &["iterations", "seed"], &mut known)?;
     lc.iterations = iterations;
     lc.seed = seed;
+    if let Some(a) = alpha(&mut opts, &mut known)? {
+        (lc.gp.alpha, lc.auto_alpha) = a.split(lc.gp.alpha);
+    }
     let iv = init_var(&mut opts, &mut known)?;
     leftover(&opts, &known, "particle")?;
     task.validate().map_err(err)?;
@@ -208,7 +237,11 @@ fn declared_setup(
     use proguide::trainer::declared as exp;
     let mut opts = options(options_json)?;
     let mut known = Vec::new();
-    let task = DeclaredTask::read(task_file).map_err(err)?;
+    let mut task = DeclaredTask::read(task_file).map_err(err)?;
+    // As `--alpha`: overrides the task file's `alpha`.
+    if let Some(a) = alpha(&mut opts, &mut known)? {
+        (task.gp.alpha, task.auto_alpha) = a.split(task.gp.alpha);
+    }
     let base = exp::loop_config(&task, seed, iterations);
     let mut lc: LoopConfig = overlay(&base, &mut opts, &["iterations", "seed", "gp"], &mut known)?;
     lc.iterations = iterations;

@@ -443,10 +443,10 @@ pub fn optimize<'py>(
         if let Some(v) = var_floor {
             cfg.var_floor = v;
         }
-        if full_covariance && algo != Algo::Rwr {
+        if full_covariance && algo == Algo::Rwpo {
             return Err(value_error(
                 "full_covariance",
-                "only RWR learns a full covariance (PRO and RWPO are diagonal); use algo=\"rwr\"",
+                "RWPO learns a diagonal covariance only; use algo=\"pro\" or algo=\"rwr\" for a full covariance",
             ));
         }
         let names_map = [("max_iterations", "iterations")];

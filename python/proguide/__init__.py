@@ -14,7 +14,8 @@ The main entry points:
   each obstacle); :class:`Trainer` and :func:`run_job` — the batched loop's
   jobs for any executor or cluster (docs/scale.md);
 * :class:`Robot` — URDF kinematics and dynamics; :class:`Guide` — the
-  teleoperation guide.
+  teleoperation guide; :class:`MappedGuide` (:meth:`Mapping.guide`) — the
+  guide of a mapping that follows the operator's mode.
 
 Errors are ``ValueError`` (shapes, values, malformed files), ``OSError``
 (files that cannot be read or written) and :class:`ObjectiveError` (a Python
@@ -22,7 +23,7 @@ objective raised), each naming the parameter, file or objective.
 """
 
 from . import objectives
-from ._guide import Guide
+from ._guide import Guide, MappedGuide
 from ._mapping import Alternative, Mapping, Trainer, run_job, train
 from ._native import __version__
 from ._optimize import ObjectiveError, OptimizeResult, optimize
@@ -35,6 +36,7 @@ __all__ = [
     "Guide",
     "IkResult",
     "Mapping",
+    "MappedGuide",
     "ObjectiveError",
     "OptimizeResult",
     "ProMP",

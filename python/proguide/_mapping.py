@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import _native
 from ._promp import PathLike, ProMP
 from ._util import array, count, jsonable, path
+
+if TYPE_CHECKING:  # (_guide imports this module's Mapping at run time)
+    from ._guide import MappedGuide
 
 DemosLike = Union[None, PathLike, Dict[str, Any], Sequence[Tuple[Sequence[float], Sequence[Any]]]]
 
@@ -82,6 +85,17 @@ class Mapping:
             Alternative(a["name"], a["mode"], a["solved"], a["cost"], ProMP(a["promp"]))
             for a in self._m.alternatives(e.tolist())
         ]
+
+    def guide(
+        self, env: Sequence[float], select: Optional[Dict[str, Any]] = None, **gains: Any
+    ) -> "MappedGuide":
+        """The virtual guide at ``env`` that follows the operator's mode
+        (:class:`MappedGuide`, with its mode choice ``select``;
+        ``proguide guide serve --model`` serves the same), with the force
+        law's ``gains`` as for :class:`Guide`."""
+        from ._guide import MappedGuide
+
+        return MappedGuide(self, env, select, **gains)
 
     @property
     def modes(self) -> List[str]:

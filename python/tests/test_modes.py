@@ -228,3 +228,64 @@ def test_working_ahead_on_the_next_inferences_changes_no_result(demos_file):
 
 def spec_text(tr):
     return tr.task_spec
+
+
+def test_the_mapped_guide_follows_the_side_the_device_is_on(reach_cli):
+    env = [0.0, 0.1]
+    m = proguide.Mapping.load(reach_cli["all"] / "model.json")
+    alts = m.alternatives(env)
+    best, other = alts[0], alts[1]
+    for follow, switches in ((best, 0), (other, 1)):
+        # A position recorded at every call (a slow loop; the defaults suit 1 kHz).
+        g = m.guide(env, select={"every": 1, "window": 15})
+        assert sorted(g.modes) == ["post:left", "post:right"] and g.mode == best.name
+        # The device moves along the first 40 % of this mode's mean.
+        path = follow.promp.mean_trajectory()
+        for x in path[: int(0.4 * len(path))]:
+            out = g.eval(x)
+            assert np.all(np.isfinite(out["force"]))
+        assert (g.mode, g.switches) == (follow.name, switches), repr(g)
+        # Pushed 0.3 off that mean away from the post, the force pulls the
+        # device back towards this side's path, not across the post.
+        k = int(0.4 * len(path))
+        c = path[k]
+        away = c - np.array([2.0, env[0]])
+        away /= np.linalg.norm(away)
+        f = np.array(g.eval(c + 0.3 * away)["force"])
+        assert f @ away < 0.0, (follow.name, f)
+        # The goal moves: the device's side is kept.
+        g.set_env([0.0, -0.1])
+        assert g.mode == follow.name
+    with pytest.raises(ValueError, match="env"):
+        g.set_env([0.0])
+    with pytest.raises(ValueError, match="pos"):
+        g.eval([np.nan, 0.0])
+    with pytest.raises(ValueError, match="env"):
+        m.guide([1.0, 2.0, 3.0])
+    with pytest.raises(TypeError, match="k_reff"):
+        m.guide(env, k_reff=1.0)
+    with pytest.raises(TypeError, match='unexpected select setting "evry"'):
+        m.guide(env, select={"evry": 1})
+    with pytest.raises(ValueError, match="select.every"):
+        m.guide(env, select={"every": 0})
+    # With the 1 kHz defaults, 20 calls record two positions: too few to switch.
+    g = m.guide(env)
+    for x in other.promp.mean_trajectory()[:20]:
+        g.eval(x)
+    assert (g.mode, g.switches) == (best.name, 0)
+
+
+def test_the_mapped_guide_of_one_gp_is_the_guide_of_its_query(reach_cli):
+    env = [0.1, -0.2]
+    m = proguide.Mapping.load(reach_cli["1"] / "model.json")
+    g = m.guide(env, k_ref=300.0)
+    plain = proguide.Guide(m.query(env), k_ref=300.0)
+    assert g.modes == ["single"] == [g.mode]
+    assert g.settings == plain.settings and g.settings["k_ref"] == 300.0
+    prev = None
+    for x in m.query(env).mean_trajectory()[::5] + 0.05:
+        a = g.eval(x, prev_phase=prev)
+        b = plain.eval(x, prev_phase=prev)
+        assert a.pop("mode") == "single"
+        assert a == b
+        prev = b["phase"]

@@ -48,6 +48,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mapping::PyTrainer>()?;
     m.add_class::<robot::PyRobot>()?;
     m.add_class::<guide::PyGuide>()?;
+    m.add_class::<guide::PyMappedGuide>()?;
     m.add_function(wrap_pyfunction!(promp::read_demos, m)?)?;
     m.add_function(wrap_pyfunction!(optimize::optimize, m)?)?;
     m.add_function(wrap_pyfunction!(mapping::train_particle, m)?)?;

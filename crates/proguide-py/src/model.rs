@@ -16,7 +16,7 @@ use std::sync::OnceLock;
 /// `.v2` model): one GP per mode.
 #[pyclass(name = "Mapping", module = "proguide._native", frozen)]
 pub struct PyMapping {
-    model: MappingModel,
+    pub(crate) model: std::sync::Arc<MappingModel>,
     baseline: Option<MappingModel>,
     summary: Option<Value>,
     /// The task that scores the modes, rebuilt once from the model's record.
@@ -30,7 +30,7 @@ impl PyMapping {
         summary: Option<Value>,
     ) -> Self {
         PyMapping {
-            model,
+            model: std::sync::Arc::new(model),
             baseline,
             summary,
             scoring: OnceLock::new(),
@@ -45,7 +45,7 @@ impl PyMapping {
         Ok(Self::of(model, Some(baseline), Some(summary)))
     }
 
-    fn check_env(&self, env: &[f64]) -> PyResult<()> {
+    pub(crate) fn check_env(&self, env: &[f64]) -> PyResult<()> {
         let e = self.model.mapping.env_dim();
         if env.len() != e {
             let what = match &self.model.task {

@@ -527,6 +527,83 @@ fn the_served_guide_follows_the_side_the_device_is_on() {
 }
 
 #[test]
+fn the_guide_in_the_callers_loop_follows_the_side_as_the_server_does() {
+    // MappedGuide (the Python package's guide from a mapping) on the same
+    // two-sided model and device paths as the server test above: the same
+    // side, the same switches, a force back towards that side's path; and
+    // after the target moves (set_env) the device's side is kept.
+    use proguide::guide::{GuideConfig, GuideInput, MappedGuide, ModeSelect};
+    let model = two_sided_arm_model();
+    let env = vec![0.525, -0.025, 0.6, 0.25];
+    let best = model.alternatives(&env).unwrap()[0].name.clone();
+    let (s, g, p): ([f64; 2], [f64; 2], [f64; 2]) = ([0.45, -0.3], [0.6, 0.25], [0.525, -0.025]);
+    let d = [g[0] - s[0], g[1] - s[1]];
+    let l: f64 = d[0].hypot(d[1]);
+    let n = [-d[1] / l, d[0] / l];
+    for (side, sign) in [("left", 1.0), ("right", -1.0)] {
+        let mut mg = MappedGuide::new(
+            std::sync::Arc::new(model.clone()),
+            &env,
+            None,
+            GuideConfig::default(),
+            ModeSelect::default(),
+        )
+        .unwrap();
+        assert_eq!(mg.mode_names().len(), 2);
+        assert_eq!(mg.current_mode(), best);
+        let via = [p[0] + sign * 0.15 * n[0], p[1] + sign * 0.15 * n[1]];
+        let mut last = [0.0; 2];
+        for k in 0..=400 {
+            let u = k as f64 / 400.0 * 0.8;
+            last = [s[0] + u * (via[0] - s[0]), s[1] + u * (via[1] - s[1])];
+            let out = mg.eval(&GuideInput::at(&last).unwrap()).unwrap();
+            assert!(out.force().iter().all(|f| f.is_finite()));
+        }
+        assert!(mg.current_mode().ends_with(side), "{side}: {mg:?}");
+        assert_eq!(mg.switches(), usize::from(!best.ends_with(side)), "{side}");
+        let probe = [last[0] + sign * 0.02 * n[0], last[1] + sign * 0.02 * n[1]];
+        let f = mg
+            .eval(&GuideInput::at(&probe).unwrap())
+            .unwrap()
+            .force()
+            .to_vec();
+        assert!(sign * (f[0] * n[0] + f[1] * n[1]) < 0.0, "{side}: {f:?}");
+        // The target moves a little: every mode is inferred again and the
+        // device's recent positions keep it on its side.
+        mg.set_env(&[0.525, -0.025, 0.62, 0.26]).unwrap();
+        assert!(
+            mg.current_mode().ends_with(side),
+            "{side} after the move: {mg:?}"
+        );
+        let f = mg
+            .eval(&GuideInput::at(&probe).unwrap())
+            .unwrap()
+            .force()
+            .to_vec();
+        assert!(
+            sign * (f[0] * n[0] + f[1] * n[1]) < 0.0,
+            "{side} after the move: {f:?}"
+        );
+    }
+    // Bad input is an error, not a NaN force.
+    let mut mg = MappedGuide::new(
+        std::sync::Arc::new(model),
+        &env,
+        None,
+        GuideConfig::default(),
+        ModeSelect::default(),
+    )
+    .unwrap();
+    assert!(mg.set_env(&[0.5, 0.0]).is_err());
+    let nan = GuideInput {
+        position: [f64::NAN, 0.0, 0.0],
+        ..GuideInput::at(&[0.5, 0.0]).unwrap()
+    };
+    assert!(mg.eval(&nan).is_err());
+    assert!(mg.eval(&GuideInput::at(&[0.5, 0.0]).unwrap()).is_ok());
+}
+
+#[test]
 fn infer_all_gives_every_mode_as_a_promp_best_first_and_infer_is_the_first() {
     // The two-sided arm model: both ways round the cylinder, each as the
     // ProMP of its GP posterior; the first is what `infer` answers, and

@@ -39,8 +39,8 @@ pub mod server;
 
 pub use force::{Guide, GuideConfig, GuideInput, GuideOutput};
 pub use modal::{
-    conditioned_guide, JoinEnd, JoinSettings, Joined, Keepout, ModeCandidate, ModeSelect,
-    ModeTracker, TrackedMode,
+    conditioned_guide, JoinEnd, JoinSettings, Joined, Keepout, MappedGuide, ModeCandidate,
+    ModeSelect, ModeTracker, TrackedMode,
 };
 pub use protocol::{ErrorCode, Message};
 pub use server::{

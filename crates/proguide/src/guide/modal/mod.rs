@@ -22,7 +22,9 @@
 //! the guide that acts ([`ModeTracker::take_over`]).
 
 mod join;
+mod mapped;
 pub use join::{JoinEnd, JoinSettings, Joined, Keepout};
+pub use mapped::{env_guide, join_settings, MappedGuide};
 
 use super::{Guide, GuideConfig};
 use crate::error::{Error, Result};
@@ -33,7 +35,8 @@ use serde::Serialize;
 use std::collections::VecDeque;
 
 /// Settings of the mode choice ([`ModeTracker`]).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ModeSelect {
     /// Recent positions in the likelihood (default 30).
     pub window: usize,

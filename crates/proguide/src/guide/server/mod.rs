@@ -44,7 +44,7 @@ use crate::guide::protocol::{
     EnvAckMsg, ErrorCode, Message, PoseMsg, ReplyMsg, MAX_DATAGRAM,
 };
 use crate::guide::{
-    Guide, GuideConfig, GuideInput, GuideOutput, JoinSettings, Joined, Keepout, ModeTracker,
+    Guide, GuideConfig, GuideInput, GuideOutput, JoinSettings, Joined, ModeTracker,
 };
 use crate::mapping::MappingModel;
 use crate::pose::PoseFrame;

@@ -16,18 +16,6 @@ pub(super) fn evict(
     }
 }
 
-/// The join settings of a mode taking over at `env`
-/// ([`ModeTracker::join`]): conditioned at most at phase 0.9 with 0.1 mm
-/// observation standard deviation, the end kept where the mode ends, and
-/// the model's task's point obstacles as keep-outs (none for a model
-/// without a task).
-pub(super) fn join_settings(task: Option<&dyn crate::task::Task>, env: &[f64]) -> JoinSettings {
-    JoinSettings {
-        keepouts: task.map(|t| Keepout::of_task(t, env)).unwrap_or_default(),
-        ..JoinSettings::default()
-    }
-}
-
 /// Join a mode of `tracker` to the device at `at` by the clear-ahead rule
 /// ([`ModeTracker::join`], preferring `prefer`) and build its guide.
 pub(super) fn mode_guide(
@@ -41,9 +29,7 @@ pub(super) fn mode_guide(
     tracker.join(&at, prefer, join, frame, &config.guide)
 }
 
-/// The guide for `env` and, when the model has several modes, its tracker
-/// (initial mode from `history`, joined to its last position, or to the
-/// mode's start without one, by the clear-ahead rule) and join settings.
+/// [`crate::guide::env_guide`] with the server's force law and mode choice.
 pub(super) fn env_guide(
     model: &MappingModel,
     task: Option<&dyn crate::task::Task>,
@@ -52,26 +38,15 @@ pub(super) fn env_guide(
     config: &ServerConfig,
     history: Vec<[f64; 3]>,
 ) -> Result<(Guide, Option<(ModeTracker, JoinSettings)>)> {
-    let mut modes = model.infer_all(env)?;
-    if modes.len() == 1 {
-        let p = modes.swap_remove(0).promp;
-        return Ok((Guide::new(&p, frame, &config.guide)?, None));
-    }
-    let cands = modes
-        .into_iter()
-        .map(|m| crate::guide::ModeCandidate {
-            mode: m.mode(),
-            solved: m.score.solved,
-            promp: m.promp,
-            name: m.name,
-        })
-        .collect::<Vec<_>>();
-    let last = history.last().copied();
-    let mut t = ModeTracker::new(cands, frame, &config.guide, config.modes, history)?;
-    let join = join_settings(task, env);
-    let at = last.unwrap_or_else(|| t.modes()[t.current()].guide().mean_position(0.0));
-    let g = mode_guide(&mut t, None, at, &join, frame, config)?.guide;
-    Ok((g, Some((t, join))))
+    crate::guide::modal::env_guide(
+        model,
+        task,
+        env,
+        frame,
+        &config.guide,
+        config.modes,
+        history,
+    )
 }
 
 pub(super) fn spawn_worker(

@@ -161,8 +161,18 @@ def main() -> None:
         return np.sqrt(((tr[:, 0, :] - start) ** 2).sum(axis=1))
 
     def py_via(tr):
-        # (np.hypot of the two coordinates: a sum over the last axis of
-        # length 2 is several times slower in NumPy.)
+        # The smallest squared distance over the steps, then one square root
+        # per trajectory (np.hypot of the two coordinates, py_via_hypot, is
+        # about 5 times slower in NumPy: it guards against overflow; a sum
+        # over the last axis of length 2 is slower still).
+        dx = tr[:, :, 0] - via[0]
+        dy = tr[:, :, 1] - via[1]
+        dx *= dx
+        dy *= dy
+        dx += dy
+        return np.sqrt(dx.min(axis=1))
+
+    def py_via_hypot(tr):
         return np.hypot(tr[:, :, 0] - via[0], tr[:, :, 1] - via[1]).min(axis=1)
 
     def py_end(tr):
@@ -178,6 +188,13 @@ def main() -> None:
     t_built = median_time(lambda: proguide.optimize(ours, built, **kw), r)
     t_py = median_time(lambda: proguide.optimize(ours, python, **kw), r)
     pro = {"PRO, 100 iterations, start + via + end": (t_built, t_py)}
+    hypot = [py_start, py_via_hypot, py_end]
+    rh = proguide.optimize(ours, hypot, **kw)
+    assert np.allclose(rb.promp.weight_mean, rh.promp.weight_mean, rtol=1e-8, atol=1e-8)
+    pro["PRO, 100 iterations, start + via (np.hypot) + end"] = (
+        t_built,
+        median_time(lambda: proguide.optimize(ours, hypot, **kw), r),
+    )
     # One cheap objective: the binding's own cost per call dominates.
     pro["PRO, 100 iterations, end only"] = (
         median_time(lambda: proguide.optimize(ours, [O.End(end)], **kw), r),
@@ -204,7 +221,10 @@ def main() -> None:
 
     proguide.optimize(ours, [grab], **dict(kw, iterations=1))
     tr100 = next(t for t in grabbed if len(t) == 100)
-    user = {f.__name__: median_time(lambda f=f: [f(tr100) for _ in range(100)], r) / 100 for f in python}
+    user = {
+        f.__name__: median_time(lambda f=f: [f(tr100) for _ in range(100)], r) / 100
+        for f in python + [py_via_hypot]
+    }
 
     print()
     print(f"{'work':<45} {'movement_primitives':>20} {'proguide':>12} {'speed-up':>9}")

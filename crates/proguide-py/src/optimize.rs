@@ -127,7 +127,10 @@ impl MixedCost {
                     PyRuntimeError::new_err(format!("internal error: batch array: {e}"))
                 })?;
                 let (design, steps, n, dofs) = (&self.design, self.steps, self.n, self.dofs);
-                py.detach(|| crate::batch::planes(design, steps, n, dofs, samples, s, buf));
+                // With the GIL held: the products take a few microseconds
+                // (200 000 multiply-adds for 100 samples of 100 steps and 2
+                // DoFs), less than releasing and taking it back costs here.
+                crate::batch::planes(design, steps, n, dofs, samples, s, buf);
             }
             let batch = base.permute(Some([1, 2, 0]))?;
             let ret = f

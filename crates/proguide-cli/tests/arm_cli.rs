@@ -134,3 +134,48 @@ fn guide_eval_with_an_arm_model_uses_the_arm_guide_lengths() {
     let free = eval(before, &["--end-capture", "0"]);
     assert!(num(&free, "phase") < 0.99, "{free}");
 }
+
+#[test]
+fn plan_refines_with_pro_when_no_inferred_path_passes() {
+    // The small model's single GP infers about the direct path; a cylinder
+    // 8 cm beside the line from the start to the target: the inferred path
+    // passes it closer than the 0.10 m the success test asks. Without
+    // refinement that is an error and nothing is written; by default PRO
+    // refines the inference and the plan's tool tip clears the cylinder.
+    let d = tmp("arm-plan-refine");
+    let model = arm_model(&d);
+    let m = model.to_str().unwrap();
+    let out = d.join("plan.csv");
+    let o = out.to_str().unwrap();
+    let env = "0.421,0.0132,0.55,0.3";
+    let plain = plan(&[m, "--env", env, "--rate", "100", "-o", o, "--no-refine"]);
+    fails_with(&plain, "passes the arm task's success test");
+    assert!(String::from_utf8_lossy(&plain.stderr)
+        .contains("from the cylinder's axis (needs 0.1000 m)"));
+    assert!(!out.exists());
+    let r = plan(&[m, "--env", env, "--rate", "100", "-o", o]);
+    ok(&r);
+    let note = String::from_utf8_lossy(&r.stderr);
+    assert!(note.contains("mode single refined by PRO ("), "{note}");
+    let task = ArmTask::new(ArmSettings::default()).unwrap();
+    let text = std::fs::read_to_string(&out).unwrap();
+    let tool = task.robot.ik().tool();
+    let mut closest = f64::INFINITY;
+    let mut last = [0.0; 2];
+    for l in text.lines().skip(1) {
+        let row: Vec<f64> = l.split(',').map(|v| v.parse().unwrap()).collect();
+        let p = task
+            .robot
+            .chain()
+            .tool_pose(&row[1..8], &tool)
+            .translation
+            .vector;
+        closest = closest.min((p.x - 0.421).hypot(p.y - 0.0132));
+        last = [p.x, p.y];
+    }
+    assert!(
+        closest >= 0.098,
+        "the executed tool tip passes {closest} m from the axis"
+    );
+    assert!((last[0] - 0.55).hypot(last[1] - 0.3) <= 0.02, "{last:?}");
+}

@@ -242,4 +242,15 @@ fn train_mapping_trains_what_the_experiment_saves() {
     assert_eq!(r.gpr_pro.success_rate, out.result.gpr_pro.success_rate);
     // One GP per side of the cylinder, as the experiment's default.
     assert_eq!(model.mapping.modes().len(), 2);
+    // What `plan` delivers: every environment the best mode's inferred
+    // path solves, plus some of the others (another mode, or PRO's
+    // refinement); refinement is tried exactly where the best path fails.
+    let p = &out.summary.plan;
+    let failed = out.held_out_gpr_pro.iter().filter(|m| !out.task.solved(m)).count();
+    assert_eq!(p.tried, failed);
+    assert!(p.refined <= p.tried);
+    let n = out.held_out_gpr_pro.len() as f64;
+    let ok = (p.success_rate * n).round() as usize;
+    assert!(ok >= out.held_out_gpr_pro.len() - failed && ok <= out.held_out_gpr_pro.len());
+    assert!(p.success_rate >= out.summary.gpr_pro.success_rate);
 }

@@ -38,6 +38,13 @@ pub struct PlanArgs {
     /// written).
     #[arg(long)]
     pub allow_failing: bool,
+    /// Do not refine: by default, when no mode's inferred path passes the
+    /// success test, PRO refines the two best-scored modes (the task's
+    /// objectives and settings, the self-improvement loop's step, each
+    /// weight's start standard deviation at least 1 cm; a few milliseconds)
+    /// and the first refined path that passes is planned.
+    #[arg(long)]
+    pub no_refine: bool,
 }
 
 /// `plan`: infer the mean for the environment, solve the IK along it, time
@@ -119,6 +126,46 @@ pub fn plan(a: PlanArgs) -> Result<()> {
             Err(e) => tried.push(format!("{}: {e}", alt.name)),
         }
     }
+    // No mode's inference passes: refine the best two with PRO, as the
+    // loop does for a new environment, and plan the first that passes.
+    let mut refined = None;
+    if chosen.is_none() && !a.no_refine {
+        let runs =
+            exp::refine_modes(&task, &alts, &a.env).context("refining the modes with PRO")?;
+        for (alt, run) in alts.iter().zip(&runs) {
+            if run.mean.is_empty() {
+                tried.push(format!(
+                    "{} refined: {}",
+                    alt.name,
+                    run.error.as_deref().unwrap_or("PRO failed")
+                ));
+                continue;
+            }
+            let path: Vec<[f64; 2]> = query
+                .scorer()
+                .trajectory(&run.mean)
+                .chunks_exact(2)
+                .map(|p| [p[0], p[1]])
+                .collect();
+            let c = task.check(&env, &path, true);
+            if !task.passes(&c) {
+                tried.push(format!(
+                    "{} refined by PRO: {}",
+                    alt.name,
+                    failure(&task, &c)
+                ));
+                continue;
+            }
+            match exp::plan_path(&task, &path, a.duration) {
+                Ok((plan, _)) => {
+                    refined = Some(run.iterations);
+                    chosen = Some((alt, path, plan, c));
+                    break;
+                }
+                Err(e) => tried.push(format!("{} refined by PRO: {e}", alt.name)),
+            }
+        }
+    }
     let (alt, path, plan, c) = match chosen {
         Some(x) => x,
         None if a.allow_failing => {
@@ -164,13 +211,17 @@ pub fn plan(a: PlanArgs) -> Result<()> {
     let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
     output::write_csv(&a.out, &header, rows)?;
     output::note(format!(
-        "plan: {} samples over {} s for the {} ({} joints), mode {}; tool tip start error {} m, end error {} m, \
+        "plan: {} samples over {} s for the {} ({} joints), mode {}{}; tool tip start error {} m, end error {} m, \
 closest to the cylinder's axis {} m{}",
         ticks + 1,
         g(a.duration),
         a.robot,
         n,
         alt.name,
+        match refined {
+            Some(it) => format!(" refined by PRO ({it} iterations: no mode's inferred path passed: {})", tried.join("; ")),
+            None => String::new(),
+        },
         g(c.start_error),
         g(c.end_error),
         g(c.axis_distance),

@@ -237,6 +237,18 @@ better-scored; entries before -> after the loop, and the held-out tables where t
         }
     }
     r.push_str(&format!(
+        "\nWhat `proguide plan` delivers on the same environments: the first mode (in score order) \
+whose inferred path passes the success test, else PRO's refinement of the two best modes (the loop's \
+step, each weight's start standard deviation at least 1 cm): **{}** of them get a passing path \
+(GPR+PRO mapping alone {}); no mode's inferred path passed in {}, refinement solved {} of those \
+({:.2} s in all).\n",
+        g(s.plan.success_rate),
+        g(s.gpr_pro.success_rate),
+        s.plan.tried,
+        s.plan.refined,
+        s.plan.seconds
+    ));
+    r.push_str(&format!(
         "\n## Execution and switching\n\nPlans (IK of the inferred mean, timed over 3 s with zero start \
 and end velocity) executed by computed torque at 1 kHz on a plant with +10 % link masses and \
 0.5 N·m·s/rad viscous friction: over {} held-out plans the tool-tip RMS error is **{} mm**, the maximum \
@@ -311,9 +323,10 @@ pub fn reproduce(
     write_outputs(dir, &out, &title)?;
     let s = &out.summary;
     output::note(format!(
-        "arm: held-out success GPR+PRO {} vs GPR only {}; tracking RMS {} mm; switching {} ({:.1} s)",
+        "arm: held-out success GPR+PRO {} vs GPR only {} (plan, with PRO's refinement: {}); tracking RMS {} mm; switching {} ({:.1} s)",
         g(s.gpr_pro.success_rate),
         g(s.gpr_only.success_rate),
+        g(s.plan.success_rate),
         g(s.tracking.rms_error_m * 1e3),
         g(s.switching.success_rate),
         s.seconds

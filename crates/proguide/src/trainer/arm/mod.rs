@@ -233,11 +233,75 @@ pub struct ArmSummary {
     /// `--modes 1`).
     #[serde(default)]
     pub modes: Vec<crate::modes::ModeInfo>,
+    /// What `proguide plan` gives on the held-out environments
+    /// ([`PlanSummary`]).
+    pub plan: PlanSummary,
     /// With `alpha` chosen automatically: the keys `alpha_chosen`,
     /// `alpha_history` and `alpha_selection_seconds` ([`KernelReport`];
     /// absent with a fixed `alpha`).
     #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
     pub kernel: Option<KernelReport>,
+}
+
+/// What `proguide plan` gives on the held-out environments: the first mode
+/// (in score order) whose inferred path passes the success test, else the
+/// first of the two best modes that passes after PRO's refinement
+/// ([`refine_modes`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanSummary {
+    /// Fraction of the held-out environments with a passing path.
+    pub success_rate: f64,
+    /// Of those, the ones whose path came from PRO's refinement.
+    pub refined: usize,
+    /// Environments where no mode's inferred path passed (refinement was tried).
+    pub tried: usize,
+    /// Seconds spent on those environments (alternatives and refinement).
+    pub seconds: f64,
+}
+
+/// [`PlanSummary`] of `mapping` on `envs`, whose held-out metrics (of the
+/// best mode's inferred path) are `best`.
+fn plan_summary(
+    full: &ArmTask,
+    mapping: &crate::mapping::ModalMapping,
+    envs: &[Vec<f64>],
+    best: &[Metrics],
+) -> Result<PlanSummary> {
+    let t0 = std::time::Instant::now();
+    let shape = full.shape();
+    let q = ModalQuery::exact(full, mapping, &shape, Default::default())?;
+    let failed: Vec<&Vec<f64>> = envs
+        .iter()
+        .zip(best)
+        .filter(|(_, m)| !full.solved(m))
+        .map(|(e, _)| e)
+        .collect();
+    let passes = |e: &[f64], mean: &[f64]| -> bool {
+        let p = q.scorer().trajectory(mean);
+        full.solved(&full.metrics(e, &p))
+    };
+    // (None: no path; Some(refined))
+    let outcomes: Vec<Option<bool>> = failed
+        .par_iter()
+        .map(|e| -> Result<Option<bool>> {
+            let alts = q.alternatives(e)?;
+            if alts.iter().any(|a| passes(e, &a.mean)) {
+                return Ok(Some(false));
+            }
+            let runs = refine_modes(full, &alts, e)?;
+            Ok(runs
+                .iter()
+                .any(|r| !r.mean.is_empty() && passes(e, &r.mean))
+                .then_some(true))
+        })
+        .collect::<Result<_>>()?;
+    let ok = envs.len() - failed.len() + outcomes.iter().flatten().count();
+    Ok(PlanSummary {
+        success_rate: ok as f64 / envs.len().max(1) as f64,
+        refined: outcomes.iter().flatten().filter(|r| **r).count(),
+        tried: failed.len(),
+        seconds: t0.elapsed().as_secs_f64(),
+    })
 }
 
 /// One executed plan (for the figures).
@@ -281,6 +345,47 @@ pub fn mean_path(query: &ModalQuery<'_>, env: &ArmEnv) -> Result<Vec<[f64; 2]>> 
 
 fn points(traj: &[f64]) -> Vec<[f64; 2]> {
     traj.chunks_exact(2).map(|p| [p[0], p[1]]).collect()
+}
+
+/// Standard deviation floor (m, per weight) of the start distribution when
+/// [`refine_modes`] refines an inference with PRO: half the task's 0.02 m
+/// start and end tolerance. Where no mode's inference passes the success
+/// test its posterior variances are often tiny (the environment lies among
+/// stored ones), so PRO started from them barely explores: on the 14
+/// held-out environments of `reproduce arm` (seed 0) whose inferred paths
+/// fail, PRO from the inferred variances solves 5, with this floor 7
+/// (1e-5 m^2 also 5, 4e-4 m^2 also 7).
+pub const REFINE_SD: f64 = 0.01;
+
+/// PRO from the two best-scored modes' inferences at `env` (`alts`, best
+/// first), as the self-improvement loop runs it for a new environment (the
+/// task's objectives and PRO settings, the random stream
+/// `stream(0, "plan-refine", 0)`), each weight's start variance floored at
+/// [`REFINE_SD`]^2: what `proguide plan` tries when no mode's inferred path
+/// passes the success test. Returns one outcome per refined mode, in the
+/// order of `alts`; a run that failed numerically has an empty mean.
+pub fn refine_modes(
+    task: &ArmTask,
+    alts: &[crate::modes::Alternative],
+    env: &[f64],
+) -> Result<Vec<crate::selfimprove::RunOutcome>> {
+    let floor = REFINE_SD * REFINE_SD;
+    let job = crate::selfimprove::Job {
+        index: 0,
+        seed: 0,
+        env: env.to_vec(),
+        runs: alts
+            .iter()
+            .take(2)
+            .map(|a| crate::selfimprove::JobRun {
+                mode: a.mode(),
+                mean: a.mean.clone(),
+                var: a.var.iter().map(|v| v.max(floor)).collect(),
+                purpose: "plan-refine".into(),
+            })
+            .collect(),
+    };
+    Ok(crate::selfimprove::run_job(task, &task.optim_config(), &job)?.runs)
 }
 
 /// The plan of a tool-tip path (paper §5.3, Fig. 9): the IK of every step,
@@ -480,6 +585,12 @@ fn run_from(
     };
     let held_out_gpr_pro = eval(&q_pro)?;
     let held_out_gpr_only = eval(&q_only)?;
+    let plan = plan_summary(
+        &full,
+        &result.mapping,
+        &result.held_out_envs,
+        &held_out_gpr_pro,
+    )?;
 
     // Execution: the first held-out environments the GPR+PRO mapping solves.
     let t_exec = std::time::Instant::now();
@@ -593,6 +704,7 @@ fn run_from(
         timing: result.timing,
         execution_seconds,
         modes: crate::modes::mode_infos(&result.mapping, &result.baseline, &result.held_out_modes),
+        plan,
         kernel: result.kernel.clone(),
     };
     Ok(ArmOutput {

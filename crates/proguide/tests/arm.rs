@@ -246,7 +246,11 @@ fn train_mapping_trains_what_the_experiment_saves() {
     // path solves, plus some of the others (another mode, or PRO's
     // refinement); refinement is tried exactly where the best path fails.
     let p = &out.summary.plan;
-    let failed = out.held_out_gpr_pro.iter().filter(|m| !out.task.solved(m)).count();
+    let failed = out
+        .held_out_gpr_pro
+        .iter()
+        .filter(|m| !out.task.solved(m))
+        .count();
     assert_eq!(p.tried, failed);
     assert!(p.refined <= p.tried);
     let n = out.held_out_gpr_pro.len() as f64;

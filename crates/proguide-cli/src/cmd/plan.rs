@@ -105,27 +105,34 @@ pub fn plan(a: PlanArgs) -> Result<()> {
         .alternatives(&a.env)
         .with_context(|| format!("querying {}", a.model.display()))?;
     let mut tried = Vec::new();
-    let mut chosen = None;
-    for alt in &alts {
-        let path: Vec<[f64; 2]> = query
+    let path_of = |mean: &[f64]| -> Vec<[f64; 2]> {
+        query
             .scorer()
-            .trajectory(&alt.mean)
+            .trajectory(mean)
             .chunks_exact(2)
             .map(|p| [p[0], p[1]])
-            .collect();
+            .collect()
+    };
+    // The path of `mean` and its plan when it passes the success test and
+    // its IK gives a plan; else why not (`label` names it).
+    let attempt = |label: &str, mean: &[f64], tried: &mut Vec<String>| {
+        let path = path_of(mean);
         let c = task.check(&env, &path, true);
         if !task.passes(&c) {
-            tried.push(format!("{}: {}", alt.name, failure(&task, &c)));
-            continue;
+            tried.push(format!("{label}: {}", failure(&task, &c)));
+            return None;
         }
         match exp::plan_path(&task, &path, a.duration) {
-            Ok((plan, _)) => {
-                chosen = Some((alt, path, plan, c));
-                break;
+            Ok((plan, _)) => Some((path, plan, c)),
+            Err(e) => {
+                tried.push(format!("{label}: {e}"));
+                None
             }
-            Err(e) => tried.push(format!("{}: {e}", alt.name)),
         }
-    }
+    };
+    let mut chosen = alts.iter().find_map(|alt| {
+        attempt(&alt.name, &alt.mean, &mut tried).map(|(p, pl, c)| (alt, p, pl, c))
+    });
     // No mode's inference passes: refine the best two with PRO, as the
     // loop does for a new environment, and plan the first that passes.
     let mut refined = None;
@@ -133,36 +140,16 @@ pub fn plan(a: PlanArgs) -> Result<()> {
         let runs =
             exp::refine_modes(&task, &alts, &a.env).context("refining the modes with PRO")?;
         for (alt, run) in alts.iter().zip(&runs) {
+            let label = format!("{} refined by PRO", alt.name);
             if run.mean.is_empty() {
                 tried.push(format!(
-                    "{} refined: {}",
-                    alt.name,
-                    run.error.as_deref().unwrap_or("PRO failed")
+                    "{label}: {}",
+                    run.error.as_deref().unwrap_or("failed")
                 ));
-                continue;
-            }
-            let path: Vec<[f64; 2]> = query
-                .scorer()
-                .trajectory(&run.mean)
-                .chunks_exact(2)
-                .map(|p| [p[0], p[1]])
-                .collect();
-            let c = task.check(&env, &path, true);
-            if !task.passes(&c) {
-                tried.push(format!(
-                    "{} refined by PRO: {}",
-                    alt.name,
-                    failure(&task, &c)
-                ));
-                continue;
-            }
-            match exp::plan_path(&task, &path, a.duration) {
-                Ok((plan, _)) => {
-                    refined = Some(run.iterations);
-                    chosen = Some((alt, path, plan, c));
-                    break;
-                }
-                Err(e) => tried.push(format!("{} refined by PRO: {e}", alt.name)),
+            } else if let Some((p, pl, c)) = attempt(&label, &run.mean, &mut tried) {
+                refined = Some(run.iterations);
+                chosen = Some((alt, p, pl, c));
+                break;
             }
         }
     }
@@ -170,12 +157,7 @@ pub fn plan(a: PlanArgs) -> Result<()> {
         Some(x) => x,
         None if a.allow_failing => {
             let alt = &alts[0];
-            let path: Vec<[f64; 2]> = query
-                .scorer()
-                .trajectory(&alt.mean)
-                .chunks_exact(2)
-                .map(|p| [p[0], p[1]])
-                .collect();
+            let path = path_of(&alt.mean);
             let (plan, _) =
                 exp::plan_path(&task, &path, a.duration).map_err(|e| anyhow::anyhow!("{e}"))?;
             let c = task.check(&env, &path, true);
